@@ -1,0 +1,199 @@
+"""A hopper as plain, validated, immutable data (paper §II, SPEC §1).
+
+Nothing here integrates anything: a :class:`Model` says what the hopper is; the stride map,
+gaits and everything else are functions of it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+from typing import Callable
+
+import numpy as np
+from numpy.polynomial import chebyshev
+
+LIFTOFF_RULES = ("first", "each")
+
+
+def _finite(owner: str, name: str, value, low=-math.inf, high=math.inf, *, open_low=False,
+            open_high=False, allowed: str | None = None) -> float:
+    """Check one scalar field; raise ValueError naming field, value and allowed range."""
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{owner}.{name} = {value!r} is not a number") from None
+    lo_ok = x > low if open_low else x >= low
+    hi_ok = x < high if open_high else x <= high
+    if not (math.isfinite(x) and lo_ok and hi_ok):
+        if allowed is None:
+            lb = "(" if open_low else "["
+            rb = ")" if open_high else "]"
+            allowed = f"a finite number in {lb}{low:g}, {high:g}{rb}"
+        raise ValueError(f"{owner}.{name} = {value!r} is out of range: must be {allowed}")
+    return x
+
+
+@dataclass(frozen=True)
+class Passive:
+    """Rest length equal to the leg's length at touchdown (paper §II)."""
+
+
+@dataclass(frozen=True)
+class Prescribed:
+    """Rest length prescribed in time since touchdown, ``l(t)``, as a Chebyshev series on
+    [0, ``duration``]; after ``duration`` it keeps its last value (SPEC §2)."""
+
+    coefficients: tuple[float, ...]
+    duration: float
+
+    def __post_init__(self):
+        _finite("Prescribed", "duration", self.duration, 0.0, open_low=True,
+                allowed="a finite time > 0")
+        coeffs = tuple(float(c) for c in self.coefficients)
+        if not coeffs or not all(math.isfinite(c) for c in coeffs):
+            raise ValueError("Prescribed.coefficients must be a non-empty sequence of finite numbers")
+        object.__setattr__(self, "coefficients", coeffs)
+        lmin = float(np.min(self(np.linspace(0.0, self.duration, 257))))
+        if lmin <= 0.0:
+            raise ValueError(f"Prescribed rest length reaches {lmin:g}: must stay > 0 on [0, duration]")
+
+    @classmethod
+    def fit(cls, fun: Callable[[np.ndarray], np.ndarray], duration: float, tol: float = 1e-15,
+            max_degree: int = 256) -> Prescribed:
+        """Chebyshev interpolant of a smooth ``fun(t)`` on [0, duration], degree doubled until
+        the trailing coefficients fall below ``tol`` relative to the largest."""
+        deg = 16
+        while True:
+            series = chebyshev.Chebyshev.interpolate(fun, deg, domain=[0.0, duration])
+            c = series.coef
+            if np.max(np.abs(c[-4:])) <= tol * np.max(np.abs(c)) or deg >= max_degree:
+                break
+            deg *= 2
+        c = chebyshev.chebtrim(c, tol * np.max(np.abs(c)))
+        return cls(tuple(c), float(duration))
+
+    def __call__(self, t):
+        """l(t); constant after ``duration``."""
+        s = 2.0 * np.minimum(np.asarray(t, dtype=float), self.duration) / self.duration - 1.0
+        return chebyshev.chebval(s, self.coefficients)
+
+
+RestLength = Passive | Prescribed
+
+
+@dataclass(frozen=True)
+class Leg:
+    """A massless springy leg: foot offset ``b_i`` from the virtual foot (on the ground,
+    z = 0), stiffness ``stiffness · k`` and a rest-length law."""
+
+    foot: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    stiffness: float = 1.0
+    rest_length: RestLength = field(default_factory=Passive)
+
+    def __post_init__(self):
+        foot = tuple(self.foot)
+        if len(foot) != 3:
+            raise ValueError(f"Leg.foot = {self.foot!r} must have 3 components (x, y, z)")
+        foot = tuple(_finite("Leg", f"foot[{i}]", c) for i, c in enumerate(foot))
+        if foot[2] != 0.0:
+            raise ValueError(f"Leg.foot[2] = {foot[2]!r}: feet stand on the ground, z must be 0")
+        object.__setattr__(self, "foot", foot)
+        object.__setattr__(self, "stiffness", _finite(
+            "Leg", "stiffness", self.stiffness, 0.0, open_low=True,
+            allowed="a finite share of k > 0"))
+        if not isinstance(self.rest_length, (Passive, Prescribed)):
+            raise ValueError(f"Leg.rest_length = {self.rest_length!r} must be Passive() or Prescribed(...)")
+
+
+@dataclass(frozen=True)
+class Model:
+    """A point-mass hopper (eqs. 1–7, 13). Lengths in units of the touchdown leg length,
+    time in units of leg length / touchdown speed.
+
+    - ``legs``: the legs in stance; leg i pushes with ``k · stiffness_i · (l_i/ζ_i − 1) q_i``.
+    - ``k`` (k̃), ``g`` (g̃), ``beta1``, ``beta2``: eqs. (2), (6).
+    - ``kappa_h``: lateral hip spring −κ_h x e_x in stance (eq. 13, SPEC §2).
+    - ``stance_gravity``: include −g e_z in stance (the paper's figures leave it out).
+    - ``liftoff``: ``"first"`` (eq. 5, stance ends when any leg reaches its rest length) or
+      ``"each"`` (each leg leaves on its own; flight starts when the last has left).
+    - ``name``: a label; ``design_delta2``: the touchdown angle δ2 of the gait the model was
+      designed around (prescribed rest lengths), used as the default guess for gaits.
+    """
+
+    legs: tuple[Leg, ...]
+    k: float = 10.0
+    g: float = 0.4
+    beta1: float = 0.0
+    beta2: float = 2.0 * math.pi / 5.0
+    kappa_h: float = 0.0
+    stance_gravity: bool = False
+    liftoff: str = "first"
+    name: str = "custom"
+    design_delta2: float | None = None
+
+    def __post_init__(self):
+        legs = tuple(self.legs)
+        if not legs:
+            raise ValueError("Model.legs is empty: a hopper needs at least one leg")
+        for i, leg in enumerate(legs):
+            if not isinstance(leg, Leg):
+                raise ValueError(f"Model.legs[{i}] = {leg!r} is not a Leg")
+        object.__setattr__(self, "legs", legs)
+        object.__setattr__(self, "k", _finite("Model", "k", self.k, 0.0, open_low=True,
+                                              allowed="a finite stiffness > 0"))
+        object.__setattr__(self, "g", _finite("Model", "g", self.g, 0.0,
+                                              allowed="a finite gravity ≥ 0"))
+        object.__setattr__(self, "beta1", _finite(
+            "Model", "beta1", self.beta1, -math.pi / 2, math.pi / 2, open_low=True, open_high=True,
+            allowed="an angle in (−π/2, π/2) rad"))
+        object.__setattr__(self, "beta2", _finite(
+            "Model", "beta2", self.beta2, 0.0, math.pi / 2, open_low=True, open_high=True,
+            allowed="an angle in (0, π/2) rad"))
+        object.__setattr__(self, "kappa_h", _finite("Model", "kappa_h", self.kappa_h, 0.0,
+                                                    allowed="a finite hip stiffness ≥ 0"))
+        if not isinstance(self.stance_gravity, bool):
+            raise ValueError(f"Model.stance_gravity = {self.stance_gravity!r} must be True or False")
+        if self.liftoff not in LIFTOFF_RULES:
+            raise ValueError(f"Model.liftoff = {self.liftoff!r} must be one of {LIFTOFF_RULES}")
+        if self.design_delta2 is not None:
+            object.__setattr__(self, "design_delta2", _finite(
+                "Model", "design_delta2", self.design_delta2, -math.pi / 2, math.pi / 2,
+                open_low=True, open_high=True, allowed="an angle in (−π/2, π/2) rad or None"))
+        r0 = self.touchdown_position
+        for i, leg in enumerate(legs):
+            length = math.dist(r0, leg.foot)
+            if length < 1e-9:
+                raise ValueError(
+                    f"Model.legs[{i}].foot = {leg.foot!r} puts the foot at the mass at touchdown "
+                    f"(leg length {length:g}): feet must lie away from r_TD = {tuple(round(c, 6) for c in r0)}")
+
+    @property
+    def touchdown_position(self) -> tuple[float, float, float]:
+        """r_TD, eq. (6)."""
+        cb2 = math.cos(self.beta2)
+        return (cb2 * math.sin(self.beta1), -cb2 * math.cos(self.beta1), math.sin(self.beta2))
+
+    @property
+    def conservative(self) -> bool:
+        """All legs passive: the reduced map (eq. 9) on (δ1, δ2) at v = 1 applies."""
+        return all(isinstance(leg.rest_length, Passive) for leg in self.legs)
+
+    @property
+    def mirror_symmetric(self) -> bool:
+        """Invariant under x → −x (β1 = 0 and the feet map onto each other with their laws),
+        so sagittal gaits exist and their eigenvalues split into in-plane and out-of-plane."""
+        if self.beta1 != 0.0:
+            return False
+        pool = list(self.legs)
+        for leg in self.legs:
+            mirror = Leg((-leg.foot[0], leg.foot[1], 0.0), leg.stiffness, leg.rest_length)
+            match = next((j for j, other in enumerate(pool) if other == mirror), None)
+            if match is None:
+                return False
+            pool.pop(match)
+        return True
+
+    def with_(self, **changes) -> Model:
+        """A copy with some fields changed (validated again)."""
+        return replace(self, **changes)

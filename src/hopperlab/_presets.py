@@ -1,0 +1,57 @@
+"""The paper's four hoppers (paper §III, SPEC §2), as functions returning a Model."""
+
+from __future__ import annotations
+
+import math
+
+from ._model import Leg, Model
+
+PRESET_DEFAULTS = dict(k=10.0, g=0.4, beta1=0.0, beta2=2.0 * math.pi / 5.0, stance_gravity=False)
+
+
+def slip3d(**params) -> Model:
+    """One leg, foot at the virtual foot, stiffness k."""
+    return Model(legs=(Leg(),), name="slip3d", **{**PRESET_DEFAULTS, **params})
+
+
+def kangaroo(D: float = 0.35, stiffness: float = 1.15, **params) -> Model:
+    """Two splayed legs, feet (±D, 0, 0), total stiffness 1.15 k (paper §III-B)."""
+    if not (math.isfinite(D) and D >= 0):
+        raise ValueError(f"kangaroo D = {D!r} must be a finite foot offset ≥ 0")
+    legs = (Leg((D, 0.0, 0.0), stiffness / 2), Leg((-D, 0.0, 0.0), stiffness / 2))
+    return Model(legs=legs, name="kangaroo", **{**PRESET_DEFAULTS, **params})
+
+
+def rhex(kappa_h: float = 10.0, **params) -> Model:
+    """Three aligned legs at the virtual foot, stiffness k/3 each, lateral hip spring κ_h."""
+    legs = tuple(Leg((0.0, 0.0, 0.0), 1.0 / 3.0) for _ in range(3))
+    return Model(legs=legs, kappa_h=kappa_h, name="rhex", **{**PRESET_DEFAULTS, **params})
+
+
+def roach(branch: str = "upper", **params) -> Model:
+    """Three legs in a tripod whose rest lengths l_i(t) retrace the sagittal 3D-SLIP gait of
+    the same k, g, β on ``branch`` (paper §III-C; the paper uses the upper one)."""
+    from ._gait import find_gait
+    from ._roach import tripod_legs
+    from ._stride import StrideMap
+
+    target = find_gait(slip3d(**params), branch=branch)
+    legs = tripod_legs(StrideMap(target.model), target.x)
+    return Model(legs=legs, name="roach", design_delta2=target.delta2,
+                 **{**PRESET_DEFAULTS, **params})
+
+
+PRESETS = {"slip3d": slip3d, "kangaroo": kangaroo, "rhex": rhex, "roach": roach}
+
+
+def preset(name: str, **overrides) -> Model:
+    """The preset ``name`` (slip3d, kangaroo, rhex, roach) with fields overridden, e.g.
+    ``preset("kangaroo", k=12, D=0.3)``."""
+    try:
+        build = PRESETS[name]
+    except KeyError:
+        raise ValueError(f"unknown model {name!r}: presets are {', '.join(PRESETS)}") from None
+    try:
+        return build(**overrides)
+    except TypeError as e:
+        raise ValueError(f"preset {name!r}: {e}") from None

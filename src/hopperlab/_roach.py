@@ -1,0 +1,57 @@
+"""Rest-length laws that make a multi-legged hopper retrace a target gait (eqs. 10–12).
+
+Along the target stance trajectory r(t), choose l(t) so that the legs together push with the
+target's net force f_d(t) = k (1/|r| − 1) r: with A = [q_i/ζ_i] (eq. 11) and leg stiffness
+k·s_i, solve A diag(k s_i) l = f_d + Σ k s_i q_i (eqs. 10, 12; with s_i = 1/N this is
+A l = (N/k) f_d + Σ q_i as in SPEC §2).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ._model import Leg, Prescribed
+from ._stride import StrideMap
+
+
+def rest_length_laws(target_map: StrideMap, x_target, feet, stiffness) -> tuple[Prescribed, ...]:
+    """Prescribed laws l_i(t) for legs with ``feet`` and stiffness shares along the stance of
+    ``target_map`` (a one-leg hopper, foot at the origin) from ``x_target``."""
+    stride = target_map.evaluate(x_target)
+    duration = stride.stance_time
+    k = target_map.model.k
+    feet = np.asarray(feet, dtype=float)
+    kleg = k * np.asarray(stiffness, dtype=float)
+
+    def laws_at(t):
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        order = np.argsort(t)
+        r = np.empty((t.size, 3))
+        r[order] = target_map.stance_trajectory(x_target, t[order])[:, :3]
+        out = np.empty((t.size, len(feet)))
+        for n, rn in enumerate(r):
+            q = rn - feet  # (N, 3)
+            zeta = np.linalg.norm(q, axis=1)
+            f_d = k * (1.0 / np.linalg.norm(rn) - 1.0) * rn
+            A = (q / zeta[:, None]).T * kleg  # columns k s_i q_i/ζ_i
+            out[n] = np.linalg.solve(A, f_d + (kleg[:, None] * q).sum(axis=0))
+        return out
+
+    return tuple(Prescribed.fit(lambda t, i=i: laws_at(t)[:, i], duration) for i in range(len(feet)))
+
+
+def midstance_height(target_map: StrideMap, x_target) -> float:
+    """z_m: the target's height at half its stance time."""
+    t_half = 0.5 * target_map.evaluate(x_target).stance_time
+    return float(target_map.stance_trajectory(x_target, [t_half])[0, 2])
+
+
+def tripod_legs(target_map: StrideMap, x_target) -> tuple[Leg, ...]:
+    """The roach's three legs (paper §III-C): feet z_m(−1/2, √3/2, 0), z_m(1, 0, 0),
+    z_m(−1/2, −√3/2, 0), stiffness k/3 each, laws retracing the target."""
+    z_m = midstance_height(target_map, x_target)
+    s3 = np.sqrt(3.0) / 2.0
+    feet = z_m * np.array([[-0.5, s3, 0.0], [1.0, 0.0, 0.0], [-0.5, -s3, 0.0]])
+    shares = np.full(3, 1.0 / 3.0)
+    laws = rest_length_laws(target_map, x_target, feet, shares)
+    return tuple(Leg(tuple(f), s, law) for f, s, law in zip(feet, shares, laws))

@@ -1,0 +1,280 @@
+"""The stride map P, touchdown to touchdown (eqs. 8, 9), with its exact Jacobian.
+
+P = flight ∘ stance ∘ touchdown. The Jacobian is the product of the closed-form derivative
+of the touchdown state, the stance's fundamental matrix Φ corrected by the saltation term
+at the liftoff surface, and the closed-form derivative of flight. Where several legs reach
+their rest lengths at once (SPEC §4) the map is only piecewise smooth and every piece's
+Jacobian is returned.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+from . import _stance as st
+from ._flight import flight, touchdown_state
+from ._model import Model, Passive
+
+DEFAULT_RTOL = 1e-12
+DEFAULT_ATOL = 1e-12
+DEFAULT_TIME_CAP = 50.0
+SIMULTANEOUS = 1e-9  # legs reaching rest length within this time of each other lift "at once"
+
+FAILURES = {
+    st.GROUND: "the mass reached the ground during stance",
+    st.TIME_CAP: "no leg unloaded before the stance time cap",
+    st.NO_LOAD: "a leg is extending at touchdown and never loads",
+    st.STEP_UNDERFLOW: "the stance integrator's step size fell below rounding",
+    st.NONFINITE: "the stance state became non-finite",
+    st.NO_TOUCHDOWN: "the flight never comes back down to touchdown height",
+}
+REASONS = {
+    st.GROUND: "ground", st.TIME_CAP: "time_cap", st.NO_LOAD: "no_load",
+    st.STEP_UNDERFLOW: "step_underflow", st.NONFINITE: "nonfinite", st.NO_TOUCHDOWN: "no_touchdown",
+}
+
+
+class StrideFailure(RuntimeError):
+    """A stride that does not reach the next touchdown; ``reason`` is a short code."""
+
+    def __init__(self, reason: str, message: str, x=None):
+        super().__init__(message)
+        self.reason = reason
+        self.x = None if x is None else np.array(x, dtype=float)
+
+
+@dataclass(frozen=True)
+class CompiledModel:
+    """The arrays the compiled kernels read (see ``_stance``)."""
+
+    feet: np.ndarray
+    kleg: np.ndarray
+    law_T: np.ndarray
+    cheb: np.ndarray
+    chebd: np.ndarray
+    breaks: np.ndarray
+    kappa_h: float
+    g_stance: float
+    g: float
+    beta1: float
+    beta2: float
+    rule: int
+
+
+def compile_model(model: Model) -> CompiledModel:
+    from numpy.polynomial import chebyshev
+
+    n = len(model.legs)
+    width = max([1] + [len(leg.rest_length.coefficients) for leg in model.legs
+                       if not isinstance(leg.rest_length, Passive)])
+    cheb = np.zeros((n, width))
+    chebd = np.zeros((n, width))
+    law_T = -np.ones(n)
+    for i, leg in enumerate(model.legs):
+        law = leg.rest_length
+        if not isinstance(law, Passive):
+            c = np.asarray(law.coefficients)
+            cheb[i, : len(c)] = c
+            d = chebyshev.chebder(c) if len(c) > 1 else np.zeros(1)
+            chebd[i, : len(d)] = d
+            law_T[i] = law.duration
+    return CompiledModel(
+        feet=np.array([leg.foot for leg in model.legs], dtype=float),
+        kleg=np.array([model.k * leg.stiffness for leg in model.legs]),
+        law_T=law_T, cheb=cheb, chebd=chebd,
+        breaks=np.unique(law_T[law_T > 0]),
+        kappa_h=model.kappa_h,
+        g_stance=model.g if model.stance_gravity else 0.0,
+        g=model.g, beta1=model.beta1, beta2=model.beta2,
+        rule=st.RULE_FIRST if model.liftoff == "first" else st.RULE_EACH,
+    )
+
+
+@njit(cache=True)
+def stride_kernel(x, want_jac, feet, kleg, law_T, cheb, chebd, breaks, kappa_h, g_stance, g,
+                  beta1, beta2, rule, rtol, atol, t_cap, t_eval, y_eval,
+                  x_next, y_lo, jac, piece_leg, piece_side):
+    """One stride from x = (v, δ1, δ2). Returns (status, stance time, flight time, leg that
+    ended stance, number of Jacobian pieces, number of t_eval outputs filled).
+
+    Piece p is leg ``piece_leg[p]`` ending stance, on ``piece_side[p]`` (−1 before, +1 after)
+    of a prescribed law's end time when liftoff coincides with it (0 otherwise)."""
+    n = feet.shape[0]
+    y0 = np.zeros(6)
+    dy0 = np.zeros((6, 3))
+    touchdown_state(x, beta1, beta2, y0, dy0)
+    rest = np.zeros(n)
+    for i in range(n):
+        rest[i] = np.sqrt((y0[0] - feet[i, 0]) ** 2 + (y0[1] - feet[i, 1]) ** 2
+                          + (y0[2] - feet[i, 2]) ** 2)
+    nz = 42 if want_jac else 6
+    z_lo = np.zeros(nz)
+    f_lo = np.zeros(nz)
+    roots = np.zeros(n)
+    active = np.zeros(n, dtype=np.bool_)
+    status, t_lo, leg, _, n_eval = st.integrate_stance(
+        y0, want_jac, rest, feet, kleg, law_T, cheb, chebd, kappa_h, g_stance, rule, rtol, atol,
+        t_cap, breaks, t_eval, y_eval, z_lo, f_lo, roots, active)
+    if status != st.OK:
+        return status, t_lo, -1.0, leg, 0, n_eval
+    for j in range(6):
+        y_lo[j] = z_lo[j]
+    dfl = np.zeros((3, 6))
+    t_f = flight(y_lo, g, beta2, x_next, dfl)
+    if t_f < 0.0:
+        return st.NO_TOUCHDOWN, t_lo, -1.0, leg, 0, n_eval
+    if not want_jac:
+        return st.OK, t_lo, t_f, leg, 0, n_eval
+
+    phi = np.zeros((6, 6))
+    for a in range(6):
+        for b in range(6):
+            phi[a, b] = z_lo[6 + a * 6 + b]
+    # does liftoff fall on the end of a prescribed law? then both one-sided pieces
+    on_break = False
+    for b in range(breaks.shape[0]):
+        if abs(t_lo - breaks[b]) <= 1e-9:
+            on_break = True
+    n_pieces = 0
+    grad = np.zeros(6)
+    for j in range(n):
+        if not (active[j] and roots[j] - t_lo <= 1e-9):
+            continue
+        q = y_lo[:3] - feet[j]
+        qn = q / np.sqrt(q[0] ** 2 + q[1] ** 2 + q[2] ** 2)
+        for side in (-1, 1):
+            if side == 1 and not on_break:
+                continue
+            ldot = 0.0
+            if law_T[j] >= 0.0:
+                if abs(t_lo - law_T[j]) <= 1e-9:  # one-sided rate at the law's end
+                    _, ldot = st.rest_length(j, law_T[j], side, law_T, cheb, chebd)
+                else:
+                    _, ldot = st.rest_length(j, t_lo, -1, law_T, cheb, chebd)
+            hdot = qn[0] * y_lo[3] + qn[1] * y_lo[4] + qn[2] * y_lo[5] - ldot
+            # ∂t_lo/∂y0 = −∇h Φ / ḣ  (liftoff surface of leg j)
+            for b in range(6):
+                grad[b] = -(qn[0] * phi[0, b] + qn[1] * phi[1, b] + qn[2] * phi[2, b]) / hdot
+            dylo = phi + np.outer(f_lo[:6], grad)
+            jac[n_pieces] = dfl @ dylo @ dy0
+            piece_leg[n_pieces] = j
+            piece_side[n_pieces] = side if on_break else 0
+            n_pieces += 1
+    return st.OK, t_lo, t_f, leg, n_pieces, n_eval
+
+
+@dataclass(frozen=True)
+class Piece:
+    """One smooth piece of a piecewise-smooth stride map: leg ``leg`` ends stance (on
+    ``side`` −1/+1 of a prescribed law's end when liftoff coincides with it)."""
+
+    leg: int
+    side: int
+    jacobian: np.ndarray
+
+
+@dataclass(frozen=True)
+class Stride:
+    """One evaluated stride."""
+
+    x: np.ndarray  # touchdown state, (δ1, δ2) or (v, δ1, δ2)
+    x_next: np.ndarray  # next touchdown state, same coordinates
+    v_next: float  # speed at the next touchdown
+    stance_time: float
+    flight_time: float
+    liftoff_state: np.ndarray  # (r, ṙ) at liftoff, virtual foot at the origin
+    leg: int  # the leg whose liftoff ended stance
+    pieces: tuple[Piece, ...]  # Jacobians (empty unless asked for)
+
+    @property
+    def jacobian(self) -> np.ndarray:
+        """The Jacobian of the piece this stride took (the leg that ended stance)."""
+        for p in self.pieces:
+            if p.leg == self.leg:
+                return p.jacobian
+        return self.pieces[0].jacobian
+
+
+class StrideMap:
+    """P: touchdown state → next touchdown state, eq. (8) for x = (v, δ1, δ2) or eq. (9) for
+    x = (δ1, δ2) at v = 1 (the input's length decides).
+
+    >>> P = StrideMap(preset("slip3d", k=10))
+    >>> P(np.array([0.0, 0.17]))          # reduced map
+    >>> P.jacobian(np.array([0.0, 0.17]))
+    """
+
+    def __init__(self, model: Model, *, rtol: float = DEFAULT_RTOL, atol: float = DEFAULT_ATOL,
+                 time_cap: float = DEFAULT_TIME_CAP):
+        for name, value in (("rtol", rtol), ("atol", atol), ("time_cap", time_cap)):
+            if not (np.isfinite(value) and value > 0):
+                raise ValueError(f"StrideMap.{name} = {value!r} must be a finite number > 0")
+        if rtol < 1e-15:
+            raise ValueError(f"StrideMap.rtol = {rtol!r} is below rounding: must be ≥ 1e-15")
+        self.model = model
+        self.rtol, self.atol, self.time_cap = float(rtol), float(atol), float(time_cap)
+        self._c = compile_model(model)
+        self.dim = 2 if model.conservative else 3
+
+    def _run(self, x, want_jac, t_eval=None):
+        x = np.asarray(x, dtype=float)
+        if x.shape not in ((2,), (3,)):
+            raise ValueError(f"touchdown state must be (δ1, δ2) or (v, δ1, δ2), got shape {x.shape}")
+        if not np.all(np.isfinite(x)):
+            raise ValueError(f"touchdown state {x.tolist()} is not finite")
+        full = np.array([1.0, x[0], x[1]]) if x.shape == (2,) else x.copy()
+        if full[0] <= 0.0:
+            raise ValueError(f"touchdown speed v = {full[0]!r} must be > 0")
+        if not (-np.pi / 2 < full[2] < np.pi / 2):
+            raise ValueError(f"δ2 = {full[2]!r} must lie in (−π/2, π/2)")
+        c = self._c
+        n = len(c.kleg)
+        t_eval = np.zeros(0) if t_eval is None else np.ascontiguousarray(t_eval, dtype=float)
+        y_eval = np.zeros((len(t_eval), 6))
+        x_next = np.zeros(3)
+        y_lo = np.zeros(6)
+        jac = np.zeros((2 * n, 3, 3))
+        piece_leg = np.zeros(2 * n, dtype=np.int64)
+        piece_side = np.zeros(2 * n, dtype=np.int64)
+        status, t_lo, t_f, leg, n_pieces, n_eval = stride_kernel(
+            full, want_jac, c.feet, c.kleg, c.law_T, c.cheb, c.chebd, c.breaks, c.kappa_h,
+            c.g_stance, c.g, c.beta1, c.beta2, c.rule, self.rtol, self.atol, self.time_cap,
+            t_eval, y_eval, x_next, y_lo, jac, piece_leg, piece_side)
+        if status != st.OK:
+            where = f" (leg {leg})" if status == st.NO_LOAD and leg >= 0 else ""
+            raise StrideFailure(REASONS[status], f"stride from {x.tolist()} failed: "
+                                f"{FAILURES[status]}{where} at t = {t_lo:.6g}", x)
+        sl = slice(1, 3) if x.shape == (2,) else slice(0, 3)
+        pieces = []
+        for p in range(n_pieces):
+            J = jac[p][sl, sl].copy()
+            # legs on one liftoff surface (same foot and law) give one piece
+            if not any(np.allclose(J, q.jacobian, rtol=1e-12, atol=1e-12) for q in pieces):
+                pieces.append(Piece(int(piece_leg[p]), int(piece_side[p]), J))
+        stride = Stride(x=x.copy(), x_next=x_next[sl].copy(), v_next=float(x_next[0]),
+                        stance_time=float(t_lo), flight_time=float(t_f), liftoff_state=y_lo,
+                        leg=int(leg), pieces=tuple(pieces))
+        return stride, y_eval[:n_eval]
+
+    def evaluate(self, x, *, jacobian: bool = False) -> Stride:
+        """The stride from ``x`` with its stance time, liftoff state, the leg that ended
+        stance and, if asked, the Jacobian of every smooth piece."""
+        return self._run(x, jacobian)[0]
+
+    def __call__(self, x) -> np.ndarray:
+        return self._run(x, False)[0].x_next
+
+    def jacobian(self, x) -> np.ndarray:
+        """∂P/∂x of the piece the stride takes; :meth:`pieces` gives every piece."""
+        return self._run(x, True)[0].jacobian
+
+    def pieces(self, x) -> tuple[Piece, ...]:
+        return self._run(x, True)[0].pieces
+
+    def stance_trajectory(self, x, t) -> np.ndarray:
+        """Stance states (r, ṙ) at times ``t`` since touchdown (sorted; times after liftoff
+        are dropped), from the integrator's dense output."""
+        return self._run(x, False, t_eval=t)[1]
