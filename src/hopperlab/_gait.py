@@ -115,8 +115,9 @@ def _sagittal(model: Model, d2: float, dim: int) -> np.ndarray:
     return np.array([0.0, d2]) if dim == 2 else np.array([1.0, 0.0, d2])
 
 
-def sagittal_roots(P: StrideMap, n_scan: int = 64) -> list[float]:
-    """All δ2 in (0, β2) where the sagittal stride returns δ2 (δ1 = 0, v = 1), ascending."""
+def sagittal_roots(P: StrideMap, n_scan: int = 64) -> tuple[list[float], float]:
+    """All δ2 in (0, β2) where the sagittal stride returns δ2 (δ1 = 0, v = 1), ascending,
+    and the smallest |δ2' − δ2| seen on the scan."""
     beta2 = P.model.beta2
 
     def residual(d2):
@@ -136,7 +137,8 @@ def sagittal_roots(P: StrideMap, n_scan: int = 64) -> list[float]:
                 roots.append(brentq(residual, a, b, xtol=1e-14, rtol=1e-15))
             except (StrideFailure, ValueError):
                 pass
-    return roots
+    finite = [abs(v) for v in values if np.isfinite(v)]
+    return roots, (min(finite) if finite else float("nan"))
 
 
 def _newton(P: StrideMap, x: np.ndarray, max_iter: int = 40) -> tuple[np.ndarray, Stride, float]:
@@ -209,12 +211,13 @@ def find_gait(model: Model, *, branch: str | None = None, delta2: float | None =
     else:
         if branch not in BRANCHES:
             raise ValueError(f"branch = {branch!r} must be one of {BRANCHES}")
-        roots = sagittal_roots(P)
+        roots, closest = sagittal_roots(P)
         if not roots:
             raise GaitNotFound(
                 f"no sagittal gait of {model.name} at k = {model.k:g}, g = {model.g:g}, "
                 f"beta2 = {model.beta2:g}: the stride never returns δ2 for δ2 in (0, β2) "
-                "(above the fold, or every stride fails)")
+                f"(smallest residual |δ2' − δ2| = {closest:.3g}; above the fold, or every "
+                "stride fails)", closest)
         x0 = _sagittal(model, roots[0] if branch == "lower" else roots[-1], dim)
     x, s, norm = _newton(P, x0)
     i_delta1 = dim - 2

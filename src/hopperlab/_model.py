@@ -117,6 +117,8 @@ class Model:
     - ``stance_gravity``: include −g e_z in stance (the paper's figures leave it out).
     - ``liftoff``: ``"first"`` (eq. 5, stance ends when any leg reaches its rest length) or
       ``"each"`` (each leg leaves on its own; flight starts when the last has left).
+    - Feet stand on the ground (z = 0) and the mass touches down at height sin β2 > 0, so no
+      leg can start with zero length.
     - ``name``: a label; ``design_delta2``: the touchdown angle δ2 of the gait the model was
       designed around (prescribed rest lengths), used as the default guess for gaits.
     """
@@ -160,14 +162,6 @@ class Model:
             object.__setattr__(self, "design_delta2", _finite(
                 "Model", "design_delta2", self.design_delta2, -math.pi / 2, math.pi / 2,
                 open_low=True, open_high=True, allowed="an angle in (−π/2, π/2) rad or None"))
-        r0 = self.touchdown_position
-        for i, leg in enumerate(legs):
-            length = math.dist(r0, leg.foot)
-            if length < 1e-9:
-                raise ValueError(
-                    f"Model.legs[{i}].foot = {leg.foot!r} puts the foot at the mass at touchdown "
-                    f"(leg length {length:g}): feet must lie away from r_TD = {tuple(round(c, 6) for c in r0)}")
-
     @property
     def touchdown_position(self) -> tuple[float, float, float]:
         """r_TD, eq. (6)."""

@@ -1,0 +1,53 @@
+"""The command line: tables, one JSON object, exit status 2 with one line on bad input."""
+
+import json
+
+import pytest
+
+from hopperlab._cli import main
+
+KEYS = {"model", "k", "g", "beta2", "branch", "v", "delta1", "delta2", "eigenvalues",
+        "spectral_radius", "stable", "pieces"}
+
+
+@pytest.mark.parametrize("model", ["slip3d", "kangaroo", "rhex", "roach"])
+@pytest.mark.parametrize("branch", ["lower", "upper"])
+def test_gait_json_for_every_preset_and_branch(capsys, model, branch):
+    assert main(["gait", model, "--k", "10", "--branch", branch, "--json"]) == 0
+    out = capsys.readouterr().out
+    obj = json.loads(out)
+    assert set(obj) == KEYS and obj["model"] == model and obj["branch"] == branch
+    assert all(len(z) == 2 for z in obj["eigenvalues"])
+    assert obj["spectral_radius"] == max(p["spectral_radius"] for p in obj["pieces"])
+    expected_stable = {("kangaroo", "lower"), ("rhex", "lower"), ("roach", "upper")}
+    assert obj["stable"] == ((model, branch) in expected_stable)
+
+
+def test_gait_table(capsys):
+    assert main(["gait", "kangaroo", "--k", "10", "--g", "0.4", "--beta2", "1.2566370614359172"]) == 0
+    out = capsys.readouterr().out
+    assert "out-of-plane" in out and "STABLE" in out
+
+
+def test_stance_gravity_option(capsys):
+    assert main(["gait", "slip3d", "--k", "10", "--stance-gravity", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["delta2"] > 0.5
+
+
+@pytest.mark.parametrize("argv", [
+    ["gait", "spider", "--k", "10"], ["gait", "slip3d"], ["gait", "slip3d", "--k", "-2"],
+    ["gait", "slip3d", "--k", "nan"], ["gait", "slip3d", "--k", "60", "--branch", "upper"],
+    ["gait", "slip3d", "--k", "10", "--beta2", "2"], ["gait", "slip3d", "--k", "10", "--branch", "x"],
+    [],
+])
+def test_bad_input_exits_2_with_one_line(capsys, argv):
+    assert main(argv) == 2
+    cap = capsys.readouterr()
+    assert cap.out == "" and len(cap.err.strip().splitlines()) == 1
+    assert "Traceback" not in cap.err
+
+
+def test_paper_writes_the_gait_table(tmp_path, capsys):
+    assert main(["paper", "--out", str(tmp_path)]) == 0
+    rows = json.loads((tmp_path / "gaits.json").read_text())
+    assert len(rows) == 8 and {r["model"] for r in rows} == {"slip3d", "kangaroo", "rhex", "roach"}
