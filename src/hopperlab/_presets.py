@@ -28,14 +28,19 @@ def rhex(kappa_h: float = 10.0, **params) -> Model:
     return Model(legs=legs, kappa_h=kappa_h, name="rhex", **{**PRESET_DEFAULTS, **params})
 
 
-def roach(branch: str = "upper", **params) -> Model:
+def roach(branch: str = "upper", target_delta2: float | None = None, **params) -> Model:
     """Three legs in a tripod whose rest lengths l_i(t) retrace the sagittal 3D-SLIP gait of
-    the same k, g, β on ``branch`` (paper §III-C; the paper uses the upper one)."""
+    the same k, g, β on ``branch`` (paper §III-C; the paper uses the upper one), or the one
+    nearest ``target_delta2`` when given."""
     from ._gait import find_gait
     from ._roach import tripod_legs
     from ._stride import StrideMap
 
-    target = find_gait(slip3d(**params), branch=branch)
+    slip = slip3d(**params)
+    if target_delta2 is None:
+        target = find_gait(slip, branch=branch)
+    else:
+        target = find_gait(slip, delta2=target_delta2)
     legs = tripod_legs(StrideMap(target.model), target.x)
     return Model(legs=legs, name="roach", design_delta2=target.delta2,
                  **{**PRESET_DEFAULTS, **params})

@@ -9,6 +9,7 @@ A l = (N/k) f_d + Σ q_i as in SPEC §2).
 from __future__ import annotations
 
 import numpy as np
+from numpy.polynomial import chebyshev
 
 from ._model import Leg, Prescribed
 from ._stride import StrideMap
@@ -24,20 +25,34 @@ def rest_length_laws(target_map: StrideMap, x_target, feet, stiffness) -> tuple[
     kleg = k * np.asarray(stiffness, dtype=float)
 
     def laws_at(t):
-        t = np.atleast_1d(np.asarray(t, dtype=float))
-        order = np.argsort(t)
-        r = np.empty((t.size, 3))
-        r[order] = target_map.stance_trajectory(x_target, t[order])[:, :3]
-        out = np.empty((t.size, len(feet)))
-        for n, rn in enumerate(r):
-            q = rn - feet  # (N, 3)
-            zeta = np.linalg.norm(q, axis=1)
-            f_d = k * (1.0 / np.linalg.norm(rn) - 1.0) * rn
-            A = (q / zeta[:, None]).T * kleg  # columns k s_i q_i/ζ_i
-            out[n] = np.linalg.solve(A, f_d + (kleg[:, None] * q).sum(axis=0))
-        return out
+        """l(t) for every leg at the sorted times t: (len(t), N)."""
+        r = target_map.stance_trajectory(x_target, t)[:, :3]
+        q = r[:, None, :] - feet[None, :, :]  # (n, N, 3)
+        zeta = np.linalg.norm(q, axis=2)
+        f_d = k * (1.0 / np.linalg.norm(r, axis=1) - 1.0)[:, None] * r
+        A = np.transpose(q / zeta[..., None], (0, 2, 1)) * kleg  # columns k s_i q_i/ζ_i
+        rhs = f_d + np.einsum("i,nij->nj", kleg, q)
+        return np.linalg.solve(A, rhs[..., None])[..., 0]
 
-    return tuple(Prescribed.fit(lambda t, i=i: laws_at(t)[:, i], duration) for i in range(len(feet)))
+    return tuple(Prescribed(tuple(c), duration) for c in chebyshev_fit(laws_at, duration).T)
+
+
+def chebyshev_fit(fun, duration, tol=1e-12, max_degree=256) -> np.ndarray:
+    """Chebyshev coefficients (deg+1, L) of the columns of ``fun(t)`` on [0, duration],
+    interpolated at first-kind points; the degree doubles until the trailing coefficients
+    fall below ``tol`` relative to the largest (the samples carry the integrator's error,
+    about 1e-13 relative, so a smaller ``tol`` only fits noise)."""
+    deg = 32
+    while True:
+        nodes = chebyshev.chebpts1(deg + 1)
+        values = fun(0.5 * duration * (nodes + 1.0))
+        c = chebyshev.chebfit(nodes, values, deg)
+        scale = np.max(np.abs(c))
+        if np.max(np.abs(c[-4:])) <= tol * scale or deg >= max_degree:
+            break
+        deg *= 2
+    last = np.nonzero(np.max(np.abs(c), axis=1) > tol * scale)[0].max()
+    return c[: last + 1]
 
 
 def midstance_height(target_map: StrideMap, x_target) -> float:

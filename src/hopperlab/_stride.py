@@ -21,7 +21,7 @@ from ._model import Model, Passive
 DEFAULT_RTOL = 1e-12
 DEFAULT_ATOL = 1e-12
 DEFAULT_TIME_CAP = 50.0
-SIMULTANEOUS = 1e-9  # legs reaching rest length within this time of each other lift "at once"
+SIMULTANEOUS = 1e-9  # legs within this of their rest length at liftoff lift "at once"
 
 FAILURES = {
     st.GROUND: "the mass reached the ground during stance",
@@ -136,25 +136,31 @@ def stride_kernel(x, want_jac, feet, kleg, law_T, cheb, chebd, breaks, kappa_h, 
     # does liftoff fall on the end of a prescribed law? then both one-sided pieces
     on_break = False
     for b in range(breaks.shape[0]):
-        if abs(t_lo - breaks[b]) <= 1e-9:
+        if abs(t_lo - breaks[b]) <= SIMULTANEOUS:
             on_break = True
     n_pieces = 0
     grad = np.zeros(6)
     for j in range(n):
-        if not (active[j] and roots[j] - t_lo <= 1e-9):
+        if not active[j]:
             continue
+        # legs at their rest length and extending at liftoff lift "at once" with it
         q = y_lo[:3] - feet[j]
         qn = q / np.sqrt(q[0] ** 2 + q[1] ** 2 + q[2] ** 2)
+        h_j = st._event_value(j, t_lo, y_lo, -1, rest, feet, law_T, cheb, chebd)
+        if j != leg and abs(h_j) > SIMULTANEOUS:
+            continue
         for side in (-1, 1):
             if side == 1 and not on_break:
                 continue
             ldot = 0.0
             if law_T[j] >= 0.0:
-                if abs(t_lo - law_T[j]) <= 1e-9:  # one-sided rate at the law's end
+                if abs(t_lo - law_T[j]) <= SIMULTANEOUS:  # one-sided rate at the law's end
                     _, ldot = st.rest_length(j, law_T[j], side, law_T, cheb, chebd)
                 else:
                     _, ldot = st.rest_length(j, t_lo, -1, law_T, cheb, chebd)
             hdot = qn[0] * y_lo[3] + qn[1] * y_lo[4] + qn[2] * y_lo[5] - ldot
+            if hdot <= 0.0:
+                continue
             # ∂t_lo/∂y0 = −∇h Φ / ḣ  (liftoff surface of leg j)
             for b in range(6):
                 grad[b] = -(qn[0] * phi[0, b] + qn[1] * phi[1, b] + qn[2] * phi[2, b]) / hdot
