@@ -47,7 +47,15 @@ def test_bad_input_exits_2_with_one_line(capsys, argv):
     assert "Traceback" not in cap.err
 
 
-def test_paper_writes_the_gait_table(tmp_path, capsys):
+def test_paper_writes_figures_data_and_summary(tmp_path, capsys):
     assert main(["paper", "--out", str(tmp_path)]) == 0
     rows = json.loads((tmp_path / "gaits.json").read_text())
     assert len(rows) == 8 and {r["model"] for r in rows} == {"slip3d", "kangaroo", "rhex", "roach"}
+    for name in ("fig3.png", "fig3.svg", "fig4.png", "fig4.svg", "fig3a_paths.csv", "summary.md",
+                 "branch_slip3d.csv", "branch_kangaroo.csv", "branch_rhex.csv", "branch_roach.csv"):
+        assert (tmp_path / name).stat().st_size > 0, name
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    status = [c["status"] for c in summary["conclusions"]]
+    assert status[:3] == ["reproduced"] * 3 and status[4] == "reproduced"
+    assert not list(tmp_path.glob(".*"))  # no temporary files left behind
+    assert "[6/6]" in capsys.readouterr().err

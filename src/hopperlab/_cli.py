@@ -17,6 +17,8 @@ from ._presets import PRESETS, preset
 from ._report import gait_record, gait_table, gait_text
 from ._stride import StrideFailure
 
+CONTINUABLE = ("k", "g", "beta2", "beta1", "kappa_h", "D")
+
 
 class UsageError(Exception):
     pass
@@ -79,7 +81,7 @@ def _gait(args) -> int:
     return 0
 
 
-def paper_gaits(k: float = 10.0, progress=None):
+def paper_gaits(k: float = 10.0, progress=None) -> list:
     """The sagittal gaits of the four presets on both branches at ``k``."""
     gaits = []
     for name in PRESETS:
@@ -90,16 +92,42 @@ def paper_gaits(k: float = 10.0, progress=None):
     return gaits
 
 
+def _progress(msg):
+    print(f"  ... {msg}", file=sys.stderr, flush=True)
+
+
+def _branch(args) -> int:
+    from ._branch_csv import branch_csv
+    from ._continuation import follow
+
+    fixed = {key: val for key, val in (("k", args.k), ("g", args.g), ("beta2", args.beta2))
+             if val is not None and key != args.param}
+    if args.stance_gravity:
+        fixed["stance_gravity"] = True
+    branch = follow(args.model, args.param, args.p_from, args.p_to, branch=args.branch,
+                    start=args.start, fixed=fixed, progress=None if args.json else _progress)
+    text = branch_csv(branch)
+    if args.out:
+        write_atomic(Path(args.out), text)
+    if args.json:
+        from ._paper import hopper_summary
+        print(json.dumps(hopper_summary(branch)))
+    else:
+        if not args.out:
+            print(text, end="")
+        else:
+            print(f"{len(branch)} points, {len(branch.special)} special points -> {args.out}")
+            for sp in branch.special:
+                print(f"  {sp.kind:<5} {sp.block:<13} {args.param} = {sp.p:.10f}  "
+                      f"delta2 = {sp.x[-1]:.6f}  lambda = {sp.eigenvalue.real:+.6f}"
+                      f"{sp.eigenvalue.imag:+.6f}i")
+    return 0
+
+
 def _paper(args) -> int:
-    out = Path(args.out)
+    from ._paper import run_paper
 
-    def progress(msg):
-        print(f"  ... {msg}", file=sys.stderr, flush=True)
-
-    gaits = paper_gaits(args.k, progress)
-    print(gait_table(gaits))
-    write_atomic(out / "gaits.json", json.dumps([gait_record(g) for g in gaits], indent=2) + "\n")
-    print(f"wrote {out / 'gaits.json'}")
+    run_paper(Path(args.out), progress=_progress)
     return 0
 
 
@@ -117,9 +145,25 @@ def make_parser() -> argparse.ArgumentParser:
     g.add_argument("--stance-gravity", action="store_true", help="gravity during stance too")
     g.add_argument("--json", action="store_true", help="one JSON object on stdout")
     g.set_defaults(run=_gait)
-    pp = sub.add_parser("paper", help="reproduce the paper's results")
+    b = sub.add_parser("branch", help="a branch of gaits by continuation in one parameter")
+    b.add_argument("model", choices=list(PRESETS), metavar="MODEL",
+                   help=f"one of {', '.join(PRESETS)}")
+    b.add_argument("--param", required=True, choices=CONTINUABLE,
+                   help=f"the parameter to vary: {', '.join(CONTINUABLE)}")
+    b.add_argument("--from", dest="p_from", type=_finite_float, required=True)
+    b.add_argument("--to", dest="p_to", type=_finite_float, required=True)
+    b.add_argument("--start", type=_finite_float, help="where to start (default --from)")
+    b.add_argument("--branch", choices=BRANCHES, default="lower",
+                   help="the gait to start from (default lower)")
+    b.add_argument("--k", type=_finite_float, help="leg stiffness when not the parameter")
+    b.add_argument("--g", type=_finite_float, help="gravity when not the parameter")
+    b.add_argument("--beta2", type=_finite_float, help="touchdown angle when not the parameter")
+    b.add_argument("--stance-gravity", action="store_true", help="gravity during stance too")
+    b.add_argument("--out", help="write the branch as CSV here")
+    b.add_argument("--json", action="store_true", help="one JSON summary object on stdout")
+    b.set_defaults(run=_branch)
+    pp = sub.add_parser("paper", help="reproduce the paper's Figures 3 and 4 and its conclusions")
     pp.add_argument("--out", default="out/paper", help="output folder (default out/paper)")
-    pp.add_argument("--k", type=_finite_float, default=10.0, help=argparse.SUPPRESS)
     pp.set_defaults(run=_paper)
     return p
 

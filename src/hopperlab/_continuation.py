@@ -59,14 +59,15 @@ class Problem:
 
 
 def _stability_of(problem: Problem):
-    """The default stability evaluator: the pieces of the stride map itself at u."""
+    """The default stability evaluator: at u, the fixed point and the pieces of the stride
+    map there, keyed by (leg, side)."""
     i_delta1 = problem.x_fixed.size - 2
 
     def pieces(u):
         x = problem.embed(u[:-1])
         s = problem.stride_map(float(u[-1])).evaluate(x, jacobian=True)
-        return {(q.leg, q.side): PieceStability.of(q.leg, q.side, q.jacobian, i_delta1)
-                for q in s.pieces}
+        return x, {(q.leg, q.side): PieceStability.of(q.leg, q.side, q.jacobian, i_delta1)
+                   for q in s.pieces}
 
     return pieces
 
@@ -135,12 +136,16 @@ class Branch:
 
     @property
     def piece_radius(self) -> np.ndarray:
-        return np.max(np.abs(self.eigenvalues), axis=2)
+        """(n, P) spectral radius of each piece; NaN where that piece does not exist."""
+        a = np.abs(self.eigenvalues)
+        return np.where(np.all(np.isnan(a), axis=2), np.nan,
+                        np.max(np.where(np.isnan(a), -np.inf, a), axis=2))
 
     @property
     def rho(self) -> np.ndarray:
-        """Spectral radius of the least stable piece, per row."""
-        return np.max(self.piece_radius, axis=1)
+        """Spectral radius of the least stable piece that exists, per row."""
+        r = self.piece_radius
+        return np.max(np.where(np.isnan(r), -np.inf, r), axis=1)
 
     @property
     def stable(self) -> np.ndarray:
@@ -236,7 +241,8 @@ def analyse(name: str, param: str, problem: Problem, points: list[np.ndarray],
             progress: Callable[[str], None] | None = None) -> Branch:
     """Eigenvalues of every piece at every point, and the special points between them."""
     stability = stability or _stability_of(problem)
-    rows = [stability(u) for u in points]
+    evaluated = [stability(u) for u in points]
+    rows = [r for _, r in evaluated]
     keys = tuple(sorted({k for r in rows for k in r}))
     n, P = len(points), len(keys)
     m = max(ps.eigenvalues.size for r in rows for ps in r.values())
@@ -274,7 +280,7 @@ def analyse(name: str, param: str, problem: Problem, points: list[np.ndarray],
     segment = np.zeros(n, dtype=int)
     for i in range(1, n):
         segment[i] = segment[i - 1] + (1 if i >= 2 and dp[i - 1] * dp[i - 2] < 0 else 0)
-    xs = np.array([problem.embed(u[:-1]) for u in points])
+    xs = np.array([x for x, _ in evaluated])
     return Branch(name, param, p, xs, segment, keys, ev, inp, out, tuple(special))
 
 
@@ -296,7 +302,7 @@ def _locate(problem, stability, ua, ub, fa, fb, key, tf, row):
     kind, block = tf.split(" ", 1)
 
     def psi(u):
-        pieces = stability(u)
+        _, pieces = stability(u)
         if key not in pieces:
             raise ValueError(f"piece {key} does not exist at {u}")
         return test_functions(pieces[key])[tf]
@@ -317,7 +323,8 @@ def _locate(problem, stability, ua, ub, fa, fb, key, tf, row):
     if not ok or not (lo - span <= u[-1] <= hi + span):
         return None
     F, _, _, _ = problem.residual(u, jacobian=False)
-    ps = stability(u).get(key)
+    x, pieces = stability(u)
+    ps = pieces.get(key)
     if ps is None:
         return None
     if kind == "torus":
@@ -333,7 +340,7 @@ def _locate(problem, stability, ua, ub, fa, fb, key, tf, row):
         lam_c = min(pool, key=lambda z: abs(z - target))
         if kind == "+1" and block == "in-plane":
             kind = "fold"
-    return SpecialPoint(kind, block, (key,), float(u[-1]), problem.embed(u[:-1]), complex(lam_c),
+    return SpecialPoint(kind, block, (key,), float(u[-1]), x, complex(lam_c),
                         row, float(np.max(np.abs(F))))
 
 
@@ -378,5 +385,5 @@ def follow(name: str, param: str, p_from: float, p_to: float, *, branch: str = "
             model = preset("roach", **{**fixed, param: float(u[-1])}, target_delta2=float(u[0]))
             P = StrideMap(model)
             g = find_gait(model, guess=[1.0, 0.0, float(u[0])], stride_map=P)
-            return {(q.leg, q.side): q for q in g.pieces}
+            return g.x, {(q.leg, q.side): q for q in g.pieces}
     return analyse(name, param, problem, points, stability, progress)

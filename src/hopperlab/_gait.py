@@ -115,7 +115,7 @@ def _sagittal(model: Model, d2: float, dim: int) -> np.ndarray:
     return np.array([0.0, d2]) if dim == 2 else np.array([1.0, 0.0, d2])
 
 
-def sagittal_roots(P: StrideMap, n_scan: int = 64) -> tuple[list[float], float]:
+def sagittal_roots(P: StrideMap, n_scan: int = 200) -> tuple[list[float], float]:
     """All δ2 in (0, β2) where the sagittal stride returns δ2 (δ1 = 0, v = 1), ascending,
     and the smallest |δ2' − δ2| seen on the scan."""
     beta2 = P.model.beta2

@@ -1,0 +1,323 @@
+"""The paper's results from branch data: stable intervals, special points and verdicts on each
+conclusion of SPEC §5. Everything here is computed from :class:`Branch` objects; nothing is
+written by hand."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ._continuation import Branch, SpecialPoint
+
+HOPPERS = ("slip3d", "kangaroo", "rhex", "roach")
+K_RANGE = (5.0, 14.0)
+
+
+def halves(branch: Branch) -> np.ndarray:
+    """'lower' / 'upper' per row: below or above the δ2 of the branch's fold (by segment when
+    the branch has no fold)."""
+    fold = next((sp for sp in branch.special if sp.kind == "fold"), None)
+    if fold is None:
+        return np.where(branch.segment == 0, "lower", "upper")
+    return np.where(branch.x[:, -1] < fold.x[-1], "lower", "upper")
+
+
+@dataclass(frozen=True)
+class Interval:
+    lo: float
+    hi: float
+    lo_located: bool  # the end is a located special point (else the last stable row)
+    hi_located: bool
+
+    def as_list(self):
+        return [self.lo, self.hi]
+
+
+def stable_intervals(branch: Branch, half: str) -> list[Interval]:
+    """Parameter intervals where every piece is stable on one half; ends snapped to the
+    located crossings (or the fold) between the rows that bound them."""
+    return _intervals(branch, half, branch.stable, lambda sp: _half_of(branch, sp) == half)
+
+
+def _intervals(branch: Branch, half: str, inside, counts) -> list[Interval]:
+    mask = halves(branch) == half
+    idx = np.nonzero(mask)[0]
+    idx = idx[np.argsort(branch.p[idx])]
+    p, st = branch.p[idx], np.asarray(inside)[idx]
+    ends = [sp.p for sp in branch.special if counts(sp)]
+    fold = next((sp.p for sp in branch.special if sp.kind == "fold"), None)
+    span = float(branch.p.max() - branch.p.min())
+
+    def between(a, b):
+        c = [e for e in ends if a - 1e-12 <= e <= b + 1e-12]
+        return min(c, key=lambda e: abs(e - a)) if c else None
+
+    out, i = [], 0
+    while i < len(idx):
+        if not st[i]:
+            i += 1
+            continue
+        j = i
+        while j + 1 < len(idx) and st[j + 1]:
+            j += 1
+        lo = between(p[i - 1], p[i]) if i > 0 else None
+        if j + 1 < len(idx):
+            hi = between(p[j], p[j + 1])
+        else:  # the half ends at the fold, where an eigenvalue is +1
+            hi = fold if fold is not None and abs(fold - p[j]) <= 0.05 * span else None
+        out.append(Interval(float(p[i] if lo is None else lo), float(p[j] if hi is None else hi),
+                            lo is not None, hi is not None))
+        i = j + 1
+    return out
+
+
+def _half_of(branch: Branch, sp: SpecialPoint) -> str:
+    fold = next((f for f in branch.special if f.kind == "fold"), None)
+    if sp.kind == "fold":
+        return "fold"
+    if fold is None:
+        return "lower" if sp.after_row < np.argmax(branch.p) else "upper"
+    return "lower" if sp.x[-1] < fold.x[-1] else "upper"
+
+
+def _on_half(branch: Branch, half: str):
+    mask = halves(branch) == half
+    order = np.argsort(branch.p[mask])
+    return mask, order
+
+
+def _eig(branch: Branch, what: str, half: str):
+    """(p, values) along one half for the first piece: 'in' or 'out' (real parts)."""
+    mask, order = _on_half(branch, half)
+    vals = branch.in_plane[mask, 0, 0] if what == "in" else branch.out_of_plane[mask, 0]
+    return branch.p[mask][order], vals[order].real
+
+
+def _interp(p_ref, v_ref, p):
+    return np.interp(p, p_ref, v_ref, left=np.nan, right=np.nan)
+
+
+def hopper_summary(B: Branch) -> dict:
+    """Stable intervals per half, special points and spectral radii of one branch."""
+    h = halves(B)
+    return {
+        "model": B.model,
+        "param": B.param,
+        "range": [float(B.p.min()), float(B.p.max())],
+        "points": len(B),
+        "stable_intervals": {half: [iv.as_list() for iv in stable_intervals(B, half)]
+                             for half in ("lower", "upper")},
+        "special_points": [{
+            "kind": sp.kind, "block": sp.block, "half": _half_of(B, sp),
+            "pieces": [list(k) for k in sp.pieces], B.param: sp.p, "delta2": float(sp.x[-1]),
+            "eigenvalue": [sp.eigenvalue.real, sp.eigenvalue.imag], "residual": sp.residual}
+            for sp in B.special],
+        "max_spectral_radius": {half: float(np.max(B.rho[h == half]))
+                                for half in ("lower", "upper") if np.any(h == half)},
+        "min_spectral_radius": {half: float(np.min(B.rho[h == half]))
+                                for half in ("lower", "upper") if np.any(h == half)},
+    }
+
+
+def summarise(branches: dict[str, Branch]) -> dict:
+    """Each hopper's summary and the verdicts on the paper's conclusions, from the branches."""
+    return {"hoppers": {name: hopper_summary(B) for name, B in branches.items()},
+            "conclusions": conclusions(branches)}
+
+
+def conclusions(br: dict[str, Branch]) -> list[dict]:
+    slip, kang, rhex, roach = (br[n] for n in HOPPERS)
+    out = []
+
+    # 1. 3D-SLIP unstable everywhere through the out-of-plane eigenvalue; in-plane SLIP-like,
+    #    stable on part of the lower branch
+    min_out = float(np.min(np.abs(slip.out_of_plane[:, 0])))
+    in_lower = stable_intervals_of_values(slip, "in", "lower")
+    out.append(_verdict(
+        "3D-SLIP is unstable at every k: its out-of-plane eigenvalue has modulus above one on "
+        "both branches; its in-plane eigenvalue (SLIP's) is stable on part of the lower branch",
+        min_out > 1.0 and not np.any(slip.stable) and bool(in_lower),
+        {"min_abs_out_of_plane": min_out, "stable_rows": int(np.sum(slip.stable)),
+         "in_plane_stable_on_lower": in_lower}))
+
+    # 2. kangaroo stable on one half; out-of-plane correction slower than RHex's
+    kl, ku = stable_intervals(kang, "lower"), stable_intervals(kang, "upper")
+    p_k, out_k = _eig(kang, "out", "lower")
+    p_r, out_r = _eig(rhex, "out", "lower")
+    stable_k = np.array([any(iv.lo <= p <= iv.hi for iv in kl) for p in p_k])
+    ratio = np.abs(out_k) / np.abs(_interp(p_r, out_r, p_k))
+    ok = np.isfinite(ratio) & stable_k
+    out.append(_verdict(
+        "Kangaroo: stable on one half of its branch, and slower than RHex to correct "
+        "out-of-plane perturbations (|λ_out| larger)",
+        bool(kl) and not ku and bool(np.all(ratio[ok] > 1.0)),
+        {"stable_intervals_lower": [iv.as_list() for iv in kl],
+         "stable_intervals_upper": [iv.as_list() for iv in ku],
+         "min_ratio_abs_out_kangaroo_to_rhex": float(np.min(ratio[ok])) if ok.any() else None,
+         "compared_at": int(ok.sum())}))
+
+    # 3. RHex stable on one half; in-plane eigenvalue equals 3D-SLIP's
+    rl, ru = stable_intervals(rhex, "lower"), stable_intervals(rhex, "upper")
+    diffs = []
+    for h in ("lower", "upper"):
+        p_s, in_s = _eig(slip, "in", h)
+        p_x, in_x = _eig(rhex, "in", h)
+        if p_x.size == 0 or p_s.size == 0:
+            continue
+        # compare where the rows coincide in k (the sagittal dynamics are identical)
+        same = np.isin(np.round(p_x, 12), np.round(p_s, 12))
+        d = np.abs(in_x - _interp(p_s, in_s, p_x))[same if same.any() else slice(None)]
+        if np.isfinite(d).any():
+            diffs.append(float(np.nanmax(d)))
+    diffs = diffs or [float("nan")]
+    out.append(_verdict(
+        "RHex: stable on one half of its branch; its in-plane eigenvalue matches 3D-SLIP's",
+        bool(rl) and not ru and max(diffs) < 1e-8,
+        {"stable_intervals_lower": [iv.as_list() for iv in rl],
+         "stable_intervals_upper": [iv.as_list() for iv in ru],
+         "max_abs_in_plane_difference_to_slip3d": max(diffs)}))
+
+    # 4. roach: all three eigenvalues inside the unit circle along the upper half
+    up = halves(roach) == "upper"
+    rho_up = roach.rho[up]
+    ru_iv = stable_intervals(roach, "upper")
+    out.append(_verdict(
+        "Roach: all three eigenvalues inside the unit circle along the upper half of the branch",
+        bool(up.any() and np.all(rho_up < 1.0)),
+        {"max_spectral_radius_upper": float(np.max(rho_up)) if up.any() else None,
+         "stable_share_of_upper_rows": float(np.mean(roach.stable[up])) if up.any() else None,
+         "stable_intervals_upper": [iv.as_list() for iv in ru_iv],
+         "stable_intervals_lower": [iv.as_list() for iv in stable_intervals(roach, "lower")],
+         "pieces": len(roach.keys)},
+        partial=bool(ru_iv)))
+
+    # 5. decoupling of kangaroo and RHex
+    dec = {n: bool(np.all(np.isfinite(br[n].out_of_plane))) for n in ("kangaroo", "rhex")}
+    out.append(_verdict(
+        "Kangaroo and RHex eigenvalues decouple into an in-plane (δ2) and an out-of-plane (δ1) one",
+        all(dec.values()), {"decoupled_at_every_point": dec,
+                            "roach_mixed": bool(np.all(~np.isfinite(roach.out_of_plane)))}))
+    return out
+
+
+def stable_intervals_of_values(branch: Branch, what: str, half: str) -> list[list[float]]:
+    """Intervals of p where |in-plane| (or |out-of-plane|) < 1 on a half, ends snapped to
+    located crossings of that block."""
+    vals = branch.in_plane[:, 0, 0] if what == "in" else branch.out_of_plane[:, 0]
+    block = "in-plane" if what == "in" else "out-of-plane"
+    ivs = _intervals(branch, half, np.abs(vals) < 1.0, lambda sp: sp.block == block)
+    return [iv.as_list() for iv in ivs]
+
+
+def _verdict(claim, holds, numbers, partial=False):
+    status = "reproduced" if holds else ("partly reproduced" if partial else "not reproduced")
+    return {"claim": claim, "status": status, "numbers": numbers}
+
+
+def summary_markdown(summary: dict, seconds: float | None = None) -> str:
+    lines = ["# hopperlab: the paper's results, reproduced", "",
+             "Seipel, *The Stability of Point-mass Hoppers with Varying Morphology and Minimal "
+             "Feedback*: gravity-free stance, β1 = 0, β2 = 2π/5, g = 0.4, k from "
+             f"{K_RANGE[0]:g} to {K_RANGE[1]:g}. Every number below is computed from the branch "
+             "data written beside this file.", ""]
+    lines += ["## Conclusions", ""]
+    for c in summary["conclusions"]:
+        lines.append(f"- **{c['status']}**: {c['claim']}.")
+        for key, val in c["numbers"].items():
+            lines.append(f"  - {key.replace('_', ' ')}: {_fmt(val)}")
+    lines += ["", "## Each hopper", ""]
+    for name, h in summary["hoppers"].items():
+        lines.append(f"### {name}")
+        lines.append("")
+        for half in ("lower", "upper"):
+            iv = h["stable_intervals"][half]
+            txt = ", ".join(f"[{a:.6f}, {b:.6f}]" for a, b in iv) if iv else "none"
+            lines.append(f"- stable for k in {txt} on the {half} half "
+                         f"(spectral radius from {_fmt(h['min_spectral_radius'].get(half))} to "
+                         f"{_fmt(h['max_spectral_radius'].get(half))})")
+        for sp in h["special_points"]:
+            lam = complex(*sp["eigenvalue"])
+            lines.append(f"- {sp['kind']} ({sp['block']}, {sp['half']}) at k = {sp[h['param']]:.10f}, "
+                         f"δ2 = {sp['delta2']:.6f}, λ = {_fmt(lam)}, pieces {sp['pieces']}")
+        lines.append("")
+    lines += ["## Where this differs from the paper's text", "",
+              "- δ1 is measured by eq. (7) at both touchdowns; the Appendix's R returns it with "
+              "the opposite sign, so eq. (20)'s λ1 = −sin(β+δ)/sin(β−δ) < −1 appears here as "
+              "+sin(β+δ)/sin(β−δ) > 1 (same modulus, same verdict).",
+              "- 'Lower' and 'upper' are the halves of the branch below and above the fold in δ2; "
+              "the paper's 'upper curve' of eigenvalues in Fig. 3 is the in-plane one.",
+              "- At the kangaroo's and roach's fixed points several legs reach rest length at once, "
+              "so the stride map is only piecewise smooth; a gait is called stable only if every "
+              "piece is. The roach has 6 pieces (each leg first, before or after its rest-length "
+              "law ends).", ""]
+    if seconds is not None:
+        lines.append(f"Run time of `hopperlab paper`: {seconds:.1f} s.")
+    return "\n".join(lines) + "\n"
+
+
+def _fmt(v):
+    if isinstance(v, complex):
+        return f"{v.real:+.6f}" if abs(v.imag) < 1e-12 else f"{v.real:+.6f}{v.imag:+.6f}i"
+    if isinstance(v, float):
+        return f"{v:.6g}"
+    if isinstance(v, list):
+        return "[" + ", ".join(_fmt(x) for x in v) + "]"
+    if isinstance(v, dict):
+        return ", ".join(f"{k}: {_fmt(x)}" for k, x in v.items())
+    return str(v)
+
+
+def run_paper(out, progress=None) -> dict:
+    """Everything of ``hopperlab paper``: branches, Figures 3 and 4, their data, the k = 10
+    gait table and the summary, written into ``out``."""
+    import json
+    import time
+    from pathlib import Path
+
+    from ._branch_csv import branch_csv
+    from ._cli import paper_gaits, write_atomic
+    from ._continuation import follow
+    from ._report import gait_record, gait_table
+    from ._stride import StrideMap
+    from ._trajectory import stride_path
+
+    t0 = time.perf_counter()
+    out = Path(out)
+    say = progress or (lambda msg: None)
+    branches = {}
+    for i, name in enumerate(HOPPERS, 1):
+        say(f"[{i}/6] branch of {name} in k from {K_RANGE[0]:g} to {K_RANGE[1]:g}")
+        branches[name] = follow(name, "k", *K_RANGE, branch="lower")
+        write_atomic(out / f"branch_{name}.csv", branch_csv(branches[name]))
+    say("[5/6] gaits at k = 10 and their paths")
+    gaits = paper_gaits(10.0)
+    paths = {}
+    rows = ["half,stride_phase,x,y,z"]
+    for g in gaits[:2]:
+        xyz, phase, feet = stride_path(StrideMap(g.model), g.x, strides=3)
+        paths[g.branch], paths[g.branch + "_delta2"] = (xyz, phase, feet), g.delta2
+        rows += [f"{g.branch},{ph},{p[0]!r},{p[1]!r},{p[2]!r}" for ph, p in zip(phase, xyz)]
+    write_atomic(out / "fig3a_paths.csv", "\n".join(rows) + "\n")
+    say("[6/6] figures and summary")
+    from ._figures import figure3, figure4
+
+    tmp = out / ".tmp"
+    tmp.mkdir(parents=True, exist_ok=True)
+    for f in figure3(branches["slip3d"], paths, tmp) + figure4(branches, tmp):
+        f.replace(out / f.name)
+    tmp.rmdir()
+    summary = summarise(branches)
+    seconds = time.perf_counter() - t0
+    summary["k10_gaits"] = [gait_record(g) for g in gaits]
+    summary["seconds"] = seconds
+    write_atomic(out / "gaits.json", json.dumps(summary["k10_gaits"], indent=2) + "\n")
+    write_atomic(out / "summary.json", json.dumps(summary, indent=2) + "\n")
+    write_atomic(out / "summary.md", summary_markdown(summary, seconds))
+    print(gait_table(gaits))
+    print()
+    for c in summary["conclusions"]:
+        print(f"{c['status']:>18}: {c['claim']}")
+    print(f"\nwrote {out}/ (fig3, fig4 as PNG and SVG, branch CSVs, summary.md, summary.json) "
+          f"in {seconds:.1f} s")
+    return summary

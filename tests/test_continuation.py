@@ -1,0 +1,147 @@
+"""Continuation: folds and flips against the Appendix, retracing, CSV round trips."""
+
+import json
+
+import numpy as np
+import pytest
+from scipy.optimize import brentq, minimize_scalar
+
+from hopperlab._appendix import eigenvalues_eq20, sagittal_fixed_points, sweep_angle
+from hopperlab._branch_csv import branch_csv, read_branch_csv
+from hopperlab._cli import main
+from hopperlab._continuation import follow
+from hopperlab._paper import conclusions, stable_intervals
+
+BETA2 = 2 * np.pi / 5
+
+
+@pytest.fixture(scope="module")
+def slip_branch():
+    return follow("slip3d", "k", 5.0, 14.0, branch="lower")
+
+
+def analytic_fold():
+    """The fold of Δψ(β2 − δ, k) = π − 2β2: the largest k on the solution curve k(θ)."""
+    target = np.pi - 2 * BETA2
+
+    def k_of(theta):
+        return brentq(lambda k: sweep_angle(theta, k) - target, 1.0, 100.0, xtol=1e-15, rtol=1e-15)
+
+    r = minimize_scalar(lambda th: -k_of(th), bounds=(0.5, 1.1), method="bounded",
+                        options={"xatol": 1e-10})
+    return -r.fun, BETA2 - r.x
+
+
+def analytic_flip():
+    """The k on the lower branch where eq. (20)'s in-plane eigenvalue is −1."""
+    def lam2_plus_1(k):
+        return eigenvalues_eq20(sagittal_fixed_points(k)[0], k)[1] + 1.0
+    return brentq(lam2_plus_1, 6.5, 8.0, xtol=1e-13, rtol=1e-15)
+
+
+def test_fold_matches_the_analytic_condition(slip_branch):
+    k_fold, d_fold = analytic_fold()
+    folds = [sp for sp in slip_branch.special if sp.kind == "fold"]
+    assert len(folds) == 1
+    assert abs(folds[0].p - k_fold) <= 1e-7
+    assert abs(folds[0].x[-1] - d_fold) <= 1e-4  # δ is flat at the fold: only √ precision
+
+
+def test_flip_of_the_lower_branch_matches_eq20(slip_branch):
+    flips = [sp for sp in slip_branch.special if sp.kind == "flip" and sp.block == "in-plane"]
+    assert len(flips) == 1
+    assert abs(flips[0].p - analytic_flip()) <= 1e-7
+    assert abs(flips[0].eigenvalue + 1) <= 1e-9
+
+
+def test_every_row_is_an_analytic_fixed_point(slip_branch):
+    assert set(slip_branch.segment) == {0, 1}  # through the fold and back
+    assert slip_branch.p[0] == 5.0 and slip_branch.p[-1] == pytest.approx(5.0, abs=1e-12)
+    for i in range(0, len(slip_branch), 7):
+        k, d = slip_branch.p[i], slip_branch.x[i, -1]
+        assert min(abs(d - r) for r in sagittal_fixed_points(k)) <= 1e-9
+        lam1, lam2 = eigenvalues_eq20(d, k)
+        assert abs(slip_branch.out_of_plane[i, 0] - lam1) <= 1e-7
+        assert abs(slip_branch.in_plane[i, 0, 0] - lam2) <= 1e-7
+
+
+def test_continuation_back_reproduces_the_same_points(slip_branch):
+    """Starting on the upper half runs the branch the other way round: same curve, same
+    special points."""
+    back = follow("slip3d", "k", 5.0, 14.0, branch="upper")
+    assert back.x[0, -1] == pytest.approx(slip_branch.x[-1, -1], abs=1e-10)
+    assert back.x[-1, -1] == pytest.approx(slip_branch.x[0, -1], abs=1e-10)
+    a = sorted((sp.kind, sp.p) for sp in slip_branch.special)
+    b = sorted((sp.kind, sp.p) for sp in back.special)
+    assert [x[0] for x in a] == [x[0] for x in b]
+    assert np.allclose([x[1] for x in a], [x[1] for x in b], atol=1e-9)
+    # any point of one lies on the other: interpolate the forward half in k
+    for half in (0, 1):
+        fwd = slip_branch.segment == half
+        rev = back.segment == 1 - half
+        kf, df = slip_branch.p[fwd], slip_branch.x[fwd, -1]
+        order = np.argsort(kf)
+        k_in = back.p[rev][(back.p[rev] > kf.min() + 0.1) & (back.p[rev] < kf.max() - 0.1)]
+        d_in = back.x[rev, -1][(back.p[rev] > kf.min() + 0.1) & (back.p[rev] < kf.max() - 0.1)]
+        for k, d in zip(k_in, d_in):
+            exact = min(sagittal_fixed_points(k), key=lambda r: abs(r - d))
+            assert abs(d - exact) <= 1e-9
+        assert np.max(np.abs(np.interp(k_in, kf[order], df[order]) - d_in)) < 1e-2
+
+
+def test_continuation_in_other_parameters():
+    """beta2 and kappa_h: every point a fixed point; RHex's out-of-plane eigenvalue moves with
+    κ_h while its in-plane one does not."""
+    b = follow("slip3d", "beta2", 1.25, 1.3, fixed={"k": 10.0})
+    assert b.p.min() == pytest.approx(1.25) and b.p.max() == pytest.approx(1.3)
+    for i in (0, len(b) // 2, len(b) - 1):
+        beta2, d = b.p[i], b.x[i, -1]
+        assert min(abs(d - r) for r in sagittal_fixed_points(10.0, beta2=beta2)) <= 1e-9
+    h = follow("rhex", "kappa_h", 2.0, 20.0, fixed={"k": 10.0})
+    assert np.ptp(h.in_plane[:, 0, 0].real) < 1e-9
+    assert np.ptp(h.out_of_plane[:, 0].real) > 0.1
+
+
+def test_branch_csv_round_trips(slip_branch, tmp_path):
+    for B in (slip_branch, follow("roach", "k", 9.0, 11.0, branch="upper")):
+        path = tmp_path / f"{B.model}.csv"
+        path.write_text(branch_csv(B))
+        C = read_branch_csv(path)
+        assert C.model == B.model and C.param == B.param and C.keys == B.keys
+        for name in ("p", "x", "segment", "eigenvalues", "in_plane", "out_of_plane"):
+            assert np.array_equal(getattr(B, name), getattr(C, name), equal_nan=True), name
+        assert [(s.kind, s.block, s.pieces, s.p, s.after_row) for s in B.special] == \
+               [(s.kind, s.block, s.pieces, s.p, s.after_row) for s in C.special]
+        for s, t in zip(B.special, C.special):
+            assert np.array_equal(s.x, t.x) and s.eigenvalue == t.eigenvalue
+
+
+def test_verdicts_follow_the_data(slip_branch):
+    """Conclusions are computed from branches: changing the data changes the verdict."""
+    import dataclasses
+    br = {n: follow(n, "k", 5.0, 14.0) for n in ("kangaroo", "rhex")}
+    br["roach"] = follow("roach", "k", 9.0, 11.0, branch="upper")
+    br["slip3d"] = slip_branch
+    before = {c["claim"][:10]: c["status"] for c in conclusions(br)}
+    assert before["3D-SLIP is"] == "reproduced" and before["RHex: stab"] == "reproduced"
+    # a RHex whose out-of-plane eigenvalue were 3D-SLIP's would not be stable anywhere
+    r = br["rhex"]
+    worse = dataclasses.replace(r, eigenvalues=r.eigenvalues * 4, out_of_plane=r.out_of_plane * 4)
+    after = {c["claim"][:10]: c["status"] for c in conclusions({**br, "rhex": worse})}
+    assert after["RHex: stab"] == "not reproduced"
+    assert stable_intervals(worse, "lower") == []
+
+
+def test_branch_command(tmp_path, capsys):
+    out = tmp_path / "b.csv"
+    assert main(["branch", "kangaroo", "--param", "k", "--from", "8", "--to", "10",
+                 "--out", str(out)]) == 0
+    assert read_branch_csv(out).model == "kangaroo"
+    capsys.readouterr()
+    assert main(["branch", "slip3d", "--param", "k", "--from", "6", "--to", "14", "--json"]) == 0
+    obj = json.loads(capsys.readouterr().out)
+    assert {sp["kind"] for sp in obj["special_points"]} == {"fold", "flip"}
+    assert main(["branch", "slip3d", "--param", "mass", "--from", "1", "--to", "2"]) == 2
+    assert main(["branch", "slip3d", "--param", "k", "--from", "30", "--to", "40"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 2 and "Traceback" not in err
