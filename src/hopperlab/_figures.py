@@ -17,9 +17,9 @@ IN, OUT, MIXED = "#1f5fa8", "#c0392b", "#6a3d9a"
 STYLE = {"lower": "-", "upper": "--"}
 
 
-def _save(fig, out: Path, stem: str) -> list[Path]:
+def _save(fig, out: Path, stem: str, dpi: int = 150) -> list[Path]:
     paths = [out / f"{stem}.png", out / f"{stem}.svg"]
-    fig.savefig(paths[0], dpi=150)
+    fig.savefig(paths[0], dpi=dpi)
     fig.savefig(paths[1])
     plt.close(fig)
     return paths
@@ -68,25 +68,36 @@ def _special(ax, branch: Branch, y_of):
                 color="k", ms=6, mfc="w", zorder=5)
 
 
-def figure3(slip: Branch, paths: dict, out: Path) -> list[Path]:
+def figure3(slip: Branch, paths: dict, out: Path, dpi: int = 150) -> list[Path]:
     """(a) the two sagittal gaits at k = 10 in inertial space, (b) the solution branches
     versus k, (c) the eigenvalues versus k, in-plane and out-of-plane apart."""
-    fig = plt.figure(figsize=(15, 4.6))
-    ax = fig.add_subplot(1, 3, 1, projection="3d")
+    fig = plt.figure(figsize=(16, 4.8))
+    grid = fig.add_gridspec(1, 3, width_ratios=(1.5, 1, 1))
+    ax = fig.add_subplot(grid[0], projection="3d")
     for half, color in (("lower", IN), ("upper", OUT)):
         xyz, phase, feet = paths[half]
         ax.plot(xyz[:, 0], xyz[:, 1], xyz[:, 2], color=color, lw=1.6,
                 label=f"{half}: δ2 = {paths[half + '_delta2']:.4f}")
         ax.scatter(feet[:, 0], feet[:, 1], 0 * feet[:, 2], color=color, s=14, marker="^")
+        stance = np.nonzero(phase == "stance")[0]
+        starts = stance[np.r_[True, np.diff(stance) > 1]]
+        ends = stance[np.r_[np.diff(stance) > 1, True]]
+        for foot, a, b in zip(feet, starts, ends):  # the leg at touchdown and at liftoff
+            for m in (a, b):
+                ax.plot([foot[0], xyz[m, 0]], [foot[1], xyz[m, 1]], [0, xyz[m, 2]], color=color,
+                        lw=0.7, alpha=0.6)
     ax.set_xlabel("x (lateral)")
     ax.set_ylabel("y (forward)")
     ax.set_zlabel("z")
     ax.set_xlim(-1, 1)
+    ax.set_xticks([-1, 0, 1])
+    ax.set_zticks([0, 0.5, 1.0, 1.5])
     ax.set_title("(a) sagittal gaits at k = 10, 3 strides")
     ax.legend(loc="upper left", fontsize=8)
-    ax.view_init(elev=18, azim=-60)
+    ax.view_init(elev=16, azim=-35)
+    ax.set_box_aspect((1.0, 3.0, 0.9))
 
-    ax = fig.add_subplot(1, 3, 2)
+    ax = fig.add_subplot(grid[1])
     for half, idx in _by_half(slip):
         ax.plot(slip.p[idx], slip.x[idx, -1], STYLE[half], color="k", label=f"{half} branch")
     _special(ax, slip, lambda sp: sp.x[-1])
@@ -95,7 +106,7 @@ def figure3(slip: Branch, paths: dict, out: Path) -> list[Path]:
     ax.set_title("(b) solution branches (□ fold, ▽ flip)")
     ax.legend(fontsize=8)
 
-    ax = fig.add_subplot(1, 3, 3)
+    ax = fig.add_subplot(grid[2])
     _unit_bounds(ax)
     _decoupled(ax, slip)
     _special(ax, slip, lambda sp: sp.eigenvalue.real)
@@ -106,10 +117,10 @@ def figure3(slip: Branch, paths: dict, out: Path) -> list[Path]:
     ax.legend(fontsize=7, loc="lower left")
     fig.suptitle("Fig. 3: 3D-SLIP, β1 = 0, β2 = 2π/5, g = 0.4 (gravity-free stance)")
     fig.tight_layout()
-    return _save(fig, out, "fig3")
+    return _save(fig, out, "fig3", dpi)
 
 
-def figure4(branches: dict[str, Branch], out: Path) -> list[Path]:
+def figure4(branches: dict[str, Branch], out: Path, dpi: int = 150) -> list[Path]:
     """Eigenvalues versus k: (a) 3D-SLIP, (b) kangaroo, (c) roach (upper half), (d) RHex,
     with 3D-SLIP faint in (b)–(d) and the unit circle's bounds marked."""
     fig, axes = plt.subplots(2, 2, figsize=(11, 8.5), sharex=True)
@@ -150,4 +161,4 @@ def figure4(branches: dict[str, Branch], out: Path) -> list[Path]:
     fig.suptitle("Fig. 4: stride-map eigenvalues versus k (solid: lower half, dashed: upper half; "
                  "faint ○: 3D-SLIP)")
     fig.tight_layout()
-    return _save(fig, out, "fig4")
+    return _save(fig, out, "fig4", dpi)
