@@ -54,7 +54,10 @@ class Problem:
             return F, None, None, s
         Fx = s.jacobian[np.ix_(idx, idx)] - np.eye(len(idx))
         hp = 1e-6 * max(1.0, abs(p))
-        Fp = (self.stride_map(p + hp)(x)[idx] - self.stride_map(p - hp)(x)[idx]) / (2 * hp)
+        try:
+            Fp = (self.stride_map(p + hp)(x)[idx] - self.stride_map(p - hp)(x)[idx]) / (2 * hp)
+        except ValueError:  # at the edge of the parameter's range: one-sided
+            Fp = (self.stride_map(p + hp)(x)[idx] - s.x_next[idx]) / hp
         return F, Fx, Fp, s
 
 
