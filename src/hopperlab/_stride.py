@@ -1,14 +1,15 @@
 """The stride map P, touchdown to touchdown (eqs. 8, 9), with its exact Jacobian.
 
-P = flight ∘ stance ∘ touchdown. The Jacobian is the product of the closed-form derivative
-of the touchdown state, the stance's fundamental matrix Φ corrected by the saltation term
-at the liftoff surface, and the closed-form derivative of flight. Where several legs reach
+P = flight ∘ stance ∘ touchdown. The Jacobian is the closed-form derivative of flight times
+the stance's sensitivity Φ·∂y0/∂x (variational equations started from the closed-form
+derivative of the touchdown state) corrected by the saltation term at the liftoff surface. Where several legs reach
 their rest lengths at once (SPEC §4) the map is only piecewise smooth and every piece's
 Jacobian is returned.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -110,18 +111,15 @@ def stride_kernel(x, want_jac, feet, kleg, law_T, cheb, chebd, breaks, kappa_h, 
     for i in range(n):
         rest[i] = np.sqrt((y0[0] - feet[i, 0]) ** 2 + (y0[1] - feet[i, 1]) ** 2
                           + (y0[2] - feet[i, 2]) ** 2)
-    nz = 42 if want_jac else 6
-    z_lo = np.zeros(nz)
-    f_lo = np.zeros(nz)
-    roots = np.zeros(n)
-    active = np.zeros(n, dtype=np.bool_)
+    sens = np.empty((6, 3))
+    f_lo = np.empty(6)
+    roots = np.empty(n)
+    active = np.empty(n, dtype=np.bool_)
     status, t_lo, leg, _, n_eval = st.integrate_stance(
-        y0, want_jac, rest, feet, kleg, law_T, cheb, chebd, kappa_h, g_stance, rule, rtol, atol,
-        t_cap, breaks, t_eval, y_eval, z_lo, f_lo, roots, active)
+        y0, dy0, want_jac, rest, feet, kleg, law_T, cheb, chebd, kappa_h, g_stance, rule, rtol,
+        atol, t_cap, breaks, t_eval, y_eval, y_lo, sens, f_lo, roots, active)
     if status != st.OK:
         return status, t_lo, -1.0, leg, 0, n_eval
-    for j in range(6):
-        y_lo[j] = z_lo[j]
     dfl = np.zeros((3, 6))
     t_f = flight(y_lo, g, beta2, x_next, dfl)
     if t_f < 0.0:
@@ -129,17 +127,14 @@ def stride_kernel(x, want_jac, feet, kleg, law_T, cheb, chebd, breaks, kappa_h, 
     if not want_jac:
         return st.OK, t_lo, t_f, leg, 0, n_eval
 
-    phi = np.zeros((6, 6))
-    for a in range(6):
-        for b in range(6):
-            phi[a, b] = z_lo[6 + a * 6 + b]
     # does liftoff fall on the end of a prescribed law? then both one-sided pieces
     on_break = False
     for b in range(breaks.shape[0]):
         if abs(t_lo - breaks[b]) <= SIMULTANEOUS:
             on_break = True
     n_pieces = 0
-    grad = np.zeros(6)
+    grad = np.empty(3)
+    dyx = np.empty((6, 3))
     for j in range(n):
         if not active[j]:
             continue
@@ -161,15 +156,56 @@ def stride_kernel(x, want_jac, feet, kleg, law_T, cheb, chebd, breaks, kappa_h, 
             hdot = qn[0] * y_lo[3] + qn[1] * y_lo[4] + qn[2] * y_lo[5] - ldot
             if hdot <= 0.0:
                 continue
-            # ∂t_lo/∂y0 = −∇h Φ / ḣ  (liftoff surface of leg j)
-            for b in range(6):
-                grad[b] = -(qn[0] * phi[0, b] + qn[1] * phi[1, b] + qn[2] * phi[2, b]) / hdot
-            dylo = phi + np.outer(f_lo[:6], grad)
-            jac[n_pieces] = dfl @ dylo @ dy0
+            # ∂t_lo/∂x = −∇h Φ ∂y0/∂x / ḣ  (the liftoff surface of leg j)
+            for b in range(3):
+                grad[b] = -(qn[0] * sens[0, b] + qn[1] * sens[1, b] + qn[2] * sens[2, b]) / hdot
+            # ∂y_lo/∂x = Φ ∂y0/∂x + f ∂t_lo/∂x; J = Dflight · ∂y_lo/∂x (by hand: too small for BLAS)
+            for a in range(6):
+                for b in range(3):
+                    dyx[a, b] = sens[a, b] + f_lo[a] * grad[b]
+            big = 0.0
+            for a in range(3):
+                for b in range(3):
+                    acc = 0.0
+                    for c in range(6):
+                        acc += dfl[a, c] * dyx[c, b]
+                    jac[n_pieces, a, b] = acc
+                    big = max(big, abs(acc))
+            # legs on one liftoff surface (same foot and law) give one piece
+            same = False
+            for p in range(n_pieces):
+                diff = 0.0
+                for a in range(3):
+                    for b in range(3):
+                        diff = max(diff, abs(jac[p, a, b] - jac[n_pieces, a, b]))
+                same = same or diff <= 1e-12 * (1.0 + big)
+            if same:
+                continue
             piece_leg[n_pieces] = j
             piece_side[n_pieces] = side if on_break else 0
             n_pieces += 1
     return st.OK, t_lo, t_f, leg, n_pieces, n_eval
+
+
+_NO_TIMES = np.empty(0)
+_NO_STATES = np.empty((0, 6))
+HALF_PI = math.pi / 2
+
+
+@dataclass(frozen=True)
+class _Buffers:
+    """Kernel outputs, allocated once per stride map (copied out before they are returned)."""
+
+    x_next: np.ndarray
+    y_lo: np.ndarray
+    jac: np.ndarray
+    piece_leg: np.ndarray
+    piece_side: np.ndarray
+
+    @classmethod
+    def for_legs(cls, n: int) -> _Buffers:
+        return cls(np.empty(3), np.empty(6), np.empty((2 * n, 3, 3)),
+                   np.empty(2 * n, dtype=np.int64), np.empty(2 * n, dtype=np.int64))
 
 
 @dataclass(frozen=True)
@@ -223,46 +259,52 @@ class StrideMap:
         self.model = model
         self.rtol, self.atol, self.time_cap = float(rtol), float(atol), float(time_cap)
         self._c = compile_model(model)
+        self._buf = _Buffers.for_legs(len(model.legs))
         self.dim = 2 if model.conservative else 3
 
-    def _run(self, x, want_jac, t_eval=None):
+    def _full_state(self, x) -> tuple[np.ndarray, bool]:
+        """(v, δ1, δ2) from a reduced or full touchdown state, validated."""
         x = np.asarray(x, dtype=float)
-        if x.shape not in ((2,), (3,)):
+        if x.shape == (2,):
+            full = np.array((1.0, x[0], x[1]))
+        elif x.shape == (3,):
+            full = x.copy()
+        else:
             raise ValueError(f"touchdown state must be (δ1, δ2) or (v, δ1, δ2), got shape {x.shape}")
-        if not np.all(np.isfinite(x)):
+        v, d1, d2 = full
+        if not (math.isfinite(v) and math.isfinite(d1) and math.isfinite(d2)):
             raise ValueError(f"touchdown state {x.tolist()} is not finite")
-        full = np.array([1.0, x[0], x[1]]) if x.shape == (2,) else x.copy()
-        if full[0] <= 0.0:
-            raise ValueError(f"touchdown speed v = {full[0]!r} must be > 0")
-        if not (-np.pi / 2 < full[2] < np.pi / 2):
-            raise ValueError(f"δ2 = {full[2]!r} must lie in (−π/2, π/2)")
-        c = self._c
-        n = len(c.kleg)
-        t_eval = np.zeros(0) if t_eval is None else np.ascontiguousarray(t_eval, dtype=float)
-        y_eval = np.zeros((len(t_eval), 6))
-        x_next = np.zeros(3)
-        y_lo = np.zeros(6)
-        jac = np.zeros((2 * n, 3, 3))
-        piece_leg = np.zeros(2 * n, dtype=np.int64)
-        piece_side = np.zeros(2 * n, dtype=np.int64)
+        if v <= 0.0:
+            raise ValueError(f"touchdown speed v = {v!r} must be > 0")
+        if not -HALF_PI < d2 < HALF_PI:
+            raise ValueError(f"δ2 = {d2!r} must lie in (−π/2, π/2)")
+        return full, x.shape == (2,)
+
+    def _kernel(self, full, want_jac, t_eval=_NO_TIMES, y_eval=_NO_STATES):
+        c, b = self._c, self._buf
         status, t_lo, t_f, leg, n_pieces, n_eval = stride_kernel(
             full, want_jac, c.feet, c.kleg, c.law_T, c.cheb, c.chebd, c.breaks, c.kappa_h,
             c.g_stance, c.g, c.beta1, c.beta2, c.rule, self.rtol, self.atol, self.time_cap,
-            t_eval, y_eval, x_next, y_lo, jac, piece_leg, piece_side)
+            t_eval, y_eval, b.x_next, b.y_lo, b.jac, b.piece_leg, b.piece_side)
         if status != st.OK:
             where = f" (leg {leg})" if status == st.NO_LOAD and leg >= 0 else ""
-            raise StrideFailure(REASONS[status], f"stride from {x.tolist()} failed: "
+            x = full.tolist()
+            raise StrideFailure(REASONS[status], f"stride from {x} failed: "
                                 f"{FAILURES[status]}{where} at t = {t_lo:.6g}", x)
-        sl = slice(1, 3) if x.shape == (2,) else slice(0, 3)
-        pieces = []
-        for p in range(n_pieces):
-            J = jac[p][sl, sl].copy()
-            # legs on one liftoff surface (same foot and law) give one piece
-            if not any(np.allclose(J, q.jacobian, rtol=1e-12, atol=1e-12) for q in pieces):
-                pieces.append(Piece(int(piece_leg[p]), int(piece_side[p]), J))
-        stride = Stride(x=x.copy(), x_next=x_next[sl].copy(), v_next=float(x_next[0]),
-                        stance_time=float(t_lo), flight_time=float(t_f), liftoff_state=y_lo,
-                        leg=int(leg), pieces=tuple(pieces))
+        return t_lo, t_f, leg, n_pieces, n_eval
+
+    def _run(self, x, want_jac, t_eval=None):
+        full, reduced = self._full_state(x)
+        t_eval = _NO_TIMES if t_eval is None else np.ascontiguousarray(t_eval, dtype=float)
+        y_eval = np.empty((len(t_eval), 6))
+        t_lo, t_f, leg, n_pieces, n_eval = self._kernel(full, want_jac, t_eval, y_eval)
+        b = self._buf
+        sl = slice(1, 3) if reduced else slice(0, 3)
+        pieces = tuple(Piece(int(b.piece_leg[p]), int(b.piece_side[p]), b.jac[p][sl, sl].copy())
+                       for p in range(n_pieces))
+        stride = Stride(x=full[sl].copy(), x_next=b.x_next[sl].copy(), v_next=float(b.x_next[0]),
+                        stance_time=float(t_lo), flight_time=float(t_f),
+                        liftoff_state=b.y_lo.copy(), leg=int(leg), pieces=pieces)
         return stride, y_eval[:n_eval]
 
     def evaluate(self, x, *, jacobian: bool = False) -> Stride:
@@ -271,7 +313,9 @@ class StrideMap:
         return self._run(x, jacobian)[0]
 
     def __call__(self, x) -> np.ndarray:
-        return self._run(x, False)[0].x_next
+        full, reduced = self._full_state(x)
+        self._kernel(full, False)
+        return self._buf.x_next[1:].copy() if reduced else self._buf.x_next.copy()
 
     def jacobian(self, x) -> np.ndarray:
         """∂P/∂x of the piece the stride takes; :meth:`pieces` gives every piece."""
