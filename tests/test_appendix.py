@@ -35,16 +35,24 @@ def test_sweep_angle_smooth_quadrature_matches_adaptive_quad(theta, k):
     assert sweep_angle(theta, k) == pytest.approx(_sweep_by_quad(theta, k), abs=1e-13)
 
 
-def test_sweep_angle_quadrature_has_converged(monkeypatch):
-    import hopperlab._appendix as ap
+def test_sweep_angle_quadrature_has_converged():
+    """48 Gauss–Legendre nodes give the same Δψ as 160 on the same smooth integrand."""
     from numpy.polynomial import legendre
-    values = {}
-    for n in (48, 160):
-        t, w = legendre.leggauss(n)
-        monkeypatch.setattr(ap, "_T", 0.5 * (t + 1))
-        monkeypatch.setattr(ap, "_W", 0.5 * w)
-        values[n] = [ap.sweep_angle(th, k) for th, k in [(0.3, 10.0), (1.1, 10.0), (1.0, 30.0)]]
-    assert np.max(np.abs(np.subtract(values[48], values[160]))) < 1e-14
+    from hopperlab._appendix import _turning_point
+    t, w = legendre.leggauss(160)
+    for th, k in [(0.3, 10.0), (1.1, 10.0), (1.0, 30.0)]:
+        s = np.sin(th)
+        zb = _turning_point(s * s, k)
+        c3 = -k
+        c2 = 2 * k + zb * c3
+        c1 = 1 - k + zb * c2
+        c0 = zb * c1
+        umax = np.sqrt(1 - zb)
+        u = umax * 0.5 * (t + 1)
+        z = zb + u * u
+        R = ((c3 * z + c2) * z + c1) * z + c0
+        ref = 2 * s * umax * np.sum(0.5 * w * 2 / (z * np.sqrt(R)))
+        assert abs(sweep_angle(th, k) - ref) < 1e-14
 
 
 @pytest.mark.parametrize("theta,k", [(0.3, 10.0), (0.9, 10.0), (1.1, 15.0)])

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 from numpy.polynomial import legendre
+from numba import njit
 from scipy.optimize import brentq
 
 _GAUSS_NODES, _GAUSS_WEIGHTS = legendre.leggauss(48)
@@ -19,28 +20,40 @@ _T = 0.5 * (_GAUSS_NODES + 1.0)  # nodes on [0, 1]
 _W = 0.5 * _GAUSS_WEIGHTS
 
 
+@njit(cache=True)
 def _turning_point(s2, k):
-    """ζ_b: the largest root below 1 of Q(ζ) = ζ²(1 − k(1−ζ)²) − sin²θ (real or complex s2)."""
-    roots = np.roots([-k, 2.0 * k, 1.0 - k, 0.0, -s2])
-    real = roots[np.abs(roots.imag) < 1e-7 * (1 + np.abs(roots))] if np.isrealobj(s2) else roots
-    s2r = np.real(s2)
-    # the root of the real problem: largest real root below 1
-    ref = np.roots([-k, 2.0 * k, 1.0 - k, 0.0, -s2r])
-    ref = ref[np.abs(ref.imag) < 1e-7].real
-    ref = ref[ref < 1.0]
-    if ref.size == 0:
-        raise ValueError(f"no stance turning point for sin²θ = {s2r!r}, k = {k!r}")
-    zb = ref.max()
-    if not np.isrealobj(s2):
-        zb = real[np.argmin(np.abs(real - zb))]
-    # polish with Newton on the quartic
-    for _ in range(3):
+    """ζ_b: the largest root below 1 of Q(ζ) = ζ²(1 − k(1−ζ)²) − sin²θ.
+
+    For real sin²θ, Q(1 − 1/√k) = −sin²θ ≤ 0 < Q(1) brackets it: Newton safeguarded by
+    bisection. A complex sin²θ (complex step) continues the real root by Newton. Returns NaN
+    where there is no stance turning point."""
+    sr = s2.real
+    lo = max(1.0 - 1.0 / np.sqrt(k), 0.0)
+    hi = 1.0
+    z = 0.5 * (lo + hi)
+    for _ in range(200):
+        q = -k * z**4 + 2 * k * z**3 + (1 - k) * z**2 - sr
+        if q < 0.0:
+            lo = z
+        else:
+            hi = z
+        dq = -4 * k * z**3 + 6 * k * z**2 + 2 * (1 - k) * z
+        zn = z - q / dq if dq != 0.0 else 0.5 * (lo + hi)
+        if not (lo < zn < hi):
+            zn = 0.5 * (lo + hi)
+        if abs(zn - z) <= 1e-16:
+            z = zn
+            break
+        z = zn
+    zb = z + 0.0 * s2  # same type as s2
+    for _ in range(4):  # polish (and continue into the complex plane)
         q = -k * zb**4 + 2 * k * zb**3 + (1 - k) * zb**2 - s2
         dq = -4 * k * zb**3 + 6 * k * zb**2 + 2 * (1 - k) * zb
         zb = zb - q / dq
     return zb
 
 
+@njit(cache=True)
 def sweep_angle(theta, k):
     """Δψ(θ, k), the leg's sweep angle over a gravity-free stance (eq. 17).
 
@@ -51,41 +64,28 @@ def sweep_angle(theta, k):
     s = np.sin(theta)
     zb = _turning_point(s * s, k)
     # synthetic division of Q by (ζ − ζ_b): coefficients of the cubic R
-    a4, a3, a2 = -k, 2.0 * k, 1.0 - k
-    c3 = a4
-    c2 = a3 + zb * c3
-    c1 = a2 + zb * c2
-    c0 = 0.0 + zb * c1
+    c3 = -k + 0.0 * zb
+    c2 = 2.0 * k + zb * c3
+    c1 = 1.0 - k + zb * c2
+    c0 = zb * c1
     umax = np.sqrt(1.0 - zb)
-    u = umax * _T
-    zeta = zb + u * u
-    R = ((c3 * zeta + c2) * zeta + c1) * zeta + c0
-    return 2.0 * s * umax * np.sum(_W * 2.0 / (zeta * np.sqrt(R)))
+    acc = 0.0 * zb
+    for i in range(_T.shape[0]):
+        u = umax * _T[i]
+        zeta = zb + u * u
+        R = ((c3 * zeta + c2) * zeta + c1) * zeta + c0
+        acc += _W[i] * 2.0 / (zeta * np.sqrt(R))
+    return 2.0 * s * umax * acc
 
 
 def sweep_angle_dtheta(theta, k):
     """∂Δψ/∂θ by complex-step differentiation of the smooth quadrature (exact to rounding)."""
     h = 1e-30
-    return sweep_angle(complex(theta, h), k).imag / h
+    return sweep_angle(complex(theta, h), float(k)).imag / h
 
 
-def _normal(delta1, delta2, beta1, beta2):
-    """n = −r × v, eq. (14)."""
-    sb2, cb2 = np.sin(beta2), np.cos(beta2)
-    sd2, cd2 = np.sin(delta2), np.cos(delta2)
-    nx = sb2 * cd2 * np.cos(delta1) - cb2 * np.cos(beta1) * sd2
-    ny = sb2 * cd2 * np.sin(delta1) - cb2 * np.sin(beta1) * sd2
-    nz = -cb2 * cd2 * np.sin(beta1 - delta1)
-    return nx, ny, nz
-
-
-def appendix_map(delta, k, g=0.4, beta1=0.0, beta2=2 * np.pi / 5, flight="exact", printed_sign=False):
-    """P_a = P_fl ∘ R ∘ P_2D ∘ B (eq. 15): (δ1, δ2) at TD → (δ1, δ2) at the next TD.
-
-    ``flight="exact"`` uses the exact ballistic step cos δ2' = cos δ2^LO / √(1 + 2g(z^LO − sin β2));
-    ``flight="printed"`` uses eq. (19) as printed (first-order equivalent).
-    """
-    delta1, delta2 = float(delta[0]), float(delta[1])
+@njit(cache=True)
+def _appendix(delta1, delta2, k, g, beta1, beta2, exact, printed_sign):
     sb2, cb2 = np.sin(beta2), np.cos(beta2)
     sd2, cd2 = np.sin(delta2), np.cos(delta2)
     c1 = np.cos(beta1 - delta1)
@@ -93,9 +93,12 @@ def appendix_map(delta, k, g=0.4, beta1=0.0, beta2=2 * np.pi / 5, flight="exact"
     theta = np.arccos(cd2 * cb2 * c1 + sb2 * sd2)
     num = sb2 * cb2 * cd2 * c1 - cb2**2 * sd2
     den = np.sqrt(sb2**2 * cd2**2 - 2 * sb2 * cb2 * sd2 * cd2 * c1 + cb2**2 * sd2**2)
-    beta = np.arccos(np.clip(num / den, -1.0, 1.0))
-    nx, ny, nz = _normal(delta1, delta2, beta1, beta2)
-    nxy = np.hypot(nx, ny)  # printed with exponent −1/2: a misprint (SPEC §3)
+    beta = np.arccos(min(1.0, max(-1.0, num / den)))
+    # n = −r × v, eq. (14)
+    nx = sb2 * cd2 * np.cos(delta1) - cb2 * np.cos(beta1) * sd2
+    ny = sb2 * cd2 * np.sin(delta1) - cb2 * np.sin(beta1) * sd2
+    nz = -cb2 * cd2 * np.sin(beta1 - delta1)
+    nxy = np.sqrt(nx * nx + ny * ny)  # printed with exponent −1/2: a misprint (SPEC §3)
     phi1 = np.arctan2(ny, nx)
     phi2 = -np.arctan(nz / nxy)
     # P_2D, eq. (17)
@@ -106,13 +109,23 @@ def appendix_map(delta, k, g=0.4, beta1=0.0, beta2=2 * np.pi / 5, flight="exact"
     d1_lo = np.arctan(np.tan(delta_lo) * np.sin(phi2)) - phi1
     d2_lo = np.arcsin(np.sin(delta_lo) * np.cos(phi2))
     # P_fl, eq. (19)
-    if flight == "exact":
+    if exact:
         d2 = np.arccos(np.cos(d2_lo) / np.sqrt(1.0 + 2.0 * g * (z_lo - sb2)))
-    elif flight == "printed":
-        d2 = np.arccos(np.cos(d2_lo) * np.sqrt(1.0 + 2.0 * g * (sb2 - z_lo)))
     else:
+        d2 = np.arccos(np.cos(d2_lo) * np.sqrt(1.0 + 2.0 * g * (sb2 - z_lo)))
+    return (d1_lo if printed_sign else -d1_lo), d2
+
+
+def appendix_map(delta, k, g=0.4, beta1=0.0, beta2=2 * np.pi / 5, flight="exact", printed_sign=False):
+    """P_a = P_fl ∘ R ∘ P_2D ∘ B (eq. 15): (δ1, δ2) at TD → (δ1, δ2) at the next TD.
+
+    ``flight="exact"`` uses the exact ballistic step cos δ2' = cos δ2^LO / √(1 + 2g(z^LO − sin β2));
+    ``flight="printed"`` uses eq. (19) as printed (first-order equivalent).
+    """
+    if flight not in ("exact", "printed"):
         raise ValueError(f"flight must be 'exact' or 'printed', got {flight!r}")
-    d1 = d1_lo if printed_sign else -d1_lo
+    d1, d2 = _appendix(float(delta[0]), float(delta[1]), float(k), float(g), float(beta1),
+                       float(beta2), flight == "exact", printed_sign)
     return np.array([d1, d2])
 
 
@@ -139,16 +152,10 @@ def sagittal_fixed_points(k, beta2=2 * np.pi / 5, n_scan=400):
     target = np.pi - 2.0 * beta2
 
     def residual(d):
-        return sweep_angle(beta2 - d, k) - target
+        return sweep_angle(beta2 - d, float(k)) - target
 
     grid = np.linspace(1e-6, beta2 - 1e-6, n_scan)
-    values = []
-    for d in grid:
-        try:
-            values.append(residual(d))
-        except ValueError:
-            values.append(np.nan)
-    values = np.array(values)
+    values = np.array([residual(d) for d in grid])
     roots = []
     for a, b, fa, fb in zip(grid[:-1], grid[1:], values[:-1], values[1:]):
         if np.isfinite(fa) and np.isfinite(fb) and fa * fb < 0:

@@ -45,9 +45,9 @@ class PieceStability:
         scale = max(1.0, float(np.max(np.abs(jacobian))))
         in_plane = out_of_plane = None
         # the sagittal subspace δ1 = 0 is invariant: row δ1 vanishes off the diagonal
-        if np.all(np.abs(jacobian[i_delta1, others]) <= DECOUPLED_TOL * scale):
+        if max(abs(jacobian[i_delta1, j]) for j in others) <= DECOUPLED_TOL * scale:
             block = jacobian[np.ix_(others, others)]
-            in_plane = np.linalg.eigvals(block)
+            in_plane = block[0] if block.shape == (1, 1) else np.linalg.eigvals(block)
             in_plane = in_plane[np.argsort(-np.abs(in_plane), kind="stable")]
             out_of_plane = complex(jacobian[i_delta1, i_delta1])
         return cls(leg, side, jacobian, w, vec, float(np.max(np.abs(w))), in_plane, out_of_plane)
@@ -141,44 +141,26 @@ def sagittal_roots(P: StrideMap, n_scan: int = 200) -> tuple[list[float], float]
     return roots, (min(finite) if finite else float("nan"))
 
 
-def _newton(P: StrideMap, x: np.ndarray, max_iter: int = 40) -> tuple[np.ndarray, Stride, float]:
-    """Newton on P(x) − x with the exact Jacobian, backtracking on failed or worse strides."""
-    n = x.size
-    try:
-        s = P.evaluate(x, jacobian=True)
-    except StrideFailure as e:
-        raise GaitNotFound(f"no gait near {x.tolist()}: the first stride fails ({e})") from None
-    res = s.x_next - x
-    norm = float(np.max(np.abs(res)))
-    for _ in range(max_iter):
-        if norm <= NEWTON_TOL:
-            return x, s, norm
+def _newton(P: StrideMap, x0: np.ndarray) -> tuple[np.ndarray, Stride, float]:
+    """Newton on P(x) − x with the exact Jacobian (compiled, backtracking on failed or worse
+    strides); the stride at the fixed point with every piece's Jacobian."""
+    from ._batch import BATCH_REASONS, NEWTON_FAILED, gaits
+
+    r = gaits(P.model, x0[None, :], tol=NEWTON_TOL, rtol=P.rtol, atol=P.atol, time_cap=P.time_cap,
+              compiled=P._c)
+    code, norm = int(r.status[0]), float(r.residual[0])
+    if code == NEWTON_FAILED:
+        raise GaitNotFound(f"Newton did not converge from {x0.tolist()} "
+                           f"(last residual {norm:.3g})", norm)
+    if code != 0:
         try:
-            dx = np.linalg.solve(s.jacobian - np.eye(n), -res)
-        except np.linalg.LinAlgError:
-            raise GaitNotFound(f"Newton stopped at {x.tolist()}: P − I is singular "
-                               f"(last residual {norm:.3g})", norm) from None
-        lam = 1.0
-        for _ in range(12):
-            x_try = x + lam * dx
-            try:
-                s_try = P.evaluate(x_try, jacobian=True)
-                res_try = s_try.x_next - x_try
-                n_try = float(np.max(np.abs(res_try)))
-                if n_try < norm or n_try <= NEWTON_TOL:
-                    break
-            except (StrideFailure, ValueError):
-                pass
-            lam *= 0.5
-        else:
-            raise GaitNotFound(f"Newton diverged near {x.tolist()} (last residual {norm:.3g})", norm)
-        if np.max(np.abs(x_try - x)) <= 1e-15 * (1 + np.max(np.abs(x))):
-            x, s, norm = x_try, s_try, n_try
-            break
-        x, s, res, norm = x_try, s_try, res_try, n_try
-    if norm > 1e-9:
-        raise GaitNotFound(f"Newton did not converge from the guess (last residual {norm:.3g})", norm)
-    return x, s, norm
+            P.evaluate(x0)
+            reason = BATCH_REASONS[code]
+        except StrideFailure as e:
+            reason = str(e)
+        raise GaitNotFound(f"no gait near {x0.tolist()}: a stride fails ({reason})", norm)
+    x = r.x[0]
+    return x, P.evaluate(x, jacobian=True), norm
 
 
 def find_gait(model: Model, *, branch: str | None = None, delta2: float | None = None,

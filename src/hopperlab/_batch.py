@@ -1,0 +1,265 @@
+"""Many strides or gait solves in one compiled call, parallel over cores.
+
+Each element has its own touchdown state and, optionally, its own k, g, beta1, beta2 and
+kappa_h; legs, feet and rest-length laws are the model's. A failing element gets a status
+code (see ``REASONS``) and NaNs; the others are unaffected.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit, prange
+
+from . import _stance as st
+from ._model import Model
+from ._stride import DEFAULT_ATOL, DEFAULT_RTOL, DEFAULT_TIME_CAP, REASONS, compile_model, stride_kernel
+
+NEWTON_FAILED = 7
+BATCH_REASONS = {0: "ok", **REASONS, NEWTON_FAILED: "newton"}
+PARAMS = ("k", "g", "beta1", "beta2", "kappa_h")
+
+
+@njit(cache=True, inline="always")
+def _one(x, want_jac, shares, feet, law_T, cheb, chebd, breaks, par, stance_gravity, rule, rtol,
+         atol, t_cap, x_next, y_lo, jac, legs, sides, kleg):
+    """One stride with element parameters par = (k, g, beta1, beta2, kappa_h)."""
+    for i in range(shares.shape[0]):
+        kleg[i] = par[0] * shares[i]
+    g_s = par[1] if stance_gravity else 0.0
+    return stride_kernel(x, want_jac, feet, kleg, law_T, cheb, chebd, breaks, par[4], g_s, par[1],
+                         par[2], par[3], rule, rtol, atol, t_cap, np.empty(0), np.empty((0, 6)),
+                         x_next, y_lo, jac, legs, sides)
+
+
+@njit(cache=True, parallel=True)
+def _strides(X, want_jac, shares, feet, law_T, cheb, chebd, breaks, PAR, stance_gravity, rule,
+             rtol, atol, t_cap, X_next, T, status, JAC, NP, LEGS, SIDES):
+    n = X.shape[0]
+    for e in prange(n):
+        kleg = np.empty(shares.shape[0])
+        y_lo = np.empty(6)
+        res = _one(X[e], want_jac, shares, feet, law_T, cheb, chebd, breaks, PAR[e],
+                   stance_gravity, rule, rtol, atol, t_cap, X_next[e], y_lo, JAC[e], LEGS[e],
+                   SIDES[e], kleg)
+        status[e] = res[0]
+        T[e] = res[1]
+        NP[e] = res[4]
+        if res[0] != st.OK:
+            X_next[e, :] = np.nan
+
+
+@njit(cache=True, inline="always")
+def _solve(A, b, n, out):
+    """out = A⁻¹ b for n ≤ 3 by Gaussian elimination with partial pivoting; False if singular."""
+    M = np.empty((3, 4))
+    for i in range(n):
+        for j in range(n):
+            M[i, j] = A[i, j]
+        M[i, n] = b[i]
+    for c in range(n):
+        p = c
+        for r in range(c + 1, n):
+            if abs(M[r, c]) > abs(M[p, c]):
+                p = r
+        if M[p, c] == 0.0:
+            return False
+        for j in range(n + 1):
+            M[c, j], M[p, j] = M[p, j], M[c, j]
+        for r in range(c + 1, n):
+            f = M[r, c] / M[c, c]
+            for j in range(c, n + 1):
+                M[r, j] -= f * M[c, j]
+    for i in range(n - 1, -1, -1):
+        acc = M[i, n]
+        for j in range(i + 1, n):
+            acc -= M[i, j] * out[j]
+        out[i] = acc / M[i, i]
+    return True
+
+
+@njit(cache=True, parallel=True)
+def _gaits(X0, reduced, shares, feet, law_T, cheb, chebd, breaks, PAR, stance_gravity, rule,
+           rtol, atol, t_cap, tol, max_iter, X_out, status, RES, JAC, NP, LEGS, SIDES, ITERS):
+    """Newton on P(x) − x with the exact Jacobian, per element, backtracking on failures."""
+    n = X0.shape[0]
+    off = 1 if reduced else 0
+    d = 3 - off
+    for e in prange(n):
+        kleg = np.empty(shares.shape[0])
+        y_lo = np.empty(6)
+        xn = np.empty(3)
+        x = X0[e].copy()
+        x_try = np.empty(3)
+        A = np.empty((3, 3))
+        r = np.empty(3)
+        dx = np.zeros(3)
+        res = _one(x, True, shares, feet, law_T, cheb, chebd, breaks, PAR[e], stance_gravity,
+                   rule, rtol, atol, t_cap, xn, y_lo, JAC[e], LEGS[e], SIDES[e], kleg)
+        code = res[0]
+        norm = np.inf
+        it = 0
+        while code == st.OK and it < max_iter:
+            norm = 0.0
+            for i in range(d):
+                r[i] = -(xn[off + i] - x[off + i])
+                norm = max(norm, abs(r[i]))
+            if norm <= tol:
+                break
+            for i in range(d):
+                for j in range(d):
+                    A[i, j] = JAC[e, 0, off + i, off + j] - (1.0 if i == j else 0.0)
+            if not _solve(A, r, d, dx):
+                code = NEWTON_FAILED
+                break
+            lam = 1.0
+            accepted = False
+            for _ in range(12):
+                for i in range(3):
+                    x_try[i] = x[i]
+                for i in range(d):
+                    x_try[off + i] = x[off + i] + lam * dx[i]
+                res = _one(x_try, True, shares, feet, law_T, cheb, chebd, breaks, PAR[e],
+                           stance_gravity, rule, rtol, atol, t_cap, xn, y_lo, JAC[e], LEGS[e],
+                           SIDES[e], kleg)
+                if res[0] == st.OK:
+                    n_try = 0.0
+                    for i in range(d):
+                        n_try = max(n_try, abs(xn[off + i] - x_try[off + i]))
+                    if n_try < norm or n_try <= tol:
+                        accepted = True
+                        break
+                lam *= 0.5
+            it += 1
+            if not accepted:
+                code = NEWTON_FAILED
+                break
+            for i in range(3):
+                x[i] = x_try[i]
+        if code == st.OK and norm > tol:
+            norm = 0.0
+            for i in range(d):
+                norm = max(norm, abs(xn[off + i] - x[off + i]))
+            if norm > 1e-9:
+                code = NEWTON_FAILED
+        status[e] = code
+        RES[e] = norm
+        NP[e] = res[4] if code == st.OK else 0
+        ITERS[e] = it
+        for i in range(3):
+            X_out[e, i] = x[i] if code == st.OK else np.nan
+
+
+@dataclass(frozen=True)
+class BatchResult:
+    """Per-element results; ``status`` 0 is success, else a code of ``BATCH_REASONS``."""
+
+    x: np.ndarray  # (n, d) input states, or the fixed points of a gait batch
+    x_next: np.ndarray | None  # (n, d) next touchdown states (NaN where failed)
+    status: np.ndarray  # (n,) int
+    jacobians: np.ndarray | None  # (n, P, d, d) every piece (NaN beyond n_pieces)
+    n_pieces: np.ndarray | None  # (n,)
+    stance_time: np.ndarray | None = None
+    residual: np.ndarray | None = None
+    iterations: np.ndarray | None = None
+
+    @property
+    def ok(self) -> np.ndarray:
+        return self.status == 0
+
+    @property
+    def reasons(self) -> list[str]:
+        return [BATCH_REASONS[int(s)] for s in self.status]
+
+    @property
+    def spectral_radius(self) -> np.ndarray:
+        """Largest |λ| over every piece, per element (NaN where failed)."""
+        J = np.where(np.isnan(self.jacobians), 0.0, self.jacobians)
+        lam = np.abs(np.linalg.eigvals(J)).max(axis=2)
+        P = np.arange(J.shape[1])[None, :]
+        lam = np.where(P < self.n_pieces[:, None], lam, -np.inf).max(axis=1)
+        return np.where(self.ok, lam, np.nan)
+
+
+def _prepare(model: Model, X, params: dict | None, compiled=None):
+    X = np.atleast_2d(np.asarray(X, dtype=float))
+    if X.ndim != 2 or X.shape[1] not in (2, 3):
+        raise ValueError(f"states must have shape (n, 2) or (n, 3), got {X.shape}")
+    if not np.all(np.isfinite(X)):
+        bad = int(np.argmax(~np.all(np.isfinite(X), axis=1)))
+        raise ValueError(f"state {bad} = {X[bad].tolist()} is not finite")
+    reduced = X.shape[1] == 2
+    full = np.column_stack([np.ones(len(X)), X]) if reduced else X.copy()
+    params = dict(params or {})
+    unknown = set(params) - set(PARAMS)
+    if unknown:
+        raise ValueError(f"unknown batch parameter(s) {sorted(unknown)}: allowed are {PARAMS}")
+    n = max([len(full)] + [np.size(v) for v in params.values()])
+    if len(full) == 1 and n > 1:
+        full = np.repeat(full, n, axis=0)
+    PAR = np.empty((n, 5))
+    PAR[:] = [getattr(model, name) for name in PARAMS]
+    for name, values in params.items():
+        col = np.broadcast_to(np.asarray(values, dtype=float), (n,))
+        PAR[:, PARAMS.index(name)] = col
+        for v in np.unique(col):  # the Model's own checks, on the first offending value
+            try:
+                model.with_(**{name: float(v)})
+            except ValueError as e:
+                raise ValueError(f"batch parameter {e}") from None
+    if len(full) != n:
+        raise ValueError(f"{len(full)} states but {n} parameter values")
+    bad = (full[:, 0] <= 0) | (np.abs(full[:, 2]) >= np.pi / 2)
+    if bad.any():
+        i = int(np.argmax(bad))
+        raise ValueError(f"state {i} = {full[i].tolist()}: v must be > 0 and δ2 in (−π/2, π/2)")
+    c = compiled or compile_model(model)
+    shares = np.array([leg.stiffness for leg in model.legs])
+    return full, reduced, PAR, c, shares
+
+
+def strides(model: Model, X, *, params: dict | None = None, jacobian: bool = False,
+            rtol: float = DEFAULT_RTOL, atol: float = DEFAULT_ATOL,
+            time_cap: float = DEFAULT_TIME_CAP) -> BatchResult:
+    """The stride map of ``model`` at every row of ``X`` ((n, 2) reduced or (n, 3) full), with
+    per-element parameters ``params`` (arrays of k, g, beta1, beta2, kappa_h, broadcast)."""
+    full, reduced, PAR, c, shares = _prepare(model, X, params)
+    n, P = len(full), 2 * len(shares)
+    X_next = np.empty((n, 3))
+    T = np.empty(n)
+    status = np.empty(n, dtype=np.int64)
+    JAC = np.full((n, P, 3, 3), np.nan)
+    NP = np.zeros(n, dtype=np.int64)
+    LEGS = np.empty((n, P), dtype=np.int64)
+    SIDES = np.empty((n, P), dtype=np.int64)
+    _strides(full, jacobian, shares, c.feet, c.law_T, c.cheb, c.chebd, c.breaks, PAR,
+             model.stance_gravity, c.rule, rtol, atol, time_cap, X_next, T, status, JAC, NP,
+             LEGS, SIDES)
+    sl = slice(1, 3) if reduced else slice(0, 3)
+    return BatchResult(full[:, sl], X_next[:, sl], status, JAC[:, :, sl, sl] if jacobian else None,
+                       NP if jacobian else None, stance_time=T)
+
+
+def gaits(model: Model, X0, *, params: dict | None = None, tol: float = 1e-12,
+          max_iter: int = 40, rtol: float = DEFAULT_RTOL, atol: float = DEFAULT_ATOL,
+          time_cap: float = DEFAULT_TIME_CAP, compiled=None) -> BatchResult:
+    """Fixed points by Newton from every guess in ``X0`` (reduced (n, 2) for conservative
+    models, full (n, 3) otherwise), with per-element ``params``; every piece's Jacobian."""
+    full, reduced, PAR, c, shares = _prepare(model, X0, params, compiled)
+    n, P = len(full), 2 * len(shares)
+    X_out = np.empty((n, 3))
+    status = np.empty(n, dtype=np.int64)
+    RES = np.empty(n)
+    JAC = np.full((n, P, 3, 3), np.nan)
+    NP = np.zeros(n, dtype=np.int64)
+    LEGS = np.empty((n, P), dtype=np.int64)
+    SIDES = np.empty((n, P), dtype=np.int64)
+    ITERS = np.empty(n, dtype=np.int64)
+    _gaits(full, reduced, shares, c.feet, c.law_T, c.cheb, c.chebd, c.breaks, PAR,
+           model.stance_gravity, c.rule, rtol, atol, time_cap, tol, max_iter, X_out, status, RES,
+           JAC, NP, LEGS, SIDES, ITERS)
+    sl = slice(1, 3) if reduced else slice(0, 3)
+    JAC = JAC[:, :, sl, sl]
+    JAC[np.arange(P)[None, :] >= NP[:, None]] = np.nan
+    return BatchResult(X_out[:, sl], None, status, JAC, NP, residual=RES, iterations=ITERS)
