@@ -171,6 +171,9 @@ def make_parser() -> argparse.ArgumentParser:
 def main(argv=None) -> int:
     try:
         args = make_parser().parse_args(argv)
+        from ._warmup import warm_up
+
+        warm_up(lambda msg: print(f"hopperlab: {msg}", file=sys.stderr, flush=True))
         return args.run(args)
     except UsageError as e:
         print(f"hopperlab: error: {e}", file=sys.stderr)

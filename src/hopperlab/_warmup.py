@@ -1,0 +1,41 @@
+"""Compiled kernels are cached on disk by numba; the first run compiles them. This says so,
+and how long it took, instead of leaving a first run silent for half a minute."""
+
+from __future__ import annotations
+
+import os
+import time
+
+import numpy as np
+
+
+def _kernels():
+    from ._batch import _gaits
+    from ._stride import stride_kernel
+
+    return (stride_kernel, _gaits)
+
+
+def cached() -> bool:
+    """True when every kernel the command line uses has a compiled copy on disk."""
+    try:
+        return all(os.path.exists(k._cache._cache_file._index_path) for k in _kernels())
+    except AttributeError:  # a numba without this cache layout: assume nothing is cached
+        return False
+
+
+def warm_up(say=None) -> float | None:
+    """Compile (or load) the kernels; if they were not cached, tell ``say`` before and after.
+    Returns the compile time in seconds, or None when they were cached."""
+    fresh = not cached()
+    if fresh and say:
+        say("compiling the stride kernels (first run only; cached afterwards) ...")
+    t0 = time.perf_counter()
+    from ._gait import find_gait
+    from ._presets import slip3d
+
+    find_gait(slip3d(), guess=np.array([0.0, 0.17]))
+    seconds = time.perf_counter() - t0
+    if fresh and say:
+        say(f"compiled in {seconds:.1f} s")
+    return seconds if fresh else None
