@@ -79,76 +79,86 @@ def _solve(A, b, n, out):
     return True
 
 
+@njit(cache=True)
+def newton(x0, reduced, shares, feet, law_T, cheb, chebd, breaks, par, stance_gravity, rule,
+           rtol, atol, t_cap, tol, max_iter, x, jac, legs, sides):
+    """Newton on P(x) − x with the exact Jacobian from ``x0``, backtracking on failed or worse
+    strides. Fills ``x`` and ``jac`` (every piece at the fixed point); returns (status,
+    residual, iterations, pieces)."""
+    off = 1 if reduced else 0
+    d = 3 - off
+    kleg = np.empty(shares.shape[0])
+    y_lo = np.empty(6)
+    xn = np.empty(3)
+    x_try = np.empty(3)
+    A = np.empty((3, 3))
+    r = np.empty(3)
+    dx = np.zeros(3)
+    for i in range(3):
+        x[i] = x0[i]
+    res = _one(x, True, shares, feet, law_T, cheb, chebd, breaks, par, stance_gravity, rule,
+               rtol, atol, t_cap, xn, y_lo, jac, legs, sides, kleg)
+    code = res[0]
+    norm = np.inf
+    it = 0
+    while code == st.OK and it < max_iter:
+        norm = 0.0
+        for i in range(d):
+            r[i] = -(xn[off + i] - x[off + i])
+            norm = max(norm, abs(r[i]))
+        if norm <= tol:
+            break
+        for i in range(d):
+            for j in range(d):
+                A[i, j] = jac[0, off + i, off + j] - (1.0 if i == j else 0.0)
+        if not _solve(A, r, d, dx):
+            code = NEWTON_FAILED
+            break
+        lam = 1.0
+        accepted = False
+        for _ in range(12):
+            for i in range(3):
+                x_try[i] = x[i]
+            for i in range(d):
+                x_try[off + i] = x[off + i] + lam * dx[i]
+            res = _one(x_try, True, shares, feet, law_T, cheb, chebd, breaks, par, stance_gravity,
+                       rule, rtol, atol, t_cap, xn, y_lo, jac, legs, sides, kleg)
+            if res[0] == st.OK:
+                n_try = 0.0
+                for i in range(d):
+                    n_try = max(n_try, abs(xn[off + i] - x_try[off + i]))
+                if n_try < norm or n_try <= tol:
+                    accepted = True
+                    break
+            lam *= 0.5
+        it += 1
+        if not accepted:
+            code = NEWTON_FAILED
+            break
+        for i in range(3):
+            x[i] = x_try[i]
+    if code == st.OK and norm > tol:
+        norm = 0.0
+        for i in range(d):
+            norm = max(norm, abs(xn[off + i] - x[off + i]))
+        if norm > 1e-9:
+            code = NEWTON_FAILED
+    return code, norm, it, (res[4] if code == st.OK else 0)
+
+
 @njit(cache=True, parallel=True)
 def _gaits(X0, reduced, shares, feet, law_T, cheb, chebd, breaks, PAR, stance_gravity, rule,
            rtol, atol, t_cap, tol, max_iter, X_out, status, RES, JAC, NP, LEGS, SIDES, ITERS):
-    """Newton on P(x) − x with the exact Jacobian, per element, backtracking on failures."""
-    n = X0.shape[0]
-    off = 1 if reduced else 0
-    d = 3 - off
-    for e in prange(n):
-        kleg = np.empty(shares.shape[0])
-        y_lo = np.empty(6)
-        xn = np.empty(3)
-        x = X0[e].copy()
-        x_try = np.empty(3)
-        A = np.empty((3, 3))
-        r = np.empty(3)
-        dx = np.zeros(3)
-        res = _one(x, True, shares, feet, law_T, cheb, chebd, breaks, PAR[e], stance_gravity,
-                   rule, rtol, atol, t_cap, xn, y_lo, JAC[e], LEGS[e], SIDES[e], kleg)
-        code = res[0]
-        norm = np.inf
-        it = 0
-        while code == st.OK and it < max_iter:
-            norm = 0.0
-            for i in range(d):
-                r[i] = -(xn[off + i] - x[off + i])
-                norm = max(norm, abs(r[i]))
-            if norm <= tol:
-                break
-            for i in range(d):
-                for j in range(d):
-                    A[i, j] = JAC[e, 0, off + i, off + j] - (1.0 if i == j else 0.0)
-            if not _solve(A, r, d, dx):
-                code = NEWTON_FAILED
-                break
-            lam = 1.0
-            accepted = False
-            for _ in range(12):
-                for i in range(3):
-                    x_try[i] = x[i]
-                for i in range(d):
-                    x_try[off + i] = x[off + i] + lam * dx[i]
-                res = _one(x_try, True, shares, feet, law_T, cheb, chebd, breaks, PAR[e],
-                           stance_gravity, rule, rtol, atol, t_cap, xn, y_lo, JAC[e], LEGS[e],
-                           SIDES[e], kleg)
-                if res[0] == st.OK:
-                    n_try = 0.0
-                    for i in range(d):
-                        n_try = max(n_try, abs(xn[off + i] - x_try[off + i]))
-                    if n_try < norm or n_try <= tol:
-                        accepted = True
-                        break
-                lam *= 0.5
-            it += 1
-            if not accepted:
-                code = NEWTON_FAILED
-                break
-            for i in range(3):
-                x[i] = x_try[i]
-        if code == st.OK and norm > tol:
-            norm = 0.0
-            for i in range(d):
-                norm = max(norm, abs(xn[off + i] - x[off + i]))
-            if norm > 1e-9:
-                code = NEWTON_FAILED
+    for e in prange(X0.shape[0]):
+        code, norm, it, npc = newton(X0[e], reduced, shares, feet, law_T, cheb, chebd, breaks,
+                                     PAR[e], stance_gravity, rule, rtol, atol, t_cap, tol,
+                                     max_iter, X_out[e], JAC[e], LEGS[e], SIDES[e])
         status[e] = code
         RES[e] = norm
-        NP[e] = res[4] if code == st.OK else 0
+        NP[e] = npc
         ITERS[e] = it
-        for i in range(3):
-            X_out[e, i] = x[i] if code == st.OK else np.nan
+        if code != st.OK:
+            X_out[e, :] = np.nan
 
 
 @dataclass(frozen=True)
@@ -223,7 +233,8 @@ def strides(model: Model, X, *, params: dict | None = None, jacobian: bool = Fal
             rtol: float = DEFAULT_RTOL, atol: float = DEFAULT_ATOL,
             time_cap: float = DEFAULT_TIME_CAP) -> BatchResult:
     """The stride map of ``model`` at every row of ``X`` ((n, 2) reduced or (n, 3) full), with
-    per-element parameters ``params`` (arrays of k, g, beta1, beta2, kappa_h, broadcast)."""
+    per-element parameters ``params`` (arrays of k, g, beta1, beta2, kappa_h, broadcast),
+    parallel over the cores numba is allowed (``numba.set_num_threads``)."""
     full, reduced, PAR, c, shares = _prepare(model, X, params)
     n, P = len(full), 2 * len(shares)
     X_next = np.empty((n, 3))
@@ -243,9 +254,11 @@ def strides(model: Model, X, *, params: dict | None = None, jacobian: bool = Fal
 
 def gaits(model: Model, X0, *, params: dict | None = None, tol: float = 1e-12,
           max_iter: int = 40, rtol: float = DEFAULT_RTOL, atol: float = DEFAULT_ATOL,
-          time_cap: float = DEFAULT_TIME_CAP, compiled=None) -> BatchResult:
+          time_cap: float = DEFAULT_TIME_CAP, parallel: bool = True,
+          compiled=None) -> BatchResult:
     """Fixed points by Newton from every guess in ``X0`` (reduced (n, 2) for conservative
-    models, full (n, 3) otherwise), with per-element ``params``; every piece's Jacobian."""
+    models, full (n, 3) otherwise), with per-element ``params``; every piece's Jacobian.
+    ``parallel=False`` runs the elements one after another without the parallel kernel."""
     full, reduced, PAR, c, shares = _prepare(model, X0, params, compiled)
     n, P = len(full), 2 * len(shares)
     X_out = np.empty((n, 3))
@@ -256,9 +269,18 @@ def gaits(model: Model, X0, *, params: dict | None = None, tol: float = 1e-12,
     LEGS = np.empty((n, P), dtype=np.int64)
     SIDES = np.empty((n, P), dtype=np.int64)
     ITERS = np.empty(n, dtype=np.int64)
-    _gaits(full, reduced, shares, c.feet, c.law_T, c.cheb, c.chebd, c.breaks, PAR,
-           model.stance_gravity, c.rule, rtol, atol, time_cap, tol, max_iter, X_out, status, RES,
-           JAC, NP, LEGS, SIDES, ITERS)
+    if parallel:
+        _gaits(full, reduced, shares, c.feet, c.law_T, c.cheb, c.chebd, c.breaks, PAR,
+               model.stance_gravity, c.rule, rtol, atol, time_cap, tol, max_iter, X_out, status,
+               RES, JAC, NP, LEGS, SIDES, ITERS)
+    else:
+        for e in range(n):
+            status[e], RES[e], ITERS[e], NP[e] = newton(
+                full[e], reduced, shares, c.feet, c.law_T, c.cheb, c.chebd, c.breaks, PAR[e],
+                model.stance_gravity, c.rule, rtol, atol, time_cap, tol, max_iter, X_out[e],
+                JAC[e], LEGS[e], SIDES[e])
+            if status[e] != st.OK:
+                X_out[e] = np.nan
     sl = slice(1, 3) if reduced else slice(0, 3)
     JAC = JAC[:, :, sl, sl]
     JAC[np.arange(P)[None, :] >= NP[:, None]] = np.nan

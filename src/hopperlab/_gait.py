@@ -147,7 +147,7 @@ def _newton(P: StrideMap, x0: np.ndarray) -> tuple[np.ndarray, Stride, float]:
     from ._batch import BATCH_REASONS, NEWTON_FAILED, gaits
 
     r = gaits(P.model, x0[None, :], tol=NEWTON_TOL, rtol=P.rtol, atol=P.atol, time_cap=P.time_cap,
-              compiled=P._c)
+              parallel=False, compiled=P._c)
     code, norm = int(r.status[0]), float(r.residual[0])
     if code == NEWTON_FAILED:
         raise GaitNotFound(f"Newton did not converge from {x0.tolist()} "

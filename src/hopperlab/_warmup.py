@@ -10,10 +10,10 @@ import numpy as np
 
 
 def _kernels():
-    from ._batch import _gaits
+    from ._batch import newton
     from ._stride import stride_kernel
 
-    return (stride_kernel, _gaits)
+    return (stride_kernel, newton)
 
 
 def cached() -> bool:
