@@ -141,25 +141,49 @@ def sagittal_roots(P: StrideMap, n_scan: int = 200) -> tuple[list[float], float]
     return roots, (min(finite) if finite else float("nan"))
 
 
-def _newton(P: StrideMap, x0: np.ndarray) -> tuple[np.ndarray, Stride, float]:
-    """Newton on P(x) − x with the exact Jacobian (compiled, backtracking on failed or worse
-    strides); the stride at the fixed point with every piece's Jacobian."""
-    from ._batch import BATCH_REASONS, NEWTON_FAILED, gaits
+def _newton(P: StrideMap, x0: np.ndarray, max_iter: int = 40) -> tuple[np.ndarray, Stride, float]:
+    """Newton on P(x) − x with the exact Jacobian, backtracking on failed or worse strides
+    (the same iteration as the compiled batch Newton); the stride at the fixed point with
+    every piece's Jacobian."""
+    reduced = x0.size == 2
+    sl = slice(1, 3) if reduced else slice(0, 3)
+    eye = np.eye(x0.size)
 
-    r = gaits(P.model, x0[None, :], tol=NEWTON_TOL, rtol=P.rtol, atol=P.atol, time_cap=P.time_cap,
-              parallel=False, compiled=P._c)
-    code, norm = int(r.status[0]), float(r.residual[0])
-    if code == NEWTON_FAILED:
-        raise GaitNotFound(f"Newton did not converge from {x0.tolist()} "
-                           f"(last residual {norm:.3g})", norm)
-    if code != 0:
+    def step(x):
+        full, _ = P._full_state(x)
+        P._kernel(full, True)
+        return P._buf.x_next[sl] - x, P._buf.jac[0][sl, sl] - eye
+
+    try:
+        res, A = step(x0)
+    except StrideFailure as e:
+        raise GaitNotFound(f"no gait near {x0.tolist()}: the first stride fails ({e})") from None
+    x, norm = x0.copy(), float(np.max(np.abs(res)))
+    for _ in range(max_iter):
+        if norm <= NEWTON_TOL:
+            break
         try:
-            P.evaluate(x0)
-            reason = BATCH_REASONS[code]
-        except StrideFailure as e:
-            reason = str(e)
-        raise GaitNotFound(f"no gait near {x0.tolist()}: a stride fails ({reason})", norm)
-    x = r.x[0]
+            dx = np.linalg.solve(A, -res)
+        except np.linalg.LinAlgError:
+            raise GaitNotFound(f"Newton stopped at {x.tolist()}: P − I is singular "
+                               f"(last residual {norm:.3g})", norm) from None
+        lam = 1.0
+        for _ in range(12):
+            x_try = x + lam * dx
+            try:
+                res_try, A_try = step(x_try)
+                n_try = float(np.max(np.abs(res_try)))
+                if n_try < norm or n_try <= NEWTON_TOL:
+                    break
+            except (StrideFailure, ValueError):
+                pass
+            lam *= 0.5
+        else:
+            raise GaitNotFound(f"Newton diverged near {x.tolist()} (last residual {norm:.3g})", norm)
+        x, res, A, norm = x_try, res_try, A_try, n_try
+    if norm > 1e-9:
+        raise GaitNotFound(f"Newton did not converge from {x0.tolist()} (last residual {norm:.3g})",
+                           norm)
     return x, P.evaluate(x, jacobian=True), norm
 
 

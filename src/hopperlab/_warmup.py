@@ -10,10 +10,9 @@ import numpy as np
 
 
 def _kernels():
-    from ._batch import newton
     from ._stride import stride_kernel
 
-    return (stride_kernel, newton)
+    return (stride_kernel,)
 
 
 def cached() -> bool:
