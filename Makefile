@@ -5,7 +5,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: paper test install clean
+.PHONY: paper test bench install clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -20,6 +20,11 @@ paper: $(STAMP)
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q
+
+# medians and ratios against the scipy route, measured in one process (one BLAS thread, so
+# that idle BLAS threads do not spin on the second core)
+bench: $(STAMP)
+	OPENBLAS_NUM_THREADS=1 $(BIN)/python benchmarks/run.py --out out/bench
 
 clean:
 	rm -rf out .pytest_cache

@@ -21,7 +21,7 @@ BATCH_REASONS = {0: "ok", **REASONS, NEWTON_FAILED: "newton"}
 PARAMS = ("k", "g", "beta1", "beta2", "kappa_h")
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _one(x, want_jac, shares, feet, law_T, cheb, chebd, breaks, par, stance_gravity, rule, rtol,
          atol, t_cap, x_next, y_lo, jac, legs, sides, kleg):
     """One stride with element parameters par = (k, g, beta1, beta2, kappa_h)."""

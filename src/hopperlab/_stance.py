@@ -243,23 +243,24 @@ def integrate_stance(y0, s0, nvar, rest, feet, kleg, law_T, cheb, chebd, kappa_h
     """
     n = feet.shape[0]
     npv = 18 if nvar else 0
-    y = np.empty(6)
-    y_new = np.empty(6)
-    tmp = np.empty(6)
-    buf = np.empty(6)
-    Ky = np.empty((_NSE, 6))
-    Fy = np.empty((7, 6))
-    P = np.empty(18)
-    P_new = np.empty(18)
-    ptmp = np.empty(18)
-    Kp = np.empty((_NSE, 18))
-    Fp = np.empty((7, 18))
-    h_old = np.empty(n)
-    h_new = np.empty(n)
+    # one allocation for every work array (small allocations dominate a short stance)
+    w = np.empty(24 + 23 * 6 + npv * (3 + 23) + 2 * n)
+    y, y_new, tmp, buf = w[0:6], w[6:12], w[12:18], w[18:24]
+    Ky = w[24:120].reshape((_NSE, 6))
+    Fy = w[120:162].reshape((7, 6))
+    o = 162
+    P, P_new, ptmp = w[o:o + npv], w[o + npv:o + 2 * npv], w[o + 2 * npv:o + 3 * npv]
+    o += 3 * npv
+    Kp = w[o:o + _NSE * npv].reshape((_NSE, npv))
+    o += _NSE * npv
+    Fp = w[o:o + 7 * npv].reshape((7, npv))
+    o += 7 * npv
+    h_old, h_new = w[o:o + n], w[o + n:o + 2 * n]
     for j in range(6):
         y[j] = y0[j]
-        for c in range(3):
-            P[3 * j + c] = s0[j, c]
+        if nvar:
+            for c in range(3):
+                P[3 * j + c] = s0[j, c]
     for i in range(n):
         roots[i] = np.inf
         active[i] = True

@@ -1,0 +1,74 @@
+"""The batch API: the same numbers as one stride at a time, per-element failures."""
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import hopperlab as hl
+
+
+def test_batch_strides_equal_single_strides():
+    m = hl.preset("kangaroo")
+    rng = np.random.default_rng(3)
+    X = np.column_stack([rng.normal(0, 0.03, 40), 0.2 + rng.normal(0, 0.03, 40)])
+    r = hl.stride_batch(m, X, jacobian=True)
+    P = hl.StrideMap(m)
+    assert r.ok.all()
+    for x, xn, J, n in zip(X, r.x_next, r.jacobians, r.n_pieces):
+        s = P.evaluate(x, jacobian=True)
+        assert np.array_equal(xn, s.x_next)  # the same compiled code: bit for bit
+        assert n == len(s.pieces) and np.array_equal(J[0], s.pieces[0].jacobian)
+
+
+def test_batch_parameters_per_element():
+    """Each element can have its own k, g, beta2: equal to building each model."""
+    ks = np.array([8.0, 10.0, 12.0])
+    gs = np.array([0.3, 0.4, 0.5])
+    r = hl.stride_batch(hl.preset("rhex"), [[0.02, 0.2]], params={"k": ks, "g": gs})
+    for k, g, xn in zip(ks, gs, r.x_next):
+        assert np.array_equal(xn, hl.StrideMap(hl.preset("rhex", k=k, g=g))(np.array([0.02, 0.2])))
+
+
+def test_failures_do_not_abort_the_batch():
+    m = hl.preset("kangaroo")
+    X = np.array([[0.0, 0.2], [1.2, 0.2], [0.02, 0.25]])
+    r = hl.stride_batch(m, X)
+    assert r.reasons == ["ok", "no_load", "ok"]
+    assert np.isnan(r.x_next[1]).all() and np.isfinite(r.x_next[[0, 2]]).all()
+    with pytest.raises(ValueError, match="Model.k"):
+        hl.stride_batch(m, X, params={"k": [10.0, -1.0, 10.0]})
+    with pytest.raises(ValueError, match="not finite"):
+        hl.stride_batch(m, [[np.nan, 0.2]])
+    with pytest.raises(ValueError, match="unknown batch parameter"):
+        hl.stride_batch(m, X, params={"mass": 1.0})
+
+
+@pytest.mark.parametrize("parallel", [False, True])
+def test_batch_gaits_match_find_gait(parallel):
+    m = hl.preset("slip3d")
+    guesses = np.array([[0.0, 0.2], [0.0, 0.7], [0.01, 0.3], [0.0, 0.4]])
+    r = hl.gait_batch(m, guesses, params={"k": [10.0, 10.0, 12.0, 60.0]}, parallel=parallel)
+    lower = hl.find_gait(m, branch="lower")
+    upper = hl.find_gait(m, branch="upper")
+    k12 = hl.find_gait(hl.preset("slip3d", k=12.0), branch="lower")
+    assert np.allclose(r.x[0], lower.x, atol=1e-12) and np.allclose(r.x[1], upper.x, atol=1e-12)
+    assert np.allclose(r.x[2], k12.x, atol=1e-11)
+    assert abs(r.spectral_radius[0] - lower.spectral_radius) < 1e-10
+    assert r.status[3] != 0 and np.isnan(r.x[3]).all()  # k = 60: above the fold, no gait
+    assert r.reasons[3] in hl.BATCH_REASONS.values()
+
+
+def test_batch_gaits_keep_every_piece():
+    r = hl.gait_batch(hl.preset("roach"), [[1.0, 0.0, 0.74]], parallel=False)
+    G = hl.find_gait(hl.preset("roach"))
+    assert r.n_pieces[0] == len(G.pieces) == 6
+    assert abs(r.spectral_radius[0] - G.spectral_radius) < 1e-9
+
+
+def test_importing_compiles_nothing():
+    code = ("import hopperlab, hopperlab._stride as s, hopperlab._batch as b;"
+            "print(len(s.stride_kernel.signatures) + len(b._strides.signatures))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "0"
