@@ -1,7 +1,7 @@
 """Many strides or gait solves in one compiled call, parallel over cores.
 
-Each element has its own touchdown state and, optionally, its own k, g, beta1, beta2 and
-kappa_h; legs, feet and rest-length laws are the model's. A failing element gets a status
+Each element has its own touchdown state and, optionally, its own k, g, beta1, beta2,
+kappa_h and placement_gain; legs, feet and rest-length laws are the model's. A failing element gets a status
 code (see ``REASONS``) and NaNs; the others are unaffected.
 """
 
@@ -18,18 +18,19 @@ from ._stride import DEFAULT_ATOL, DEFAULT_RTOL, DEFAULT_TIME_CAP, REASONS, comp
 
 NEWTON_FAILED = 7
 BATCH_REASONS = {0: "ok", **REASONS, NEWTON_FAILED: "newton"}
-PARAMS = ("k", "g", "beta1", "beta2", "kappa_h")
+PARAMS = ("k", "g", "beta1", "beta2", "kappa_h", "placement_gain")
 
 
 @njit(cache=True, inline="always")
 def _one(x, want_jac, shares, feet, law_T, cheb, chebd, breaks, par, stance_gravity, rule, rtol,
          atol, t_cap, x_next, y_lo, jac, legs, sides, kleg):
-    """One stride with element parameters par = (k, g, beta1, beta2, kappa_h)."""
+    """One stride with element parameters par = (k, g, beta1, beta2, kappa_h, placement_gain)."""
     for i in range(shares.shape[0]):
         kleg[i] = par[0] * shares[i]
     g_s = par[1] if stance_gravity else 0.0
     return stride_kernel(x, want_jac, feet, kleg, law_T, cheb, chebd, breaks, par[4], g_s, par[1],
-                         par[2], par[3], rule, rtol, atol, t_cap, np.empty(0), np.empty((0, 6)),
+                         par[2], par[3], par[5], rule, rtol, atol, t_cap, np.empty(0),
+                         np.empty((0, 6)),
                          x_next, y_lo, jac, legs, sides)
 
 
@@ -208,7 +209,7 @@ def _prepare(model: Model, X, params: dict | None, compiled=None):
     n = max([len(full)] + [np.size(v) for v in params.values()])
     if len(full) == 1 and n > 1:
         full = np.repeat(full, n, axis=0)
-    PAR = np.empty((n, 5))
+    PAR = np.empty((n, len(PARAMS)))
     PAR[:] = [getattr(model, name) for name in PARAMS]
     for name, values in params.items():
         col = np.broadcast_to(np.asarray(values, dtype=float), (n,))
@@ -233,7 +234,8 @@ def strides(model: Model, X, *, params: dict | None = None, jacobian: bool = Fal
             rtol: float = DEFAULT_RTOL, atol: float = DEFAULT_ATOL,
             time_cap: float = DEFAULT_TIME_CAP) -> BatchResult:
     """The stride map of ``model`` at every row of ``X`` ((n, 2) reduced or (n, 3) full), with
-    per-element parameters ``params`` (arrays of k, g, beta1, beta2, kappa_h, broadcast),
+    per-element parameters ``params`` (arrays of k, g, beta1, beta2, kappa_h, placement_gain,
+    broadcast),
     parallel over the cores numba is allowed (``numba.set_num_threads``)."""
     full, reduced, PAR, c, shares = _prepare(model, X, params)
     n, P = len(full), 2 * len(shares)

@@ -11,13 +11,15 @@ import tempfile
 from dataclasses import replace
 from pathlib import Path
 
+import numpy as np
+
 from ._gait import BRANCHES, GaitNotFound, find_gait
 from ._model import Model
 from ._presets import PRESETS, preset
 from ._report import gait_record, gait_table, gait_text
 from ._stride import StrideFailure
 
-CONTINUABLE = ("k", "g", "beta2", "beta1", "kappa_h", "D")
+CONTINUABLE = ("k", "g", "beta2", "beta1", "kappa_h", "placement_gain", "D")
 
 
 class UsageError(Exception):
@@ -40,13 +42,32 @@ def _finite_float(text: str) -> float:
 
 
 def build_model(name: str, *, k=None, g=None, beta2=None, stance_gravity=False,
-                branch="lower") -> Model:
-    overrides = {key: val for key, val in (("k", k), ("g", g), ("beta2", beta2)) if val is not None}
+                branch="lower", placement_gain=None) -> Model:
+    """A preset by name, or a model file (*.toml), with command-line overrides."""
+    overrides = {key: val for key, val in (("k", k), ("g", g), ("beta2", beta2),
+                                           ("placement_gain", placement_gain)) if val is not None}
     if stance_gravity:
         overrides["stance_gravity"] = True
+    if name.endswith(".toml"):
+        from ._toml import load_model
+
+        model = load_model(name)
+        return model.with_(**overrides) if overrides else model
+    if name not in PRESETS:
+        raise ValueError(f"unknown model {name!r}: give a preset ({', '.join(PRESETS)}) or a "
+                         "model file ending in .toml")
     if name == "roach":
         overrides["branch"] = branch
     return preset(name, **overrides)
+
+
+def preset_gait(name: str, branch: str = "lower", **params):
+    """The sagittal gait of ``name`` (a preset or a model file) on ``branch``; for models made
+    around a gait (the roach: the 3D-SLIP gait of that branch), that gait."""
+    model = build_model(name, branch=branch, **params)
+    if model.design_delta2 is not None:
+        return replace(find_gait(model), branch=branch)
+    return find_gait(model, branch=branch)
 
 
 def write_atomic(path: Path, text: str) -> None:
@@ -62,18 +83,13 @@ def write_atomic(path: Path, text: str) -> None:
         raise
 
 
-def preset_gait(name: str, branch: str = "lower", **params):
-    """The sagittal gait of preset ``name`` on ``branch`` (for the roach: the gait retracing
-    the 3D-SLIP gait of that branch)."""
-    model = build_model(name, branch=branch, **params)
-    if name == "roach":
-        return replace(find_gait(model), branch=branch)
-    return find_gait(model, branch=branch)
+def _model_params(args) -> dict:
+    return dict(k=args.k, g=args.g, beta2=args.beta2, stance_gravity=args.stance_gravity,
+                placement_gain=args.placement_gain)
 
 
 def _gait(args) -> int:
-    gait = preset_gait(args.model, args.branch, k=args.k, g=args.g, beta2=args.beta2,
-                       stance_gravity=args.stance_gravity)
+    gait = preset_gait(args.model, args.branch, **_model_params(args))
     if args.json:
         print(json.dumps(gait_record(gait)))
     else:
@@ -124,6 +140,73 @@ def _branch(args) -> int:
     return 0
 
 
+def _perturbation(items, gait) -> np.ndarray:
+    """--perturb name=value (v, delta1, delta2) as a change of the touchdown state."""
+    names = ("v", "delta1", "delta2")
+    d = dict.fromkeys(names, 0.0)
+    for item in items or []:
+        key, sep, value = item.partition("=")
+        if not sep or key not in names:
+            raise UsageError(f"--perturb {item!r}: use NAME=VALUE with NAME one of {', '.join(names)}")
+        d[key] = _finite_float(value)
+    if gait.x.size == 2 and d["v"] == 0.0:
+        return np.array([d["delta1"], d["delta2"]])
+    return np.array([d["v"], d["delta1"], d["delta2"]])
+
+
+def _simulate(args) -> int:
+    from ._perturb import perturbation_response
+    from ._simulate import simulate
+
+    if args.strides < 1:
+        raise UsageError(f"--strides {args.strides}: must be ≥ 1")
+    gait = preset_gait(args.model, args.branch, **_model_params(args))
+    delta = _perturbation(args.perturb, gait)
+    x_star = gait.x if delta.size == gait.x.size else np.array([1.0, *gait.x])
+    x0 = x_star + delta
+    sim = simulate(gait.model, x0, args.strides)
+    d = np.max(np.abs(sim.touchdowns - x_star), axis=1)
+    tail = min(10, len(d) - 1)
+    contraction = float((d[-1] / d[-1 - tail]) ** (1 / tail)) if tail > 0 and d[-1 - tail] > 0 else None
+    if args.plot or args.animate:
+        from . import _pictures as pic
+
+        if args.plot:
+            out = Path(args.plot)
+            out.mkdir(parents=True, exist_ok=True)
+            if len(sim.feet):
+                pic.trajectory(sim, out / "trajectory.png")
+                pic.forces(sim, out / "forces.png")
+            pic.eigenvalues([(f"{gait.model.name} {gait.branch or ''}", gait)], out / "eigenvalues.png")
+            if len(d) > 1:
+                from ._perturb import Response
+                pic.response(Response(gait, sim, d, contraction or float("nan")), out / "response.png")
+        if args.animate and len(sim.feet):
+            pic.animate(sim, Path(args.animate))
+    full = sim.touchdowns if sim.touchdowns.shape[1] == 3 else \
+        np.column_stack([np.ones(len(sim.touchdowns)), sim.touchdowns])
+    failure = None if sim.failure is None else {"reason": sim.failure[0], "stride": sim.failure[1],
+                                                "message": sim.failure[2]}
+    if args.json:
+        print(json.dumps({
+            "model": gait.model.name, "k": gait.model.k, "branch": gait.branch,
+            "placement_gain": gait.model.placement_gain,
+            "touchdowns": [{"v": float(v), "delta1": float(a), "delta2": float(b)} for v, a, b in full],
+            "failure": failure, "spectral_radius": gait.spectral_radius,
+            "contraction": contraction}))
+    else:
+        print(gait_text(gait))
+        print(f"\n{'stride':>6} {'v':>14} {'delta1':>14} {'delta2':>14} {'|x - x*|':>10}")
+        for n, ((v, a, b), dn) in enumerate(zip(full, d)):
+            print(f"{n:>6} {v:14.10f} {a:+14.10f} {b:14.10f} {dn:10.3e}")
+        if failure:
+            print(f"failed at stride {failure['stride']}: {failure['message']}")
+        if contraction is not None:
+            print(f"measured contraction per stride {contraction:.6f} "
+                  f"(spectral radius {gait.spectral_radius:.6f})")
+    return 0
+
+
 def _paper(args) -> int:
     from ._paper import run_paper
 
@@ -134,17 +217,31 @@ def _paper(args) -> int:
 def make_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="hopperlab", description="Gaits and stability of 3D point-mass hoppers.")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    def model_options(q, k_required):
+        q.add_argument("model", metavar="MODEL",
+                       help=f"a preset ({', '.join(PRESETS)}) or a model file FILE.toml")
+        q.add_argument("--k", type=_finite_float, required=k_required, help="leg stiffness k (> 0)")
+        q.add_argument("--branch", choices=BRANCHES, default="lower",
+                       help="lower / upper: the smaller / larger delta2 (default lower)")
+        q.add_argument("--g", type=_finite_float, help="gravity g (>= 0, default 0.4)")
+        q.add_argument("--beta2", type=_finite_float, help="touchdown angle beta2 in rad (default 2pi/5)")
+        q.add_argument("--stance-gravity", action="store_true", help="gravity during stance too")
+        q.add_argument("--placement-gain", type=_finite_float,
+                       help="lateral foot placement: beta1 = -G * v_x at touchdown (default 0)")
+        q.add_argument("--json", action="store_true", help="one JSON object on stdout")
+
     g = sub.add_parser("gait", help="a periodic gait and its eigenvalues")
-    g.add_argument("model", choices=list(PRESETS), metavar="MODEL",
-                   help=f"one of {', '.join(PRESETS)}")
-    g.add_argument("--k", type=_finite_float, required=True, help="leg stiffness k (> 0)")
-    g.add_argument("--branch", choices=BRANCHES, default="lower",
-                   help="lower / upper: the smaller / larger delta2 (default lower)")
-    g.add_argument("--g", type=_finite_float, help="gravity g (>= 0, default 0.4)")
-    g.add_argument("--beta2", type=_finite_float, help="touchdown angle beta2 in rad (default 2pi/5)")
-    g.add_argument("--stance-gravity", action="store_true", help="gravity during stance too")
-    g.add_argument("--json", action="store_true", help="one JSON object on stdout")
+    model_options(g, k_required=False)
     g.set_defaults(run=_gait)
+    sm = sub.add_parser("simulate", help="simulate strides from a perturbed gait, with pictures")
+    model_options(sm, k_required=False)
+    sm.add_argument("--perturb", action="append", metavar="NAME=VALUE",
+                    help="change the touchdown state: v=, delta1=, delta2= (repeatable)")
+    sm.add_argument("--strides", type=int, default=20, help="strides to simulate (default 20)")
+    sm.add_argument("--plot", metavar="DIR", help="write trajectory, forces, eigenvalue and "
+                    "response pictures here")
+    sm.add_argument("--animate", metavar="FILE.gif", help="write an animation")
+    sm.set_defaults(run=_simulate)
     b = sub.add_parser("branch", help="a branch of gaits by continuation in one parameter")
     b.add_argument("model", choices=list(PRESETS), metavar="MODEL",
                    help=f"one of {', '.join(PRESETS)}")

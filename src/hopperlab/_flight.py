@@ -6,22 +6,33 @@ from numba import njit
 
 
 @njit(cache=True)
-def touchdown_state(x, beta1, beta2, y0, dy0):
-    """(r, ṙ) at touchdown from x = (v, δ1, δ2), eqs. (6), (7); ``dy0`` = ∂y0/∂x (6×3)."""
+def touchdown_state(x, beta1, beta2, gain, y0, dy0):
+    """(r, ṙ) at touchdown from x = (v, δ1, δ2), eqs. (6), (7); ``dy0`` = ∂y0/∂x (6×3).
+
+    Lateral foot placement (SPEC §6): β1 = beta1 − gain · v_x, with v_x = −v cos δ2 sin δ1 the
+    lateral velocity at touchdown, which flight leaves equal to that at the previous liftoff.
+    Returns β1."""
     v, d1, d2 = x[0], x[1], x[2]
-    cb2 = np.cos(beta2)
-    y0[0] = cb2 * np.sin(beta1)
-    y0[1] = -cb2 * np.cos(beta1)
-    y0[2] = np.sin(beta2)
     s1, c1 = np.sin(d1), np.cos(d1)
     s2, c2 = np.sin(d2), np.cos(d2)
+    b1 = beta1 + gain * v * c2 * s1
+    cb1, sb1, cb2 = np.cos(b1), np.sin(b1), np.cos(beta2)
+    y0[0] = cb2 * sb1
+    y0[1] = -cb2 * cb1
+    y0[2] = np.sin(beta2)
     y0[3] = -v * c2 * s1
     y0[4] = v * c2 * c1
     y0[5] = -v * s2
     dy0[:, :] = 0.0
+    # ∂r/∂β1 · ∂β1/∂x
+    db = (gain * c2 * s1, gain * v * c2 * c1, -gain * v * s2 * s1)
+    for j in range(3):
+        dy0[0, j] = cb2 * cb1 * db[j]
+        dy0[1, j] = cb2 * sb1 * db[j]
     dy0[3, 0], dy0[4, 0], dy0[5, 0] = -c2 * s1, c2 * c1, -s2
     dy0[3, 1], dy0[4, 1], dy0[5, 1] = -v * c2 * c1, -v * c2 * s1, 0.0
     dy0[3, 2], dy0[4, 2], dy0[5, 2] = v * s2 * s1, -v * s2 * c1, -v * c2
+    return b1
 
 
 @njit(cache=True)

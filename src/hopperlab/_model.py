@@ -114,6 +114,9 @@ class Model:
     - ``legs``: the legs in stance; leg i pushes with ``k · stiffness_i · (l_i/ζ_i − 1) q_i``.
     - ``k`` (k̃), ``g`` (g̃), ``beta1``, ``beta2``: eqs. (2), (6).
     - ``kappa_h``: lateral hip spring −κ_h x e_x in stance (eq. 13, SPEC §2).
+    - ``placement_gain``: lateral foot placement (SPEC §6): at touchdown β1 = beta1 − gain·v_x,
+      v_x the lateral velocity at the previous liftoff; a positive gain puts the foot out
+      toward the side the body drifts to. 0: the fixed placement of the paper.
     - ``stance_gravity``: include −g e_z in stance (the paper's figures leave it out).
     - ``liftoff``: ``"first"`` (eq. 5, stance ends when any leg reaches its rest length) or
       ``"each"`` (each leg leaves on its own; flight starts when the last has left).
@@ -129,6 +132,7 @@ class Model:
     beta1: float = 0.0
     beta2: float = 2.0 * math.pi / 5.0
     kappa_h: float = 0.0
+    placement_gain: float = 0.0
     stance_gravity: bool = False
     liftoff: str = "first"
     name: str = "custom"
@@ -154,6 +158,8 @@ class Model:
             allowed="an angle in (0, π/2) rad"))
         object.__setattr__(self, "kappa_h", _finite("Model", "kappa_h", self.kappa_h, 0.0,
                                                     allowed="a finite hip stiffness ≥ 0"))
+        object.__setattr__(self, "placement_gain", _finite("Model", "placement_gain",
+                                                           self.placement_gain))
         if not isinstance(self.stance_gravity, bool):
             raise ValueError(f"Model.stance_gravity = {self.stance_gravity!r} must be True or False")
         if self.liftoff not in LIFTOFF_RULES:
@@ -164,9 +170,16 @@ class Model:
                 open_low=True, open_high=True, allowed="an angle in (−π/2, π/2) rad or None"))
     @property
     def touchdown_position(self) -> tuple[float, float, float]:
-        """r_TD, eq. (6)."""
+        """r_TD, eq. (6), at β1 = beta1 (δ1 = 0 under a placement law)."""
         cb2 = math.cos(self.beta2)
         return (cb2 * math.sin(self.beta1), -cb2 * math.cos(self.beta1), math.sin(self.beta2))
+
+    def placed_touchdown_position(self, x) -> tuple[float, float, float]:
+        """r_TD for touchdown state x = (v, δ1, δ2) under the placement law (eq. 6, SPEC §6)."""
+        v, d1, d2 = x
+        b1 = self.beta1 + self.placement_gain * v * math.cos(d2) * math.sin(d1)
+        cb2 = math.cos(self.beta2)
+        return (cb2 * math.sin(b1), -cb2 * math.cos(b1), math.sin(self.beta2))
 
     @property
     def conservative(self) -> bool:

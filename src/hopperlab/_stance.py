@@ -113,10 +113,12 @@ def accel(t, y, dy, active, rest, feet, kleg, law_T, cheb, chebd, kappa_h, g_sta
 
 
 @njit(cache=True, inline="always")
-def variational(t, y, P, dP, active, rest, feet, kleg, law_T, cheb, chebd, kappa_h):
-    """dS/dt = [[0, I], [∂a/∂r, 0]] S along y, for the sensitivity S = Φ S0 (6×3) of the state
-    to the three touchdown coordinates, stored row-major in P."""
+def variational(t, y, P, dP, active, rest, feet, kleg, law_T, cheb, chebd, kappa_h, dl):
+    """dS/dt = [[0, I], [∂a/∂r, 0]] S + [0; Σ_i k_i q̂_i ∂l_i/∂x] along y, for the sensitivity
+    S (6×3, row-major in P) of the state to the three touchdown coordinates; ``dl`` (N×3) is
+    ∂l_i/∂x of the passive rest lengths (non-zero when foot placement depends on the state)."""
     rx, ry, rz = y[0], y[1], y[2]
+    fx0 = fx1 = fx2 = fy0 = fy1 = fy2 = fz0 = fz1 = fz2 = 0.0  # the rest-length forcing
     jxx = -kappa_h  # ∂a/∂r, symmetric
     jxy = 0.0
     jxz = 0.0
@@ -136,12 +138,27 @@ def variational(t, y, P, dP, active, rest, feet, kleg, law_T, cheb, chebd, kappa
             li, _ = rest_length(i, t, -1, law_T, cheb, chebd)
         c = kleg[i] * (li / zeta - 1.0)
         e = kleg[i] * li / (zeta * zeta * zeta)
+        if law_T[i] < 0.0:  # ∂a/∂l_i = k_i q_i / ζ_i
+            f = kleg[i] / zeta
+            d0, d1, d2 = f * dl[i, 0], f * dl[i, 1], f * dl[i, 2]
+            fx0 += q0 * d0
+            fx1 += q0 * d1
+            fx2 += q0 * d2
+            fy0 += q1 * d0
+            fy1 += q1 * d1
+            fy2 += q1 * d2
+            fz0 += q2 * d0
+            fz1 += q2 * d1
+            fz2 += q2 * d2
         jxx += c - e * q0 * q0
         jyy += c - e * q1 * q1
         jzz += c - e * q2 * q2
         jxy -= e * q0 * q1
         jxz -= e * q0 * q2
         jyz -= e * q1 * q2
+    fx = (fx0, fx1, fx2)
+    fy = (fy0, fy1, fy2)
+    fz = (fz0, fz1, fz2)
     for col in range(3):
         p0 = P[col]
         p1 = P[3 + col]
@@ -149,9 +166,9 @@ def variational(t, y, P, dP, active, rest, feet, kleg, law_T, cheb, chebd, kappa
         dP[col] = P[9 + col]
         dP[3 + col] = P[12 + col]
         dP[6 + col] = P[15 + col]
-        dP[9 + col] = jxx * p0 + jxy * p1 + jxz * p2
-        dP[12 + col] = jxy * p0 + jyy * p1 + jyz * p2
-        dP[15 + col] = jxz * p0 + jyz * p1 + jzz * p2
+        dP[9 + col] = jxx * p0 + jxy * p1 + jxz * p2 + fx[col]
+        dP[12 + col] = jxy * p0 + jyy * p1 + jyz * p2 + fy[col]
+        dP[15 + col] = jxz * p0 + jyz * p1 + jzz * p2 + fz[col]
 
 
 @njit(cache=True, inline="always")
@@ -228,7 +245,7 @@ def _locate(i, F, y_old, t_old, h, ha, hb, rest, feet, law_T, cheb, chebd, buf):
 
 
 @njit(cache=True)
-def integrate_stance(y0, s0, nvar, rest, feet, kleg, law_T, cheb, chebd, kappa_h, g_stance, rule,
+def integrate_stance(y0, s0, dl, nvar, rest, feet, kleg, law_T, cheb, chebd, kappa_h, g_stance, rule,
                      rtol, atol, t_cap, breaks, t_eval, y_eval, y_out, s_out, f_out, roots,
                      active):
     """Integrate one stance from touchdown state ``y0`` = (r, ṙ).
@@ -307,7 +324,7 @@ def integrate_stance(y0, s0, nvar, rest, feet, kleg, law_T, cheb, chebd, kappa_h
     h1 = max(1e-6, h0 * 1e-3) if (d1 <= 1e-15 and d2 <= 1e-15) else (0.01 / max(d1, d2)) ** 0.125
     h_abs = min(100.0 * h0, h1)
     if nvar:
-        variational(t, y, P, Kp[0], active, rest, feet, kleg, law_T, cheb, chebd, kappa_h)
+        variational(t, y, P, Kp[0], active, rest, feet, kleg, law_T, cheb, chebd, kappa_h, dl)
 
     i_eval = 0
     i_break = 0
@@ -357,7 +374,7 @@ def integrate_stance(y0, s0, nvar, rest, feet, kleg, law_T, cheb, chebd, kappa_h
                 _combine(Ky, s, y, h, tmp, 6)
                 _combine(Kp, s, P, h, ptmp, 18)
                 variational(t + _C[s] * h, tmp, ptmp, Kp[s], active, rest, feet, kleg, law_T,
-                            cheb, chebd, kappa_h)
+                            cheb, chebd, kappa_h, dl)
                 if s == _NS:
                     for j in range(18):
                         P_new[j] = ptmp[j]
@@ -378,7 +395,7 @@ def integrate_stance(y0, s0, nvar, rest, feet, kleg, law_T, cheb, chebd, kappa_h
                 if crossed and nvar:
                     _combine(Kp, s, P, h, ptmp, 18)
                     variational(t + _C[s] * h, tmp, ptmp, Kp[s], active, rest, feet, kleg,
-                                law_T, cheb, chebd, kappa_h)
+                                law_T, cheb, chebd, kappa_h, dl)
             _interpolant(Fy, Ky, y, y_new, h, 6)
         t_stop = t_new
         if crossed:
@@ -452,5 +469,5 @@ def integrate_stance(y0, s0, nvar, rest, feet, kleg, law_T, cheb, chebd, kappa_h
             for j in range(6):
                 Ky[0, j] = Ky[_NS, j]
         if nvar:
-            variational(t, y, P, Kp[0], active, rest, feet, kleg, law_T, cheb, chebd, kappa_h)
+            variational(t, y, P, Kp[0], active, rest, feet, kleg, law_T, cheb, chebd, kappa_h, dl)
     return TIME_CAP, t, -1, MAX_STEPS, i_eval

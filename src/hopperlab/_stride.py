@@ -62,6 +62,7 @@ class CompiledModel:
     g: float
     beta1: float
     beta2: float
+    gain: float
     rule: int
 
 
@@ -89,14 +90,14 @@ def compile_model(model: Model) -> CompiledModel:
         breaks=np.unique(law_T[law_T > 0]),
         kappa_h=model.kappa_h,
         g_stance=model.g if model.stance_gravity else 0.0,
-        g=model.g, beta1=model.beta1, beta2=model.beta2,
+        g=model.g, beta1=model.beta1, beta2=model.beta2, gain=model.placement_gain,
         rule=st.RULE_FIRST if model.liftoff == "first" else st.RULE_EACH,
     )
 
 
 @njit(cache=True)
 def stride_kernel(x, want_jac, feet, kleg, law_T, cheb, chebd, breaks, kappa_h, g_stance, g,
-                  beta1, beta2, rule, rtol, atol, t_cap, t_eval, y_eval,
+                  beta1, beta2, gain, rule, rtol, atol, t_cap, t_eval, y_eval,
                   x_next, y_lo, jac, piece_leg, piece_side):
     """One stride from x = (v, δ1, δ2). Returns (status, stance time, flight time, leg that
     ended stance, number of Jacobian pieces, number of t_eval outputs filled).
@@ -106,17 +107,20 @@ def stride_kernel(x, want_jac, feet, kleg, law_T, cheb, chebd, breaks, kappa_h, 
     n = feet.shape[0]
     y0 = np.zeros(6)
     dy0 = np.zeros((6, 3))
-    touchdown_state(x, beta1, beta2, y0, dy0)
+    touchdown_state(x, beta1, beta2, gain, y0, dy0)
     rest = np.zeros(n)
+    dl = np.zeros((n, 3))  # ∂l_i/∂x of passive rest lengths (through the foot placement)
     for i in range(n):
-        rest[i] = np.sqrt((y0[0] - feet[i, 0]) ** 2 + (y0[1] - feet[i, 1]) ** 2
-                          + (y0[2] - feet[i, 2]) ** 2)
+        q0, q1, q2 = y0[0] - feet[i, 0], y0[1] - feet[i, 1], y0[2] - feet[i, 2]
+        rest[i] = np.sqrt(q0 * q0 + q1 * q1 + q2 * q2)
+        for j in range(3):
+            dl[i, j] = (q0 * dy0[0, j] + q1 * dy0[1, j] + q2 * dy0[2, j]) / rest[i]
     sens = np.empty((6, 3))
     f_lo = np.empty(6)
     roots = np.empty(n)
     active = np.empty(n, dtype=np.bool_)
     status, t_lo, leg, _, n_eval = st.integrate_stance(
-        y0, dy0, want_jac, rest, feet, kleg, law_T, cheb, chebd, kappa_h, g_stance, rule, rtol,
+        y0, dy0, dl, want_jac, rest, feet, kleg, law_T, cheb, chebd, kappa_h, g_stance, rule, rtol,
         atol, t_cap, breaks, t_eval, y_eval, y_lo, sens, f_lo, roots, active)
     if status != st.OK:
         return status, t_lo, -1.0, leg, 0, n_eval
@@ -156,9 +160,12 @@ def stride_kernel(x, want_jac, feet, kleg, law_T, cheb, chebd, breaks, kappa_h, 
             hdot = qn[0] * y_lo[3] + qn[1] * y_lo[4] + qn[2] * y_lo[5] - ldot
             if hdot <= 0.0:
                 continue
-            # ∂t_lo/∂x = −∇h Φ ∂y0/∂x / ḣ  (the liftoff surface of leg j)
+            # ∂t_lo/∂x = −∂h_j/∂x / ḣ_j, h_j = ζ_j − l_j (the liftoff surface of leg j)
             for b in range(3):
-                grad[b] = -(qn[0] * sens[0, b] + qn[1] * sens[1, b] + qn[2] * sens[2, b]) / hdot
+                dh = qn[0] * sens[0, b] + qn[1] * sens[1, b] + qn[2] * sens[2, b]
+                if law_T[j] < 0.0:
+                    dh -= dl[j, b]
+                grad[b] = -dh / hdot
             # ∂y_lo/∂x = Φ ∂y0/∂x + f ∂t_lo/∂x; J = Dflight · ∂y_lo/∂x (by hand: too small for BLAS)
             for a in range(6):
                 for b in range(3):
@@ -284,7 +291,7 @@ class StrideMap:
         c, b = self._c, self._buf
         status, t_lo, t_f, leg, n_pieces, n_eval = stride_kernel(
             full, want_jac, c.feet, c.kleg, c.law_T, c.cheb, c.chebd, c.breaks, c.kappa_h,
-            c.g_stance, c.g, c.beta1, c.beta2, c.rule, self.rtol, self.atol, self.time_cap,
+            c.g_stance, c.g, c.beta1, c.beta2, c.gain, c.rule, self.rtol, self.atol, self.time_cap,
             t_eval, y_eval, b.x_next, b.y_lo, b.jac, b.piece_leg, b.piece_side)
         if status != st.OK:
             where = f" (leg {leg})" if status == st.NO_LOAD and leg >= 0 else ""

@@ -1,0 +1,86 @@
+"""How a periodic gait answers a perturbation: stride by stride, and over a grid (a basin)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ._batch import strides as stride_batch
+from ._gait import Gait
+from ._simulate import Simulation, simulate
+
+
+@dataclass(frozen=True)
+class Response:
+    gait: Gait
+    simulation: Simulation
+    distance: np.ndarray  # |x_n − x*| (max norm) at each touchdown reached, from n = 0
+    contraction: float  # measured distance ratio per stride over the last strides (NaN if none)
+
+    @property
+    def spectral_radius(self) -> float:
+        return self.gait.spectral_radius
+
+
+def perturbation_response(gait: Gait, delta, strides: int = 20, *, tail: int = 10) -> Response:
+    """Simulate ``strides`` strides from the gait's fixed point plus ``delta`` (in the gait's
+    coordinates: (δ1, δ2), or (v, δ1, δ2) for full-map models) and measure the contraction per
+    stride, (d_n / d_{n−tail})^(1/tail) over the last ``tail`` strides."""
+    delta = np.asarray(delta, dtype=float)
+    if delta.shape != gait.x.shape:
+        raise ValueError(f"perturbation must have {gait.x.size} components, got {delta.shape}")
+    sim = simulate(gait.model, gait.x + delta, strides)
+    d = np.max(np.abs(sim.touchdowns - gait.x), axis=1)
+    n = len(d) - 1
+    tail = min(tail, n)
+    ok = tail > 0 and d[n - tail] > 0 and d[n] > 0
+    rate = (d[n] / d[n - tail]) ** (1.0 / tail) if ok else float("nan")
+    return Response(gait, sim, d, float(rate))
+
+
+@dataclass(frozen=True)
+class Basin:
+    gait: Gait
+    d1: np.ndarray  # perturbations of δ1 (columns)
+    d2: np.ndarray  # perturbations of δ2 (rows)
+    strides: np.ndarray  # (len(d2), len(d1)): strides to recover; −1 failed; 0 never within max
+    reasons: np.ndarray  # failure reason per cell ('' if none)
+    tolerance: float
+    max_strides: int
+
+
+def basin(gait: Gait, d1, d2, *, max_strides: int = 40, tolerance: float = 1e-6) -> Basin:
+    """For every perturbation (δ1, δ2) on the grid, the strides until the touchdown state is
+    within ``tolerance`` of the gait (recovered), −1 if a stride fails first, 0 if neither
+    happens within ``max_strides``. All cells advance together in one batch call per stride."""
+    from ._batch import BATCH_REASONS
+
+    d1, d2 = np.asarray(d1, float), np.asarray(d2, float)
+    D1, D2 = np.meshgrid(d1, d2)
+    x = np.repeat(gait.x[None, :], D1.size, axis=0)
+    x[:, -2] += D1.ravel()
+    x[:, -1] += D2.ravel()
+    out = np.zeros(D1.size, dtype=int)
+    reasons = np.full(D1.size, "", dtype=object)
+    alive = np.ones(D1.size, bool)
+    for n in range(1, max_strides + 1):
+        idx = np.nonzero(alive)[0]
+        if idx.size == 0:
+            break
+        valid = np.abs(x[idx, -1]) < np.pi / 2
+        if gait.x.size == 3:
+            valid &= x[idx, 0] > 0
+        bad = idx[~valid]
+        out[bad], alive[bad], reasons[bad] = -1, False, "state out of range"
+        idx = idx[valid]
+        r = stride_batch(gait.model, x[idx])
+        failed = idx[~r.ok]
+        out[failed], alive[failed] = -1, False
+        reasons[failed] = [BATCH_REASONS[int(s)] for s in r.status[~r.ok]]
+        good = idx[r.ok]
+        x[good] = r.x_next[r.ok]
+        back = good[np.max(np.abs(x[good] - gait.x), axis=1) <= tolerance]
+        out[back], alive[back] = n, False
+    return Basin(gait, d1, d2, out.reshape(D1.shape), reasons.reshape(D1.shape), tolerance,
+                 max_strides)

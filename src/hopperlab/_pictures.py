@@ -1,0 +1,215 @@
+"""Pictures of simulations, forces, eigenvalues, basins and gains (matplotlib, at the edge)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from ._simulate import Simulation  # noqa: E402
+
+LEG_COLORS = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+
+
+def _legs_at(ax, sim: Simulation, idx, color, alpha=0.8):
+    """The legs from their feet to the mass at sample ``idx``."""
+    k = sim.stride[idx]
+    for i, foot in enumerate(sim.feet[k]):
+        ax.plot([foot[0], sim.position[idx, 0]], [foot[1], sim.position[idx, 1]],
+                [foot[2], sim.position[idx, 2]], color=color, lw=1.0, alpha=alpha)
+
+
+def trajectory(sim: Simulation, path: Path, title: str = "", strides: int = 5) -> Path:
+    """The path in 3D over the first ``strides`` strides, stance in black and flight in grey,
+    feet as triangles, legs drawn at every touchdown (blue) and liftoff (red)."""
+    fig = plt.figure(figsize=(9, 6))
+    ax = fig.add_subplot(projection="3d")
+    shown = sim.stride < strides
+    st = sim.stance & shown
+    for mask, color, lab in ((st, "k", "stance"), (~sim.stance & shown, "0.55", "flight")):
+        p = np.where(mask[:, None], sim.position, np.nan)
+        ax.plot(p[:, 0], p[:, 1], p[:, 2], color=color, lw=1.4, label=lab)
+    for k in range(min(strides, len(sim.feet))):
+        ax.scatter(sim.feet[k, :, 0], sim.feet[k, :, 1], sim.feet[k, :, 2], marker="^", s=18,
+                   color="#6a3d9a")
+        idx = np.nonzero(sim.stride == k)[0]
+        stance_idx = idx[sim.stance[idx]]
+        _legs_at(ax, sim, stance_idx[0], "#1f5fa8")
+        _legs_at(ax, sim, stance_idx[-1], "#c0392b")
+    ax.set_xlabel("x (lateral)")
+    ax.set_ylabel("y (forward)")
+    ax.set_zlabel("z")
+    p = sim.position[shown]
+    mid = round(float(p[:, 0].mean()), 1)
+    ax.set_xlim(mid - 0.8, mid + 0.8)
+    ax.set_xticks([mid - 0.5, mid, mid + 0.5])
+    ax.set_zlim(0, max(1.2, p[:, 2].max()))
+    ax.set_box_aspect((1.6, max(np.ptp(p[:, 1]), 1.0), 1.2))
+    ax.view_init(elev=20, azim=-50)
+    ax.plot([], [], color="#1f5fa8", label="legs at touchdown")
+    ax.plot([], [], color="#c0392b", label="legs at liftoff")
+    ax.legend(fontsize=8, loc="upper left")
+    ax.set_title(title or f"{sim.model.name}: the first {min(strides, len(sim.feet))} of "
+                          f"{len(sim.feet)} strides")
+    fig.tight_layout()
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+    return path
+
+
+def forces(sim: Simulation, path: Path, stride: int = 0, title: str = "") -> Path:
+    """Each leg's axial force (positive: pushing the mass away from its foot) and the net
+    ground-reaction force over one stance."""
+    idx = np.nonzero((sim.stride == stride) & sim.stance)[0]
+    t = sim.t[idx] - sim.t[idx[0]]
+    F = sim.leg_forces[idx]
+    q = sim.position[idx, None, :] - sim.feet[stride][None]
+    axial = np.sum(F * q, axis=2) / np.linalg.norm(q, axis=2)
+    fig, (a, b) = plt.subplots(1, 2, figsize=(11, 4))
+    for i in range(F.shape[1]):
+        a.plot(t, axial[:, i], color=LEG_COLORS[i % len(LEG_COLORS)], label=f"leg {i}")
+        a.plot(t, F[:, i, 0], color=LEG_COLORS[i % len(LEG_COLORS)], ls=":", lw=1)
+    a.axhline(0, color="0.6", lw=0.8)
+    a.set_xlabel("time since touchdown")
+    a.set_ylabel("force along the leg (solid), lateral part (dotted)")
+    a.set_title("leg forces")
+    a.legend(fontsize=8)
+    net = F.sum(axis=1)
+    for j, name in enumerate("xyz"):
+        b.plot(t, net[:, j], label=f"net F{name}")
+    b.axhline(0, color="0.6", lw=0.8)
+    b.set_xlabel("time since touchdown")
+    b.set_ylabel("net ground-reaction force")
+    b.set_title("net force")
+    b.legend(fontsize=8)
+    fig.suptitle(title or f"{sim.model.name}: stance {stride}")
+    fig.tight_layout()
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+    return path
+
+
+def eigenvalues(gaits, path: Path, title: str = "eigenvalues and the unit circle") -> Path:
+    """Every piece's eigenvalues of each gait in the complex plane, with the unit circle."""
+    fig, ax = plt.subplots(figsize=(5.5, 5.5))
+    th = np.linspace(0, 2 * np.pi, 400)
+    ax.plot(np.cos(th), np.sin(th), color="0.5", lw=1)
+    lim = 1.2
+    for j, (label, g) in enumerate(gaits):
+        lam = np.concatenate([p.eigenvalues for p in g.pieces])
+        ax.plot(lam.real, lam.imag, "o", mfc="none", color=LEG_COLORS[j % 10],
+                label=f"{label} (ρ = {g.spectral_radius:.3f})")
+        lim = max(lim, 1.1 * np.max(np.abs(lam)))
+    ax.set_xlim(-lim, lim)
+    ax.set_ylim(-lim, lim)
+    ax.set_aspect("equal")
+    ax.axhline(0, color="0.85", lw=0.6)
+    ax.axvline(0, color="0.85", lw=0.6)
+    ax.set_xlabel("Re λ")
+    ax.set_ylabel("Im λ")
+    ax.set_title(title)
+    ax.legend(fontsize=7, loc="lower left")
+    fig.tight_layout()
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+    return path
+
+
+def response(resp, path: Path) -> Path:
+    """Distance to the gait stride by stride, against the spectral radius' slope."""
+    fig, ax = plt.subplots(figsize=(6, 4))
+    n = np.arange(len(resp.distance))
+    ax.semilogy(n, np.maximum(resp.distance, 1e-16), "ko-", ms=3, label="simulation")
+    ax.semilogy(n, resp.distance[0] * resp.spectral_radius ** n, "--", color="#c0392b",
+                label=f"ρ^n, ρ = {resp.spectral_radius:.4f}")
+    ax.set_xlabel("stride")
+    ax.set_ylabel("|x_n − x*| (max norm)")
+    ax.set_title(f"{resp.gait.model.name}: measured contraction {resp.contraction:.4f} per stride")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+    return path
+
+
+def basin(b, path: Path) -> Path:
+    """Strides to recover over the grid of perturbations; failures and non-recovery marked."""
+    fig, ax = plt.subplots(figsize=(6.5, 5))
+    data = np.where(b.strides > 0, b.strides, np.nan).astype(float)
+    m = ax.pcolormesh(b.d1, b.d2, data, shading="nearest", cmap="viridis")
+    fail = np.where(b.strides == -1, 1.0, np.nan)
+    ax.pcolormesh(b.d1, b.d2, fail, shading="nearest", cmap="Reds", vmin=0, vmax=1.5)
+    never = np.where(b.strides == 0, 1.0, np.nan)
+    ax.pcolormesh(b.d1, b.d2, never, shading="nearest", cmap="Greys", vmin=0, vmax=2)
+    fig.colorbar(m, label=f"strides to within {b.tolerance:g}")
+    ax.set_xlabel("perturbation of δ1 (rad)")
+    ax.set_ylabel("perturbation of δ2 (rad)")
+    ax.set_title(f"{b.gait.model.name}: red = a stride fails, grey = not back in {b.max_strides}")
+    fig.tight_layout()
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+    return path
+
+
+def gain(branch, path: Path, intervals) -> Path:
+    """Out-of-plane and in-plane eigenvalues of 3D-SLIP against the placement gain."""
+    fig, ax = plt.subplots(figsize=(7, 4.2))
+    order = np.argsort(branch.p)
+    ax.axhspan(-1, 1, color="0.93", zorder=0)
+    ax.plot(branch.p[order], branch.out_of_plane[order, 0].real, color="#c0392b",
+            label="out-of-plane (δ1)")
+    ax.plot(branch.p[order], branch.in_plane[order, 0, 0].real, color="#1f5fa8",
+            label="in-plane (δ2)")
+    for lo, hi in intervals:
+        ax.axvspan(lo, hi, color="#2e8b57", alpha=0.15)
+    for sp in branch.special:
+        ax.plot(sp.p, sp.eigenvalue.real, "kv" if sp.kind == "flip" else "k^", mfc="w")
+    ax.set_xlabel("placement gain")
+    ax.set_ylabel("eigenvalue")
+    ax.set_title("3D-SLIP with lateral foot placement (green: stable)")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+    return path
+
+
+def animate(sim: Simulation, path: Path, frames: int = 80, fps: int = 20) -> Path:
+    """A GIF of the hopper over its strides, legs drawn in stance."""
+    from matplotlib.animation import FuncAnimation, PillowWriter
+
+    fig = plt.figure(figsize=(6, 4.5))
+    ax = fig.add_subplot(projection="3d")
+    ax.plot(sim.position[:, 0], sim.position[:, 1], sim.position[:, 2], color="0.8", lw=0.8)
+    pts = sim.feet.reshape(-1, 3)
+    ax.scatter(pts[:, 0], pts[:, 1], pts[:, 2], marker="^", s=10, color="#6a3d9a")
+    mass, = ax.plot([], [], [], "o", color="k", ms=8)
+    legs = [ax.plot([], [], [], color=LEG_COLORS[i % 10], lw=2)[0] for i in range(sim.feet.shape[1])]
+    span = np.ptp(sim.position[:, 1]) or 1.0
+    ax.set_box_aspect((max(np.ptp(sim.position[:, 0]), span / 10), span / 3, 0.4))
+    ax.set_zlim(0, max(1.2, sim.position[:, 2].max()))
+    ax.set_xlabel("x")
+    ax.set_ylabel("y")
+    times = np.linspace(sim.t[0], sim.t[-1], frames)
+
+    def draw(f):
+        i = int(np.searchsorted(sim.t, times[f]).clip(0, len(sim.t) - 1))
+        p = sim.position[i]
+        mass.set_data_3d([p[0]], [p[1]], [p[2]])
+        for j, line in enumerate(legs):
+            if sim.stance[i] and np.any(sim.leg_forces[i, j] != 0):
+                foot = sim.feet[sim.stride[i], j]
+                line.set_data_3d([foot[0], p[0]], [foot[1], p[1]], [foot[2], p[2]])
+            else:
+                line.set_data_3d([], [], [])
+        ax.set_title(f"{sim.model.name}  t = {sim.t[i]:.2f}  stride {sim.stride[i]}")
+        return [mass, *legs]
+
+    anim = FuncAnimation(fig, draw, frames=frames, blit=False)
+    anim.save(path, writer=PillowWriter(fps=fps))
+    plt.close(fig)
+    return path

@@ -1,0 +1,160 @@
+"""Hoppers from TOML files, and back.
+
+    name = "quadruped"          # optional label
+    k = 10.0                    # required: stiffness k̃
+    g = 0.4                     # required: gravity g̃
+    beta2 = 1.2566370614359172  # required: touchdown angle (rad)
+    beta1 = 0.0                 # optional, default 0
+    kappa_h = 0.0               # optional lateral hip spring, default 0
+    placement_gain = 0.0        # optional lateral foot placement gain, default 0
+    stance_gravity = false      # optional, default false (the paper's figures)
+    liftoff = "first"           # optional: "first" (eq. 5, default) or "each"
+    design_delta2 = 0.737       # optional: the gait prescribed rest lengths were made for
+
+    [[legs]]                    # one table per leg, at least one
+    foot = [0.3, 0.2, 0.0]      # required: foot offset from the virtual foot, z = 0
+    stiffness = 0.25            # required: this leg's share of k
+    rest_length = "passive"     # optional, default "passive"; or a prescribed law:
+    # rest_length = { duration = 0.63, chebyshev = [1.3, -0.01, ...] }
+
+Unknown keys are errors, so a misspelt field never silently falls back to a default.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from pathlib import Path
+
+from ._model import LIFTOFF_RULES, Leg, Model, Passive, Prescribed
+
+REQUIRED = ("k", "g", "beta2", "legs")
+OPTIONAL = ("name", "beta1", "kappa_h", "placement_gain", "stance_gravity", "liftoff",
+            "design_delta2")
+LEG_KEYS = ("foot", "stiffness", "rest_length")
+LAW_KEYS = ("duration", "chebyshev")
+
+
+class ModelFileError(ValueError):
+    """A malformed model file: names the file, the field and what is allowed."""
+
+
+def load_model(path) -> Model:
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as e:
+        raise ModelFileError(f"{path}: cannot read the model file ({e.strerror})") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as e:
+        raise ModelFileError(f"{path}: not valid TOML: {e}") from None
+    return model_from_dict(data, str(path))
+
+
+def _number(where, key, value):
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ModelFileError(f"{where}: {key} = {value!r} must be a number")
+    return float(value)
+
+
+def model_from_dict(data: dict, where: str = "model") -> Model:
+    unknown = sorted(set(data) - set(REQUIRED) - set(OPTIONAL))
+    if unknown:
+        raise ModelFileError(f"{where}: unknown field(s) {', '.join(unknown)}; allowed are "
+                             f"{', '.join(REQUIRED + OPTIONAL)}")
+    missing = [key for key in REQUIRED if key not in data]
+    if missing:
+        raise ModelFileError(f"{where}: missing required field(s) {', '.join(missing)}")
+    legs_data = data["legs"]
+    if not isinstance(legs_data, list) or not legs_data or not all(isinstance(v, dict) for v in legs_data):
+        raise ModelFileError(f"{where}: legs must be one or more [[legs]] tables")
+    legs = tuple(_leg(leg, f"{where}: legs[{i}]") for i, leg in enumerate(legs_data))
+    fields = {key: _number(where, key, data[key]) for key in ("k", "g", "beta2", "beta1",
+                                                                "kappa_h", "placement_gain",
+                                                                "design_delta2") if key in data}
+    if "stance_gravity" in data:
+        if not isinstance(data["stance_gravity"], bool):
+            raise ModelFileError(f"{where}: stance_gravity = {data['stance_gravity']!r} must be "
+                                 "true or false")
+        fields["stance_gravity"] = data["stance_gravity"]
+    if "liftoff" in data:
+        if data["liftoff"] not in LIFTOFF_RULES:
+            raise ModelFileError(f"{where}: liftoff = {data['liftoff']!r} must be one of "
+                                 f"{', '.join(LIFTOFF_RULES)}")
+        fields["liftoff"] = data["liftoff"]
+    if "name" in data:
+        if not isinstance(data["name"], str):
+            raise ModelFileError(f"{where}: name = {data['name']!r} must be a string")
+        fields["name"] = data["name"]
+    else:
+        fields["name"] = Path(where).stem if where.endswith(".toml") else "custom"
+    try:
+        return Model(legs=legs, **fields)
+    except ValueError as e:
+        raise ModelFileError(f"{where}: {e}") from None
+
+
+def _leg(data: dict, where: str) -> Leg:
+    unknown = sorted(set(data) - set(LEG_KEYS))
+    if unknown:
+        raise ModelFileError(f"{where}: unknown field(s) {', '.join(unknown)}; allowed are "
+                             f"{', '.join(LEG_KEYS)}")
+    for key in ("foot", "stiffness"):
+        if key not in data:
+            raise ModelFileError(f"{where}: missing required field {key}")
+    foot = data["foot"]
+    if not isinstance(foot, list) or len(foot) != 3:
+        raise ModelFileError(f"{where}: foot = {foot!r} must be a list of 3 numbers [x, y, z]")
+    foot = tuple(_number(where, f"foot[{i}]", c) for i, c in enumerate(foot))
+    stiffness = _number(where, "stiffness", data["stiffness"])
+    law = data.get("rest_length", "passive")
+    if law == "passive":
+        rest = Passive()
+    elif isinstance(law, dict):
+        unknown = sorted(set(law) - set(LAW_KEYS))
+        if unknown or any(key not in law for key in LAW_KEYS):
+            raise ModelFileError(f"{where}: rest_length must be \"passive\" or a table with "
+                                 f"exactly {' and '.join(LAW_KEYS)}, got {sorted(law)}")
+        coeffs = law["chebyshev"]
+        if not isinstance(coeffs, list) or not coeffs:
+            raise ModelFileError(f"{where}: rest_length.chebyshev must be a non-empty list of numbers")
+        coeffs = [_number(where, f"rest_length.chebyshev[{i}]", c) for i, c in enumerate(coeffs)]
+        try:
+            rest = Prescribed(tuple(coeffs), _number(where, "rest_length.duration", law["duration"]))
+        except ValueError as e:
+            raise ModelFileError(f"{where}: rest_length: {e}") from None
+    else:
+        raise ModelFileError(f"{where}: rest_length = {law!r} must be \"passive\" or a table "
+                             "{ duration = ..., chebyshev = [...] }")
+    try:
+        return Leg(foot, stiffness, rest)
+    except ValueError as e:
+        raise ModelFileError(f"{where}: {e}") from None
+
+
+def _f(x: float) -> str:
+    if not math.isfinite(x):
+        raise ValueError(f"cannot write non-finite {x!r}")
+    return repr(float(x))
+
+
+def model_toml(model: Model) -> str:
+    """The model as a TOML file that :func:`load_model` reads back to an equal model."""
+    lines = [f'name = "{model.name}"', f"k = {_f(model.k)}", f"g = {_f(model.g)}",
+             f"beta1 = {_f(model.beta1)}", f"beta2 = {_f(model.beta2)}",
+             f"kappa_h = {_f(model.kappa_h)}", f"placement_gain = {_f(model.placement_gain)}",
+             f"stance_gravity = {'true' if model.stance_gravity else 'false'}",
+             f'liftoff = "{model.liftoff}"']
+    if model.design_delta2 is not None:
+        lines.append(f"design_delta2 = {_f(model.design_delta2)}")
+    for leg in model.legs:
+        lines += ["", "[[legs]]", f"foot = [{', '.join(_f(c) for c in leg.foot)}]",
+                  f"stiffness = {_f(leg.stiffness)}"]
+        law = leg.rest_length
+        if isinstance(law, Passive):
+            lines.append('rest_length = "passive"')
+        else:
+            lines += ["[legs.rest_length]", f"duration = {_f(law.duration)}",
+                      f"chebyshev = [{', '.join(_f(c) for c in law.coefficients)}]"]
+    return "\n".join(lines) + "\n"
