@@ -8,18 +8,28 @@ The public surface, all in one place::
     find_gait(model, branch=..., delta2=...)    periodic gaits and their eigenvalues
     stride_batch(model, X, params=...)          many strides in one parallel compiled call
     gait_batch(model, X0, params=...)           many gait solves likewise
+    follow(name, param, p_from, p_to)           a branch of gaits by continuation
+    simulate(model, x0, strides)                the hybrid trajectory, forces and events
+    perturbation_response(gait, delta), basin(gait, d1, d2)
+    load_model(path), model_toml(model)         hoppers as TOML files
 """
 
 from ._batch import BATCH_REASONS, BatchResult
 from ._batch import gaits as gait_batch
 from ._batch import strides as stride_batch
+from ._continuation import Branch, SpecialPoint, follow
 from ._gait import Gait, GaitNotFound, PieceStability, find_gait
 from ._model import Leg, Model, Passive, Prescribed
 from ._presets import PRESETS, preset
+from ._perturb import Basin, Response, basin, perturbation_response
+from ._simulate import Simulation, simulate
 from ._stride import Piece, Stride, StrideFailure, StrideMap
+from ._toml import ModelFileError, load_model, model_toml
 
 __all__ = [
     "BATCH_REASONS", "BatchResult", "gait_batch", "stride_batch",
+    "Branch", "SpecialPoint", "follow", "Basin", "Response", "basin", "perturbation_response",
+    "Simulation", "simulate", "ModelFileError", "load_model", "model_toml",
     "Gait", "GaitNotFound", "Leg", "Model", "PRESETS", "Passive", "Piece", "PieceStability",
     "Prescribed", "Stride", "StrideFailure", "StrideMap", "find_gait", "preset",
 ]

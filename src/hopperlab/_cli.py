@@ -84,6 +84,8 @@ def write_atomic(path: Path, text: str) -> None:
 
 
 def _model_params(args) -> dict:
+    if args.k is None and not args.model.endswith(".toml"):
+        raise UsageError(f"--k is required for the preset {args.model!r} (a model file carries its own k)")
     return dict(k=args.k, g=args.g, beta2=args.beta2, stance_gravity=args.stance_gravity,
                 placement_gain=args.placement_gain)
 

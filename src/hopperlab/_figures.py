@@ -146,7 +146,7 @@ def figure4(branches: dict[str, Branch], out: Path, dpi: int = 150) -> list[Path
                                 label=None if labelled else "complex pair: |λ|")
                         labelled = True
             for sp in B.special:
-                if sp.x[-1] > np.min(B.x[up, -1]):
+                if up.any() and sp.x[-1] > np.min(B.x[up, -1]):
                     ax.plot(sp.p, sp.eigenvalue.real, "^" if sp.kind == "+1" else "v",
                             color="k", mfc="w", ms=6)
         else:

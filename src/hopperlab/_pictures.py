@@ -189,9 +189,11 @@ def animate(sim: Simulation, path: Path, frames: int = 80, fps: int = 20) -> Pat
     ax.scatter(pts[:, 0], pts[:, 1], pts[:, 2], marker="^", s=10, color="#6a3d9a")
     mass, = ax.plot([], [], [], "o", color="k", ms=8)
     legs = [ax.plot([], [], [], color=LEG_COLORS[i % 10], lw=2)[0] for i in range(sim.feet.shape[1])]
-    span = np.ptp(sim.position[:, 1]) or 1.0
-    ax.set_box_aspect((max(np.ptp(sim.position[:, 0]), span / 10), span / 3, 0.4))
+    ax.set_box_aspect((1.6, 3.0, 1.3))
+    mid = round(float(sim.position[:, 0].mean()), 1)
+    ax.set_xlim(mid - 0.8, mid + 0.8)
     ax.set_zlim(0, max(1.2, sim.position[:, 2].max()))
+    ax.view_init(elev=18, azim=-55)
     ax.set_xlabel("x")
     ax.set_ylabel("y")
     times = np.linspace(sim.t[0], sim.t[-1], frames)
@@ -199,6 +201,7 @@ def animate(sim: Simulation, path: Path, frames: int = 80, fps: int = 20) -> Pat
     def draw(f):
         i = int(np.searchsorted(sim.t, times[f]).clip(0, len(sim.t) - 1))
         p = sim.position[i]
+        ax.set_ylim(p[1] - 1.5, p[1] + 1.5)  # the camera follows the hopper
         mass.set_data_3d([p[0]], [p[1]], [p[2]])
         for j, line in enumerate(legs):
             if sim.stance[i] and np.any(sim.leg_forces[i, j] != 0):
