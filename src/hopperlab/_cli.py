@@ -183,6 +183,17 @@ def _simulate(args) -> int:
             if len(d) > 1:
                 from ._perturb import Response
                 pic.response(Response(gait, sim, d, contraction or float("nan")), out / "response.png")
+            from ._perturb import basin
+
+            b = basin(gait, np.linspace(-0.3, 0.3, 25), np.linspace(-0.15, 0.15, 25),
+                      max_strides=80, tolerance=1e-4)
+            pic.basin(b, out / "basin.png")
+            rows = ["delta1,delta2,strides,reason"] + [
+                f"{a!r},{c!r},{n},{r}" for a, c, n, r in zip(
+                    np.broadcast_to(b.d1, b.strides.shape).ravel(),
+                    np.broadcast_to(b.d2[:, None], b.strides.shape).ravel(),
+                    b.strides.ravel(), b.reasons.ravel())]
+            write_atomic(out / "basin.csv", "\n".join(rows) + "\n")
         if args.animate and len(sim.feet):
             pic.animate(sim, Path(args.animate))
     full = sim.touchdowns if sim.touchdowns.shape[1] == 3 else \

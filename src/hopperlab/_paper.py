@@ -279,8 +279,7 @@ def run_paper(out, progress=None) -> dict:
     from ._cli import paper_gaits, write_atomic
     from ._continuation import follow
     from ._report import gait_record, gait_table
-    from ._stride import StrideMap
-    from ._trajectory import stride_path
+    from ._simulate import simulate
 
     t0 = time.perf_counter()
     out = Path(out)
@@ -295,8 +294,9 @@ def run_paper(out, progress=None) -> dict:
     paths = {}
     rows = ["half,stride_phase,x,y,z"]
     for g in gaits[:2]:
-        xyz, phase, feet = stride_path(StrideMap(g.model), g.x, strides=3)
-        paths[g.branch], paths[g.branch + "_delta2"] = (xyz, phase, feet), g.delta2
+        sim = simulate(g.model, g.x, strides=3, points=60)
+        xyz, phase = sim.position, np.where(sim.stance, "stance", "flight")
+        paths[g.branch], paths[g.branch + "_delta2"] = (xyz, phase, sim.feet[:, 0]), g.delta2
         rows += [f"{g.branch},{ph},{p[0]!r},{p[1]!r},{p[2]!r}" for ph, p in zip(phase, xyz)]
     write_atomic(out / "fig3a_paths.csv", "\n".join(rows) + "\n")
     say("[6/6] figures and summary")

@@ -148,7 +148,7 @@ def basin(b, path: Path) -> Path:
     fig.colorbar(m, label=f"strides to within {b.tolerance:g}")
     ax.set_xlabel("perturbation of δ1 (rad)")
     ax.set_ylabel("perturbation of δ2 (rad)")
-    ax.set_title(f"{b.gait.model.name}: red = a stride fails, grey = not back in {b.max_strides}")
+    ax.set_title(f"{b.gait.model.name}: red = a stride fails, grey = not back in {b.max_strides} strides")
     fig.tight_layout()
     fig.savefig(path, dpi=130)
     plt.close(fig)
