@@ -136,7 +136,7 @@ def main(argv=None):
                   "scipy_DOP853_rtol_atol": tol_s, "scipy_error": err_s}
 
     say("reduced 3D-SLIP stride map")
-    XB = np.repeat(X, 100, axis=0)
+    XB = np.tile(X, (100, 1))  # interleaved, so that both halves of a batch cost the same
     batch = timeit(lambda: hl.stride_batch(P.model, XB, rtol=tol_h, atol=tol_h), repeats=reps)
     per = tuple(t / len(XB) for t in batch)
     single = timeit(lambda: P(X[3]), repeats=reps)
@@ -186,14 +186,21 @@ def main(argv=None):
                     f"difference {err_pa:.1e}"))
 
     say("a batch over both cores")
+    cores = min(2, numba.config.NUMBA_NUM_THREADS)
+    XS = np.tile(X, (400, 1))
+    times = {1: [], cores: []}
+    for _ in range(3 * reps):  # alternate, so that both see the same machine
+        for nt in (1, cores):
+            numba.set_num_threads(nt)
+            t0 = time.perf_counter()
+            hl.stride_batch(P.model, XS, rtol=tol_h, atol=tol_h)
+            times[nt].append(time.perf_counter() - t0)
     numba.set_num_threads(1)
-    one = timeit(lambda: hl.stride_batch(P.model, XB, rtol=tol_h, atol=tol_h), repeats=reps)
-    numba.set_num_threads(min(2, numba.config.NUMBA_NUM_THREADS))
-    two = timeit(lambda: hl.stride_batch(P.model, XB, rtol=tol_h, atol=tol_h), repeats=reps)
-    numba.set_num_threads(1)
-    scaling = {"one_core_s": one[0], "two_cores_s": two[0], "speedup": one[0] / two[0],
-               "speedup_min": one[1] / two[2], "speedup_max": one[2] / two[1],
-               "threads": numba.config.NUMBA_NUM_THREADS}
+    ratios = np.array(times[1]) / np.array(times[cores])
+    scaling = {"one_core_s": float(np.median(times[1])), "two_cores_s": float(np.median(times[cores])),
+               "speedup": float(np.median(times[1]) / np.median(times[cores])),
+               "speedup_min": float(ratios.min()), "speedup_max": float(ratios.max()),
+               "threads": cores, "states": len(XS)}
 
     say("hopperlab paper (wall time, kernels cached)")
     walls = []
@@ -315,8 +322,8 @@ def report(r):
         if c["note"]:
             print(f"{'':<4}{c['note']}")
     s = r["two_cores"]
-    print(f"\nbatch over both cores: {s['speedup']:.2f}× one core "
-          f"(range {s['speedup_min']:.2f}–{s['speedup_max']:.2f})")
+    print(f"\nbatch over both cores: {s['speedup']:.2f}× one core (per-pair range "
+          f"{s['speedup_min']:.2f}–{s['speedup_max']:.2f}, {s['states']} states per call)")
     print("time per stride against legs: " + ", ".join(
         f"{p['legs']}: {p['s_per_stride'] * 1e6:.1f} µs" for p in r["legs"]))
     print("work–precision (error @ µs per stride):")
