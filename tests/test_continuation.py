@@ -145,3 +145,18 @@ def test_branch_command(tmp_path, capsys):
     assert main(["branch", "slip3d", "--param", "k", "--from", "30", "--to", "40"]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 2 and "Traceback" not in err
+
+
+def test_torus_test_function_vanishes_for_a_complex_pair_on_the_circle():
+    """det(B ⊙ B − I) = Π_{i<j} (λ_i λ_j − 1): zero exactly when a pair has λ_i λ_j = 1."""
+    from hopperlab._continuation import _bialternate_minus_identity
+    rng = np.random.default_rng(5)
+    for m in (2, 3):
+        B = rng.normal(size=(m, m))
+        lam = np.linalg.eigvals(B)
+        expected = np.prod([lam[i] * lam[j] - 1 for i in range(m) for j in range(i)])
+        assert np.linalg.det(_bialternate_minus_identity(B)) == pytest.approx(expected.real, rel=1e-10)
+    # a rotation by 0.3 rad scaled by r: the pair crosses the circle at r = 1
+    for r, sign in ((0.9, -1), (1.1, 1)):
+        R = r * np.array([[np.cos(0.3), -np.sin(0.3)], [np.sin(0.3), np.cos(0.3)]])
+        assert np.sign(np.linalg.det(_bialternate_minus_identity(R))) == sign
