@@ -59,3 +59,20 @@ def test_paper_writes_figures_data_and_summary(tmp_path, capsys):
     assert status[:3] == ["reproduced"] * 3 and status[4] == "reproduced"
     assert not list(tmp_path.glob(".*"))  # no temporary files left behind
     assert "[6/6]" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("argv", [
+    ["simulate", "slip3d", "--k", "10", "--perturb", "delta1=abc"],
+    ["simulate", "slip3d", "--k", "10", "--perturb", "delta3=1"],
+    ["simulate", "slip3d", "--k", "10", "--strides", "0"],
+    ["simulate", "rhex", "--k", "10", "--perturb", "delta2=2"],
+    ["simulate", "roach", "--k", "10", "--perturb", "v=-2"],
+    ["gait", "slip3d", "--k", "10", "--placement-gain", "1e308"],
+    ["gait", "slip3d", "--k", "1e-9"],
+    ["branch", "slip3d", "--param", "k", "--from", "5", "--to", "5"],
+    ["gait", "missing.toml"],
+])
+def test_more_bad_input_exits_2_with_one_line(capsys, argv):
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err and "np.float64" not in err

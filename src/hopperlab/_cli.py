@@ -150,7 +150,10 @@ def _perturbation(items, gait) -> np.ndarray:
         key, sep, value = item.partition("=")
         if not sep or key not in names:
             raise UsageError(f"--perturb {item!r}: use NAME=VALUE with NAME one of {', '.join(names)}")
-        d[key] = _finite_float(value)
+        try:
+            d[key] = _finite_float(value)
+        except argparse.ArgumentTypeError as e:
+            raise UsageError(f"--perturb {item!r}: {e}") from None
     if gait.x.size == 2 and d["v"] == 0.0:
         return np.array([d["delta1"], d["delta2"]])
     return np.array([d["v"], d["delta1"], d["delta2"]])

@@ -125,11 +125,13 @@ def sagittal_roots(P: StrideMap, n_scan: int = 200) -> tuple[list[float], float]
 
     grid = np.linspace(0.0, beta2, n_scan + 2)[1:-1]
     values = []
+    failures = []
     for d2 in grid:
         try:
             values.append(residual(d2))
-        except StrideFailure:
+        except StrideFailure as e:
             values.append(np.nan)
+            failures.append(e.reason)
     roots = []
     for a, b, fa, fb in zip(grid[:-1], grid[1:], values[:-1], values[1:]):
         if np.isfinite(fa) and np.isfinite(fb) and fa * fb < 0.0:
@@ -138,7 +140,11 @@ def sagittal_roots(P: StrideMap, n_scan: int = 200) -> tuple[list[float], float]
             except (StrideFailure, ValueError):
                 pass
     finite = [abs(v) for v in values if np.isfinite(v)]
-    return roots, (min(finite) if finite else float("nan"))
+    if not finite:
+        common = max(set(failures), key=failures.count) if failures else "unknown"
+        raise GaitNotFound(f"no sagittal gait of {P.model.name} at k = {P.model.k:g}: every stride "
+                           f"with δ2 in (0, β2) fails (mostly: {common})")
+    return roots, min(finite)
 
 
 def _newton(P: StrideMap, x0: np.ndarray, max_iter: int = 40) -> tuple[np.ndarray, Stride, float]:
@@ -162,6 +168,9 @@ def _newton(P: StrideMap, x0: np.ndarray, max_iter: int = 40) -> tuple[np.ndarra
     for _ in range(max_iter):
         if norm <= NEWTON_TOL:
             break
+        if not np.all(np.isfinite(A)):
+            raise GaitNotFound(f"the stride map's Jacobian at {x.tolist()} is not finite "
+                               f"(last residual {norm:.3g}): check the model's gains", norm)
         try:
             dx = np.linalg.solve(A, -res)
         except np.linalg.LinAlgError:
@@ -226,6 +235,9 @@ def find_gait(model: Model, *, branch: str | None = None, delta2: float | None =
                 "stride fails)", closest)
         x0 = _sagittal(model, roots[0] if branch == "lower" else roots[-1], dim)
     x, s, norm = _newton(P, x0)
+    if not all(np.all(np.isfinite(p.jacobian)) for p in s.pieces):
+        raise GaitNotFound(f"the stride map's Jacobian at the gait {x.tolist()} is not finite: "
+                           "check the model's gains", norm)
     i_delta1 = dim - 2
     pieces = tuple(PieceStability.of(p.leg, p.side, p.jacobian, i_delta1) for p in s.pieces)
     return Gait(model=model, x=x, stride=s, pieces=pieces, residual=norm, branch=branch)

@@ -29,7 +29,7 @@ FAILURES = {
     st.TIME_CAP: "no leg unloaded before the stance time cap",
     st.NO_LOAD: "a leg is extending at touchdown and never loads",
     st.STEP_UNDERFLOW: "the stance integrator's step size fell below rounding",
-    st.NONFINITE: "the stance state became non-finite",
+    st.NONFINITE: "the state became non-finite",
     st.NO_TOUCHDOWN: "the flight never comes back down to touchdown height",
 }
 REASONS = {
@@ -107,7 +107,9 @@ def stride_kernel(x, want_jac, feet, kleg, law_T, cheb, chebd, breaks, kappa_h, 
     n = feet.shape[0]
     y0 = np.zeros(6)
     dy0 = np.zeros((6, 3))
-    touchdown_state(x, beta1, beta2, gain, y0, dy0)
+    b1 = touchdown_state(x, beta1, beta2, gain, y0, dy0)
+    if not np.isfinite(b1):  # a placement law that sends the foot nowhere
+        return st.NONFINITE, 0.0, -1.0, -1, 0, 0
     rest = np.zeros(n)
     dl = np.zeros((n, 3))  # ∂l_i/∂x of passive rest lengths (through the foot placement)
     for i in range(n):
@@ -128,6 +130,8 @@ def stride_kernel(x, want_jac, feet, kleg, law_T, cheb, chebd, breaks, kappa_h, 
     t_f = flight(y_lo, g, beta2, x_next, dfl)
     if t_f < 0.0:
         return st.NO_TOUCHDOWN, t_lo, -1.0, leg, 0, n_eval
+    if not (np.isfinite(x_next[0]) and np.isfinite(x_next[1]) and np.isfinite(x_next[2])):
+        return st.NONFINITE, t_lo, -1.0, leg, 0, n_eval
     if not want_jac:
         return st.OK, t_lo, t_f, leg, 0, n_eval
 
@@ -278,7 +282,7 @@ class StrideMap:
             full = x.copy()
         else:
             raise ValueError(f"touchdown state must be (δ1, δ2) or (v, δ1, δ2), got shape {x.shape}")
-        v, d1, d2 = full
+        v, d1, d2 = (float(c) for c in full)
         if not (math.isfinite(v) and math.isfinite(d1) and math.isfinite(d2)):
             raise ValueError(f"touchdown state {x.tolist()} is not finite")
         if v <= 0.0:
