@@ -15,6 +15,19 @@ from ._simulate import Simulation  # noqa: E402
 LEG_COLORS = plt.rcParams["axes.prop_cycle"].by_key()["color"]
 
 
+def _save(fig, path: Path, dpi: int = 130) -> Path:
+    """Write the figure whole or not at all: a temporary file renamed into place."""
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.tmp{path.suffix}")
+    try:
+        fig.savefig(tmp, dpi=dpi)
+        tmp.replace(path)
+    finally:
+        plt.close(fig)
+        tmp.unlink(missing_ok=True)
+    return path
+
+
 def _legs_at(ax, sim: Simulation, idx, color, alpha=0.8):
     """The legs from their feet to the mass at sample ``idx``."""
     k = sim.stride[idx]
@@ -56,9 +69,7 @@ def trajectory(sim: Simulation, path: Path, title: str = "", strides: int = 5) -
     ax.set_title(title or f"{sim.model.name}: the first {min(strides, len(sim.feet))} of "
                           f"{len(sim.feet)} strides")
     fig.tight_layout()
-    fig.savefig(path, dpi=130)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
 
 
 def forces(sim: Simulation, path: Path, stride: int = 0, title: str = "") -> Path:
@@ -88,9 +99,7 @@ def forces(sim: Simulation, path: Path, stride: int = 0, title: str = "") -> Pat
     b.legend(fontsize=8)
     fig.suptitle(title or f"{sim.model.name}: stance {stride}")
     fig.tight_layout()
-    fig.savefig(path, dpi=130)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
 
 
 def eigenvalues(gaits, path: Path, title: str = "eigenvalues and the unit circle") -> Path:
@@ -114,9 +123,7 @@ def eigenvalues(gaits, path: Path, title: str = "eigenvalues and the unit circle
     ax.set_title(title)
     ax.legend(fontsize=7, loc="lower left")
     fig.tight_layout()
-    fig.savefig(path, dpi=130)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
 
 
 def response(resp, path: Path) -> Path:
@@ -131,9 +138,7 @@ def response(resp, path: Path) -> Path:
     ax.set_title(f"{resp.gait.model.name}: measured contraction {resp.contraction:.4f} per stride")
     ax.legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(path, dpi=130)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
 
 
 def basin(b, path: Path) -> Path:
@@ -150,9 +155,7 @@ def basin(b, path: Path) -> Path:
     ax.set_ylabel("perturbation of δ2 (rad)")
     ax.set_title(f"{b.gait.model.name}: red = a stride fails, grey = not back in {b.max_strides} strides")
     fig.tight_layout()
-    fig.savefig(path, dpi=130)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
 
 
 def gain(branch, path: Path, intervals) -> Path:
@@ -173,9 +176,7 @@ def gain(branch, path: Path, intervals) -> Path:
     ax.set_title("3D-SLIP with lateral foot placement (green: stable)")
     ax.legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(path, dpi=130)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
 
 
 def animate(sim: Simulation, path: Path, frames: int = 80, fps: int = 20) -> Path:
@@ -213,6 +214,12 @@ def animate(sim: Simulation, path: Path, frames: int = 80, fps: int = 20) -> Pat
         return [mass, *legs]
 
     anim = FuncAnimation(fig, draw, frames=frames, blit=False)
-    anim.save(path, writer=PillowWriter(fps=fps))
-    plt.close(fig)
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.tmp.gif")
+    try:
+        anim.save(tmp, writer=PillowWriter(fps=fps))
+        tmp.replace(path)
+    finally:
+        plt.close(fig)
+        tmp.unlink(missing_ok=True)
     return path
