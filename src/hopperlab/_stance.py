@@ -83,19 +83,6 @@ def _event_value(i, t, r, side, rest, feet, law_T, cheb, chebd):
 
 
 @njit(cache=True, inline="always")
-def _leg(i, t, rx, ry, rz, rest, feet, law_T, cheb, chebd):
-    """Leg i's vector q_i = r − b_i (eq. 1), its length ζ_i and rest length l_i(t)."""
-    q0 = rx - feet[i, 0]
-    q1 = ry - feet[i, 1]
-    q2 = rz - feet[i, 2]
-    zeta = np.sqrt(q0 * q0 + q1 * q1 + q2 * q2)
-    if law_T[i] < 0.0:
-        return q0, q1, q2, zeta, rest[i]
-    li, _ = rest_length(i, t, -1, law_T, cheb, chebd)
-    return q0, q1, q2, zeta, li
-
-
-@njit(cache=True, inline="always")
 def accel(t, y, dy, active, rest, feet, kleg, law_T, cheb, chebd, kappa_h, g_stance):
     """Stance vector field d(r, ṙ)/dt, eqs. (2) and (13)."""
     rx, ry, rz = y[0], y[1], y[2]
@@ -105,7 +92,14 @@ def accel(t, y, dy, active, rest, feet, kleg, law_T, cheb, chebd, kappa_h, g_sta
     for i in range(feet.shape[0]):
         if not active[i]:
             continue
-        q0, q1, q2, zeta, li = _leg(i, t, rx, ry, rz, rest, feet, law_T, cheb, chebd)
+        q0 = rx - feet[i, 0]
+        q1 = ry - feet[i, 1]
+        q2 = rz - feet[i, 2]
+        zeta = np.sqrt(q0 * q0 + q1 * q1 + q2 * q2)
+        if law_T[i] < 0.0:
+            li = rest[i]
+        else:
+            li, _ = rest_length(i, t, -1, law_T, cheb, chebd)
         c = kleg[i] * (li / zeta - 1.0)
         ax += c * q0
         ay += c * q1
@@ -134,7 +128,14 @@ def variational(t, y, P, dP, active, rest, feet, kleg, law_T, cheb, chebd, kappa
     for i in range(feet.shape[0]):
         if not active[i]:
             continue
-        q0, q1, q2, zeta, li = _leg(i, t, rx, ry, rz, rest, feet, law_T, cheb, chebd)
+        q0 = rx - feet[i, 0]
+        q1 = ry - feet[i, 1]
+        q2 = rz - feet[i, 2]
+        zeta = np.sqrt(q0 * q0 + q1 * q1 + q2 * q2)
+        if law_T[i] < 0.0:
+            li = rest[i]
+        else:
+            li, _ = rest_length(i, t, -1, law_T, cheb, chebd)
         c = kleg[i] * (li / zeta - 1.0)
         e = kleg[i] * li / (zeta * zeta * zeta)
         if law_T[i] < 0.0:  # ∂a/∂l_i = k_i q_i / ζ_i
