@@ -2,6 +2,7 @@
 
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -72,3 +73,27 @@ def test_importing_compiles_nothing():
             "print(len(s.stride_kernel.signatures) + len(b._strides.signatures))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "0"
+
+
+def test_stale_kernel_caches_are_dropped(tmp_path):
+    """numba does not notice an edit in a file a kernel inlines from: the guard does."""
+    import shutil
+
+    from hopperlab import _cache
+
+    src = Path(hl.__file__).parent
+    for f in _cache.KERNEL_SOURCES:
+        shutil.copy(src / f, tmp_path / f)
+    cache = tmp_path / "__pycache__"
+    cache.mkdir()
+    (cache / "_batch._strides-40.py311.nbi").write_text("x")
+    (cache / "_batch._strides-40.py311.1.nbc").write_text("x")
+    (cache / "_model.cpython-311.pyc").write_text("x")
+    assert _cache.drop_stale(tmp_path)  # no marker yet: drop
+    assert not list(cache.glob("*.nb?")) and (cache / "_model.cpython-311.pyc").exists()
+    (cache / "_batch._strides-40.py311.nbi").write_text("x")
+    assert not _cache.drop_stale(tmp_path)  # sources unchanged: keep
+    assert (cache / "_batch._strides-40.py311.nbi").exists()
+    (tmp_path / "_stance.py").write_text((tmp_path / "_stance.py").read_text() + "\n# edited\n")
+    assert _cache.drop_stale(tmp_path)  # a kernel source changed: drop again
+    assert not (cache / "_batch._strides-40.py311.nbi").exists()

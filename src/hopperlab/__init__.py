@@ -14,17 +14,21 @@ The public surface, all in one place::
     load_model(path), model_toml(model)         hoppers as TOML files
 """
 
-from ._batch import BATCH_REASONS, BatchResult
-from ._batch import gaits as gait_batch
-from ._batch import strides as stride_batch
-from ._continuation import Branch, SpecialPoint, follow
-from ._gait import Gait, GaitNotFound, PieceStability, find_gait
-from ._model import Leg, Model, Passive, Prescribed
-from ._presets import PRESETS, preset
-from ._perturb import Basin, Response, basin, perturbation_response
-from ._simulate import Simulation, simulate
-from ._stride import Piece, Stride, StrideFailure, StrideMap
-from ._toml import ModelFileError, load_model, model_toml
+from ._cache import drop_stale as _drop_stale_kernels
+
+_drop_stale_kernels()
+
+from ._batch import BATCH_REASONS, BatchResult  # noqa: E402
+from ._batch import gaits as gait_batch  # noqa: E402
+from ._batch import strides as stride_batch  # noqa: E402
+from ._continuation import Branch, SpecialPoint, follow  # noqa: E402
+from ._gait import Gait, GaitNotFound, PieceStability, find_gait  # noqa: E402
+from ._model import Leg, Model, Passive, Prescribed  # noqa: E402
+from ._presets import PRESETS, preset  # noqa: E402
+from ._perturb import Basin, Response, basin, perturbation_response  # noqa: E402
+from ._simulate import Simulation, simulate  # noqa: E402
+from ._stride import Piece, Stride, StrideFailure, StrideMap  # noqa: E402
+from ._toml import ModelFileError, load_model, model_toml  # noqa: E402
 
 __all__ = [
     "BATCH_REASONS", "BatchResult", "gait_batch", "stride_batch",
