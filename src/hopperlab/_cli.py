@@ -16,7 +16,7 @@ import numpy as np
 from ._gait import BRANCHES, GaitNotFound, find_gait
 from ._model import Model
 from ._presets import PRESETS, preset
-from ._report import gait_record, gait_table, gait_text
+from ._report import gait_record, gait_text
 from ._stride import StrideFailure
 
 CONTINUABLE = ("k", "g", "beta2", "beta1", "kappa_h", "placement_gain", "D")
@@ -160,7 +160,6 @@ def _perturbation(items, gait) -> np.ndarray:
 
 
 def _simulate(args) -> int:
-    from ._perturb import perturbation_response
     from ._simulate import simulate
 
     if args.strides < 1:

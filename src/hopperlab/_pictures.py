@@ -31,7 +31,7 @@ def _save(fig, path: Path, dpi: int = 130) -> Path:
 def _legs_at(ax, sim: Simulation, idx, color, alpha=0.8):
     """The legs from their feet to the mass at sample ``idx``."""
     k = sim.stride[idx]
-    for i, foot in enumerate(sim.feet[k]):
+    for foot in sim.feet[k]:
         ax.plot([foot[0], sim.position[idx, 0]], [foot[1], sim.position[idx, 1]],
                 [foot[2], sim.position[idx, 2]], color=color, lw=1.0, alpha=alpha)
 
