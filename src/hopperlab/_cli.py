@@ -5,17 +5,14 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import os
 import sys
-import tempfile
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
-from ._gait import BRANCHES, GaitNotFound, find_gait
-from ._model import Model
-from ._presets import PRESETS, preset
+from ._atomic import write_atomic
+from ._gait import BRANCHES, GaitNotFound
+from ._presets import PRESETS, preset_gait
 from ._report import gait_record, gait_text
 from ._stride import StrideFailure
 
@@ -41,48 +38,6 @@ def _finite_float(text: str) -> float:
     return x
 
 
-def build_model(name: str, *, k=None, g=None, beta2=None, stance_gravity=False,
-                branch="lower", placement_gain=None) -> Model:
-    """A preset by name, or a model file (*.toml), with command-line overrides."""
-    overrides = {key: val for key, val in (("k", k), ("g", g), ("beta2", beta2),
-                                           ("placement_gain", placement_gain)) if val is not None}
-    if stance_gravity:
-        overrides["stance_gravity"] = True
-    if name.endswith(".toml"):
-        from ._toml import load_model
-
-        model = load_model(name)
-        return model.with_(**overrides) if overrides else model
-    if name not in PRESETS:
-        raise ValueError(f"unknown model {name!r}: give a preset ({', '.join(PRESETS)}) or a "
-                         "model file ending in .toml")
-    if name == "roach":
-        overrides["branch"] = branch
-    return preset(name, **overrides)
-
-
-def preset_gait(name: str, branch: str = "lower", **params):
-    """The sagittal gait of ``name`` (a preset or a model file) on ``branch``; for models made
-    around a gait (the roach: the 3D-SLIP gait of that branch), that gait."""
-    model = build_model(name, branch=branch, **params)
-    if model.design_delta2 is not None:
-        return replace(find_gait(model), branch=branch)
-    return find_gait(model, branch=branch)
-
-
-def write_atomic(path: Path, text: str) -> None:
-    """Write all of ``text`` or nothing: a temporary file renamed into place."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
-    try:
-        with os.fdopen(fd, "w") as f:
-            f.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
 def _model_params(args) -> dict:
     if args.k is None and not args.model.endswith(".toml"):
         raise UsageError(f"--k is required for the preset {args.model!r} (a model file carries its own k)")
@@ -97,17 +52,6 @@ def _gait(args) -> int:
     else:
         print(gait_text(gait))
     return 0
-
-
-def paper_gaits(k: float = 10.0, progress=None) -> list:
-    """The sagittal gaits of the four presets on both branches at ``k``."""
-    gaits = []
-    for name in PRESETS:
-        for branch in BRANCHES:
-            if progress:
-                progress(f"{name} {branch}")
-            gaits.append(preset_gait(name, branch, k=k))
-    return gaits
 
 
 def _progress(msg):

@@ -268,6 +268,20 @@ def _fmt(v):
     return str(v)
 
 
+def paper_gaits(k: float = 10.0, progress=None) -> list:
+    """The sagittal gaits of the four presets on both branches at ``k``."""
+    from ._gait import BRANCHES
+    from ._presets import PRESETS, preset_gait
+
+    gaits = []
+    for name in PRESETS:
+        for branch in BRANCHES:
+            if progress:
+                progress(f"{name} {branch}")
+            gaits.append(preset_gait(name, branch, k=k))
+    return gaits
+
+
 def run_paper(out, progress=None) -> dict:
     """Everything of ``hopperlab paper``: branches, Figures 3 and 4, their data, the k = 10
     gait table and the summary, written into ``out``."""
@@ -276,7 +290,7 @@ def run_paper(out, progress=None) -> dict:
     from pathlib import Path
 
     from ._branch_csv import branch_csv
-    from ._cli import paper_gaits, write_atomic
+    from ._atomic import write_atomic
     from ._continuation import follow
     from ._report import gait_record, gait_table
     from ._simulate import simulate

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import math
 
+from dataclasses import replace
+
 from ._model import Leg, Model
 
 PRESET_DEFAULTS = dict(k=10.0, g=0.4, beta1=0.0, beta2=2.0 * math.pi / 5.0, stance_gravity=False)
@@ -60,3 +62,34 @@ def preset(name: str, **overrides) -> Model:
         return build(**overrides)
     except TypeError as e:
         raise ValueError(f"preset {name!r}: {e}") from None
+
+
+def build_model(name: str, *, k=None, g=None, beta2=None, stance_gravity=False,
+                branch="lower", placement_gain=None) -> Model:
+    """A preset by name, or a model file (*.toml), with command-line overrides."""
+    overrides = {key: val for key, val in (("k", k), ("g", g), ("beta2", beta2),
+                                           ("placement_gain", placement_gain)) if val is not None}
+    if stance_gravity:
+        overrides["stance_gravity"] = True
+    if name.endswith(".toml"):
+        from ._toml import load_model
+
+        model = load_model(name)
+        return model.with_(**overrides) if overrides else model
+    if name not in PRESETS:
+        raise ValueError(f"unknown model {name!r}: give a preset ({', '.join(PRESETS)}) or a "
+                         "model file ending in .toml")
+    if name == "roach":
+        overrides["branch"] = branch
+    return preset(name, **overrides)
+
+
+def preset_gait(name: str, branch: str = "lower", **params):
+    """The sagittal gait of ``name`` (a preset or a model file) on ``branch``; for models made
+    around a gait (the roach: the 3D-SLIP gait of that branch), that gait."""
+    from ._gait import find_gait
+
+    model = build_model(name, branch=branch, **params)
+    if model.design_delta2 is not None:
+        return replace(find_gait(model), branch=branch)
+    return find_gait(model, branch=branch)
