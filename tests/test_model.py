@@ -53,3 +53,11 @@ def test_model_properties():
     assert not hl.preset("slip3d", beta1=0.1).mirror_symmetric
     assert hl.preset("slip3d").conservative
     assert not hl.Model(legs=(hl.Leg((0.3, 0.0, 0.0)),)).mirror_symmetric
+
+
+def test_prescribed_fit_interpolates_a_smooth_law():
+    import numpy as np
+    law = hl.Prescribed.fit(lambda t: 1 + 0.1 * np.sin(3 * t), 2.0)
+    t = np.linspace(0, 2, 50)
+    assert np.max(np.abs(law(t) - (1 + 0.1 * np.sin(3 * t)))) < 1e-11
+    assert law(5.0) == pytest.approx(law(2.0))  # keeps its last value after the duration

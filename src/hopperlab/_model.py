@@ -59,19 +59,16 @@ class Prescribed:
             raise ValueError(f"Prescribed rest length reaches {lmin:g}: must stay > 0 on [0, duration]")
 
     @classmethod
-    def fit(cls, fun: Callable[[np.ndarray], np.ndarray], duration: float, tol: float = 1e-15,
-            max_degree: int = 256) -> Prescribed:
-        """Chebyshev interpolant of a smooth ``fun(t)`` on [0, duration], degree doubled until
-        the trailing coefficients fall below ``tol`` relative to the largest."""
-        deg = 16
-        while True:
-            series = chebyshev.Chebyshev.interpolate(fun, deg, domain=[0.0, duration])
-            c = series.coef
-            if np.max(np.abs(c[-4:])) <= tol * np.max(np.abs(c)) or deg >= max_degree:
-                break
-            deg *= 2
-        c = chebyshev.chebtrim(c, tol * np.max(np.abs(c)))
-        return cls(tuple(c), float(duration))
+    def fit(cls, fun: Callable[[np.ndarray], np.ndarray], duration: float,
+            tol: float = 1e-12) -> Prescribed:
+        """The law interpolating a smooth ``fun(t)`` on [0, duration] (see :func:`chebyshev_fit`)."""
+        return cls.fit_many(lambda t: np.asarray(fun(t), dtype=float)[:, None], duration, tol)[0]
+
+    @classmethod
+    def fit_many(cls, fun: Callable[[np.ndarray], np.ndarray], duration: float,
+                 tol: float = 1e-12) -> tuple[Prescribed, ...]:
+        """One law per column of ``fun(t)`` (shape (len(t), L)), fitted together."""
+        return tuple(cls(tuple(c), float(duration)) for c in chebyshev_fit(fun, duration, tol).T)
 
     def __call__(self, t):
         """l(t); constant after ``duration``."""
@@ -80,6 +77,24 @@ class Prescribed:
 
 
 RestLength = Passive | Prescribed
+
+
+def chebyshev_fit(fun, duration: float, tol: float = 1e-12, max_degree: int = 256) -> np.ndarray:
+    """Chebyshev coefficients (deg+1, L) of the columns of ``fun(t)`` on [0, duration],
+    interpolated at first-kind points; the degree doubles until the trailing coefficients
+    fall below ``tol`` relative to the largest (samples from an integrator carry its error,
+    about 1e-13 relative for hopperlab's, so a smaller ``tol`` only fits noise)."""
+    deg = 32
+    while True:
+        nodes = chebyshev.chebpts1(deg + 1)
+        values = fun(0.5 * duration * (nodes + 1.0))
+        c = chebyshev.chebfit(nodes, values, deg)
+        scale = np.max(np.abs(c))
+        if np.max(np.abs(c[-4:])) <= tol * scale or deg >= max_degree:
+            break
+        deg *= 2
+    last = np.nonzero(np.max(np.abs(c), axis=1) > tol * scale)[0].max()
+    return c[: last + 1]
 
 
 @dataclass(frozen=True)

@@ -9,7 +9,6 @@ A l = (N/k) f_d + Σ q_i as in SPEC §2).
 from __future__ import annotations
 
 import numpy as np
-from numpy.polynomial import chebyshev
 
 from ._model import Leg, Prescribed
 from ._stride import StrideMap
@@ -34,25 +33,7 @@ def rest_length_laws(target_map: StrideMap, x_target, feet, stiffness) -> tuple[
         rhs = f_d + np.einsum("i,nij->nj", kleg, q)
         return np.linalg.solve(A, rhs[..., None])[..., 0]
 
-    return tuple(Prescribed(tuple(c), duration) for c in chebyshev_fit(laws_at, duration).T)
-
-
-def chebyshev_fit(fun, duration, tol=1e-12, max_degree=256) -> np.ndarray:
-    """Chebyshev coefficients (deg+1, L) of the columns of ``fun(t)`` on [0, duration],
-    interpolated at first-kind points; the degree doubles until the trailing coefficients
-    fall below ``tol`` relative to the largest (the samples carry the integrator's error,
-    about 1e-13 relative, so a smaller ``tol`` only fits noise)."""
-    deg = 32
-    while True:
-        nodes = chebyshev.chebpts1(deg + 1)
-        values = fun(0.5 * duration * (nodes + 1.0))
-        c = chebyshev.chebfit(nodes, values, deg)
-        scale = np.max(np.abs(c))
-        if np.max(np.abs(c[-4:])) <= tol * scale or deg >= max_degree:
-            break
-        deg *= 2
-    last = np.nonzero(np.max(np.abs(c), axis=1) > tol * scale)[0].max()
-    return c[: last + 1]
+    return Prescribed.fit_many(laws_at, duration)
 
 
 def midstance_height(target_map: StrideMap, x_target) -> float:
