@@ -186,8 +186,7 @@ class Model:
     @property
     def touchdown_position(self) -> tuple[float, float, float]:
         """r_TD, eq. (6), at β1 = beta1 (δ1 = 0 under a placement law)."""
-        cb2 = math.cos(self.beta2)
-        return (cb2 * math.sin(self.beta1), -cb2 * math.cos(self.beta1), math.sin(self.beta2))
+        return self.placed_touchdown_position((1.0, 0.0, 0.0))
 
     def placed_touchdown_position(self, x) -> tuple[float, float, float]:
         """r_TD for touchdown state x = (v, δ1, δ2) under the placement law (eq. 6, SPEC §6)."""
