@@ -104,18 +104,14 @@ def _perturbation(items, gait) -> np.ndarray:
 
 
 def _simulate(args) -> int:
-    from ._simulate import simulate
+    from ._perturb import basin, perturbation_response
 
     if args.strides < 1:
         raise UsageError(f"--strides {args.strides}: must be ≥ 1")
     gait = preset_gait(args.model, args.branch, **_model_params(args))
-    delta = _perturbation(args.perturb, gait)
-    x_star = gait.x if delta.size == gait.x.size else np.array([1.0, *gait.x])
-    x0 = x_star + delta
-    sim = simulate(gait.model, x0, args.strides)
-    d = np.max(np.abs(sim.touchdowns - x_star), axis=1)
-    tail = min(10, len(d) - 1)
-    contraction = float((d[-1] / d[-1 - tail]) ** (1 / tail)) if tail > 0 and d[-1 - tail] > 0 else None
+    resp = perturbation_response(gait, _perturbation(args.perturb, gait), args.strides)
+    sim, d = resp.simulation, resp.distance
+    contraction = None if np.isnan(resp.contraction) else resp.contraction
     if args.plot or args.animate:
         from . import _pictures as pic
 
@@ -127,10 +123,7 @@ def _simulate(args) -> int:
                 pic.forces(sim, out / "forces.png")
             pic.eigenvalues([(f"{gait.model.name} {gait.branch or ''}", gait)], out / "eigenvalues.png")
             if len(d) > 1:
-                from ._perturb import Response
-                pic.response(Response(gait, sim, d, contraction or float("nan")), out / "response.png")
-            from ._perturb import basin
-
+                pic.response(resp, out / "response.png")
             b = basin(gait, np.linspace(-0.3, 0.3, 25), np.linspace(-0.15, 0.15, 25),
                       max_strides=80, tolerance=1e-4)
             pic.basin(b, out / "basin.png")

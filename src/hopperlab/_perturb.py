@@ -24,14 +24,19 @@ class Response:
 
 
 def perturbation_response(gait: Gait, delta, strides: int = 20, *, tail: int = 10) -> Response:
-    """Simulate ``strides`` strides from the gait's fixed point plus ``delta`` (in the gait's
-    coordinates: (δ1, δ2), or (v, δ1, δ2) for full-map models) and measure the contraction per
-    stride, (d_n / d_{n−tail})^(1/tail) over the last ``tail`` strides."""
+    """Simulate ``strides`` strides from the gait's fixed point plus ``delta`` and measure the
+    contraction per stride, (d_n / d_{n−tail})^(1/tail) over the last ``tail`` strides.
+    ``delta`` is in the gait's coordinates, or (v, δ1, δ2) for a reduced gait, which then runs
+    the full physics from (1, δ1*, δ2*) + delta."""
     delta = np.asarray(delta, dtype=float)
-    if delta.shape != gait.x.shape:
-        raise ValueError(f"perturbation must have {gait.x.size} components, got {delta.shape}")
-    sim = simulate(gait.model, gait.x + delta, strides)
-    d = np.max(np.abs(sim.touchdowns - gait.x), axis=1)
+    if delta.shape == gait.x.shape:
+        x_star = gait.x
+    elif delta.shape == (3,):
+        x_star = np.array([1.0, *gait.x])
+    else:
+        raise ValueError(f"perturbation must have {gait.x.size} or 3 components, got {delta.shape}")
+    sim = simulate(gait.model, x_star + delta, strides)
+    d = np.max(np.abs(sim.touchdowns - x_star), axis=1)
     n = len(d) - 1
     tail = min(tail, n)
     ok = tail > 0 and d[n - tail] > 0 and d[n] > 0
