@@ -24,10 +24,11 @@ def cached() -> bool:
 
 
 def warm_up(say=None) -> float | None:
-    """Compile (or load) the kernels; if they were not cached, tell ``say`` before and after.
-    Returns the compile time in seconds, or None when they were cached."""
-    fresh = not cached()
-    if fresh and say:
+    """If the kernels are not cached, compile them, telling ``say`` before and after.
+    Returns the compile time in seconds, or None when they were cached (nothing is run)."""
+    if cached():
+        return None
+    if say:
         say("compiling the stride kernels (first run only; cached afterwards) ...")
     t0 = time.perf_counter()
     from ._gait import find_gait
@@ -35,6 +36,6 @@ def warm_up(say=None) -> float | None:
 
     find_gait(slip3d(), guess=np.array([0.0, 0.17]))
     seconds = time.perf_counter() - t0
-    if fresh and say:
+    if say:
         say(f"compiled in {seconds:.1f} s")
-    return seconds if fresh else None
+    return seconds
