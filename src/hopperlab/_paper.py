@@ -4,7 +4,6 @@ written by hand."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 
 import numpy as np
 
@@ -23,24 +22,13 @@ def halves(branch: Branch) -> np.ndarray:
     return np.where(branch.x[:, -1] < fold.x[-1], "lower", "upper")
 
 
-@dataclass(frozen=True)
-class Interval:
-    lo: float
-    hi: float
-    lo_located: bool  # the end is a located special point (else the last stable row)
-    hi_located: bool
-
-    def as_list(self):
-        return [self.lo, self.hi]
-
-
-def stable_intervals(branch: Branch, half: str) -> list[Interval]:
-    """Parameter intervals where every piece is stable on one half; ends snapped to the
-    located crossings (or the fold) between the rows that bound them."""
+def stable_intervals(branch: Branch, half: str) -> list[list[float]]:
+    """Parameter intervals [lo, hi] where every piece is stable on one half; ends snapped to
+    the located crossings (or the fold) between the rows that bound them."""
     return _intervals(branch, half, branch.stable, lambda sp: _half_of(branch, sp) == half)
 
 
-def _intervals(branch: Branch, half: str, inside, counts) -> list[Interval]:
+def _intervals(branch: Branch, half: str, inside, counts) -> list[list[float]]:
     mask = halves(branch) == half
     idx = np.nonzero(mask)[0]
     idx = idx[np.argsort(branch.p[idx])]
@@ -66,8 +54,7 @@ def _intervals(branch: Branch, half: str, inside, counts) -> list[Interval]:
             hi = between(p[j], p[j + 1])
         else:  # the half ends at the fold, where an eigenvalue is +1
             hi = fold if fold is not None and abs(fold - p[j]) <= 0.05 * span else None
-        out.append(Interval(float(p[i] if lo is None else lo), float(p[j] if hi is None else hi),
-                            lo is not None, hi is not None))
+        out.append([float(p[i] if lo is None else lo), float(p[j] if hi is None else hi)])
         i = j + 1
     return out
 
@@ -106,7 +93,7 @@ def hopper_summary(B: Branch) -> dict:
         "param": B.param,
         "range": [float(B.p.min()), float(B.p.max())],
         "points": len(B),
-        "stable_intervals": {half: [iv.as_list() for iv in stable_intervals(B, half)]
+        "stable_intervals": {half: stable_intervals(B, half)
                              for half in ("lower", "upper")},
         "special_points": [{
             "kind": sp.kind, "block": sp.block, "half": _half_of(B, sp),
@@ -145,15 +132,15 @@ def conclusions(br: dict[str, Branch]) -> list[dict]:
     kl, ku = stable_intervals(kang, "lower"), stable_intervals(kang, "upper")
     p_k, out_k = _eig(kang, "out", "lower")
     p_r, out_r = _eig(rhex, "out", "lower")
-    stable_k = np.array([any(iv.lo <= p <= iv.hi for iv in kl) for p in p_k])
+    stable_k = np.array([any(lo <= p <= hi for lo, hi in kl) for p in p_k])
     ratio = np.abs(out_k) / np.abs(_interp(p_r, out_r, p_k))
     ok = np.isfinite(ratio) & stable_k
     out.append(_verdict(
         "Kangaroo: stable on one half of its branch, and slower than RHex to correct "
         "out-of-plane perturbations (|λ_out| larger)",
         bool(kl) and not ku and bool(np.all(ratio[ok] > 1.0)),
-        {"stable_intervals_lower": [iv.as_list() for iv in kl],
-         "stable_intervals_upper": [iv.as_list() for iv in ku],
+        {"stable_intervals_lower": kl,
+         "stable_intervals_upper": ku,
          "min_ratio_abs_out_kangaroo_to_rhex": float(np.min(ratio[ok])) if ok.any() else None,
          "compared_at": int(ok.sum())}))
 
@@ -174,8 +161,8 @@ def conclusions(br: dict[str, Branch]) -> list[dict]:
     out.append(_verdict(
         "RHex: stable on one half of its branch; its in-plane eigenvalue matches 3D-SLIP's",
         bool(rl) and not ru and max(diffs) < 1e-8,
-        {"stable_intervals_lower": [iv.as_list() for iv in rl],
-         "stable_intervals_upper": [iv.as_list() for iv in ru],
+        {"stable_intervals_lower": rl,
+         "stable_intervals_upper": ru,
          "max_abs_in_plane_difference_to_slip3d": max(diffs)}))
 
     # 4. roach: all three eigenvalues inside the unit circle along the upper half
@@ -187,8 +174,8 @@ def conclusions(br: dict[str, Branch]) -> list[dict]:
         bool(up.any() and np.all(rho_up < 1.0)),
         {"max_spectral_radius_upper": float(np.max(rho_up)) if up.any() else None,
          "stable_share_of_upper_rows": float(np.mean(roach.stable[up])) if up.any() else None,
-         "stable_intervals_upper": [iv.as_list() for iv in ru_iv],
-         "stable_intervals_lower": [iv.as_list() for iv in stable_intervals(roach, "lower")],
+         "stable_intervals_upper": ru_iv,
+         "stable_intervals_lower": stable_intervals(roach, "lower"),
          "pieces": len(roach.keys)},
         partial=bool(ru_iv)))
 
@@ -206,8 +193,7 @@ def stable_intervals_of_values(branch: Branch, what: str, half: str) -> list[lis
     located crossings of that block."""
     vals = branch.in_plane[:, 0, 0] if what == "in" else branch.out_of_plane[:, 0]
     block = "in-plane" if what == "in" else "out-of-plane"
-    ivs = _intervals(branch, half, np.abs(vals) < 1.0, lambda sp: sp.block == block)
-    return [iv.as_list() for iv in ivs]
+    return _intervals(branch, half, np.abs(vals) < 1.0, lambda sp: sp.block == block)
 
 
 def _verdict(claim, holds, numbers, partial=False):
