@@ -4,7 +4,6 @@ written by hand."""
 
 from __future__ import annotations
 
-
 import numpy as np
 
 from ._continuation import Branch, SpecialPoint
