@@ -111,7 +111,7 @@ class Gait:
         return len(self.pieces) == 1
 
 
-def _sagittal(model: Model, d2: float, dim: int) -> np.ndarray:
+def _sagittal(d2: float, dim: int) -> np.ndarray:
     return np.array([0.0, d2]) if dim == 2 else np.array([1.0, 0.0, d2])
 
 
@@ -222,7 +222,7 @@ def find_gait(model: Model, *, branch: str | None = None, delta2: float | None =
         if x0.shape != (dim,):
             raise ValueError(f"guess must have {dim} components for this model, got {x0.shape}")
     elif delta2 is not None:
-        x0 = _sagittal(model, float(delta2), dim)
+        x0 = _sagittal(float(delta2), dim)
     else:
         if branch not in BRANCHES:
             raise ValueError(f"branch = {branch!r} must be one of {BRANCHES}")
@@ -233,7 +233,7 @@ def find_gait(model: Model, *, branch: str | None = None, delta2: float | None =
                 f"beta2 = {model.beta2:g}: the stride never returns δ2 for δ2 in (0, β2) "
                 f"(smallest residual |δ2' − δ2| = {closest:.3g}; above the fold, or every "
                 "stride fails)", closest)
-        x0 = _sagittal(model, roots[0] if branch == "lower" else roots[-1], dim)
+        x0 = _sagittal(roots[0] if branch == "lower" else roots[-1], dim)
     x, s, norm = _newton(P, x0)
     if not all(np.all(np.isfinite(p.jacobian)) for p in s.pieces):
         raise GaitNotFound(f"the stride map's Jacobian at the gait {x.tolist()} is not finite: "

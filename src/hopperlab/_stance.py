@@ -116,7 +116,10 @@ def accel(t, y, dy, active, rest, feet, kleg, law_T, cheb, chebd, kappa_h, g_sta
 def variational(t, y, P, dP, active, rest, feet, kleg, law_T, cheb, chebd, kappa_h, dl):
     """dS/dt = [[0, I], [∂a/∂r, 0]] S + [0; Σ_i k_i q̂_i ∂l_i/∂x] along y, for the sensitivity
     S (6×3, row-major in P) of the state to the three touchdown coordinates; ``dl`` (N×3) is
-    ∂l_i/∂x of the passive rest lengths (non-zero when foot placement depends on the state)."""
+    ∂l_i/∂x of the passive rest lengths (non-zero when foot placement depends on the state).
+
+    The leg geometry is written out again rather than shared with ``accel``: a shared inline
+    helper returning a tuple made the whole stride 55% slower (numba/LLVM)."""
     rx, ry, rz = y[0], y[1], y[2]
     fx0 = fx1 = fx2 = fy0 = fy1 = fy2 = fz0 = fz1 = fz2 = 0.0  # the rest-length forcing
     jxx = -kappa_h  # ∂a/∂r, symmetric
