@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 
 import hopperlab as hl
-from hopperlab._paper import stable_intervals
+from hopperlab._analysis import stable_intervals
 from hopperlab._pictures import gain
 
 out = Path(sys.argv[1] if len(sys.argv) > 1 else "out/examples")

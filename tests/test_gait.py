@@ -80,7 +80,10 @@ def test_general_fixed_point_from_a_guess(gaits):
 def test_no_gait_is_a_clear_error():
     with pytest.raises(hl.GaitNotFound) as e:
         hl.find_gait(hl.preset("slip3d", k=60.0), branch="upper")
-    assert "no sagittal gait" in str(e.value) and "residual" in str(e.value)
+    text = str(e.value)
+    # says what was scanned, at what resolution, how close it came and where strides fail
+    assert "no sagittal gait" in text and "scanned δ2" in text and "spacing" in text
+    assert "smallest |δ2′ − δ2|" in text and "(reversal)" in text
     assert np.isfinite(e.value.residual) and e.value.residual > 0
     with pytest.raises(ValueError):
         hl.find_gait(hl.preset("slip3d"), branch="middle")

@@ -6,6 +6,7 @@ The public surface, all in one place::
     Model, Leg, Passive, Prescribed             build your own
     StrideMap(model)                            touchdown → touchdown, with exact Jacobians
     find_gait(model, branch=..., delta2=...)    periodic gaits and their eigenvalues
+    find_gaits(model, askew=False)              every gait the adaptive scan finds, labelled
     stride_batch(model, X, params=...)          many strides in one parallel compiled call
     gait_batch(model, X0, params=...)           many gait solves likewise
     follow(name, param, p_from, p_to)           a branch of gaits by continuation
@@ -22,7 +23,7 @@ from ._batch import BATCH_REASONS, BatchResult  # noqa: E402
 from ._batch import gaits as gait_batch  # noqa: E402
 from ._batch import strides as stride_batch  # noqa: E402
 from ._continuation import Branch, SpecialPoint, follow  # noqa: E402
-from ._gait import Gait, GaitNotFound, PieceStability, find_gait  # noqa: E402
+from ._gait import Gait, GaitNotFound, PieceStability, find_gait, find_gaits  # noqa: E402
 from ._model import Leg, Model, Passive, Prescribed  # noqa: E402
 from ._presets import PRESETS, preset  # noqa: E402
 from ._perturb import Basin, Response, basin, perturbation_response  # noqa: E402
@@ -35,5 +36,5 @@ __all__ = [
     "Branch", "SpecialPoint", "follow", "Basin", "Response", "basin", "perturbation_response",
     "Simulation", "simulate", "ModelFileError", "load_model", "model_toml",
     "Gait", "GaitNotFound", "Leg", "Model", "PRESETS", "Passive", "Piece", "PieceStability",
-    "Prescribed", "Stride", "StrideFailure", "StrideMap", "find_gait", "preset",
+    "Prescribed", "Stride", "StrideFailure", "StrideMap", "find_gait", "find_gaits", "preset",
 ]

@@ -7,17 +7,20 @@ code (see ``REASONS``) and NaNs; the others are unaffected.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 from numba import njit, prange
 
-from . import _stance as st
 from ._model import Model
-from ._stride import DEFAULT_ATOL, DEFAULT_RTOL, DEFAULT_TIME_CAP, REASONS, compile_model, stride_kernel
+from ._newton import ACCEPT_TOL, BACKTRACKS, MAX_ITER, NEWTON_TOL
+from ._status import NEWTON as NEWTON_FAILED
+from ._status import OK, REASONS
+from ._stride import (DEFAULT_ATOL, DEFAULT_RTOL, DEFAULT_TIME_CAP, check_tolerances,
+                      compile_model, stride_kernel)
 
-NEWTON_FAILED = 7
-BATCH_REASONS = {0: "ok", **REASONS, NEWTON_FAILED: "newton"}
+BATCH_REASONS = REASONS
 PARAMS = ("k", "g", "beta1", "beta2", "kappa_h", "placement_gain")
 
 
@@ -47,7 +50,7 @@ def _strides(X, want_jac, shares, feet, law_T, cheb, chebd, breaks, PAR, stance_
         status[e] = res[0]
         T[e] = res[1]
         NP[e] = res[4]
-        if res[0] != st.OK:
+        if res[0] != OK:
             X_next[e, :] = np.nan
 
 
@@ -102,7 +105,7 @@ def newton(x0, reduced, shares, feet, law_T, cheb, chebd, breaks, par, stance_gr
     code = res[0]
     norm = np.inf
     it = 0
-    while code == st.OK and it < max_iter:
+    while code == OK and it < max_iter:
         norm = 0.0
         for i in range(d):
             r[i] = -(xn[off + i] - x[off + i])
@@ -117,14 +120,14 @@ def newton(x0, reduced, shares, feet, law_T, cheb, chebd, breaks, par, stance_gr
             break
         lam = 1.0
         accepted = False
-        for _ in range(12):
+        for _ in range(BACKTRACKS):
             for i in range(3):
                 x_try[i] = x[i]
             for i in range(d):
                 x_try[off + i] = x[off + i] + lam * dx[i]
             res = _one(x_try, True, shares, feet, law_T, cheb, chebd, breaks, par, stance_gravity,
                        rule, rtol, atol, t_cap, xn, y_lo, jac, legs, sides, kleg)
-            if res[0] == st.OK:
+            if res[0] == OK:
                 n_try = 0.0
                 for i in range(d):
                     n_try = max(n_try, abs(xn[off + i] - x_try[off + i]))
@@ -138,13 +141,13 @@ def newton(x0, reduced, shares, feet, law_T, cheb, chebd, breaks, par, stance_gr
             break
         for i in range(3):
             x[i] = x_try[i]
-    if code == st.OK and norm > tol:
+    if code == OK and norm > tol:
         norm = 0.0
         for i in range(d):
             norm = max(norm, abs(xn[off + i] - x[off + i]))
-        if norm > 1e-9:
+        if norm > ACCEPT_TOL:
             code = NEWTON_FAILED
-    return code, norm, it, (res[4] if code == st.OK else 0)
+    return code, norm, it, (res[4] if code == OK else 0)
 
 
 @njit(cache=True, parallel=True)
@@ -158,7 +161,7 @@ def _gaits(X0, reduced, shares, feet, law_T, cheb, chebd, breaks, PAR, stance_gr
         RES[e] = norm
         NP[e] = npc
         ITERS[e] = it
-        if code != st.OK:
+        if code != OK:
             X_out[e, :] = np.nan
 
 
@@ -186,6 +189,9 @@ class BatchResult:
     @property
     def spectral_radius(self) -> np.ndarray:
         """Largest |λ| over every piece, per element (NaN where failed)."""
+        if self.jacobians is None:
+            raise ValueError("this batch was run without Jacobians: use stride_batch(..., "
+                             "jacobian=True) or gait_batch")
         J = np.where(np.isnan(self.jacobians), 0.0, self.jacobians)
         lam = np.abs(np.linalg.eigvals(J)).max(axis=2)
         P = np.arange(J.shape[1])[None, :]
@@ -194,9 +200,14 @@ class BatchResult:
 
 
 def _prepare(model: Model, X, params: dict | None, compiled=None):
+    if not isinstance(model, Model):
+        raise ValueError(f"model = {model!r} must be a hopperlab Model")
     X = np.atleast_2d(np.asarray(X, dtype=float))
     if X.ndim != 2 or X.shape[1] not in (2, 3):
         raise ValueError(f"states must have shape (n, 2) or (n, 3), got {X.shape}")
+    if X.shape[1] == 2 and not model.conservative:
+        raise ValueError(f"{model.name} does not conserve energy (prescribed rest lengths): "
+                         "its states are (v, δ1, δ2), shape (n, 3), not (n, 2)")
     if not np.all(np.isfinite(X)):
         bad = int(np.argmax(~np.all(np.isfinite(X), axis=1)))
         raise ValueError(f"state {bad} = {X[bad].tolist()} is not finite")
@@ -237,6 +248,7 @@ def strides(model: Model, X, *, params: dict | None = None, jacobian: bool = Fal
     per-element parameters ``params`` (arrays of k, g, beta1, beta2, kappa_h, placement_gain,
     broadcast),
     parallel over the cores numba is allowed (``numba.set_num_threads``)."""
+    check_tolerances("stride_batch", rtol, atol, time_cap)
     full, reduced, PAR, c, shares = _prepare(model, X, params)
     n, P = len(full), 2 * len(shares)
     X_next = np.empty((n, 3))
@@ -250,17 +262,23 @@ def strides(model: Model, X, *, params: dict | None = None, jacobian: bool = Fal
              model.stance_gravity, c.rule, rtol, atol, time_cap, X_next, T, status, JAC, NP,
              LEGS, SIDES)
     sl = slice(1, 3) if reduced else slice(0, 3)
+    JAC[np.arange(P)[None, :] >= NP[:, None]] = np.nan
     return BatchResult(full[:, sl], X_next[:, sl], status, JAC[:, :, sl, sl] if jacobian else None,
                        NP if jacobian else None, stance_time=T)
 
 
-def gaits(model: Model, X0, *, params: dict | None = None, tol: float = 1e-12,
-          max_iter: int = 40, rtol: float = DEFAULT_RTOL, atol: float = DEFAULT_ATOL,
+def gaits(model: Model, X0, *, params: dict | None = None, tol: float = NEWTON_TOL,
+          max_iter: int = MAX_ITER, rtol: float = DEFAULT_RTOL, atol: float = DEFAULT_ATOL,
           time_cap: float = DEFAULT_TIME_CAP, parallel: bool = True,
           compiled=None) -> BatchResult:
     """Fixed points by Newton from every guess in ``X0`` (reduced (n, 2) for conservative
     models, full (n, 3) otherwise), with per-element ``params``; every piece's Jacobian.
     ``parallel=False`` runs the elements one after another without the parallel kernel."""
+    check_tolerances("gait_batch", rtol, atol, time_cap)
+    if not (isinstance(tol, (int, float)) and math.isfinite(tol) and 0 < tol <= ACCEPT_TOL):
+        raise ValueError(f"gait_batch tol = {tol!r} must be a number in (0, {ACCEPT_TOL:g}]")
+    if not (isinstance(max_iter, int) and max_iter >= 1):
+        raise ValueError(f"gait_batch max_iter = {max_iter!r} must be an integer ≥ 1")
     full, reduced, PAR, c, shares = _prepare(model, X0, params, compiled)
     n, P = len(full), 2 * len(shares)
     X_out = np.empty((n, 3))
@@ -281,7 +299,7 @@ def gaits(model: Model, X0, *, params: dict | None = None, tol: float = 1e-12,
                 full[e], reduced, shares, c.feet, c.law_T, c.cheb, c.chebd, c.breaks, PAR[e],
                 model.stance_gravity, c.rule, rtol, atol, time_cap, tol, max_iter, X_out[e],
                 JAC[e], LEGS[e], SIDES[e])
-            if status[e] != st.OK:
+            if status[e] != OK:
                 X_out[e] = np.nan
     sl = slice(1, 3) if reduced else slice(0, 3)
     JAC = JAC[:, :, sl, sl]

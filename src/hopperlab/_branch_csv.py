@@ -2,8 +2,9 @@
 
 Header comments name the model, the parameter and the pieces; columns:
 ``point`` (``regular`` or the special point's kind), ``block``, ``pieces``, ``after_row``,
-``segment``, the parameter, ``v``, ``delta1``, ``delta2``, ``rho``, ``stable``, the crossing
-eigenvalue and the residual of special points, and each piece's eigenvalues (``pc{j}_ev{i}``),
+``segment``, ``half`` (the row's side of the folds), the parameter, ``v``, ``delta1``,
+``delta2``, ``rho``, ``stable``, the crossing eigenvalue of special points, the full
+fixed-point residual max |P(x) − x| of every row, and each piece's eigenvalues (``pc{j}_ev{i}``),
 in-plane eigenvalues (``pc{j}_in{i}``) and out-of-plane eigenvalue (``pc{j}_out``) as _re/_im.
 Values are written with 17 significant digits so that reading returns the same numbers.
 """
@@ -33,7 +34,7 @@ def _num(x) -> str:
 
 def branch_csv(branch: Branch) -> str:
     P, m = branch.eigenvalues.shape[1:]
-    cols = ["point", "block", "pieces", "after_row", "segment", branch.param, "v", "delta1", "delta2",
+    cols = ["point", "block", "pieces", "after_row", "segment", "half", branch.param, "v", "delta1", "delta2",
             "rho", "stable", "crossing_re", "crossing_im", "residual"]
     for j in range(P):
         cols += [f"pc{j}_ev{i}_{c}" for i in range(m) for c in ("re", "im")]
@@ -41,14 +42,17 @@ def branch_csv(branch: Branch) -> str:
         cols += [f"pc{j}_out_{c}" for c in ("re", "im")]
     buf = io.StringIO()
     buf.write(f"# model: {branch.model}\n# param: {branch.param}\n# pieces: {_key_text(branch.keys)}\n")
+    for end in branch.stops:
+        buf.write(f"# stop: {' '.join(end.split())}\n")
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(cols)
     full = branch.x.shape[1] == 3
     for i in range(len(branch)):
         x = branch.x[i]
-        row = ["regular", "", "", "", int(branch.segment[i]), _num(branch.p[i]),
-               _num(x[0] if full else 1.0), _num(x[-2]), _num(x[-1]), _num(branch.rho[i]),
-               int(bool(branch.stable[i])), "", "", ""]
+        row = ["regular", "", "", "", int(branch.segment[i]), str(branch.half[i]),
+               _num(branch.p[i]), _num(x[0] if full else 1.0), _num(x[-2]), _num(x[-1]),
+               _num(branch.rho[i]), int(bool(branch.stable[i])), "", "",
+               _num(branch.residual[i])]
         for j in range(P):
             for z in branch.eigenvalues[i, j]:
                 row += [_num(z.real), _num(z.imag)]
@@ -59,7 +63,7 @@ def branch_csv(branch: Branch) -> str:
         w.writerow(row)
     for sp in branch.special:
         x = sp.x
-        row = [sp.kind, sp.block, _key_text(sp.pieces), sp.after_row, "", _num(sp.p),
+        row = [sp.kind, sp.block, _key_text(sp.pieces), sp.after_row, "", "", _num(sp.p),
                _num(x[0] if full else 1.0), _num(x[-2]), _num(x[-1]), "", "",
                _num(sp.eigenvalue.real), _num(sp.eigenvalue.imag), _num(sp.residual)]
         w.writerow(row + [""] * (len(cols) - len(row)))
@@ -70,10 +74,14 @@ def read_branch_csv(path) -> Branch:
     """The Branch written by :func:`branch_csv`."""
     text = Path(path).read_text()
     meta = {}
+    stops = []
     lines = text.splitlines()
     while lines and lines[0].startswith("#"):
         key, _, value = lines.pop(0)[1:].partition(":")
-        meta[key.strip()] = value.strip()
+        if key.strip() == "stop":
+            stops.append(value.strip())
+        else:
+            meta[key.strip()] = value.strip()
     rows = list(csv.DictReader(lines))
     keys = _keys(meta.get("pieces", ""))
     param = meta["param"]
@@ -105,4 +113,6 @@ def read_branch_csv(path) -> Branch:
                 for r in special)
     return Branch(meta["model"], param, np.array([f(r, param) for r in regular]),
                   np.array([xs(r) for r in regular]).reshape(n, m),
-                  np.array([int(r["segment"]) for r in regular], dtype=int), keys, ev, inp, out, sps)
+                  np.array([int(r["segment"]) for r in regular], dtype=int), keys, ev, inp, out, sps,
+                  np.array([r["half"] for r in regular]),
+                  np.array([f(r, "residual") for r in regular]), tuple(stops))

@@ -11,7 +11,7 @@ from __future__ import annotations
 import hashlib
 from pathlib import Path
 
-KERNEL_SOURCES = ("_appendix.py", "_batch.py", "_flight.py", "_stance.py", "_stride.py")
+KERNEL_SOURCES = ("_appendix.py", "_batch.py", "_flight.py", "_stance.py", "_status.py", "_stride.py")
 MARKER = "hopperlab-kernels.sha256"
 
 

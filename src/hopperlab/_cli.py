@@ -12,8 +12,8 @@ import numpy as np
 
 from ._atomic import write_atomic
 from ._gait import BRANCHES, GaitNotFound
-from ._presets import PRESETS, preset_gait
-from ._report import gait_record, gait_text
+from ._presets import PRESETS, build_model, preset_gaits
+from ._report import gait_record, gait_table, gait_text
 from ._stride import StrideFailure
 
 CONTINUABLE = ("k", "g", "beta2", "beta1", "kappa_h", "placement_gain", "D")
@@ -41,16 +41,27 @@ def _finite_float(text: str) -> float:
 def _model_params(args) -> dict:
     if args.k is None and not args.model.endswith(".toml"):
         raise UsageError(f"--k is required for the preset {args.model!r} (a model file carries its own k)")
-    return dict(k=args.k, g=args.g, beta2=args.beta2, stance_gravity=args.stance_gravity,
-                placement_gain=args.placement_gain)
+    return dict(k=args.k, g=args.g, beta1=args.beta1, beta2=args.beta2,
+                stance_gravity=args.stance_gravity, placement_gain=args.placement_gain)
+
+
+def _one_gait(args):
+    if args.branch == "all":
+        raise UsageError("--branch all lists gaits; this command follows one: lower or upper")
+    return preset_gaits(args.model, args.branch, delta2=args.delta2, **_model_params(args))[0]
 
 
 def _gait(args) -> int:
-    gait = preset_gait(args.model, args.branch, **_model_params(args))
+    if args.branch is not None and args.delta2 is not None:
+        raise UsageError("give --branch or --delta2, not both")
+    gaits = preset_gaits(args.model, args.branch, delta2=args.delta2, **_model_params(args))
     if args.json:
-        print(json.dumps(gait_record(gait)))
+        records = [gait_record(g) for g in gaits]
+        print(json.dumps(records if args.branch == "all" else records[0]))
+    elif args.branch == "all":
+        print(gait_table(gaits))
     else:
-        print(gait_text(gait))
+        print(gait_text(gaits[0]))
     return 0
 
 
@@ -62,23 +73,37 @@ def _branch(args) -> int:
     from ._branch_csv import branch_csv
     from ._continuation import follow
 
-    fixed = {key: val for key, val in (("k", args.k), ("g", args.g), ("beta2", args.beta2))
+    fixed = {key: val for key, val in (("k", args.k), ("g", args.g), ("beta1", args.beta1),
+                                       ("beta2", args.beta2), ("kappa_h", args.kappa_h),
+                                       ("placement_gain", args.placement_gain))
              if val is not None and key != args.param}
     if args.stance_gravity:
         fixed["stance_gravity"] = True
-    branch = follow(args.model, args.param, args.p_from, args.p_to, branch=args.branch,
+    model = args.model
+    if model.endswith(".toml"):
+        if args.param == "D":
+            raise UsageError("--param D is the kangaroo preset's foot offset; a model file "
+                             "has its feet: continue it in k, g, beta1, beta2, kappa_h or "
+                             "placement_gain")
+        model = build_model(model)
+    elif model not in PRESETS:
+        raise UsageError(f"unknown model {model!r}: give a preset ({', '.join(PRESETS)}) or a "
+                         "model file ending in .toml")
+    branch = follow(model, args.param, args.p_from, args.p_to, branch=args.branch or "lower",
                     start=args.start, fixed=fixed, progress=None if args.json else _progress)
     text = branch_csv(branch)
     if args.out:
         write_atomic(Path(args.out), text)
     if args.json:
-        from ._paper import hopper_summary
+        from ._analysis import hopper_summary
         print(json.dumps(hopper_summary(branch)))
     else:
         if not args.out:
             print(text, end="")
         else:
             print(f"{len(branch)} points, {len(branch.special)} special points -> {args.out}")
+            for end in branch.stops:
+                print(f"  end: {' '.join(end.split())}")
             for sp in branch.special:
                 print(f"  {sp.kind:<5} {sp.block:<13} {args.param} = {sp.p:.10f}  "
                       f"delta2 = {sp.x[-1]:.6f}  lambda = {sp.eigenvalue.real:+.6f}"
@@ -108,7 +133,7 @@ def _simulate(args) -> int:
 
     if args.strides < 1:
         raise UsageError(f"--strides {args.strides}: must be ≥ 1")
-    gait = preset_gait(args.model, args.branch, **_model_params(args))
+    gait = _one_gait(args)
     resp = perturbation_response(gait, _perturbation(args.perturb, gait), args.strides)
     sim, d = resp.simulation, resp.distance
     contraction = None if np.isnan(resp.contraction) else resp.contraction
@@ -156,13 +181,23 @@ def _simulate(args) -> int:
         if contraction is not None:
             print(f"measured contraction per stride {contraction:.6f} "
                   f"(spectral radius {gait.spectral_radius:.6f})")
+        else:
+            print("measured contraction per stride: not measurable (the distance to the gait "
+                  f"is at round-off; spectral radius {gait.spectral_radius:.6f})")
     return 0
 
 
 def _paper(args) -> int:
     from ._paper import run_paper
 
-    run_paper(Path(args.out), progress=_progress)
+    out = Path(args.out)
+    summary = run_paper(out, progress=_progress)
+    print(summary["table"])
+    print()
+    for c in summary["conclusions"]:
+        print(f"{c['status']:>18}: {c['claim']}")
+    print(f"\nwrote {out}/ (fig3, fig4 as PNG and SVG, branch CSVs, summary.md, summary.json) "
+          f"in {summary['seconds']:.1f} s")
     return 0
 
 
@@ -173,9 +208,14 @@ def make_parser() -> argparse.ArgumentParser:
         q.add_argument("model", metavar="MODEL",
                        help=f"a preset ({', '.join(PRESETS)}) or a model file FILE.toml")
         q.add_argument("--k", type=_finite_float, required=k_required, help="leg stiffness k (> 0)")
-        q.add_argument("--branch", choices=BRANCHES, default="lower",
-                       help="lower / upper: the smaller / larger delta2 (default lower)")
+        q.add_argument("--branch", choices=BRANCHES + ("all",),
+                       help="lower / upper: the smallest / largest delta2 of the sagittal gaits "
+                       "(default lower); all: every gait found, askew ones too")
+        q.add_argument("--delta2", type=_finite_float,
+                       help="Newton from the sagittal touchdown state with this delta2 (rad)")
         q.add_argument("--g", type=_finite_float, help="gravity g (>= 0, default 0.4)")
+        q.add_argument("--beta1", type=_finite_float,
+                       help="lateral touchdown angle beta1 in rad (default 0)")
         q.add_argument("--beta2", type=_finite_float, help="touchdown angle beta2 in rad (default 2pi/5)")
         q.add_argument("--stance-gravity", action="store_true", help="gravity during stance too")
         q.add_argument("--placement-gain", type=_finite_float,
@@ -195,18 +235,23 @@ def make_parser() -> argparse.ArgumentParser:
     sm.add_argument("--animate", metavar="FILE.gif", help="write an animation")
     sm.set_defaults(run=_simulate)
     b = sub.add_parser("branch", help="a branch of gaits by continuation in one parameter")
-    b.add_argument("model", choices=list(PRESETS), metavar="MODEL",
-                   help=f"one of {', '.join(PRESETS)}")
+    b.add_argument("model", metavar="MODEL",
+                   help=f"a preset ({', '.join(PRESETS)}) or a model file FILE.toml")
     b.add_argument("--param", required=True, choices=CONTINUABLE,
                    help=f"the parameter to vary: {', '.join(CONTINUABLE)}")
     b.add_argument("--from", dest="p_from", type=_finite_float, required=True)
     b.add_argument("--to", dest="p_to", type=_finite_float, required=True)
     b.add_argument("--start", type=_finite_float, help="where to start (default --from)")
-    b.add_argument("--branch", choices=BRANCHES, default="lower",
+    b.add_argument("--branch", choices=BRANCHES,
                    help="the gait to start from (default lower)")
     b.add_argument("--k", type=_finite_float, help="leg stiffness when not the parameter")
     b.add_argument("--g", type=_finite_float, help="gravity when not the parameter")
     b.add_argument("--beta2", type=_finite_float, help="touchdown angle when not the parameter")
+    b.add_argument("--beta1", type=_finite_float, help="lateral touchdown angle when not the parameter")
+    b.add_argument("--kappa-h", dest="kappa_h", type=_finite_float,
+                   help="hip stiffness when not the parameter")
+    b.add_argument("--placement-gain", type=_finite_float,
+                   help="lateral foot placement gain when not the parameter")
     b.add_argument("--stance-gravity", action="store_true", help="gravity during stance too")
     b.add_argument("--out", help="write the branch as CSV here")
     b.add_argument("--json", action="store_true", help="one JSON summary object on stdout")
@@ -233,6 +278,11 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:
         print("hopperlab: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # the reader (head, less) left: not an error of ours
+        import os
+
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
 
 
 if __name__ == "__main__":

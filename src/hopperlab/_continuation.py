@@ -13,6 +13,7 @@ change brackets a special point, which is then located by Newton on the augmente
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Callable
 
@@ -20,23 +21,36 @@ import numpy as np
 
 from ._gait import PieceStability
 from ._model import Model
-from ._stride import StrideFailure, StrideMap
+from ._newton import newton
+from ._stride import DEFAULT_ATOL, DEFAULT_RTOL, StrideFailure, StrideMap
 
-CORRECTOR_TOL = 1e-11
-LOCATE_TOL = 1e-11
+CORRECTOR_TOL = 1e-11  # residual of the corrector and the locator
+ROW_RESIDUAL = 1e-10  # every row's full fixed-point residual is at most this
+PREDICTOR_ERROR = 0.1  # a step is refused when the corrector moves farther than this × h
+TURN = 0.995  # ... or the tangent turns by more than acos(TURN)
+EIGEN_STEP = 0.1  # ... or |λ| of a piece moves by more than this × max(1, |λ|)
+MODEL_FIELDS = ("k", "g", "beta1", "beta2", "kappa_h", "placement_gain")
 
 
 @dataclass(frozen=True)
 class Problem:
-    """F(x, p) = P_p(x) − x on the free coordinates ``free`` of x (the rest fixed at ``x_fixed``)."""
+    """F(x, s) = P_p(x) − x on the free coordinates ``free`` of x (the rest fixed at
+    ``x_fixed``), with the parameter scaled to s = (p − p_min) / span so that a step means the
+    same in x and in p whatever the parameter's units."""
 
     build: Callable[[float], Model]
     x_fixed: np.ndarray
     free: tuple[int, ...]
-    rtol: float = 1e-12
+    p_min: float = 0.0
+    span: float = 1.0
+    rtol: float = DEFAULT_RTOL
+    atol: float = DEFAULT_ATOL
 
-    def stride_map(self, p: float) -> StrideMap:
-        return StrideMap(self.build(p), rtol=self.rtol, atol=self.rtol)
+    def p_of(self, s) -> float:
+        return self.p_min + float(s) * self.span
+
+    def stride_map(self, s: float) -> StrideMap:
+        return StrideMap(self.build(self.p_of(s)), rtol=self.rtol, atol=self.atol)
 
     def embed(self, xc) -> np.ndarray:
         x = self.x_fixed.copy()
@@ -44,21 +58,33 @@ class Problem:
         return x
 
     def residual(self, u, *, jacobian=True):
-        """(F, ∂F/∂x, ∂F/∂p) at u = (x_free, p); ∂F/∂p by central differences."""
-        xc, p = u[:-1], float(u[-1])
+        """(F, ∂F/∂x, ∂F/∂s, stride) at u = (x_free, s); ∂F/∂s by central differences."""
+        xc, sv = u[:-1], float(u[-1])
         x = self.embed(xc)
         idx = list(self.free)
-        s = self.stride_map(p).evaluate(x, jacobian=jacobian)
-        F = (s.x_next - x)[idx]
+        st = self.stride_map(sv).evaluate(x, jacobian=jacobian)
+        F = (st.x_next - x)[idx]
         if not jacobian:
-            return F, None, None, s
-        Fx = s.jacobian[np.ix_(idx, idx)] - np.eye(len(idx))
-        hp = 1e-6 * max(1.0, abs(p))
+            return F, None, None, st
+        Fx = st.jacobian[np.ix_(idx, idx)] - np.eye(len(idx))
+        hs = 1e-6 * max(1.0, abs(self.p_of(sv))) / self.span
         try:
-            Fp = (self.stride_map(p + hp)(x)[idx] - self.stride_map(p - hp)(x)[idx]) / (2 * hp)
+            Fp = (self.stride_map(sv + hs)(x)[idx] - self.stride_map(sv - hs)(x)[idx]) / (2 * hs)
         except ValueError:  # at the edge of the parameter's range: one-sided
-            Fp = (self.stride_map(p + hp)(x)[idx] - s.x_next[idx]) / hp
-        return F, Fx, Fp, s
+            Fp = (self.stride_map(sv + hs)(x)[idx] - st.x_next[idx]) / hs
+        return F, Fx, Fp, st
+
+    def fold_test(self, u) -> float:
+        """det ∂F/∂x on the free coordinates: it changes sign where the branch folds."""
+        x = self.embed(u[:-1])
+        idx = list(self.free)
+        J = self.stride_map(float(u[-1])).jacobian(x)
+        return float(np.linalg.det(J[np.ix_(idx, idx)] - np.eye(len(idx))))
+
+    def full_residual(self, u) -> float:
+        """max |P(x) − x| over every coordinate, the fixed ones included."""
+        x = self.embed(u[:-1])
+        return float(np.max(np.abs(self.stride_map(float(u[-1]))(x) - x)))
 
 
 def _stability_of(problem: Problem):
@@ -124,7 +150,7 @@ class SpecialPoint:
 
 @dataclass(frozen=True)
 class Branch:
-    """A branch of gaits as data: one row per point."""
+    """A branch of gaits as data: one row per point, in arclength order."""
 
     model: str
     param: str
@@ -136,6 +162,9 @@ class Branch:
     in_plane: np.ndarray  # (n, P, m−1) complex, NaN where mixed
     out_of_plane: np.ndarray  # (n, P) complex, NaN where mixed
     special: tuple[SpecialPoint, ...] = field(default=())
+    half: np.ndarray | None = None  # (n,) "lower" / "upper": the row's side of the folds
+    residual: np.ndarray | None = None  # (n,) max |P(x) − x| over every coordinate
+    stops: tuple[str, ...] = ()  # why each end of the branch is where it is
 
     @property
     def piece_radius(self) -> np.ndarray:
@@ -158,101 +187,117 @@ class Branch:
         return self.p.size
 
 
-def trace(problem: Problem, p0: float, x0, p_min: float, p_max: float, *, direction: int = 1,
-          h0: float | None = None, h_max: float | None = None, max_points: int = 400,
-          progress: Callable[[str], None] | None = None) -> tuple[list[np.ndarray], str]:
-    """Pseudo-arclength continuation from the solution (x0, p0) while p stays in
-    [p_min, p_max]. Returns the points u = (x_free, p) and why it stopped."""
-    span = p_max - p_min
-    h = h0 or 0.01 * span
-    h_max = h_max or 0.04 * span
-    u = np.append(np.asarray(x0, dtype=float)[list(problem.free)], p0)
+def _moduli(pieces: dict) -> dict:
+    return {key: np.sort(np.abs(ps.eigenvalues)) for key, ps in pieces.items()}
+
+
+def trace(problem: Problem, s0: float, x0, *, direction: int = 1, stability=None,
+          h0: float = 0.01, h_max: float = 0.02, h_min: float = 1e-7, max_points: int = 400,
+          progress: Callable[[str], None] | None = None):
+    """Pseudo-arclength continuation from the solution (x0, s0) while s stays in [0, 1].
+
+    A step is refused and halved when the corrector fails (a stride fails, the gait stops
+    being forward), when the corrector lands farther than ``PREDICTOR_ERROR``·h from the
+    predictor, when the tangent turns by more than acos(``TURN``) or when an eigenvalue of a
+    piece moves by more than ``EIGEN_STEP`` (so no pair of crossings hides in one step).
+    Returns the points u = (x_free, s), the stability at each (when ``stability`` is given)
+    and why it stopped."""
+    stability = stability or _stability_of(problem)
+    h = h0
+    u = np.append(np.asarray(x0, dtype=float)[list(problem.free)], s0)
     F, Fx, Fp, _ = problem.residual(u)
     n = u.size
-    # initial tangent: null vector of [Fx Fp], oriented by direction in p
     A = np.vstack([np.hstack([Fx, Fp[:, None]]), np.eye(n)[-1]])
     t = np.linalg.solve(A, np.eye(n)[-1])
     t *= direction / np.linalg.norm(t)
     points = [u]
-    reason = "max_points"
+    rows = [stability(u)]
+    last_failure = ""
     while len(points) < max_points:
+        if h < h_min:
+            p = problem.p_of(u[-1])
+            return points, rows, (f"the branch ends near {p:.8g}: no gait can be continued "
+                                  f"beyond it ({last_failure or 'the corrector fails'})")
         u_pred = u + h * t
-        ok, u_new = _correct(problem, u_pred, t)
-        if ok and (u_new[-1] < p_min or u_new[-1] > p_max):
-            bound = p_min if u_new[-1] < p_min else p_max
+        r = _correct(problem, u_pred, t)
+        if not r.converged:
+            last_failure = r.reason
+            h *= 0.5
+            continue
+        u_new = r.x
+        err = float(np.linalg.norm(u_new - u_pred))
+        if err > PREDICTOR_ERROR * h and h > 2 * h_min:
+            h *= 0.5
+            continue
+        if u_new[-1] < 0.0 or u_new[-1] > 1.0:
+            bound = 0.0 if u_new[-1] < 0.0 else 1.0
             ok_b, u_b = _correct_at(problem, u_new, bound)
-            if ok_b:
+            if ok_b and np.linalg.norm(u_b - u) <= 2 * h:
                 points.append(u_b)
-            reason = "range"
-            break
-        if ok:
+                rows.append(stability(u_b))
+                return points, rows, "range"
+            h *= 0.5
+            continue
+        try:
             _, Fx, Fp, _ = problem.residual(u_new)
-            A = np.vstack([np.hstack([Fx, Fp[:, None]]), t])
-            t_new = np.linalg.solve(A, np.eye(n)[-1])
-            t_new /= np.linalg.norm(t_new)
-            if t_new @ t < 0.995 and h > 1e-4 * span:  # turning too fast: refine
+            row = stability(u_new)
+        except (StrideFailure, ValueError) as e:
+            last_failure = str(e)
+            h *= 0.5
+            continue
+        A = np.vstack([np.hstack([Fx, Fp[:, None]]), t])
+        t_new = np.linalg.solve(A, np.eye(n)[-1])
+        t_new /= np.linalg.norm(t_new)
+        if h > 2 * h_min:
+            if t_new @ t < TURN:
                 h *= 0.5
                 continue
-            u, t = u_new, t_new
-            points.append(u)
-            h = min(1.3 * h, h_max)
-            if progress and len(points) % 20 == 0:
-                progress(f"{len(points)} points, {problem.build(u[-1]).name} at p = {u[-1]:.5g}")
-        else:
-            h *= 0.5
-            if h < 1e-7 * span:
-                reason = "step_underflow"
-                break
-    return points, reason
-
-
-def _newton(fun, u, max_iter=12, tol=CORRECTOR_TOL):
-    for _ in range(max_iter):
-        try:
-            H, DH = fun(u)
-        except (StrideFailure, ValueError, np.linalg.LinAlgError):
-            return False, u
-        try:
-            du = np.linalg.solve(DH, -H)
-        except np.linalg.LinAlgError:
-            return False, u
-        u = u + du
-        if not np.all(np.isfinite(u)):
-            return False, u
-        if np.max(np.abs(du)) <= tol * (1 + np.max(np.abs(u))):
-            return True, u
-    return False, u
+            before, after = _moduli(rows[-1][1]), _moduli(row[1])
+            jump = max([float(np.max(np.abs(before[k] - after[k])
+                                     / np.maximum(1.0, np.maximum(before[k], after[k]))))
+                        for k in before if k in after and before[k].shape == after[k].shape]
+                       + [0.0])
+            if jump > EIGEN_STEP and h > h0 / 64:
+                h *= 0.5
+                continue
+        u, t = u_new, t_new
+        points.append(u)
+        rows.append(row)
+        h = min(1.3 * h if err < 0.25 * PREDICTOR_ERROR * h else h, h_max)
+        if progress and len(points) % 20 == 0:
+            progress(f"{len(points)} points, at {problem.p_of(u[-1]):.6g}")
+    return points, rows, f"stopped after {max_points} points"
 
 
 def _correct(problem, u_pred, t):
     def fun(u):
         F, Fx, Fp, _ = problem.residual(u)
         return np.append(F, t @ (u - u_pred)), np.vstack([np.hstack([Fx, Fp[:, None]]), t])
-    return _newton(fun, u_pred)
+    return newton(fun, u_pred, tol=CORRECTOR_TOL, max_iter=12, accept=ROW_RESIDUAL)
 
 
-def _correct_at(problem, u, p):
+def _correct_at(problem, u, s):
     def fun(v):
-        F, Fx, _, _ = problem.residual(np.append(v, p))
+        F, Fx, _, _ = problem.residual(np.append(v, s))
         return F, Fx
-    ok, v = _newton(fun, u[:-1])
-    return ok, np.append(v, p)
+    r = newton(fun, u[:-1], tol=CORRECTOR_TOL, max_iter=12, accept=ROW_RESIDUAL)
+    return r.converged, np.append(r.x, s)
 
 
-def analyse(name: str, param: str, problem: Problem, points: list[np.ndarray],
-            stability: Callable | None = None,
+def analyse(name: str, param: str, problem: Problem, points: list[np.ndarray], rows: list,
+            stability: Callable, *, start: int = 0, start_half: str = "lower",
+            stops: tuple[str, ...] = (),
             progress: Callable[[str], None] | None = None) -> Branch:
-    """Eigenvalues of every piece at every point, and the special points between them."""
-    stability = stability or _stability_of(problem)
-    evaluated = [stability(u) for u in points]
-    rows = [r for _, r in evaluated]
-    keys = tuple(sorted({k for r in rows for k in r}))
+    """Eigenvalues of every piece at every point, the special points between them, and each
+    row's side of the folds, counted from the start row (on ``start_half``)."""
+    pieces = [r for _, r in rows]
+    keys = tuple(sorted({k for r in pieces for k in r}))
     n, P = len(points), len(keys)
-    m = max(ps.eigenvalues.size for r in rows for ps in r.values())
+    m = max(ps.eigenvalues.size for r in pieces for ps in r.values())
     ev = np.full((n, P, m), np.nan + 0j)
     inp = np.full((n, P, m - 1), np.nan + 0j)
     out = np.full((n, P), np.nan + 0j)
-    for i, r in enumerate(rows):
+    for i, r in enumerate(pieces):
         for j, key in enumerate(keys):
             if key not in r:
                 continue
@@ -261,11 +306,9 @@ def analyse(name: str, param: str, problem: Problem, points: list[np.ndarray],
             if ps.in_plane is not None:
                 inp[i, j] = ps.in_plane
                 out[i, j] = ps.out_of_plane
-    # folds: the parameter turns; crossings: a test function changes sign
+    p = np.array([problem.p_of(u[-1]) for u in points])
     special = []
-    p = np.array([u[-1] for u in points])
-    dp = np.diff(p)
-    psis = [{key: test_functions(r[key]) for key in r} for r in rows]
+    psis = [{key: test_functions(r[key]) for key in r} for r in pieces]
     for i in range(n - 1):
         for key in keys:
             a, b = psis[i].get(key), psis[i + 1].get(key)
@@ -279,12 +322,28 @@ def analyse(name: str, param: str, problem: Problem, points: list[np.ndarray],
                 sp = _locate(problem, stability, points[i], points[i + 1], a[tf], b[tf], key, tf, i)
                 if sp is not None:
                     special.append(sp)
+    # folds of the traced branch itself: det ∂F/∂x changes sign, or the parameter turns
+    block = "in-plane" if len(problem.free) < problem.x_fixed.size else "mixed"
+    dets = [problem.fold_test(u) for u in points]
+    ds = np.diff([u[-1] for u in points])
+    for i in range(n - 1):
+        turn = i >= 1 and ds[i - 1] * ds[i] < 0 and not dets[i - 1] * dets[i] < 0
+        if dets[i] * dets[i + 1] < 0 or turn:
+            if progress:
+                progress(f"locating the fold of {name} near {param} = {p[i]:.6g}")
+            sp = _locate_fold(problem, points, i, dets, block)
+            if sp is not None:
+                special.append(sp)
     special = _merge(special)
-    segment = np.zeros(n, dtype=int)
-    for i in range(1, n):
-        segment[i] = segment[i - 1] + (1 if i >= 2 and dp[i - 1] * dp[i - 2] < 0 else 0)
-    xs = np.array([x for x, _ in evaluated])
-    return Branch(name, param, p, xs, segment, keys, ev, inp, out, tuple(special))
+    folds = sorted(sp.after_row for sp in special if sp.kind == "fold")
+    segment = np.array([sum(1 for f in folds if f < i) for i in range(n)], dtype=int)
+    other = {"lower": "upper", "upper": "lower"}
+    half = np.array([start_half if (seg - segment[start]) % 2 == 0 else other[start_half]
+                     for seg in segment])
+    residual = np.array([problem.full_residual(u) for u in points])
+    xs = np.array([x for x, _ in rows])
+    return Branch(name, param, p, xs, segment, keys, ev, inp, out, tuple(special), half,
+                  residual, stops)
 
 
 def _merge(special):
@@ -293,39 +352,34 @@ def _merge(special):
     for sp in sorted(special, key=lambda s: (s.after_row, s.kind, s.block, s.p)):
         prev = out[-1] if out else None
         if prev and prev.kind == sp.kind and prev.block == sp.block and abs(prev.p - sp.p) < 1e-7:
-            out[-1] = SpecialPoint(prev.kind, prev.block, prev.pieces + sp.pieces, prev.p, prev.x,
+            pieces = prev.pieces + tuple(k for k in sp.pieces if k not in prev.pieces)
+            out[-1] = SpecialPoint(prev.kind, prev.block, pieces, prev.p, prev.x,
                                    prev.eigenvalue, prev.after_row, max(prev.residual, sp.residual))
         else:
             out.append(sp)
     return out
 
 
-def _locate(problem, stability, ua, ub, fa, fb, key, tf, row):
-    """Newton on {F = 0, ψ = 0} from the linear interpolant of the bracket."""
-    kind, block = tf.split(" ", 1)
-
+def _augmented_newton(problem, stability, key, tf, u0):
     def psi(u):
         _, pieces = stability(u)
         if key not in pieces:
             raise ValueError(f"piece {key} does not exist at {u}")
         return test_functions(pieces[key])[tf]
 
-    w = fa / (fa - fb)
-    u0 = ua + w * (ub - ua)
     n = u0.size
 
     def fun(u):
         F, Fx, Fp, _ = problem.residual(u)
-        h = 1e-6
+        h = 1e-7
         grad = np.array([(psi(u + h * e) - psi(u - h * e)) / (2 * h) for e in np.eye(n)])
         return np.append(F, psi(u)), np.vstack([np.hstack([Fx, Fp[:, None]]), grad])
 
-    ok, u = _newton(fun, u0, max_iter=15, tol=LOCATE_TOL)
-    lo, hi = sorted((ua[-1], ub[-1]))
-    span = abs(ub[-1] - ua[-1]) + 1e-9
-    if not ok or not (lo - span <= u[-1] <= hi + span):
-        return None
-    F, _, _, _ = problem.residual(u, jacobian=False)
+    return newton(fun, u0, tol=CORRECTOR_TOL, max_iter=15, accept=ROW_RESIDUAL)
+
+
+def _special_at(problem, stability, u, key, tf, row):
+    kind, block = tf.split(" ", 1)
     x, pieces = stability(u)
     ps = pieces.get(key)
     if ps is None:
@@ -343,50 +397,140 @@ def _locate(problem, stability, ua, ub, fa, fb, key, tf, row):
         lam_c = min(pool, key=lambda z: abs(z - target))
         if kind == "+1" and block == "in-plane":
             kind = "fold"
-    return SpecialPoint(kind, block, (key,), float(u[-1]), x, complex(lam_c),
-                        row, float(np.max(np.abs(F))))
+    return SpecialPoint(kind, block, (key,), problem.p_of(u[-1]), x, complex(lam_c), row,
+                        problem.full_residual(u))
 
 
-def follow(name: str, param: str, p_from: float, p_to: float, *, branch: str = "lower",
-           start: float | None = None, fixed: dict | None = None,
+def _locate(problem, stability, ua, ub, fa, fb, key, tf, row):
+    """Newton on {F = 0, ψ = 0} from the linear interpolant of the bracket; accepted when it
+    lands between the two rows (within their distance of both, in x and scaled p)."""
+    w = fa / (fa - fb)
+    r = _augmented_newton(problem, stability, key, tf, ua + w * (ub - ua))
+    gap = float(np.linalg.norm(ub - ua))
+    if not r.converged or max(np.linalg.norm(r.x - ua), np.linalg.norm(r.x - ub)) > 1.5 * gap:
+        return None
+    return _special_at(problem, stability, r.x, key, tf, row)
+
+
+def _locate_fold(problem, points, i, dets, block):
+    """The fold between rows i and i + 1 (a sign change of det ∂F/∂x), or at row i where the
+    parameter turns: Newton on {F = 0, det ∂F/∂x = 0}."""
+    ua, ub = points[i], points[i + 1]
+    fa, fb = dets[i], dets[i + 1]
+    u0 = ua + (fa / (fa - fb)) * (ub - ua) if fa * fb < 0 else ua
+    n = u0.size
+
+    def fun(u):
+        F, Fx, Fp, _ = problem.residual(u)
+        h = 1e-7
+        grad = np.array([(problem.fold_test(u + h * e) - problem.fold_test(u - h * e)) / (2 * h)
+                         for e in np.eye(n)])
+        return np.append(F, problem.fold_test(u)), np.vstack([np.hstack([Fx, Fp[:, None]]), grad])
+
+    r = newton(fun, u0, tol=CORRECTOR_TOL, max_iter=15, accept=ROW_RESIDUAL)
+    gap = max(float(np.linalg.norm(ub - ua)), float(np.linalg.norm(ua - points[i - 1])) if i else 0.0)
+    if not r.converged or min(np.linalg.norm(r.x - ua), np.linalg.norm(r.x - ub)) > 1.5 * gap:
+        return None
+    x = problem.embed(r.x[:-1])
+    idx = list(problem.free)
+    J = problem.stride_map(float(r.x[-1])).jacobian(x)[np.ix_(idx, idx)]
+    lam = np.linalg.eigvals(J)
+    return SpecialPoint("fold", block, (), problem.p_of(r.x[-1]), x,
+                        complex(min(lam, key=lambda z: abs(z - 1.0))), i, problem.full_residual(r.x))
+
+
+def _builder(model, param: str, fixed: dict):
+    """p ↦ Model: a preset by name with ``fixed`` and ``param`` overridden (any preset
+    argument, D included), or a Model's field."""
+    from ._presets import PRESETS, preset
+
+    if isinstance(model, str):
+        if model not in PRESETS:
+            raise ValueError(f"unknown model {model!r}: presets are {', '.join(PRESETS)}")
+        traced = "slip3d" if model == "roach" else model
+        return lambda p: preset(traced, **{**fixed, param: p})
+    if not isinstance(model, Model):
+        raise ValueError(f"model = {model!r} must be a preset name or a Model")
+    if param not in MODEL_FIELDS:
+        raise ValueError(f"param = {param!r}: a Model can be continued in "
+                         f"{', '.join(MODEL_FIELDS)}")
+    base = model.with_(**fixed) if fixed else model
+    return lambda p: base.with_(**{param: p})
+
+
+def follow(model, param: str, p_from: float, p_to: float, *, branch: str = "lower",
+           start: float | None = None, fixed: dict | None = None, rtol: float = DEFAULT_RTOL,
+           atol: float = DEFAULT_ATOL, max_points: int = 400,
            progress: Callable[[str], None] | None = None) -> Branch:
-    """The branch of sagittal gaits of preset ``name`` through the gait on ``branch`` at
-    ``start`` (default ``p_from``), continued in ``param`` both ways while it stays in
-    [p_from, p_to], through folds.
+    """The branch of gaits through the gait on ``branch`` at ``start`` (default ``p_from``),
+    continued in ``param`` both ways while it stays in [p_from, p_to], through folds.
 
-    The roach is evaluated along the 3D-SLIP branch it is built from (paper §III-C): each
-    point's roach retraces that point's 3D-SLIP gait.
+    ``model`` is a preset name (any preset argument may be ``param``, e.g. the kangaroo's D)
+    or a :class:`Model` (``param`` one of its fields; a file's model, a custom one). A
+    parameter that breaks mirror symmetry (β1, or any parameter of an asymmetric hopper)
+    frees δ1; otherwise the branch stays on the sagittal plane exactly. Every row's full
+    residual is at most ``ROW_RESIDUAL``; ``Branch.stops`` says why each end is where it is;
+    ``Branch.half`` labels the rows by their side of the folds, counted from the start gait's
+    side, so the labels do not depend on the direction of continuation.
+
+    The roach (by name) is evaluated along the 3D-SLIP branch it is built from (paper
+    §III-C): each point's roach retraces that point's 3D-SLIP gait.
     """
     from ._gait import find_gait
     from ._presets import preset
 
     fixed = dict(fixed or {})
+    for label, value in (("p_from", p_from), ("p_to", p_to)) + ((("start", start),) if start is not None else ()):
+        if not (isinstance(value, (int, float, np.floating)) and math.isfinite(value)):
+            raise ValueError(f"follow {label} = {value!r} must be a finite number")
     p_min, p_max = sorted((float(p_from), float(p_to)))
     if not p_min < p_max:
-        raise ValueError(f"--from and --to must differ, got {p_from!r} and {p_to!r}")
+        raise ValueError(f"follow: p_from and p_to must differ, got {p_from!r} and {p_to!r}")
     start = float(p_from if start is None else start)
     if not p_min <= start <= p_max:
-        raise ValueError(f"start {start!r} lies outside [{p_min!r}, {p_max!r}]")
-    traced = "slip3d" if name == "roach" else name
-
-    def build(p):
-        return preset(traced, **{**fixed, param: p})
-
+        raise ValueError(f"follow: start {start!r} lies outside [{p_min!r}, {p_max!r}]")
+    if not (isinstance(max_points, int) and max_points >= 2):
+        raise ValueError(f"follow: max_points = {max_points!r} must be an integer ≥ 2")
+    build = _builder(model, param, fixed)
+    name = model if isinstance(model, str) else model.name
     model0 = build(start)
-    gait = find_gait(model0, branch=branch)
+    if model0.design_delta2 is not None:
+        gait = find_gait(model0, rtol=rtol, atol=atol)
+        start_half = branch
+    else:
+        gait = find_gait(model0, branch=branch, rtol=rtol, atol=atol)
+        start_half = gait.branch
     d = gait.x.size
-    free = ((d - 1,) if d == 2 else (0, d - 1)) if model0.mirror_symmetric else tuple(range(d))
-    problem = Problem(build, gait.x.copy(), free)
-    up = 1 if p_to >= p_from else -1
-    points, _ = trace(problem, start, gait.x, p_min, p_max, direction=up, progress=progress)
-    if p_min < start < p_max:
-        back, _ = trace(problem, start, gait.x, p_min, p_max, direction=-up, progress=progress)
-        points = back[:0:-1] + points
+    span = p_max - p_min
+    nudge = build(min(p_max, start + 1e-3 * span) if start < p_max else start - 1e-3 * span)
+    symmetric = model0.mirror_symmetric and nudge.mirror_symmetric and gait.delta1 == 0.0
+    free = ((d - 1,) if d == 2 else (0, d - 1)) if symmetric else tuple(range(d))
+    problem = Problem(build, gait.x.copy(), free, p_min, span, rtol, atol)
     stability = None
-    if name == "roach":
+    if name == "roach" and isinstance(model, str):
         def stability(u):
-            model = preset("roach", **{**fixed, param: float(u[-1])}, target_delta2=float(u[0]))
-            P = StrideMap(model)
-            g = find_gait(model, guess=[1.0, 0.0, float(u[0])], stride_map=P)
+            p = problem.p_of(u[-1])
+            m = preset("roach", **{**fixed, param: p}, target_delta2=float(problem.embed(u[:-1])[-1]))
+            g = find_gait(m, guess=[1.0, 0.0, float(problem.embed(u[:-1])[-1])])
             return g.x, {(q.leg, q.side): q for q in g.pieces}
-    return analyse(name, param, problem, points, stability, progress)
+    stability = stability or _stability_of(problem)
+    s0 = (start - p_min) / span
+    up = 1 if p_to >= p_from else -1
+    budget = max_points if s0 in (0.0, 1.0) else max_points // 2
+    points, rows, why = trace(problem, s0, gait.x, direction=up, stability=stability,
+                              max_points=budget, progress=progress)
+    stops = (why,)
+    start_row = 0
+    if 0.0 < s0 < 1.0:
+        back, back_rows, why_back = trace(problem, s0, gait.x, direction=-up,
+                                          stability=stability, max_points=budget,
+                                          progress=progress)
+        start_row = len(back) - 1
+        points = back[:0:-1] + points
+        rows = back_rows[:0:-1] + rows
+        stops = (why_back, why)
+    if len(points) < 2:
+        raise ValueError(f"follow: the branch of {name} in {param} could not be continued from "
+                         f"{start:g}: {'; '.join(stops)}")
+    return analyse(name, param, problem, points, rows, stability, start=start_row,
+                   start_half=start_half, stops=stops, progress=progress)

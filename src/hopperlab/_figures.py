@@ -11,7 +11,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from ._continuation import Branch  # noqa: E402
-from ._paper import halves  # noqa: E402
+from ._analysis import halves  # noqa: E402
 
 IN, OUT, MIXED = "#1f5fa8", "#c0392b", "#6a3d9a"
 STYLE = {"lower": "-", "upper": "--"}

@@ -4,15 +4,21 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import numpy as np
-from scipy.optimize import brentq
+import math
 
+import numpy as np
+
+from ._discovery import Scan, scan
 from ._model import Model
-from ._stride import Stride, StrideFailure, StrideMap
+from ._newton import newton
+from ._stride import DEFAULT_ATOL, DEFAULT_RTOL, Stride, StrideFailure, StrideMap
 
 BRANCHES = ("lower", "upper")
-NEWTON_TOL = 1e-12
+LABELS = ("lower", "upper", "middle", "askew", "design")
 DECOUPLED_TOL = 1e-8
+SAME_GAIT = 1e-8  # gaits closer than this (max norm, rad) are one gait
+ASKEW_MIN = 1e-6  # |δ1| above this is not a sagittal gait
+DELTA2_MIN = 1e-6  # a touchdown must descend: δ2 at or below this is a grazing flight apex
 
 
 class GaitNotFound(ValueError):
@@ -61,8 +67,8 @@ class Gait:
     x: np.ndarray  # (δ1, δ2) for conservative models, else (v, δ1, δ2)
     stride: Stride
     pieces: tuple[PieceStability, ...]
-    residual: float
-    branch: str | None = None
+    residual: float  # max |P(x) − x| over every coordinate
+    branch: str | None = None  # "lower", "upper", "middle", "askew", "design" or None
 
     @property
     def v(self) -> float:
@@ -111,133 +117,228 @@ class Gait:
         return len(self.pieces) == 1
 
 
-def _sagittal(d2: float, dim: int) -> np.ndarray:
-    return np.array([0.0, d2]) if dim == 2 else np.array([1.0, 0.0, d2])
+def _state(model: Model, dim: int, d2: float, d1: float = 0.0) -> np.ndarray:
+    return np.array([d1, d2]) if dim == 2 else np.array([1.0, d1, d2])
 
 
-def sagittal_roots(P: StrideMap, n_scan: int = 200) -> tuple[list[float], float]:
-    """All δ2 in (0, β2) where the sagittal stride returns δ2 (δ1 = 0, v = 1), ascending,
-    and the smallest |δ2' − δ2| seen on the scan."""
-    beta2 = P.model.beta2
+def _heading(model: Model) -> float:
+    """δ1 of the scan: 0 (sagittal) for a mirror-symmetric hopper, else the feet's heading β1."""
+    return 0.0 if model.mirror_symmetric else model.beta1
+
+
+def _free(model: Model, dim: int, x0: np.ndarray) -> list[int]:
+    """The coordinates Newton moves: a mirror-symmetric hopper started on the sagittal plane
+    (δ1 = 0) stays on it exactly; otherwise every coordinate."""
+    if model.mirror_symmetric and x0[dim - 2] == 0.0:
+        return [dim - 1] if dim == 2 else [0, 2]
+    return list(range(dim))
+
+
+def _solve(P: StrideMap, x0: np.ndarray):
+    """Newton on P(x) − x from x0 over the free coordinates. Returns (x, stride with every
+    piece's Jacobian, full residual) or raises GaitNotFound."""
+    free = _free(P.model, P.dim, x0)
+    eye = np.eye(len(free))
+
+    def fun(xf):
+        x = x0.copy()
+        x[free] = xf
+        s = P.evaluate(x, jacobian=True)
+        return (s.x_next - x)[free], s.jacobian[np.ix_(free, free)] - eye
+
+    r = newton(fun, x0[free])
+    if not r.converged:
+        raise GaitNotFound(f"Newton from {x0.tolist()} did not reach a gait: {r.reason} "
+                           f"(last residual {r.residual:.3g})", r.residual)
+    x = x0.copy()
+    x[free] = r.x
+    if x[-1] <= DELTA2_MIN:
+        raise GaitNotFound(f"Newton from {x0.tolist()} ended at δ2 = {x[-1]:.3g}, a touchdown "
+                           "that does not descend (the apex of the flight at touchdown height), "
+                           "not a gait", r.residual)
+    s = P.evaluate(x, jacobian=True)
+    residual = float(np.max(np.abs(s.x_next - x)))
+    if not all(np.all(np.isfinite(p.jacobian)) for p in s.pieces):
+        raise GaitNotFound(f"the stride map's Jacobian at the gait {x.tolist()} is not finite: "
+                           "check the model's gains", residual)
+    return x, s, residual
+
+
+def _gait(P: StrideMap, x: np.ndarray, s: Stride, residual: float, branch) -> Gait:
+    i_delta1 = P.dim - 2
+    pieces = tuple(PieceStability.of(p.leg, p.side, p.jacobian, i_delta1) for p in s.pieces)
+    return Gait(model=P.model, x=x, stride=s, pieces=pieces, residual=residual, branch=branch)
+
+
+def _side(gait: Gait) -> str:
+    """The side of the fold a lone gait lies on (SPEC §7): its in-plane eigenvalue nearest
+    +1 is below 1 on the lower side, above 1 on the upper."""
+    lam = gait.in_plane if gait.in_plane is not None else gait.eigenvalues
+    real = [z.real for z in np.atleast_1d(lam) if abs(complex(z).imag) < 1e-9] or [0.0]
+    return "lower" if min(real, key=lambda z: abs(z - 1.0)) < 1.0 else "upper"
+
+
+def _label(gaits: list[Gait]) -> list[Gait]:
+    from dataclasses import replace
+
+    if len(gaits) == 1:
+        return [replace(gaits[0], branch=_side(gaits[0]))]
+    names = ["lower"] + ["middle"] * (len(gaits) - 2) + ["upper"]
+    return [replace(g, branch=b) for g, b in zip(gaits, names)]
+
+
+def sagittal_scan(P: StrideMap) -> Scan:
+    """The adaptive scan of δ2 ∈ (0, π/2) at δ1 = heading, v = 1 (see ``_discovery``)."""
+    d1 = _heading(P.model)
 
     def residual(d2):
-        return float(P(np.array([0.0, d2]))[1] - d2)
+        return float(P(_state(P.model, P.dim, d2, d1))[-1] - d2)
 
-    grid = np.linspace(0.0, beta2, n_scan + 2)[1:-1]
-    values = []
-    failures = []
-    for d2 in grid:
+    return scan(residual, 0.0, math.pi / 2)
+
+
+def _sagittal_gaits(P: StrideMap) -> tuple[list[Gait], Scan]:
+    """Every gait started from a root of the scan, each checked to end on its own root."""
+    sc = sagittal_scan(P)
+    d1 = _heading(P.model)
+    found: list[Gait] = []
+    for i, d2 in enumerate(sc.roots):
+        gap = min([abs(d2 - r) for j, r in enumerate(sc.roots) if j != i] + [math.inf])
         try:
-            values.append(residual(d2))
-        except StrideFailure as e:
-            values.append(np.nan)
-            failures.append(e.reason)
-    roots = []
-    for a, b, fa, fb in zip(grid[:-1], grid[1:], values[:-1], values[1:]):
-        if np.isfinite(fa) and np.isfinite(fb) and fa * fb < 0.0:
+            x, s, res = _solve(P, _state(P.model, P.dim, d2, d1))
+        except GaitNotFound:
+            continue
+        # Newton polishes a sagittal root in place; off the plane (no mirror symmetry, the
+        # scan at δ1 = β1) it may move, but must stay nearer its own root than any other
+        allowed = 0.5 * gap if not P.model.mirror_symmetric else min(0.5 * gap, 1e-6)
+        if abs(x[-1] - d2) > allowed:  # Newton walked to another root
+            raise GaitNotFound(f"Newton started at the root δ2 = {d2:.10g} of the scan ended at "
+                               f"δ2 = {x[-1]:.10g}, too far from it to be its gait (another "
+                               "root lies nearer, or the integration tolerance is too loose "
+                               "to separate them)", res)
+        if all(np.max(np.abs(x - g.x)) > SAME_GAIT for g in found):
+            found.append(_gait(P, x, s, res, None))
+    found.sort(key=lambda g: g.delta2)
+    return _label(found), sc
+
+
+def _askew_gaits(P: StrideMap, sagittal: list[Gait]) -> list[Gait]:
+    """Gaits of a mirror-symmetric hopper with δ1 ≠ 0 (running steadily at an angle to the
+    feet's line), in mirror pairs: Newton in every coordinate from a grid of askew starts."""
+    found: list[Gait] = []
+    for d1 in np.linspace(0.05, 1.2, 8):
+        for d2 in np.linspace(0.02, P.model.beta2 - 0.02, 16):
+            x0 = _state(P.model, P.dim, float(d2), float(d1))
             try:
-                roots.append(brentq(residual, a, b, xtol=1e-14, rtol=1e-15))
-            except (StrideFailure, ValueError):
-                pass
-    finite = [abs(v) for v in values if np.isfinite(v)]
-    if not finite:
-        common = max(set(failures), key=failures.count) if failures else "unknown"
-        raise GaitNotFound(f"no sagittal gait of {P.model.name} at k = {P.model.k:g}: every stride "
-                           f"with δ2 in (0, β2) fails (mostly: {common})")
-    return roots, min(finite)
+                x, s, res = _solve(P, x0)
+            except (GaitNotFound, StrideFailure, ValueError):
+                continue
+            if abs(x[P.dim - 2]) <= ASKEW_MIN:
+                continue
+            for cand in (x, _mirror(x, P.dim)):
+                if all(np.max(np.abs(cand - g.x)) > SAME_GAIT for g in found):
+                    try:
+                        xc, sc, rc = _solve(P, cand)
+                    except GaitNotFound:
+                        continue
+                    found.append(_gait(P, xc, sc, rc, "askew"))
+    found.sort(key=lambda g: (g.delta2, g.delta1))
+    return found
 
 
-def _newton(P: StrideMap, x0: np.ndarray, max_iter: int = 40) -> tuple[np.ndarray, Stride, float]:
-    """Newton on P(x) − x with the exact Jacobian, backtracking on failed or worse strides
-    (the same iteration as the compiled batch Newton); the stride at the fixed point with
-    every piece's Jacobian."""
-    reduced = x0.size == 2
-    sl = slice(1, 3) if reduced else slice(0, 3)
-    eye = np.eye(x0.size)
+def _mirror(x: np.ndarray, dim: int) -> np.ndarray:
+    y = x.copy()
+    y[dim - 2] = -y[dim - 2]
+    return y
 
-    def step(x):
-        full, _ = P._full_state(x)
-        P._kernel(full, True)
-        return P._buf.x_next[sl] - x, P._buf.jac[0][sl, sl] - eye
 
-    try:
-        res, A = step(x0)
-    except StrideFailure as e:
-        raise GaitNotFound(f"no gait near {x0.tolist()}: the first stride fails ({e})") from None
-    x, norm = x0.copy(), float(np.max(np.abs(res)))
-    for _ in range(max_iter):
-        if norm <= NEWTON_TOL:
-            break
-        if not np.all(np.isfinite(A)):
-            raise GaitNotFound(f"the stride map's Jacobian at {x.tolist()} is not finite "
-                               f"(last residual {norm:.3g}): check the model's gains", norm)
-        try:
-            dx = np.linalg.solve(A, -res)
-        except np.linalg.LinAlgError:
-            raise GaitNotFound(f"Newton stopped at {x.tolist()}: P − I is singular "
-                               f"(last residual {norm:.3g})", norm) from None
-        lam = 1.0
-        for _ in range(12):
-            x_try = x + lam * dx
-            try:
-                res_try, A_try = step(x_try)
-                n_try = float(np.max(np.abs(res_try)))
-                if n_try < norm or n_try <= NEWTON_TOL:
-                    break
-            except (StrideFailure, ValueError):
-                pass
-            lam *= 0.5
-        else:
-            raise GaitNotFound(f"Newton diverged near {x.tolist()} (last residual {norm:.3g})", norm)
-        x, res, A, norm = x_try, res_try, A_try, n_try
-    if norm > 1e-9:
-        raise GaitNotFound(f"Newton did not converge from {x0.tolist()} (last residual {norm:.3g})",
-                           norm)
-    return x, P.evaluate(x, jacobian=True), norm
+def _stride_map(model: Model, stride_map, rtol, atol) -> StrideMap:
+    if not isinstance(model, Model):
+        raise ValueError(f"model = {model!r} must be a hopperlab Model")
+    if stride_map is None:
+        return StrideMap(model, rtol=rtol, atol=atol)
+    if not isinstance(stride_map, StrideMap) or stride_map.model != model:
+        raise ValueError("stride_map must be a StrideMap of the same model")
+    return stride_map
+
+
+def find_gaits(model: Model, *, askew: bool = False, rtol: float = DEFAULT_RTOL,
+               atol: float = DEFAULT_ATOL) -> tuple[Gait, ...]:
+    """Every forward sagittal gait of ``model`` found by the adaptive scan, ascending in δ2
+    and labelled ``lower`` (smallest δ2), ``upper`` (largest), ``middle``; a lone gait is
+    labelled by its side of the fold (in-plane eigenvalue below or above 1). With
+    ``askew=True`` and a mirror-symmetric hopper, then the askew gaits (δ1 ≠ 0, in mirror
+    pairs), labelled ``askew``. Empty when there is none; :func:`find_gait` says why.
+
+    For a hopper without mirror symmetry the scan runs at δ1 = β1, and Newton frees δ1."""
+    P = _stride_map(model, None, rtol, atol)
+    gaits, _ = _sagittal_gaits(P)
+    if askew and model.mirror_symmetric:
+        gaits = gaits + _askew_gaits(P, gaits)
+    return tuple(gaits)
+
+
+def _describe(model: Model) -> str:
+    return (f"{model.name} at k = {model.k:g}, g = {model.g:g}, beta2 = {model.beta2:g}"
+            + (f", beta1 = {model.beta1:g}" if model.beta1 else "")
+            + (", gravity in stance" if model.stance_gravity else ""))
 
 
 def find_gait(model: Model, *, branch: str | None = None, delta2: float | None = None,
-              guess=None, stride_map: StrideMap | None = None) -> Gait:
+              guess=None, stride_map: StrideMap | None = None, rtol: float = DEFAULT_RTOL,
+              atol: float = DEFAULT_ATOL) -> Gait:
     """A periodic gait of ``model``.
 
-    - ``branch="lower"`` / ``"upper"``: the sagittal gait (δ1 = 0, v = 1) with the smaller /
-      larger δ2 of the sagittal fixed points;
+    - ``branch="lower"`` / ``"upper"``: the sagittal gait with the smallest / largest δ2 of
+      :func:`find_gaits`; with one gait, the side of the fold decides, and asking for the
+      other side is an error that names the gait that exists;
     - ``delta2=...``: Newton from the sagittal state with that δ2;
     - ``guess=...``: Newton from a general state ((δ1, δ2) or (v, δ1, δ2));
     - none: the model's design gait (``design_delta2``) if it has one, else ``"lower"``.
 
     Conservative models use the reduced map on (δ1, δ2) (eq. 9), others the full map (eq. 8).
+    A mirror-symmetric hopper started on the sagittal plane stays on it exactly.
+    Raises :class:`GaitNotFound` with what was searched when there is no such gait.
     """
-    P = stride_map or StrideMap(model)
+    P = _stride_map(model, stride_map, rtol, atol)
     dim = P.dim
     if sum(a is not None for a in (branch, delta2, guess)) > 1:
         raise ValueError("give at most one of branch, delta2 and guess")
     if branch is None and delta2 is None and guess is None:
         if model.design_delta2 is not None:
-            delta2 = model.design_delta2
+            x, s, res = _solve(P, _state(model, dim, model.design_delta2, _heading(model)))
+            return _gait(P, x, s, res, "design")
+        branch = "lower"
+    if guess is not None or delta2 is not None:
+        if guess is not None:
+            x0 = np.asarray(guess, dtype=float)
+            if x0.shape != (dim,):
+                raise ValueError(f"guess must have {dim} components for this model, "
+                                 f"got shape {x0.shape}")
         else:
-            branch = "lower"
-    if guess is not None:
-        x0 = np.asarray(guess, dtype=float)
-        if x0.shape != (dim,):
-            raise ValueError(f"guess must have {dim} components for this model, got {x0.shape}")
-    elif delta2 is not None:
-        x0 = _sagittal(float(delta2), dim)
-    else:
-        if branch not in BRANCHES:
-            raise ValueError(f"branch = {branch!r} must be one of {BRANCHES}")
-        roots, closest = sagittal_roots(P)
-        if not roots:
-            raise GaitNotFound(
-                f"no sagittal gait of {model.name} at k = {model.k:g}, g = {model.g:g}, "
-                f"beta2 = {model.beta2:g}: the stride never returns δ2 for δ2 in (0, β2) "
-                f"(smallest residual |δ2' − δ2| = {closest:.3g}; above the fold, or every "
-                "stride fails)", closest)
-        x0 = _sagittal(roots[0] if branch == "lower" else roots[-1], dim)
-    x, s, norm = _newton(P, x0)
-    if not all(np.all(np.isfinite(p.jacobian)) for p in s.pieces):
-        raise GaitNotFound(f"the stride map's Jacobian at the gait {x.tolist()} is not finite: "
-                           "check the model's gains", norm)
-    i_delta1 = dim - 2
-    pieces = tuple(PieceStability.of(p.leg, p.side, p.jacobian, i_delta1) for p in s.pieces)
-    return Gait(model=model, x=x, stride=s, pieces=pieces, residual=norm, branch=branch)
+            x0 = _state(model, dim, float(delta2), _heading(model))
+        x, s, res = _solve(P, x0)
+        label = None
+        if model.mirror_symmetric and abs(x[dim - 2]) > ASKEW_MIN:
+            label = "askew"
+        elif model.design_delta2 is not None and abs(x[-1] - model.design_delta2) <= SAME_GAIT:
+            label = "design"
+        return _gait(P, x, s, res, label)
+    if branch not in BRANCHES:
+        raise ValueError(f"branch = {branch!r} must be one of {BRANCHES}")
+    if model.design_delta2 is not None:
+        raise ValueError(f"{model.name} is built around its design gait (δ2 = "
+                         f"{model.design_delta2:.6g}): its rest-length laws retrace that gait "
+                         "alone, so lower / upper do not apply; ask for the design gait or "
+                         "give delta2")
+    gaits, sc = _sagittal_gaits(P)
+    if not gaits:
+        raise GaitNotFound(f"no sagittal gait of {_describe(model)}: {sc.describe()}",
+                           sc.closest[0])
+    if len(gaits) == 1 and gaits[0].branch != branch:
+        g = gaits[0]
+        raise GaitNotFound(
+            f"no {branch} gait of {_describe(model)}: the only sagittal gait, δ2 = "
+            f"{g.delta2:.10g}, is on the {g.branch} side of the fold (in-plane eigenvalue "
+            f"{'below' if g.branch == 'lower' else 'above'} 1); {sc.describe()}", 0.0)
+    return gaits[0] if branch == "lower" else gaits[-1]

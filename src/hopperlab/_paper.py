@@ -6,104 +6,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._continuation import Branch, SpecialPoint
+from ._analysis import _eig, _interp, halves, hopper_summary, stable_intervals, stable_intervals_of_values
+from ._continuation import Branch
 
 HOPPERS = ("slip3d", "kangaroo", "rhex", "roach")
 K_RANGE = (5.0, 14.0)
-
-
-def halves(branch: Branch) -> np.ndarray:
-    """'lower' / 'upper' per row: below or above the δ2 of the branch's fold (by segment when
-    the branch has no fold)."""
-    fold = next((sp for sp in branch.special if sp.kind == "fold"), None)
-    if fold is None:
-        return np.where(branch.segment == 0, "lower", "upper")
-    return np.where(branch.x[:, -1] < fold.x[-1], "lower", "upper")
-
-
-def stable_intervals(branch: Branch, half: str) -> list[list[float]]:
-    """Parameter intervals [lo, hi] where every piece is stable on one half; ends snapped to
-    the located crossings (or the fold) between the rows that bound them."""
-    return _intervals(branch, half, branch.stable, lambda sp: _half_of(branch, sp) == half)
-
-
-def _intervals(branch: Branch, half: str, inside, counts) -> list[list[float]]:
-    mask = halves(branch) == half
-    idx = np.nonzero(mask)[0]
-    idx = idx[np.argsort(branch.p[idx])]
-    p, st = branch.p[idx], np.asarray(inside)[idx]
-    ends = [sp.p for sp in branch.special if counts(sp)]
-    fold = next((sp.p for sp in branch.special if sp.kind == "fold"), None)
-    span = float(branch.p.max() - branch.p.min())
-
-    def between(a, b):
-        c = [e for e in ends if a - 1e-12 <= e <= b + 1e-12]
-        return min(c, key=lambda e: abs(e - a)) if c else None
-
-    out, i = [], 0
-    while i < len(idx):
-        if not st[i]:
-            i += 1
-            continue
-        j = i
-        while j + 1 < len(idx) and st[j + 1]:
-            j += 1
-        lo = between(p[i - 1], p[i]) if i > 0 else None
-        if j + 1 < len(idx):
-            hi = between(p[j], p[j + 1])
-        else:  # the half ends at the fold, where an eigenvalue is +1
-            hi = fold if fold is not None and abs(fold - p[j]) <= 0.05 * span else None
-        out.append([float(p[i] if lo is None else lo), float(p[j] if hi is None else hi)])
-        i = j + 1
-    return out
-
-
-def _half_of(branch: Branch, sp: SpecialPoint) -> str:
-    fold = next((f for f in branch.special if f.kind == "fold"), None)
-    if sp.kind == "fold":
-        return "fold"
-    if fold is None:
-        return "lower" if sp.after_row < np.argmax(branch.p) else "upper"
-    return "lower" if sp.x[-1] < fold.x[-1] else "upper"
-
-
-def _on_half(branch: Branch, half: str):
-    mask = halves(branch) == half
-    order = np.argsort(branch.p[mask])
-    return mask, order
-
-
-def _eig(branch: Branch, what: str, half: str):
-    """(p, values) along one half for the first piece: 'in' or 'out' (real parts)."""
-    mask, order = _on_half(branch, half)
-    vals = branch.in_plane[mask, 0, 0] if what == "in" else branch.out_of_plane[mask, 0]
-    return branch.p[mask][order], vals[order].real
-
-
-def _interp(p_ref, v_ref, p):
-    return np.interp(p, p_ref, v_ref, left=np.nan, right=np.nan)
-
-
-def hopper_summary(B: Branch) -> dict:
-    """Stable intervals per half, special points and spectral radii of one branch."""
-    h = halves(B)
-    return {
-        "model": B.model,
-        "param": B.param,
-        "range": [float(B.p.min()), float(B.p.max())],
-        "points": len(B),
-        "stable_intervals": {half: stable_intervals(B, half)
-                             for half in ("lower", "upper")},
-        "special_points": [{
-            "kind": sp.kind, "block": sp.block, "half": _half_of(B, sp),
-            "pieces": [list(k) for k in sp.pieces], B.param: sp.p, "delta2": float(sp.x[-1]),
-            "eigenvalue": [sp.eigenvalue.real, sp.eigenvalue.imag], "residual": sp.residual}
-            for sp in B.special],
-        "max_spectral_radius": {half: float(np.max(B.rho[h == half]))
-                                for half in ("lower", "upper") if np.any(h == half)},
-        "min_spectral_radius": {half: float(np.min(B.rho[h == half]))
-                                for half in ("lower", "upper") if np.any(h == half)},
-    }
 
 
 def summarise(branches: dict[str, Branch]) -> dict:
@@ -187,14 +94,6 @@ def conclusions(br: dict[str, Branch]) -> list[dict]:
     return out
 
 
-def stable_intervals_of_values(branch: Branch, what: str, half: str) -> list[list[float]]:
-    """Intervals of p where |in-plane| (or |out-of-plane|) < 1 on a half, ends snapped to
-    located crossings of that block."""
-    vals = branch.in_plane[:, 0, 0] if what == "in" else branch.out_of_plane[:, 0]
-    block = "in-plane" if what == "in" else "out-of-plane"
-    return _intervals(branch, half, np.abs(vals) < 1.0, lambda sp: sp.block == block)
-
-
 def _verdict(claim, holds, numbers, partial=False):
     status = "reproduced" if holds else ("partly reproduced" if partial else "not reproduced")
     return {"claim": claim, "status": status, "numbers": numbers}
@@ -269,7 +168,8 @@ def paper_gaits(k: float = 10.0, progress=None) -> list:
 
 def run_paper(out, progress=None) -> dict:
     """Everything of ``hopperlab paper``: branches, Figures 3 and 4, their data, the k = 10
-    gait table and the summary, written into ``out``."""
+    gait table and the summary, written into ``out``. Returns the summary (with the gait
+    table as text under ``"table"``); prints nothing."""
     import json
     import time
     from pathlib import Path
@@ -313,10 +213,5 @@ def run_paper(out, progress=None) -> dict:
     write_atomic(out / "gaits.json", json.dumps(summary["k10_gaits"], indent=2) + "\n")
     write_atomic(out / "summary.json", json.dumps(summary, indent=2) + "\n")
     write_atomic(out / "summary.md", summary_markdown(summary, seconds))
-    print(gait_table(gaits))
-    print()
-    for c in summary["conclusions"]:
-        print(f"{c['status']:>18}: {c['claim']}")
-    print(f"\nwrote {out}/ (fig3, fig4 as PNG and SVG, branch CSVs, summary.md, summary.json) "
-          f"in {seconds:.1f} s")
+    summary["table"] = gait_table(gaits)
     return summary

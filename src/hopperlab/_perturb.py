@@ -11,23 +11,56 @@ from ._gait import Gait
 from ._simulate import Simulation, simulate
 
 
+ROUNDOFF = 1e-9  # distances at or below this fraction of the start distance are round-off
+
+
 @dataclass(frozen=True)
 class Response:
     gait: Gait
     simulation: Simulation
     distance: np.ndarray  # |x_n − x*| (max norm) at each touchdown reached, from n = 0
-    contraction: float  # measured distance ratio per stride over the last strides (NaN if none)
+    contraction: float  # measured distance ratio per stride (NaN: not measurable), see below
 
     @property
     def spectral_radius(self) -> float:
         return self.gait.spectral_radius
 
 
+def measured_contraction(distance, tail: int = 10) -> float:
+    """The distance ratio per stride, (d_b / d_a)^(1/(b − a)), measured only where the
+    distance is well above round-off.
+
+    A stride counts while its distance to the gait exceeds ``ROUNDOFF`` (1e-9) times the
+    start distance d_0: a perturbation that has shrunk below that is a few rounding errors of
+    the fixed point and of the stride map, and their ratio says nothing about the gait. The
+    window is the last ``tail`` strides (or fewer) of the leading run of strides that count,
+    b its last stride and a = max(0, b − tail). NaN ("not measurable") when d_0 is zero or not
+    finite (no perturbation) or the window holds less than one stride."""
+    if not (isinstance(tail, (int, np.integer)) and tail >= 1):
+        raise ValueError(f"tail = {tail!r} must be a whole number ≥ 1")
+    d = np.asarray(distance, dtype=float)
+    if d.size < 2 or not (np.isfinite(d[0]) and d[0] > 0.0):
+        return float("nan")
+    counts = np.isfinite(d) & (d > ROUNDOFF * d[0])
+    below = np.nonzero(~counts)[0]
+    b = int(below[0]) - 1 if below.size else d.size - 1
+    a = max(0, b - int(tail))
+    if b - a < 1:
+        return float("nan")
+    return float((d[b] / d[a]) ** (1.0 / (b - a)))
+
+
 def perturbation_response(gait: Gait, delta, strides: int = 20, *, tail: int = 10) -> Response:
     """Simulate ``strides`` strides from the gait's fixed point plus ``delta`` and measure the
-    contraction per stride, (d_n / d_{n−tail})^(1/tail) over the last ``tail`` strides.
+    contraction per stride over the last ``tail`` (≥ 1) strides at which the distance to the
+    gait is still above round-off (more than 1e-9 times the start distance); NaN when it
+    cannot be measured (no perturbation, or the distance is round-off already after the
+    first stride). See :func:`measured_contraction`.
+
     ``delta`` is in the gait's coordinates, or (v, δ1, δ2) for a reduced gait, which then runs
     the full physics from (1, δ1*, δ2*) + delta."""
+    if not (isinstance(tail, (int, np.integer)) and tail >= 1):
+        raise ValueError(f"tail = {tail!r} must be a whole number ≥ 1")
     delta = np.asarray(delta, dtype=float)
     if delta.shape == gait.x.shape:
         x_star = gait.x
@@ -37,11 +70,7 @@ def perturbation_response(gait: Gait, delta, strides: int = 20, *, tail: int = 1
         raise ValueError(f"perturbation must have {gait.x.size} or 3 components, got {delta.shape}")
     sim = simulate(gait.model, x_star + delta, strides)
     d = np.max(np.abs(sim.touchdowns - x_star), axis=1)
-    n = len(d) - 1
-    tail = min(tail, n)
-    ok = tail > 0 and d[n - tail] > 0 and d[n] > 0
-    rate = (d[n] / d[n - tail]) ** (1.0 / tail) if ok else float("nan")
-    return Response(gait, sim, d, float(rate))
+    return Response(gait, sim, d, measured_contraction(d, tail))
 
 
 @dataclass(frozen=True)

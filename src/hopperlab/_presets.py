@@ -64,10 +64,11 @@ def preset(name: str, **overrides) -> Model:
         raise ValueError(f"preset {name!r}: {e}") from None
 
 
-def build_model(name: str, *, k=None, g=None, beta2=None, stance_gravity=False,
-                branch="lower", placement_gain=None) -> Model:
-    """A preset by name, or a model file (*.toml), with command-line overrides."""
-    overrides = {key: val for key, val in (("k", k), ("g", g), ("beta2", beta2),
+def build_model(name: str, *, k=None, g=None, beta1=None, beta2=None, stance_gravity=False,
+                branch=None, placement_gain=None) -> Model:
+    """A preset by name, or a model file (*.toml), with command-line overrides; ``branch``
+    picks the roach's target gait."""
+    overrides = {key: val for key, val in (("k", k), ("g", g), ("beta1", beta1), ("beta2", beta2),
                                            ("placement_gain", placement_gain)) if val is not None}
     if stance_gravity:
         overrides["stance_gravity"] = True
@@ -79,17 +80,42 @@ def build_model(name: str, *, k=None, g=None, beta2=None, stance_gravity=False,
     if name not in PRESETS:
         raise ValueError(f"unknown model {name!r}: give a preset ({', '.join(PRESETS)}) or a "
                          "model file ending in .toml")
-    if name == "roach":
+    if name == "roach" and branch is not None:
         overrides["branch"] = branch
     return preset(name, **overrides)
 
 
-def preset_gait(name: str, branch: str = "lower", **params):
-    """The sagittal gait of ``name`` (a preset or a model file) on ``branch``; for models made
-    around a gait (the roach: the 3D-SLIP gait of that branch), that gait."""
-    from ._gait import find_gait
+def preset_gaits(name: str, branch: str | None = None, *, delta2: float | None = None,
+                 **params) -> list:
+    """The gaits of ``name`` (a preset or a model file) that a request names: the one on
+    ``branch`` ("lower", "upper"), every one (``"all"``: sagittal, then askew), the one Newton
+    reaches from ``delta2``, or by default the lower one. A model made around a gait (the
+    roach: the 3D-SLIP gait of ``branch``, default upper) gives that gait, labelled by it."""
+    from dataclasses import replace
 
-    model = build_model(name, branch=branch, **params)
+    from ._gait import find_gait, find_gaits
+
+    model = build_model(name, branch=branch if branch in ("lower", "upper") else None, **params)
     if model.design_delta2 is not None:
-        return replace(find_gait(model), branch=branch)
-    return find_gait(model, branch=branch)
+        if branch is not None and not name == "roach":
+            raise ValueError(f"{name} is built around its design gait (δ2 = "
+                             f"{model.design_delta2:.6g}): lower / upper / all do not apply to it; "
+                             "leave out --branch or give --delta2")
+        gait = find_gait(model) if delta2 is None else find_gait(model, delta2=delta2)
+        label = "design" if branch is None else branch
+        if name == "roach" and branch is None:
+            label = "upper"  # the preset's default target (paper §III-C)
+        return [replace(gait, branch=label if gait.branch == "design" else gait.branch)]
+    if delta2 is not None:
+        return [find_gait(model, delta2=delta2)]
+    if branch == "all":
+        gaits = list(find_gaits(model, askew=True))
+        if not gaits:
+            find_gait(model, branch="lower")  # raises with what was searched
+        return gaits
+    return [find_gait(model, branch=branch or "lower")]
+
+
+def preset_gait(name: str, branch: str = "lower", **params):
+    """The sagittal gait of ``name`` (a preset or a model file) on ``branch``."""
+    return preset_gaits(name, branch, **params)[0]

@@ -58,12 +58,14 @@ def gait_text(gait: Gait) -> str:
 
 
 def gait_table(gaits: list[Gait]) -> str:
-    head = f"{'model':<9} {'branch':<6} {'delta2':>10} {'in-plane':>22} {'out-of-plane':>13} {'rho':>9}  verdict"
+    head = (f"{'model':<9} {'branch':<6} {'delta1':>10} {'delta2':>10} {'in-plane':>22} "
+            f"{'out-of-plane':>13} {'rho':>9}  verdict")
     rows = [head, "-" * len(head)]
     for G in gaits:
         inp = "  ".join(_fmt(z) for z in G.in_plane) if G.in_plane is not None else "mixed"
         out = _fmt(G.out_of_plane) if G.out_of_plane is not None else "mixed"
-        rows.append(f"{G.model.name:<9} {G.branch or '-':<6} {G.delta2:>10.6f} {inp:>22} {out:>13} "
+        rows.append(f"{G.model.name:<9} {G.branch or '-':<6} {G.delta1:>+10.6f} {G.delta2:>10.6f} "
+                    f"{inp:>22} {out:>13} "
                     f"{G.spectral_radius:>9.6f}  {'stable' if G.stable else 'unstable'}"
                     f"{'' if G.smooth else f'  ({len(G.pieces)} pieces)'}")
     return "\n".join(rows)

@@ -19,6 +19,8 @@ import numpy as np
 from numba import njit
 from scipy.integrate._ivp import dop853_coefficients as _dop
 
+from ._status import GROUND, NO_LOAD, NONFINITE, OK, STEP_UNDERFLOW, TIME_CAP
+
 _A = np.ascontiguousarray(_dop.A)
 _C = np.ascontiguousarray(_dop.C)
 _E3 = np.ascontiguousarray(_dop.E3)
@@ -31,14 +33,7 @@ SAFETY, MIN_FACTOR, MAX_FACTOR = 0.9, 0.2, 10.0
 ERROR_EXPONENT = -1.0 / 8.0
 MAX_STEPS = 100_000
 
-# status codes of a stance integration
-OK = 0
-GROUND = 1  # the mass reached the ground
-TIME_CAP = 2  # no leg unloaded before the stance time cap
-NO_LOAD = 3  # a leg is extending at touchdown and never loads (eq. 5 rule)
-STEP_UNDERFLOW = 4  # step size fell below rounding
-NONFINITE = 5  # the state became non-finite
-NO_TOUCHDOWN = 6  # the flight never returns to touchdown height (set by the stride map)
+SIMULTANEOUS = 1e-9  # legs within this (time, or length) of their rest length lift "at once"
 
 RULE_FIRST = 0  # eq. (5): stance ends when any leg reaches its rest length
 RULE_EACH = 1  # each leg leaves on its own; flight starts when the last has left
@@ -428,7 +423,7 @@ def integrate_stance(y0, s0, dl, nvar, rest, feet, kleg, law_T, cheb, chebd, kap
             for i in range(n):
                 if leg < 0 and roots[i] == t_stop:
                     leg = i
-                if active[i] and not (roots[i] - t_stop <= 1e-12 * (1.0 + t_stop)):
+                if active[i] and not (roots[i] - t_stop <= SIMULTANEOUS):
                     remaining += 1
             if rule == RULE_FIRST or remaining == 0:
                 accel(t_stop, y_out, f_out, active, rest, feet, kleg, law_T, cheb, chebd,
@@ -440,7 +435,7 @@ def integrate_stance(y0, s0, dl, nvar, rest, feet, kleg, law_T, cheb, chebd, kap
                 return OK, t_stop, leg, step + 1, i_eval
             # each leg on its own: drop the legs that left, restart from the crossing
             for i in range(n):
-                if active[i] and roots[i] - t_stop <= 1e-12 * (1.0 + t_stop):
+                if active[i] and roots[i] - t_stop <= SIMULTANEOUS:
                     active[i] = False
             t = t_stop
             for j in range(6):

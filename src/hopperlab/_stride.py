@@ -16,26 +16,19 @@ import numpy as np
 from numba import njit
 
 from . import _stance as st
+from . import _status as status_codes
+from ._status import GRAZING, MESSAGES, NO_TOUCHDOWN, NONFINITE, OK, REASONS, REVERSAL
 from ._flight import flight, touchdown_state
 from ._model import Model, Passive
 
 DEFAULT_RTOL = 1e-12
 DEFAULT_ATOL = 1e-12
 DEFAULT_TIME_CAP = 50.0
-SIMULTANEOUS = 1e-9  # legs within this of their rest length at liftoff lift "at once"
+MAX_TOL = 1e-3  # looser integration tolerances give strides that are not worth a fixed point
+SIMULTANEOUS = st.SIMULTANEOUS
 
-FAILURES = {
-    st.GROUND: "the mass reached the ground during stance",
-    st.TIME_CAP: "no leg unloaded before the stance time cap",
-    st.NO_LOAD: "a leg is extending at touchdown and never loads",
-    st.STEP_UNDERFLOW: "the stance integrator's step size fell below rounding",
-    st.NONFINITE: "the state became non-finite",
-    st.NO_TOUCHDOWN: "the flight never comes back down to touchdown height",
-}
-REASONS = {
-    st.GROUND: "ground", st.TIME_CAP: "time_cap", st.NO_LOAD: "no_load",
-    st.STEP_UNDERFLOW: "step_underflow", st.NONFINITE: "nonfinite", st.NO_TOUCHDOWN: "no_touchdown",
-}
+
+HALF_PI = math.pi / 2
 
 
 class StrideFailure(RuntimeError):
@@ -109,7 +102,9 @@ def stride_kernel(x, want_jac, feet, kleg, law_T, cheb, chebd, breaks, kappa_h, 
     dy0 = np.zeros((6, 3))
     b1 = touchdown_state(x, beta1, beta2, gain, y0, dy0)
     if not np.isfinite(b1):  # a placement law that sends the foot nowhere
-        return st.NONFINITE, 0.0, -1.0, -1, 0, 0
+        return NONFINITE, 0.0, -1.0, -1, 0, 0
+    if y0[4] <= 0.0:  # touching down while moving backwards (SPEC §7)
+        return REVERSAL, 0.0, -1.0, -1, 0, 0
     rest = np.zeros(n)
     dl = np.zeros((n, 3))  # ∂l_i/∂x of passive rest lengths (through the foot placement)
     for i in range(n):
@@ -124,16 +119,19 @@ def stride_kernel(x, want_jac, feet, kleg, law_T, cheb, chebd, breaks, kappa_h, 
     status, t_lo, leg, _, n_eval = st.integrate_stance(
         y0, dy0, dl, want_jac, rest, feet, kleg, law_T, cheb, chebd, kappa_h, g_stance, rule, rtol,
         atol, t_cap, breaks, t_eval, y_eval, y_lo, sens, f_lo, roots, active)
-    if status != st.OK:
+    if status != OK:
         return status, t_lo, -1.0, leg, 0, n_eval
+    if y_lo[4] <= 0.0:  # lifting off backwards: a bounce back, not a stride (SPEC §7)
+        return REVERSAL, t_lo, -1.0, leg, 0, n_eval
     dfl = np.zeros((3, 6))
     t_f = flight(y_lo, g, beta2, x_next, dfl)
     if t_f < 0.0:
-        return st.NO_TOUCHDOWN, t_lo, -1.0, leg, 0, n_eval
-    if not (np.isfinite(x_next[0]) and np.isfinite(x_next[1]) and np.isfinite(x_next[2])):
-        return st.NONFINITE, t_lo, -1.0, leg, 0, n_eval
+        return NO_TOUCHDOWN, t_lo, -1.0, leg, 0, n_eval
+    if not (np.isfinite(x_next[0]) and np.isfinite(x_next[1]) and np.isfinite(x_next[2])
+            and x_next[2] < HALF_PI):
+        return NONFINITE, t_lo, -1.0, leg, 0, n_eval
     if not want_jac:
-        return st.OK, t_lo, t_f, leg, 0, n_eval
+        return OK, t_lo, t_f, leg, 0, n_eval
 
     # does liftoff fall on the end of a prescribed law? then both one-sided pieces
     on_break = False
@@ -195,12 +193,16 @@ def stride_kernel(x, want_jac, feet, kleg, law_T, cheb, chebd, breaks, kappa_h, 
             piece_leg[n_pieces] = j
             piece_side[n_pieces] = side if on_break else 0
             n_pieces += 1
-    return st.OK, t_lo, t_f, leg, n_pieces, n_eval
+    # a written but duplicate last piece is not a piece: leave nothing stale past n_pieces
+    for p in range(n_pieces, jac.shape[0]):
+        jac[p, :, :] = np.nan
+    if n_pieces == 0:
+        return GRAZING, t_lo, t_f, leg, 0, n_eval
+    return OK, t_lo, t_f, leg, n_pieces, n_eval
 
 
 _NO_TIMES = np.empty(0)
 _NO_STATES = np.empty((0, 6))
-HALF_PI = math.pi / 2
 
 
 @dataclass(frozen=True)
@@ -245,10 +247,26 @@ class Stride:
     @property
     def jacobian(self) -> np.ndarray:
         """The Jacobian of the piece this stride took (the leg that ended stance)."""
+        if not self.pieces:
+            raise ValueError("this stride was evaluated without Jacobians: use "
+                             "StrideMap.evaluate(x, jacobian=True)")
         for p in self.pieces:
             if p.leg == self.leg:
                 return p.jacobian
         return self.pieces[0].jacobian
+
+
+def check_tolerances(owner: str, rtol, atol, time_cap) -> None:
+    """The integration tolerances every route accepts: 1e-15 ≤ rtol ≤ 1e-3, 0 < atol ≤ 1e-3,
+    a finite time cap > 0."""
+    for name, value, low in (("rtol", rtol, 1e-15), ("atol", atol, 0.0)):
+        if not (isinstance(value, (int, float, np.floating)) and math.isfinite(value)
+                and low <= value <= MAX_TOL and value > 0):
+            raise ValueError(f"{owner}.{name} = {value!r} must be a number in "
+                             f"[{low:g}, {MAX_TOL:g}]" + (" (and > 0)" if low == 0 else ""))
+    if not (isinstance(time_cap, (int, float, np.floating)) and math.isfinite(time_cap)
+            and time_cap > 0):
+        raise ValueError(f"{owner}.time_cap = {time_cap!r} must be a finite number > 0")
 
 
 class StrideMap:
@@ -262,11 +280,7 @@ class StrideMap:
 
     def __init__(self, model: Model, *, rtol: float = DEFAULT_RTOL, atol: float = DEFAULT_ATOL,
                  time_cap: float = DEFAULT_TIME_CAP):
-        for name, value in (("rtol", rtol), ("atol", atol), ("time_cap", time_cap)):
-            if not (np.isfinite(value) and value > 0):
-                raise ValueError(f"StrideMap.{name} = {value!r} must be a finite number > 0")
-        if rtol < 1e-15:
-            raise ValueError(f"StrideMap.rtol = {rtol!r} is below rounding: must be ≥ 1e-15")
+        check_tolerances("StrideMap", rtol, atol, time_cap)
         self.model = model
         self.rtol, self.atol, self.time_cap = float(rtol), float(atol), float(time_cap)
         self._c = compile_model(model)
@@ -297,11 +311,11 @@ class StrideMap:
             full, want_jac, c.feet, c.kleg, c.law_T, c.cheb, c.chebd, c.breaks, c.kappa_h,
             c.g_stance, c.g, c.beta1, c.beta2, c.gain, c.rule, self.rtol, self.atol, self.time_cap,
             t_eval, y_eval, b.x_next, b.y_lo, b.jac, b.piece_leg, b.piece_side)
-        if status != st.OK:
-            where = f" (leg {leg})" if status == st.NO_LOAD and leg >= 0 else ""
+        if status != OK:
+            where = f" (leg {leg})" if status == status_codes.NO_LOAD and leg >= 0 else ""
             x = full.tolist()
             raise StrideFailure(REASONS[status], f"stride from {x} failed: "
-                                f"{FAILURES[status]}{where} at t = {t_lo:.6g}", x)
+                                f"{MESSAGES[status]}{where} at t = {t_lo:.6g}", x)
         return t_lo, t_f, leg, n_pieces, n_eval
 
     def _run(self, x, want_jac, t_eval=None):

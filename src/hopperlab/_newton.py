@@ -1,0 +1,72 @@
+"""Newton's method with backtracking: the one solver behind gaits, batches and continuation.
+
+The compiled batch Newton (``_batch.newton``) runs the same iteration with the same constants.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from ._stride import StrideFailure
+
+NEWTON_TOL = 1e-12  # max-norm residual at which an iteration has converged
+ACCEPT_TOL = 1e-9  # the largest residual still called a solution when iterations run out
+MAX_ITER = 40
+BACKTRACKS = 12  # step halvings tried when a full step fails or does not reduce the residual
+
+
+@dataclass(frozen=True)
+class NewtonResult:
+    x: np.ndarray
+    residual: float  # max norm of fun(x)
+    iterations: int
+    converged: bool
+    reason: str  # "" when converged, else why it stopped
+
+    def __bool__(self):
+        return self.converged
+
+
+def newton(fun: Callable, x0, *, tol: float = NEWTON_TOL, max_iter: int = MAX_ITER,
+           accept: float = ACCEPT_TOL) -> NewtonResult:
+    """Solve fun(x) = 0, where fun(x) returns (residual, Jacobian) and raises
+    :class:`StrideFailure` or ``ValueError`` outside its domain. Each step is halved until the
+    residual's max norm decreases; converged when it is ≤ ``tol`` (or ≤ ``accept`` when the
+    residual stops decreasing at rounding)."""
+    x = np.array(x0, dtype=float)
+    try:
+        res, jac = fun(x)
+    except (StrideFailure, ValueError) as e:
+        return NewtonResult(x, np.inf, 0, False, f"the first evaluation fails ({e})")
+    norm = float(np.max(np.abs(res)))
+    for it in range(max_iter + 1):
+        if norm <= tol:
+            return NewtonResult(x, norm, it, True, "")
+        if it == max_iter:
+            break
+        if not (np.all(np.isfinite(jac)) and np.all(np.isfinite(res))):
+            return NewtonResult(x, norm, it, False, "the Jacobian is not finite")
+        try:
+            dx = np.linalg.solve(jac, -res)
+        except np.linalg.LinAlgError:
+            return NewtonResult(x, norm, it, norm <= accept, "the Jacobian is singular")
+        lam = 1.0
+        for _ in range(BACKTRACKS):
+            x_try = x + lam * dx
+            try:
+                res_try, jac_try = fun(x_try)
+                n_try = float(np.max(np.abs(res_try)))
+                if n_try < norm or n_try <= tol:
+                    break
+            except (StrideFailure, ValueError):
+                pass
+            lam *= 0.5
+        else:  # no step reduces the residual: at rounding, or lost
+            return NewtonResult(x, norm, it, norm <= accept,
+                                "" if norm <= accept else "no step reduces the residual")
+        x, res, jac, norm = x_try, res_try, jac_try, n_try
+    return NewtonResult(x, norm, max_iter, norm <= accept,
+                        "" if norm <= accept else f"no convergence in {max_iter} iterations")

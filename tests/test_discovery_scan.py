@@ -1,0 +1,77 @@
+"""The adaptive scan against functions whose roots are known in closed form: the places a
+sampled search misses roots (two in one cell, one beside a failing interval, a tangency)."""
+
+import math
+
+import numpy as np
+import pytest
+
+import hopperlab as hl
+from hopperlab._discovery import EDGE_TOL, scan
+from hopperlab._stride import StrideFailure
+
+
+def test_two_roots_inside_one_grid_cell():
+    # roots at 0.5 ± 1e-4: both inside one cell of a 300-point grid on (0, π/2) (spacing 5e-3)
+    f = lambda d: (d - 0.5) ** 2 - 1e-8  # noqa: E731
+    s = scan(f, 0.0, math.pi / 2)
+    assert s.spacing > 2e-4
+    assert len(s.roots) == 2
+    assert s.roots[0] == pytest.approx(0.5 - 1e-4, abs=1e-12)
+    assert s.roots[1] == pytest.approx(0.5 + 1e-4, abs=1e-12)
+
+
+def test_a_root_beside_a_failing_interval():
+    # f fails above 0.3 + 1e-7; its only root is at 0.3, between the last grid point and the edge
+    def f(d):
+        if d > 0.3 + 1e-7:
+            raise StrideFailure("no_touchdown", "fails")
+        return 0.3 - d + 0.0 * d
+    s = scan(f, 0.0, math.pi / 2)
+    assert len(s.roots) == 1 and s.roots[0] == pytest.approx(0.3, abs=1e-12)
+    (a, b, why), = s.failures
+    assert why == "no_touchdown" and a == pytest.approx(0.3 + 1e-7, abs=2 * EDGE_TOL)
+
+
+def test_a_root_pair_hugging_a_failing_edge():
+    # two roots 3e-8 and 7e-8 below an edge at 0.2: found in the bisection's samples
+    edge = 0.2
+
+    def f(d):
+        if d > edge:
+            raise StrideFailure("ground", "fails")
+        return (d - (edge - 3e-8)) * (d - (edge - 7e-8)) * 1e12
+    s = scan(f, 0.0, math.pi / 2)
+    assert len(s.roots) == 2
+    assert s.roots[0] == pytest.approx(edge - 7e-8, abs=1e-13)
+    assert s.roots[1] == pytest.approx(edge - 3e-8, abs=1e-13)
+
+
+def test_no_root_is_stated_with_the_closest_approach():
+    # a minimum of 1e-6 above zero at 0.7: no root, and the scan says how close it came
+    s = scan(lambda d: (d - 0.7) ** 2 + 1e-6, 0.0, math.pi / 2)
+    assert s.roots == ()
+    assert s.closest[0] == pytest.approx(1e-6, rel=1e-3) and s.closest[1] == pytest.approx(0.7, abs=1e-4)
+    assert "smallest |δ2′ − δ2| = 1e-06" in s.describe()
+
+
+def test_roots_of_a_many_rooted_function():
+    # sin(40 d) has roots at jπ/40: twenty of them in (0, π/2), none invented
+    s = scan(lambda d: math.sin(40 * d), 0.0, math.pi / 2)
+    expected = [j * math.pi / 40 for j in range(1, 20)]
+    assert len(s.roots) == len(expected)
+    assert np.max(np.abs(np.array(s.roots) - expected)) <= 1e-12
+
+
+def test_a_backward_bounce_is_a_failure_not_a_stride():
+    # δ2 = β2: the touchdown velocity points along the leg at the foot; the body comes back
+    # along the leg (SPEC §7), so δ1' would be ±π
+    P = hl.StrideMap(hl.preset("slip3d", k=10.0))
+    with pytest.raises(hl.StrideFailure) as e:
+        P(np.array([0.0, P.model.beta2]))
+    assert e.value.reason == "reversal"
+    with pytest.raises(hl.StrideFailure) as e:  # touching down while moving backwards
+        P(np.array([2.0, 0.2]))
+    assert e.value.reason == "reversal"
+    r = hl.stride_batch(P.model, [[0.0, P.model.beta2], [0.0, 0.17]])
+    assert r.reasons == ["reversal", "ok"]
