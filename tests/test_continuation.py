@@ -10,7 +10,9 @@ from hopperlab._appendix import eigenvalues_eq20, sagittal_fixed_points, sweep_a
 from hopperlab._branch_csv import branch_csv, read_branch_csv
 from hopperlab._cli import main
 from hopperlab._continuation import follow
-from hopperlab._paper import conclusions, stable_intervals
+from hopperlab._analysis import stable_intervals
+from hopperlab._paper import conclusions
+import hopperlab as hl
 
 BETA2 = 2 * np.pi / 5
 
@@ -56,6 +58,8 @@ def test_flip_of_the_lower_branch_matches_eq20(slip_branch):
 
 def test_every_row_is_an_analytic_fixed_point(slip_branch):
     assert set(slip_branch.segment) == {0, 1}  # through the fold and back
+    assert set(slip_branch.half) == {"lower", "upper"}
+    assert np.max(slip_branch.residual) <= 1e-10
     assert slip_branch.p[0] == 5.0 and slip_branch.p[-1] == pytest.approx(5.0, abs=1e-12)
     for i in range(0, len(slip_branch), 7):
         k, d = slip_branch.p[i], slip_branch.x[i, -1]
@@ -76,9 +80,9 @@ def test_continuation_back_reproduces_the_same_points(slip_branch):
     assert [x[0] for x in a] == [x[0] for x in b]
     assert np.allclose([x[1] for x in a], [x[1] for x in b], atol=1e-9)
     # any point of one lies on the other: interpolate the forward half in k
-    for half in (0, 1):
-        fwd = slip_branch.segment == half
-        rev = back.segment == 1 - half
+    for half in ("lower", "upper"):
+        fwd = slip_branch.half == half
+        rev = back.half == half
         kf, df = slip_branch.p[fwd], slip_branch.x[fwd, -1]
         order = np.argsort(kf)
         k_in = back.p[rev][(back.p[rev] > kf.min() + 0.1) & (back.p[rev] < kf.max() - 0.1)]
@@ -108,7 +112,9 @@ def test_branch_csv_round_trips(slip_branch, tmp_path):
         path.write_text(branch_csv(B))
         C = read_branch_csv(path)
         assert C.model == B.model and C.param == B.param and C.keys == B.keys
-        for name in ("p", "x", "segment", "eigenvalues", "in_plane", "out_of_plane"):
+        assert C.stops == B.stops
+        assert list(C.half) == list(B.half)
+        for name in ("p", "x", "segment", "residual", "eigenvalues", "in_plane", "out_of_plane"):
             assert np.array_equal(getattr(B, name), getattr(C, name), equal_nan=True), name
         assert [(s.kind, s.block, s.pieces, s.p, s.after_row) for s in B.special] == \
                [(s.kind, s.block, s.pieces, s.p, s.after_row) for s in C.special]
@@ -160,3 +166,88 @@ def test_torus_test_function_vanishes_for_a_complex_pair_on_the_circle():
     for r, sign in ((0.9, -1), (1.1, 1)):
         R = r * np.array([[np.cos(0.3), -np.sin(0.3)], [np.sin(0.3), np.cos(0.3)]])
         assert np.sign(np.linalg.det(_bialternate_minus_identity(R))) == sign
+
+
+def test_slip3d_in_beta1_turns_its_gait_rigidly():
+    """3D-SLIP's stance force is central about the foot and flight is symmetric about the
+    vertical, so a feet placement turned by β1 turns the gait: (δ1, δ2) = (β1, δ2*) with the
+    eigenvalues unchanged (an exact symmetry). β1 breaks mirror symmetry, so δ1 is free."""
+    b = follow("slip3d", "beta1", -0.3, 0.3, fixed={"k": 10.0}, start=0.0)
+    d_star = sagittal_fixed_points(10.0)[0]  # the Appendix map's lower fixed point
+    lam1, lam2 = eigenvalues_eq20(d_star, 10.0)
+    assert b.p.min() == pytest.approx(-0.3) and b.p.max() == pytest.approx(0.3)
+    assert np.max(np.abs(b.x[:, 0] - b.p)) <= 1e-9
+    assert np.max(np.abs(b.x[:, 1] - d_star)) <= 1e-9
+    lam = np.sort(np.abs(b.eigenvalues[:, 0]), axis=1)
+    assert np.max(np.abs(lam - sorted([abs(lam1), abs(lam2)]))) <= 1e-7
+    assert np.max(b.residual) <= 1e-10
+
+
+def test_a_parameter_that_breaks_the_mirror_frees_delta1():
+    """The kangaroo with β1 ≠ 0 is not mirror symmetric: its gaits leave the sagittal plane and
+    every row is still a fixed point of the full map (checked by the scipy route)."""
+    from hopperlab.reference import stride_scipy
+    b = follow("kangaroo", "beta1", 0.0, 0.2, fixed={"k": 10.0})
+    assert np.max(b.residual) <= 1e-10
+    i = len(b) - 1
+    assert abs(b.x[i, 0]) > 1e-3  # off the plane
+    m = hl.preset("kangaroo", k=10.0, beta1=float(b.p[i]))
+    x_next = stride_scipy(m, np.array([1.0, *b.x[i]]))[0]
+    assert np.max(np.abs(x_next[1:] - b.x[i])) <= 1e-9
+
+
+@pytest.mark.parametrize("name", ["slip3d", "kangaroo", "rhex", "roach"])
+def test_a_long_range_turns_at_the_fold_with_the_same_stable_intervals(name):
+    """Over k ∈ [5, 100] the branch turns at its fold (no gait beyond it) and comes back: the
+    same fold, special points and stable intervals as over [5, 14]. Interval ends that are
+    located points agree to 1e-7; the roach's upper interval that begins where one of its
+    liftoff pieces ceases to exist (near k = 13.17) is resolved to the rows only."""
+    branch = "upper" if name == "roach" else "lower"
+    short = follow(name, "k", 5.0, 14.0, branch=branch)
+    long = follow(name, "k", 5.0, 100.0, branch=branch)
+    for b in (short, long):
+        folds = [sp for sp in b.special if sp.kind == "fold"]
+        assert len(folds) == 1 and b.stops == ("range",)
+        assert b.p.max() < 14.0 and np.max(b.residual) <= 1e-10
+    assert folds[0].p == pytest.approx([sp.p for sp in short.special if sp.kind == "fold"][0], abs=1e-8)
+    for half in ("lower", "upper"):
+        a, c = stable_intervals(short, half), stable_intervals(long, half)
+        assert len(a) == len(c), (half, a, c)
+        for (a0, a1), (c0, c1) in zip(a, c):
+            tol = 1e-3 if name == "roach" and a0 > 13.0 else 1e-7
+            assert abs(a0 - c0) <= tol and abs(a1 - c1) <= 1e-7
+
+
+def test_labels_do_not_depend_on_the_direction():
+    """From k = 10 down to 5 on the lower gait: every row is on the lower half (the Appendix
+    map's lower fixed point) and the flip there is the lower branch's (eq. 20's λ2 = −1)."""
+    b = follow("kangaroo", "k", 10.0, 5.0, branch="lower")
+    assert set(b.half) == {"lower"}
+    flips = [sp for sp in b.special if sp.kind == "flip"]
+    assert len(flips) == 1 and b.half[flips[0].after_row] == "lower"
+    assert stable_intervals(b, "lower")[0][0] == pytest.approx(flips[0].p, abs=1e-12)
+    s = follow("slip3d", "k", 10.0, 5.0, branch="lower")
+    for k, d in zip(s.p, s.x[:, -1]):
+        assert abs(d - sagittal_fixed_points(k)[0]) <= 1e-9
+
+
+def test_a_branch_that_leaves_the_domain_says_where_and_why():
+    """With gravity in stance, 3D-SLIP's gait at k = 10 folds at k ≈ 17.25 and its other half
+    runs into strides that never come back to touchdown height: the branch stops there."""
+    b = follow("slip3d", "k", 10.0, 60.0, branch="upper", fixed={"stance_gravity": True})
+    assert len(b.stops) == 1 and "the branch ends near" in b.stops[0]
+    assert "no_touchdown" in b.stops[0]
+    assert np.max(b.residual) <= 1e-10
+
+
+def test_follow_takes_a_model_and_rejects_bad_ranges():
+    m = hl.load_model("examples/models/slip3d.toml").with_(k=10.0)
+    b = follow(m, "k", 6.0, 8.0, rtol=1e-11, atol=1e-11)
+    for k, d in zip(b.p, b.x[:, -1]):  # the Appendix map's fixed points
+        assert min(abs(d - r) for r in sagittal_fixed_points(k)) <= 1e-8
+    for bad in (dict(p_to=float("inf")), dict(p_to=6.0)):
+        with pytest.raises(ValueError) as e:
+            follow(m, "k", 6.0, **bad)
+        assert "--" not in str(e.value)
+    with pytest.raises(ValueError):
+        follow(m, "D", 0.2, 0.3)  # a Model has no D: that is the kangaroo preset's

@@ -54,6 +54,7 @@ def newton(fun: Callable, x0, *, tol: float = NEWTON_TOL, max_iter: int = MAX_IT
         except np.linalg.LinAlgError:
             return NewtonResult(x, norm, it, norm <= accept, "the Jacobian is singular")
         lam = 1.0
+        failed = ""
         for _ in range(BACKTRACKS):
             x_try = x + lam * dx
             try:
@@ -61,12 +62,13 @@ def newton(fun: Callable, x0, *, tol: float = NEWTON_TOL, max_iter: int = MAX_IT
                 n_try = float(np.max(np.abs(res_try)))
                 if n_try < norm or n_try <= tol:
                     break
-            except (StrideFailure, ValueError):
-                pass
+            except (StrideFailure, ValueError) as e:
+                failed = getattr(e, "reason", "") or str(e)
             lam *= 0.5
         else:  # no step reduces the residual: at rounding, or lost
-            return NewtonResult(x, norm, it, norm <= accept,
-                                "" if norm <= accept else "no step reduces the residual")
+            why = "no step reduces the residual" + (f" (trial strides fail: {failed})"
+                                                    if failed else "")
+            return NewtonResult(x, norm, it, norm <= accept, "" if norm <= accept else why)
         x, res, jac, norm = x_try, res_try, jac_try, n_try
     return NewtonResult(x, norm, max_iter, norm <= accept,
                         "" if norm <= accept else f"no convergence in {max_iter} iterations")
