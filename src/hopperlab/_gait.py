@@ -294,7 +294,8 @@ def find_gait(model: Model, *, branch: str | None = None, delta2: float | None =
       other side is an error that names the gait that exists;
     - ``delta2=...``: Newton from the sagittal state with that δ2;
     - ``guess=...``: Newton from a general state ((δ1, δ2) or (v, δ1, δ2));
-    - none: the model's design gait (``design_delta2``) if it has one, else ``"lower"``.
+    - none: the model's design gait (``design_delta2``) if it has one, else the only sagittal
+      gait when there is one, else ``"lower"``.
 
     Conservative models use the reduced map on (δ1, δ2) (eq. 9), others the full map (eq. 8).
     A mirror-symmetric hopper started on the sagittal plane stays on it exactly.
@@ -308,6 +309,9 @@ def find_gait(model: Model, *, branch: str | None = None, delta2: float | None =
         if model.design_delta2 is not None:
             x, s, res = _solve(P, _state(model, dim, model.design_delta2, _heading(model)))
             return _gait(P, x, s, res, "design")
+        gaits, sc = _sagittal_gaits(P)
+        if len(gaits) == 1:  # nothing to choose between: the one gait, whichever its side
+            return gaits[0]
         branch = "lower"
     if guess is not None or delta2 is not None:
         if guess is not None:

@@ -113,7 +113,7 @@ def preset_gaits(name: str, branch: str | None = None, *, delta2: float | None =
         if not gaits:
             find_gait(model, branch="lower")  # raises with what was searched
         return gaits
-    return [find_gait(model, branch=branch or "lower")]
+    return [find_gait(model, branch=branch)]
 
 
 def preset_gait(name: str, branch: str = "lower", **params):
