@@ -1,51 +1,206 @@
-"""The command line: tables, one JSON object, exit status 2 with one line on bad input."""
+"""The command line: the values it prints against independent routes (eq. 20 and the
+Appendix's fixed points for 3D-SLIP, differences of scipy's solve_ivp for the others), the
+shape of its JSON, and exit status 2 with one line on stderr for bad input."""
 
 import json
+import subprocess
+import sys
 
+import numpy as np
 import pytest
+from scipy.optimize import brentq
 
+import hopperlab as hl
+from hopperlab._appendix import eigenvalues_eq20, sagittal_fixed_points, sweep_angle
 from hopperlab._cli import main
+from hopperlab.reference import stride_scipy
 
 KEYS = {"model", "k", "g", "beta2", "branch", "v", "delta1", "delta2", "eigenvalues",
         "spectral_radius", "stable", "pieces"}
+PIECE_KEYS = {"leg", "side", "eigenvalues", "spectral_radius"}
+TIGHT = dict(rtol=1e-13, atol=1e-13)
+BETA2 = 2 * np.pi / 5
 
+
+def _json(capsys, argv):
+    assert main(argv) == 0
+    cap = capsys.readouterr()
+    return json.loads(cap.out)
+
+
+def _eig(obj):
+    return np.array([complex(*z) for z in obj["eigenvalues"]])
+
+
+def _state(obj):
+    x = [obj["delta1"], obj["delta2"]]
+    return np.array(x if obj["model"] != "roach" else [obj["v"], *x])
+
+
+def _scipy_eigenvalues(model, x, one_sided_delta1=False):
+    """Eigenvalues of the stride map's Jacobian by differences of the scipy route:
+    fourth-order central columns; the δ1 column one-sided towards δ1 > 0 where two legs lift
+    at once at the gait (the kangaroo: one smooth piece)."""
+    f = lambda y: stride_scipy(model, y, **TIGHT)[0]
+    cols = []
+    for j in range(x.size):
+        e = np.zeros(x.size)
+        e[j] = 1.0
+        if one_sided_delta1 and j == x.size - 2:
+            h = 1e-5
+            cols.append((-3 * f(x) + 4 * f(x + h * e) - f(x + 2 * h * e)) / (2 * h))
+        else:
+            h = 1e-4
+            cols.append((-f(x + 2 * h * e) + 8 * f(x + h * e) - 8 * f(x - h * e)
+                         + f(x - 2 * h * e)) / (12 * h))
+    return np.linalg.eigvals(np.array(cols).T)
+
+
+# ---------------------------------------------------------------- hopperlab gait
 
 @pytest.mark.parametrize("model", ["slip3d", "kangaroo", "rhex", "roach"])
 @pytest.mark.parametrize("branch", ["lower", "upper"])
-def test_gait_json_for_every_preset_and_branch(capsys, model, branch):
-    assert main(["gait", model, "--k", "10", "--branch", branch, "--json"]) == 0
-    out = capsys.readouterr().out
-    obj = json.loads(out)
+def test_gait_json_shape_and_fixed_point(capsys, model, branch):
+    obj = _json(capsys, ["gait", model, "--k", "10", "--branch", branch, "--json"])
     assert set(obj) == KEYS and obj["model"] == model and obj["branch"] == branch
-    assert all(len(z) == 2 for z in obj["eigenvalues"])
-    assert obj["spectral_radius"] == max(p["spectral_radius"] for p in obj["pieces"])
+    assert (obj["k"], obj["g"], obj["beta2"]) == (10.0, 0.4, BETA2)
+    assert all(len(z) == 2 and all(isinstance(c, float) for c in z) for z in obj["eigenvalues"])
+    assert len(obj["eigenvalues"]) == (3 if model == "roach" else 2)
+    assert obj["pieces"] and all(set(p) == PIECE_KEYS for p in obj["pieces"])
+    assert isinstance(obj["stable"], bool)
+    # route: the printed state is a fixed point of hopperlab.reference's stride map
+    x = _state(obj)
+    ref, _, _ = stride_scipy(hl.preset(model, **({"branch": branch} if model == "roach" else {})),
+                             x, **TIGHT)
+    assert np.max(np.abs(ref - x)) <= 1e-9
+    # the paper's verdicts at k = 10 (Figs. 3–4) and the README's for the roach's lower half
     expected_stable = {("kangaroo", "lower"), ("rhex", "lower"), ("roach", "upper")}
     assert obj["stable"] == ((model, branch) in expected_stable)
+
+
+@pytest.mark.parametrize("branch", ["lower", "upper"])
+def test_slip3d_gait_is_eq20(capsys, branch):
+    obj = _json(capsys, ["gait", "slip3d", "--k", "10", "--branch", branch, "--json"])
+    d = sagittal_fixed_points(10.0)[0 if branch == "lower" else 1]
+    # route: the Appendix's fixed point and eq. (20) (λ1 in the eq. (7) convention)
+    assert obj["delta1"] == 0.0 and obj["delta2"] == pytest.approx(d, abs=1e-10)
+    lam1, lam2 = eigenvalues_eq20(d, 10.0)
+    eig = _eig(obj)
+    assert np.max(np.abs(np.sort(eig.real) - np.sort([lam1, lam2]))) <= 1e-8
+    assert np.max(np.abs(eig.imag)) == 0.0
+    assert obj["spectral_radius"] == pytest.approx(max(abs(lam1), abs(lam2)), abs=1e-8)
+    assert obj["stable"] is False  # λ1 > 1 on both branches
+
+
+@pytest.mark.parametrize("model,branch", [("rhex", "lower"), ("rhex", "upper"),
+                                          ("kangaroo", "lower"), ("kangaroo", "upper")])
+def test_gait_eigenvalues_match_solve_ivp_differences(capsys, model, branch):
+    obj = _json(capsys, ["gait", model, "--k", "10", "--branch", branch, "--json"])
+    # route: differences of hopperlab.reference at the printed fixed point
+    ref = _scipy_eigenvalues(hl.preset(model), _state(obj), one_sided_delta1=model == "kangaroo")
+    eig = _eig(obj)
+    assert np.max(np.abs(np.sort(eig.real) - np.sort(ref.real))) <= 1e-6
+    assert obj["spectral_radius"] == pytest.approx(np.max(np.abs(ref)), abs=1e-6)
+    if model == "rhex":  # its sagittal dynamics are 3D-SLIP's: eq. (20)'s in-plane eigenvalue
+        lam2 = eigenvalues_eq20(sagittal_fixed_points(10.0)[branch == "upper"], 10.0)[1]
+        assert np.min(np.abs(eig - lam2)) <= 1e-8
 
 
 def test_gait_table(capsys):
     assert main(["gait", "kangaroo", "--k", "10", "--g", "0.4", "--beta2", "1.2566370614359172"]) == 0
     out = capsys.readouterr().out
     assert "out-of-plane" in out and "STABLE" in out
+    line = next(ln for ln in out.splitlines() if "spectral radius" in ln)
+    rho = float(line.split("spectral radius")[1].split(":")[0])
+    gait = hl.find_gait(hl.preset("kangaroo"), branch="lower")
+    # route: scipy differences (one-sided in δ1): ρ = 0.829881
+    ref = _scipy_eigenvalues(hl.preset("kangaroo"), gait.x, one_sided_delta1=True)
+    assert rho == pytest.approx(np.max(np.abs(ref)), abs=1e-6)
 
 
 def test_stance_gravity_option(capsys):
-    assert main(["gait", "slip3d", "--k", "10", "--stance-gravity", "--json"]) == 0
-    assert json.loads(capsys.readouterr().out)["delta2"] > 0.5
+    obj = _json(capsys, ["gait", "slip3d", "--k", "10", "--stance-gravity", "--branch", "upper",
+                         "--json"])
+    # route: a fixed point of the scipy route with gravity in stance; energy keeps v = 1
+    m = hl.preset("slip3d", stance_gravity=True)
+    x = _state(obj)
+    ref, _, _ = stride_scipy(m, [1.0, *x], **TIGHT)
+    assert np.max(np.abs(ref - [1.0, *x])) <= 1e-9
+    assert obj["delta2"] > 0.5  # a different gait from the gravity-free one (0.7371)
+    assert abs(obj["delta2"] - sagittal_fixed_points(10.0)[1]) > 0.05
 
 
-@pytest.mark.parametrize("argv", [
-    ["gait", "spider", "--k", "10"], ["gait", "slip3d"], ["gait", "slip3d", "--k", "-2"],
-    ["gait", "slip3d", "--k", "nan"], ["gait", "slip3d", "--k", "60", "--branch", "upper"],
-    ["gait", "slip3d", "--k", "10", "--beta2", "2"], ["gait", "slip3d", "--k", "10", "--branch", "x"],
-    [],
-])
-def test_bad_input_exits_2_with_one_line(capsys, argv):
-    assert main(argv) == 2
-    cap = capsys.readouterr()
-    assert cap.out == "" and len(cap.err.strip().splitlines()) == 1
-    assert "Traceback" not in cap.err
+# ---------------------------------------------------------------- hopperlab branch
 
+def _appendix_fold_and_flip(k_lo=5.0, k_hi=14.0, beta2=BETA2, g=0.4):
+    """3D-SLIP's fold (the two sagittal fixed points of the Appendix merge: Δψ = π − 2β2 and
+    ∂Δψ/∂θ = 0) and the lower branch's flip (eq. 20's λ2 = −1)."""
+    from hopperlab._appendix import sweep_angle_dtheta
+    target = np.pi - 2 * beta2
+
+    def turning(k):  # δ2 where ∂Δψ/∂θ (θ = β2 − δ2) vanishes
+        return brentq(lambda d: sweep_angle_dtheta(beta2 - d, k), 0.05, beta2 - 0.05, xtol=1e-15)
+
+    fold = brentq(lambda k: sweep_angle(beta2 - turning(k), k) - target, 10.0, k_hi, xtol=1e-13)
+
+    def lower(k):
+        return brentq(lambda d: sweep_angle(beta2 - d, k) - target, 1e-6, turning(k), xtol=1e-15)
+
+    flip = brentq(lambda k: eigenvalues_eq20(lower(k), k, g=g, beta2=beta2)[1] + 1, k_lo, fold - 1,
+                  xtol=1e-13)
+    return fold, flip
+
+
+def test_branch_json_special_points_are_the_appendix_fold_and_flip(capsys, tmp_path):
+    out = tmp_path / "slip.csv"
+    obj = _json(capsys, ["branch", "slip3d", "--param", "k", "--from", "5", "--to", "14",
+                         "--out", str(out), "--json"])
+    assert {"model", "param", "stable_intervals", "special_points"} <= set(obj)
+    assert obj["model"] == "slip3d" and obj["param"] == "k"
+    assert obj["stable_intervals"] == {"lower": [], "upper": []}
+    kinds = {sp["kind"]: sp for sp in obj["special_points"]}
+    fold, flip = _appendix_fold_and_flip()
+    # route: the Appendix map (fold 13.1867929452, flip 7.2179008518)
+    assert kinds["fold"]["k"] == pytest.approx(fold, abs=1e-8)
+    assert kinds["flip"]["k"] == pytest.approx(flip, abs=1e-8)
+    assert kinds["flip"]["eigenvalue"][0] == pytest.approx(-1.0, abs=1e-9)
+    import csv
+    rows = list(csv.DictReader(ln for ln in out.read_text().splitlines() if not ln.startswith("#")))
+    assert len(rows) > 20 and {"point", "k", "delta2", "rho"} <= set(rows[0])
+    special = {r["point"]: float(r["k"]) for r in rows if r["point"] != "regular"}
+    assert special == pytest.approx({"fold": fold, "flip": flip}, abs=1e-8)
+    # route: the Appendix's fixed points along the branch (both halves), away from the fold
+    for r in rows[::10]:
+        k, d2 = float(r["k"]), float(r["delta2"])
+        if r["point"] == "regular" and k < 13.0:
+            assert np.min(np.abs(np.array(sagittal_fixed_points(k)) - d2)) <= 1e-9
+
+
+# ---------------------------------------------------------------- hopperlab simulate
+
+def test_simulate_json_against_solve_ivp(capsys):
+    obj = _json(capsys, ["simulate", "rhex", "--k", "10", "--perturb", "delta1=0.001",
+                         "--strides", "30", "--json"])
+    assert obj["failure"] is None and len(obj["touchdowns"]) == 31
+    td = np.array([[t["delta1"], t["delta2"]] for t in obj["touchdowns"]])
+    m = hl.preset("rhex")
+    # route: hopperlab.reference iterated from the printed first touchdown
+    x = td[0]
+    for n in range(1, 6):
+        x = stride_scipy(m, x, **TIGHT)[0]
+        assert np.max(np.abs(td[n] - x)) <= 1e-9
+    # route: scipy differences at the Appendix's (= RHex's) sagittal fixed point: ρ = 0.366711
+    rho = np.max(np.abs(_scipy_eigenvalues(m, np.array([0.0, sagittal_fixed_points(10.0)[0]]))))
+    assert obj["spectral_radius"] == pytest.approx(rho, abs=1e-8)
+    assert obj["contraction"] == pytest.approx(rho, abs=1e-3)
+
+
+def test_simulate_without_perturbation_has_no_contraction(capsys):
+    obj = _json(capsys, ["simulate", "kangaroo", "--k", "10", "--strides", "5", "--json"])
+    assert obj["contraction"] is None and obj["failure"] is None
+
+
+# ---------------------------------------------------------------- hopperlab paper
 
 def test_paper_writes_figures_data_and_summary(tmp_path, capsys):
     assert main(["paper", "--out", str(tmp_path)]) == 0
@@ -54,14 +209,30 @@ def test_paper_writes_figures_data_and_summary(tmp_path, capsys):
     for name in ("fig3.png", "fig3.svg", "fig4.png", "fig4.svg", "fig3a_paths.csv", "summary.md",
                  "branch_slip3d.csv", "branch_kangaroo.csv", "branch_rhex.csv", "branch_roach.csv"):
         assert (tmp_path / name).stat().st_size > 0, name
+    # route: eq. (20) for the 3D-SLIP rows of the k = 10 table
+    for r in rows:
+        if r["model"] == "slip3d":
+            d = sagittal_fixed_points(10.0)[r["branch"] == "upper"]
+            lam = eigenvalues_eq20(d, 10.0)
+            assert np.max(np.abs(np.sort([z[0] for z in r["eigenvalues"]]) - np.sort(lam))) <= 1e-8
     summary = json.loads((tmp_path / "summary.json").read_text())
+    slip = {sp["kind"]: sp["k"] for sp in summary["hoppers"]["slip3d"]["special_points"]}
+    fold, flip = _appendix_fold_and_flip()
+    assert slip["fold"] == pytest.approx(fold, abs=1e-8) and slip["flip"] == pytest.approx(flip, abs=1e-8)
     status = [c["status"] for c in summary["conclusions"]]
-    assert status[:3] == ["reproduced"] * 3 and status[4] == "reproduced"
+    # the paper's conclusions (SPEC §5): all reproduced but the roach's, which is partly
+    assert status == ["reproduced"] * 3 + ["partly reproduced", "reproduced"]
     assert not list(tmp_path.glob(".*"))  # no temporary files left behind
     assert "[6/6]" in capsys.readouterr().err
 
 
-@pytest.mark.parametrize("argv", [
+# ---------------------------------------------------------------- bad input
+
+BAD = [
+    ["gait", "spider", "--k", "10"], ["gait", "slip3d"], ["gait", "slip3d", "--k", "-2"],
+    ["gait", "slip3d", "--k", "nan"], ["gait", "slip3d", "--k", "60", "--branch", "upper"],
+    ["gait", "slip3d", "--k", "10", "--beta2", "2"], ["gait", "slip3d", "--k", "10", "--branch", "x"],
+    [],
     ["simulate", "slip3d", "--k", "10", "--perturb", "delta1=abc"],
     ["simulate", "slip3d", "--k", "10", "--perturb", "delta3=1"],
     ["simulate", "slip3d", "--k", "10", "--strides", "0"],
@@ -70,9 +241,21 @@ def test_paper_writes_figures_data_and_summary(tmp_path, capsys):
     ["gait", "slip3d", "--k", "10", "--placement-gain", "1e308"],
     ["gait", "slip3d", "--k", "1e-9"],
     ["branch", "slip3d", "--param", "k", "--from", "5", "--to", "5"],
+    ["branch", "spider", "--param", "k", "--from", "5", "--to", "6"],
     ["gait", "missing.toml"],
-])
-def test_more_bad_input_exits_2_with_one_line(capsys, argv):
+]
+
+
+@pytest.mark.parametrize("argv", BAD)
+def test_bad_input_exits_2_with_one_line(capsys, argv):
     assert main(argv) == 2
-    err = capsys.readouterr().err
-    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err and "np.float64" not in err
+    cap = capsys.readouterr()
+    assert cap.out == "" and len(cap.err.strip().splitlines()) == 1
+    assert "Traceback" not in cap.err and "np.float64" not in cap.err
+
+
+def test_exit_status_of_the_process():
+    out = subprocess.run([sys.executable, "-m", "hopperlab", "gait", "spider", "--k", "10"],
+                         capture_output=True, text=True, timeout=120)
+    assert out.returncode == 2 and out.stdout == ""
+    assert len(out.stderr.strip().splitlines()) == 1 and "spider" in out.stderr

@@ -5,6 +5,7 @@ import pytest
 
 import hopperlab as hl
 from hopperlab._appendix import eigenvalues_eq20
+from hopperlab.reference import stride_scipy
 from conftest import central_difference
 
 SMOOTH_CASES = [
@@ -35,6 +36,49 @@ def test_jacobian_matches_central_differences(name, params, x):
     assert len(s.pieces) == 1
     fd = central_difference(P, x, 1e-5)
     assert np.max(np.abs(s.jacobian - fd)) <= 1e-6
+
+
+def _richardson_jacobian(f, x, h):
+    """Fourth-order central differences, column by column."""
+    return (4 * central_difference(f, x, h) - central_difference(f, x, 2 * h)) / 3
+
+
+# lateral foot placement (SPEC §6): β1 = −G·v_x moves the foot, and with it the passive rest
+# lengths of legs whose feet are off the virtual foot (the kangaroo's)
+PLACEMENT_CASES = [
+    ("slip3d", {"placement_gain": 5.0}, [0.03, 0.2]),
+    ("slip3d", {"placement_gain": 5.0}, [-0.05, 0.6]),
+    ("slip3d", {"placement_gain": 5.0}, [1.05, 0.03, 0.2]),
+    ("slip3d", {"placement_gain": 5.0, "stance_gravity": True}, [0.04, 0.8]),
+    ("kangaroo", {"placement_gain": 2.0}, [0.03, 0.3]),
+    ("rhex", {"placement_gain": 3.0}, [0.02, 0.4]),
+]
+
+
+@pytest.mark.parametrize("name,params,x", PLACEMENT_CASES)
+def test_jacobian_with_foot_placement_matches_central_differences(name, params, x):
+    """Smooth states off any fixed point (one piece): exact Jacobian vs a fourth-order central
+    difference (h = 1e-4, truncation ~1e-11 here)."""
+    m = hl.preset(name, **params)
+    P = hl.StrideMap(m)
+    x = np.array(x)
+    s = P.evaluate(x, jacobian=True)
+    assert len(s.pieces) == 1
+    # route: finite differences of the stride map
+    assert np.max(np.abs(s.jacobian - _richardson_jacobian(P, x, 1e-4))) <= 1e-8
+    # the placement really enters: without it the Jacobian differs
+    J0 = hl.StrideMap(m.with_(placement_gain=0.0)).jacobian(x)
+    assert np.max(np.abs(s.jacobian - J0)) > 1e-2
+
+
+def test_jacobian_with_foot_placement_matches_solve_ivp_differences():
+    """The same against finite differences of the scipy route, which implements the placement
+    law (and the rest lengths it implies) on its own."""
+    m = hl.preset("kangaroo", placement_gain=2.0)
+    x = np.array([0.03, 0.3])
+    # route: fourth-order central differences of hopperlab.reference at 1e-13
+    fd = _richardson_jacobian(lambda y: stride_scipy(m, y, rtol=1e-13, atol=1e-13)[0], x, 1e-4)
+    assert np.max(np.abs(hl.StrideMap(m).jacobian(x) - fd)) <= 1e-8
 
 
 def test_jacobian_matches_eq20(models, slip_fixed_points):
