@@ -17,6 +17,6 @@ for model in (kangaroo, three):
     verdict = "stable" if gait.stable else "unstable"
     print(f"{model.name:<15} legs {len(model.legs)}  delta2 = {gait.delta2:.6f}  "
           f"in-plane {gait.in_plane[0].real:+.6f}  out-of-plane {gait.out_of_plane.real:+.6f}  "
-          f"pieces {len(gait.pieces)}  -> {verdict}")
+          f"pieces {len(gait.stability)}  -> {verdict}")
 print()
 print(hl.model_toml(three))

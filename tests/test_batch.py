@@ -64,7 +64,7 @@ def test_batch_gaits_match_find_gait(parallel):
 def test_batch_gaits_keep_every_piece():
     r = hl.gait_batch(hl.preset("roach"), [[1.0, 0.0, 0.74]], parallel=False)
     G = hl.find_gait(hl.preset("roach"))
-    assert r.n_pieces[0] == len(G.pieces) == 6
+    assert r.n_pieces[0] == len(G.stability) == 6
     assert abs(r.spectral_radius[0] - G.spectral_radius) < 1e-9
 
 

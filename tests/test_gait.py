@@ -26,7 +26,7 @@ def test_paper_verdicts_at_k10(gaits):
         assert gaits[name, "lower"].stable and not gaits[name, "upper"].stable
     # roach: stable on the upper branch (every piece), three eigenvalues
     R = gaits["roach", "upper"]
-    assert R.stable and R.eigenvalues.size == 3 and all(p.spectral_radius < 1 for p in R.pieces)
+    assert R.stable and R.eigenvalues.size == 3 and all(p.spectral_radius < 1 for p in R.stability)
     assert not gaits["roach", "lower"].stable
 
 
@@ -43,11 +43,11 @@ def test_decoupling_and_the_papers_comparisons(gaits):
 
 def test_kangaroo_pieces_are_mirror_images(gaits):
     G = gaits["kangaroo", "lower"]
-    assert len(G.pieces) == 2 and {p.leg for p in G.pieces} == {0, 1}
-    a, b = (p.jacobian for p in G.pieces)
+    assert len(G.stability) == 2 and {p.leg for p in G.stability} == {0, 1}
+    a, b = (p.jacobian for p in G.stability)
     M = np.diag([-1.0, 1.0])
     assert np.allclose(M @ a @ M, b, atol=1e-10)
-    assert np.allclose(np.sort(a.diagonal()), np.sort(G.pieces[0].eigenvalues.real), atol=1e-10)
+    assert np.allclose(np.sort(a.diagonal()), np.sort(G.stability[0].eigenvalues.real), atol=1e-10)
 
 
 def test_roach_retraces_its_target(gaits):

@@ -512,7 +512,7 @@ def follow(model, param: str, p_from: float, p_to: float, *, branch: str = "lowe
             p = problem.p_of(u[-1])
             m = preset("roach", **{**fixed, param: p}, target_delta2=float(problem.embed(u[:-1])[-1]))
             g = find_gait(m, guess=[1.0, 0.0, float(problem.embed(u[:-1])[-1])])
-            return g.x, {(q.leg, q.side): q for q in g.pieces}
+            return g.x, {(q.leg, q.side): q for q in g.stability}
     stability = stability or _stability_of(problem)
     s0 = (start - p_min) / span
     up = 1 if p_to >= p_from else -1

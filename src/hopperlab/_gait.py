@@ -66,7 +66,7 @@ class Gait:
     model: Model
     x: np.ndarray  # (δ1, δ2) for conservative models, else (v, δ1, δ2)
     stride: Stride
-    pieces: tuple[PieceStability, ...]
+    stability: tuple[PieceStability, ...]  # each smooth piece's eigen-decomposition
     residual: float  # max |P(x) − x| over every coordinate
     branch: str | None = None  # "lower", "upper", "middle", "askew", "design" or None
 
@@ -84,7 +84,7 @@ class Gait:
 
     @property
     def worst(self) -> PieceStability:
-        return max(self.pieces, key=lambda p: p.spectral_radius)
+        return max(self.stability, key=lambda p: p.spectral_radius)
 
     @property
     def eigenvalues(self) -> np.ndarray:
@@ -105,16 +105,16 @@ class Gait:
 
     @property
     def spectral_radius(self) -> float:
-        return max(p.spectral_radius for p in self.pieces)
+        return max(p.spectral_radius for p in self.stability)
 
     @property
     def stable(self) -> bool:
         """True only if every smooth piece has all eigenvalues inside the unit circle."""
-        return all(p.spectral_radius < 1.0 for p in self.pieces)
+        return all(p.spectral_radius < 1.0 for p in self.stability)
 
     @property
     def smooth(self) -> bool:
-        return len(self.pieces) == 1
+        return len(self.stability) == 1
 
 
 def _state(model: Model, dim: int, d2: float, d1: float = 0.0) -> np.ndarray:
@@ -167,7 +167,7 @@ def _solve(P: StrideMap, x0: np.ndarray):
 def _gait(P: StrideMap, x: np.ndarray, s: Stride, residual: float, branch) -> Gait:
     i_delta1 = P.dim - 2
     pieces = tuple(PieceStability.of(p.leg, p.side, p.jacobian, i_delta1) for p in s.pieces)
-    return Gait(model=P.model, x=x, stride=s, pieces=pieces, residual=residual, branch=branch)
+    return Gait(model=P.model, x=x, stride=s, stability=pieces, residual=residual, branch=branch)
 
 
 def _side(gait: Gait) -> str:

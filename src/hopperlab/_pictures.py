@@ -109,7 +109,7 @@ def eigenvalues(gaits, path: Path, title: str = "eigenvalues and the unit circle
     ax.plot(np.cos(th), np.sin(th), color="0.5", lw=1)
     lim = 1.2
     for j, (label, g) in enumerate(gaits):
-        lam = np.concatenate([p.eigenvalues for p in g.pieces])
+        lam = np.concatenate([p.eigenvalues for p in g.stability])
         ax.plot(lam.real, lam.imag, "o", mfc="none", color=LEG_COLORS[j % 10],
                 label=f"{label} (ρ = {g.spectral_radius:.3f})")
         lim = max(lim, 1.1 * np.max(np.abs(lam)))

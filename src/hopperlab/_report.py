@@ -27,7 +27,7 @@ def gait_record(gait: Gait) -> dict:
         "stable": gait.stable,
         "pieces": [{"leg": p.leg, "side": p.side,
                     "eigenvalues": [_pair(z) for z in p.eigenvalues],
-                    "spectral_radius": p.spectral_radius} for p in gait.pieces],
+                    "spectral_radius": p.spectral_radius} for p in gait.stability],
     }
 
 
@@ -48,7 +48,7 @@ def gait_text(gait: Gait) -> str:
     if gait.in_plane is not None:
         lines.append(f"  in-plane      {'  '.join(_fmt(z) for z in gait.in_plane)}")
         lines.append(f"  out-of-plane  {_fmt(gait.out_of_plane)}")
-    for p in gait.pieces:
+    for p in gait.stability:
         tag = f"leg {p.leg}" + ({-1: ", before law end", 1: ", after law end"}.get(p.side, ""))
         label = "eigenvalues" if gait.smooth else f"piece ({tag})"
         lines.append(f"  {label:<13} {'  '.join(_fmt(z) for z in p.eigenvalues)}"
@@ -67,5 +67,5 @@ def gait_table(gaits: list[Gait]) -> str:
         rows.append(f"{G.model.name:<9} {G.branch or '-':<6} {G.delta1:>+10.6f} {G.delta2:>10.6f} "
                     f"{inp:>22} {out:>13} "
                     f"{G.spectral_radius:>9.6f}  {'stable' if G.stable else 'unstable'}"
-                    f"{'' if G.smooth else f'  ({len(G.pieces)} pieces)'}")
+                    f"{'' if G.smooth else f'  ({len(G.stability)} pieces)'}")
     return "\n".join(rows)
