@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import hopperlab as hl
-from hopperlab._appendix import eigenvalues_eq20
+from hopperlab._appendix import eigenvalues_eq20, sagittal_fixed_points
 
 
 def test_slip3d_gaits_are_the_analytic_fixed_points(gaits, slip_fixed_points):
@@ -87,3 +87,55 @@ def test_no_gait_is_a_clear_error():
     assert np.isfinite(e.value.residual) and e.value.residual > 0
     with pytest.raises(ValueError):
         hl.find_gait(hl.preset("slip3d"), branch="middle")
+
+
+def test_askew_gaits_come_in_mirror_pairs_and_are_fixed_points_of_the_scipy_route():
+    """The kangaroo with gravity in stance at k = 20 has no sagittal gait but runs steadily
+    askew (δ1 ≠ 0); a mirror-symmetric hopper has each such gait with its mirror image."""
+    from hopperlab.reference import stride_scipy
+    m = hl.preset("kangaroo", k=20.0, stance_gravity=True)
+    gaits = hl.find_gaits(m, askew=True)
+    assert gaits and all(g.branch == "askew" for g in gaits)
+    assert len(gaits) % 2 == 0
+    for g in gaits:
+        assert abs(g.delta1) > 1e-3
+        assert any(np.max(np.abs(h.x - np.array([-g.delta1, g.delta2]))) <= 1e-9 for h in gaits)
+        x_next = stride_scipy(m, np.array([1.0, *g.x]), rtol=1e-12, atol=1e-12)[0]
+        # solve_ivp: the same fixed point of the reduced map (eq. 9; off the plane one leg
+        # lifts off still loaded, so the full map's speed would not return to 1)
+        assert np.max(np.abs(x_next[1:] - g.x)) <= 1e-9
+    with pytest.raises(hl.GaitNotFound):
+        hl.find_gait(m, branch="lower")  # askew gaits are never lower or upper
+
+
+def test_a_lone_gait_is_labelled_by_its_side_of_the_fold():
+    """3D-SLIP with gravity in stance at k = 10 has one sagittal gait; its in-plane eigenvalue
+    (a central difference of the scipy route, independent of the exact Jacobian) is above 1, so
+    it is the upper gait; asking for the lower one is an error that names it."""
+    from hopperlab.reference import stride_scipy
+    m = hl.preset("slip3d", k=10.0, stance_gravity=True)
+    (g,) = hl.find_gaits(m)
+    h = 1e-5
+    fd = (stride_scipy(m, np.array([0.0, g.delta2 + h]))[0][1]
+          - stride_scipy(m, np.array([0.0, g.delta2 - h]))[0][1]) / (2 * h)
+    assert fd > 1.0 and g.in_plane[0].real == pytest.approx(fd, abs=1e-6)
+    assert g.branch == "upper" and hl.find_gait(m, branch="upper").delta2 == g.delta2
+    assert hl.find_gait(m).delta2 == g.delta2  # asking for no side gives the one there is
+    with pytest.raises(hl.GaitNotFound) as e:
+        hl.find_gait(m, branch="lower")
+    assert "upper side of the fold" in str(e.value) and f"{g.delta2:.6f}"[:8] in str(e.value)
+
+
+def test_gait_command_lists_every_gait_and_refuses_branches_of_a_design_model(capsys):
+    import json
+    from hopperlab._cli import main
+    assert main(["gait", "slip3d", "--k", "10", "--branch", "all", "--json"]) == 0
+    rows = json.loads(capsys.readouterr().out)
+    lo, up = sagittal_fixed_points(10.0)  # the Appendix map's two fixed points
+    assert [r["branch"] for r in rows] == ["lower", "upper"]
+    assert rows[0]["delta2"] == pytest.approx(lo, abs=1e-9) and rows[1]["delta2"] == pytest.approx(up, abs=1e-9)
+    assert main(["gait", "slip3d", "--k", "10", "--delta2", "0.7", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["delta2"] == pytest.approx(up, abs=1e-9)
+    assert main(["gait", "examples/models/roach.toml", "--branch", "lower"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "design gait" in err
