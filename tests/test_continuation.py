@@ -199,9 +199,8 @@ def test_a_parameter_that_breaks_the_mirror_frees_delta1():
 @pytest.mark.parametrize("name", ["slip3d", "kangaroo", "rhex", "roach"])
 def test_a_long_range_turns_at_the_fold_with_the_same_stable_intervals(name):
     """Over k ∈ [5, 100] the branch turns at its fold (no gait beyond it) and comes back: the
-    same fold, special points and stable intervals as over [5, 14]. Interval ends that are
-    located points agree to 1e-7; the roach's upper interval that begins where one of its
-    liftoff pieces ceases to exist (near k = 13.17) is resolved to the rows only."""
+    same fold, special points and stable intervals as over [5, 14], every end a located point
+    (a crossing, the fold, or where one of the roach's pieces ends)."""
     branch = "upper" if name == "roach" else "lower"
     short = follow(name, "k", 5.0, 14.0, branch=branch)
     long = follow(name, "k", 5.0, 100.0, branch=branch)
@@ -214,8 +213,7 @@ def test_a_long_range_turns_at_the_fold_with_the_same_stable_intervals(name):
         a, c = stable_intervals(short, half), stable_intervals(long, half)
         assert len(a) == len(c), (half, a, c)
         for (a0, a1), (c0, c1) in zip(a, c):
-            tol = 1e-3 if name == "roach" and a0 > 13.0 else 1e-7
-            assert abs(a0 - c0) <= tol and abs(a1 - c1) <= 1e-7
+            assert abs(a0 - c0) <= 1e-7 and abs(a1 - c1) <= 1e-7
 
 
 def test_labels_do_not_depend_on_the_direction():
@@ -251,3 +249,19 @@ def test_follow_takes_a_model_and_rejects_bad_ranges():
         assert "--" not in str(e.value)
     with pytest.raises(ValueError):
         follow(m, "D", 0.2, 0.3)  # a Model has no D: that is the kangaroo preset's
+
+
+def test_where_a_roach_piece_ends_is_located():
+    """On the roach's upper half one liftoff piece (leg 0 just after its law ends) exists only
+    below k ≈ 13.1737: there its leg meets the liftoff surface at zero speed and the piece's
+    eigenvalue diverges. Direct gait solves on either side (no continuation) bracket the
+    located end."""
+    b = follow("roach", "k", 13.0, 13.18, branch="upper")
+    (edge,) = [sp for sp in b.special if sp.kind == "piece"]
+    assert edge.pieces == ((0, 1),) and b.half[edge.after_row] == "upper"
+    below = hl.find_gait(hl.preset("roach", k=edge.p - 1e-6, branch="upper"))
+    above = hl.find_gait(hl.preset("roach", k=edge.p + 1e-6, branch="upper"))
+    assert (0, 1) in {(q.leg, q.side) for q in below.stability}
+    assert (0, 1) not in {(q.leg, q.side) for q in above.stability}
+    assert below.spectral_radius > 100  # diverging as the end nears
+    assert stable_intervals(b, "upper")[-1][0] == pytest.approx(edge.p, abs=1e-12)

@@ -136,8 +136,9 @@ def newton(x0, reduced, shares, feet, law_T, cheb, chebd, breaks, par, stance_gr
                     break
             lam *= 0.5
         it += 1
-        if not accepted:
-            code = NEWTON_FAILED
+        if not accepted:  # no step reduces the residual: at rounding, or lost
+            if norm > ACCEPT_TOL:
+                code = NEWTON_FAILED
             break
         for i in range(3):
             x[i] = x_try[i]

@@ -138,7 +138,7 @@ def test_functions(piece: PieceStability) -> dict[str, float]:
 class SpecialPoint:
     """A fold or an eigenvalue crossing of the unit circle located on a branch."""
 
-    kind: str  # "fold", "+1", "flip" or "torus"
+    kind: str  # "fold", "+1", "flip", "torus", or "piece" (where a smooth piece ends)
     block: str  # "in-plane", "out-of-plane" or "mixed"
     pieces: tuple[tuple[int, int], ...]  # the pieces (leg, side) it belongs to
     p: float
@@ -322,6 +322,15 @@ def analyse(name: str, param: str, problem: Problem, points: list[np.ndarray], r
                 sp = _locate(problem, stability, points[i], points[i + 1], a[tf], b[tf], key, tf, i)
                 if sp is not None:
                     special.append(sp)
+    # where a piece appears or vanishes between two rows (a liftoff surface reached at zero
+    # speed: the piece's Jacobian diverges there), located by bisection along the branch
+    for i in range(n - 1):
+        for key in sorted(set(pieces[i]) ^ set(pieces[i + 1])):
+            if progress:
+                progress(f"locating where piece {key} of {name} ends near {param} = {p[i]:.4g}")
+            sp = _locate_piece_edge(problem, stability, points[i], points[i + 1], key, i)
+            if sp is not None:
+                special.append(sp)
     # folds of the traced branch itself: det ∂F/∂x changes sign, or the parameter turns
     block = "in-plane" if len(problem.free) < problem.x_fixed.size else "mixed"
     dets = [problem.fold_test(u) for u in points]
@@ -410,6 +419,38 @@ def _locate(problem, stability, ua, ub, fa, fb, key, tf, row):
     if not r.converged or max(np.linalg.norm(r.x - ua), np.linalg.norm(r.x - ub)) > 1.5 * gap:
         return None
     return _special_at(problem, stability, r.x, key, tf, row)
+
+
+def _locate_piece_edge(problem, stability, ua, ub, key, row, tol=1e-10):
+    """The point between rows ``ua`` and ``ub`` where piece ``key`` (present at one, absent at
+    the other) ends: bisection on the chord, each point corrected onto the branch on the plane
+    through it normal to the chord."""
+    chord = ub - ua
+    t = chord / np.linalg.norm(chord)
+    here = key in stability(ua)[1]
+    lo, hi = 0.0, 1.0
+    u_edge = None
+    while (hi - lo) * np.linalg.norm(chord) > tol:
+        mid = 0.5 * (lo + hi)
+        r = _correct(problem, ua + mid * chord, t)
+        if not r.converged:
+            return None
+        try:
+            has = key in stability(r.x)[1]
+        except (StrideFailure, ValueError):
+            return None
+        if has == here:
+            lo = mid
+        else:
+            hi, u_edge = mid, r.x
+    if u_edge is None:
+        r = _correct(problem, ua + hi * chord, t)
+        if not r.converged:
+            return None
+        u_edge = r.x
+    x, _ = stability(u_edge)
+    return SpecialPoint("piece", "mixed", (key,), problem.p_of(u_edge[-1]), x,
+                        complex(np.nan, np.nan), row, problem.full_residual(u_edge))
 
 
 def _locate_fold(problem, points, i, dets, block):
@@ -511,7 +552,8 @@ def follow(model, param: str, p_from: float, p_to: float, *, branch: str = "lowe
         def stability(u):
             p = problem.p_of(u[-1])
             m = preset("roach", **{**fixed, param: p}, target_delta2=float(problem.embed(u[:-1])[-1]))
-            g = find_gait(m, guess=[1.0, 0.0, float(problem.embed(u[:-1])[-1])])
+            g = find_gait(m, guess=[1.0, 0.0, float(problem.embed(u[:-1])[-1])], rtol=rtol,
+                          atol=atol)
             return g.x, {(q.leg, q.side): q for q in g.stability}
     stability = stability or _stability_of(problem)
     s0 = (start - p_min) / span

@@ -64,7 +64,7 @@ def _decoupled(ax, branch: Branch, *, faint=False, label=True):
 
 def _special(ax, branch: Branch, y_of):
     for sp in branch.special:
-        ax.plot(sp.p, y_of(sp), marker={"fold": "s", "flip": "v", "+1": "^", "torus": "D"}[sp.kind],
+        ax.plot(sp.p, y_of(sp), marker={"fold": "s", "flip": "v", "+1": "^", "torus": "D", "piece": "|"}[sp.kind],
                 color="k", ms=6, mfc="w", zorder=5)
 
 
@@ -146,7 +146,7 @@ def figure4(branches: dict[str, Branch], out: Path, dpi: int = 150) -> list[Path
                                 label=None if labelled else "complex pair: |λ|")
                         labelled = True
             for sp in B.special:
-                if up.any() and sp.x[-1] > np.min(B.x[up, -1]):
+                if sp.kind != "piece" and up.any() and sp.x[-1] > np.min(B.x[up, -1]):
                     ax.plot(sp.p, sp.eigenvalue.real, "^" if sp.kind == "+1" else "v",
                             color="k", mfc="w", ms=6)
         else:

@@ -100,7 +100,7 @@ def preset_gaits(name: str, branch: str | None = None, *, delta2: float | None =
         if branch is not None and not name == "roach":
             raise ValueError(f"{name} is built around its design gait (δ2 = "
                              f"{model.design_delta2:.6g}): lower / upper / all do not apply to it; "
-                             "leave out --branch or give --delta2")
+                             "ask for its design gait or give a delta2")
         gait = find_gait(model) if delta2 is None else find_gait(model, delta2=delta2)
         label = "design" if branch is None else branch
         if name == "roach" and branch is None:
