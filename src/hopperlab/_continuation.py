@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 from typing import Callable
 
 import numpy as np
+from scipy.optimize import brentq
 
 from ._gait import PieceStability
 from ._model import Model
@@ -369,22 +370,34 @@ def _merge(special):
     return out
 
 
-def _augmented_newton(problem, stability, key, tf, u0):
-    def psi(u):
-        _, pieces = stability(u)
-        if key not in pieces:
-            raise ValueError(f"piece {key} does not exist at {u}")
-        return test_functions(pieces[key])[tf]
+def _chord(problem, ua, ub):
+    """τ ∈ [0, 1] ↦ the branch point on the plane normal to the chord ua → ub through
+    ua + τ (ub − ua): between two neighbouring rows, a parametrisation of the branch."""
+    chord = ub - ua
+    t = chord / np.linalg.norm(chord)
 
-    n = u0.size
+    def at(tau):
+        if tau <= 0.0:
+            return ua
+        if tau >= 1.0:
+            return ub
+        r = _correct(problem, ua + tau * chord, t)
+        if not r.converged:
+            raise ValueError(f"the branch cannot be corrected between the rows: {r.reason}")
+        return r.x
 
-    def fun(u):
-        F, Fx, Fp, _ = problem.residual(u)
-        h = 1e-7
-        grad = np.array([(psi(u + h * e) - psi(u - h * e)) / (2 * h) for e in np.eye(n)])
-        return np.append(F, psi(u)), np.vstack([np.hstack([Fx, Fp[:, None]]), grad])
+    return at
 
-    return newton(fun, u0, tol=CORRECTOR_TOL, max_iter=15, accept=ROW_RESIDUAL)
+
+def _root_on_chord(problem, ua, ub, f):
+    """The point between two rows where ``f`` (of a branch point) changes sign: Brent's method
+    along the chord, every evaluation corrected onto the branch. None if that fails."""
+    at = _chord(problem, ua, ub)
+    try:
+        tau = brentq(lambda tau: f(at(tau)), 0.0, 1.0, xtol=1e-13, rtol=4 * np.finfo(float).eps)
+        return at(tau)
+    except (StrideFailure, ValueError):
+        return None
 
 
 def _special_at(problem, stability, u, key, tf, row):
@@ -411,14 +424,16 @@ def _special_at(problem, stability, u, key, tf, row):
 
 
 def _locate(problem, stability, ua, ub, fa, fb, key, tf, row):
-    """Newton on {F = 0, ψ = 0} from the linear interpolant of the bracket; accepted when it
-    lands between the two rows (within their distance of both, in x and scaled p)."""
-    w = fa / (fa - fb)
-    r = _augmented_newton(problem, stability, key, tf, ua + w * (ub - ua))
-    gap = float(np.linalg.norm(ub - ua))
-    if not r.converged or max(np.linalg.norm(r.x - ua), np.linalg.norm(r.x - ub)) > 1.5 * gap:
-        return None
-    return _special_at(problem, stability, r.x, key, tf, row)
+    """The zero of the test function ``tf`` of piece ``key`` between two rows where it
+    changes sign, on the branch."""
+    def psi(u):
+        _, pieces = stability(u)
+        if key not in pieces:
+            raise ValueError(f"piece {key} does not exist at {u}")
+        return test_functions(pieces[key])[tf]
+
+    u = _root_on_chord(problem, ua, ub, psi)
+    return None if u is None else _special_at(problem, stability, u, key, tf, row)
 
 
 def _locate_piece_edge(problem, stability, ua, ub, key, row, tol=1e-10):
@@ -454,30 +469,33 @@ def _locate_piece_edge(problem, stability, ua, ub, key, row, tol=1e-10):
 
 
 def _locate_fold(problem, points, i, dets, block):
-    """The fold between rows i and i + 1 (a sign change of det ∂F/∂x), or at row i where the
-    parameter turns: Newton on {F = 0, det ∂F/∂x = 0}."""
+    """The fold between rows i and i + 1 (a sign change of det ∂F/∂x, located on the branch),
+    or next to row i where the parameter turns (Newton on {F = 0, det ∂F/∂x = 0} from it)."""
     ua, ub = points[i], points[i + 1]
-    fa, fb = dets[i], dets[i + 1]
-    u0 = ua + (fa / (fa - fb)) * (ub - ua) if fa * fb < 0 else ua
-    n = u0.size
+    if dets[i] * dets[i + 1] < 0:
+        u = _root_on_chord(problem, ua, ub, problem.fold_test)
+    else:
+        n = ua.size
 
-    def fun(u):
-        F, Fx, Fp, _ = problem.residual(u)
-        h = 1e-7
-        grad = np.array([(problem.fold_test(u + h * e) - problem.fold_test(u - h * e)) / (2 * h)
-                         for e in np.eye(n)])
-        return np.append(F, problem.fold_test(u)), np.vstack([np.hstack([Fx, Fp[:, None]]), grad])
+        def fun(u):
+            F, Fx, Fp, _ = problem.residual(u)
+            h = 1e-7
+            grad = np.array([(problem.fold_test(u + h * e) - problem.fold_test(u - h * e))
+                             / (2 * h) for e in np.eye(n)])
+            return (np.append(F, problem.fold_test(u)),
+                    np.vstack([np.hstack([Fx, Fp[:, None]]), grad]))
 
-    r = newton(fun, u0, tol=CORRECTOR_TOL, max_iter=15, accept=ROW_RESIDUAL)
-    gap = max(float(np.linalg.norm(ub - ua)), float(np.linalg.norm(ua - points[i - 1])) if i else 0.0)
-    if not r.converged or min(np.linalg.norm(r.x - ua), np.linalg.norm(r.x - ub)) > 1.5 * gap:
+        r = newton(fun, ua, tol=CORRECTOR_TOL, max_iter=15, accept=ROW_RESIDUAL)
+        gap = max(float(np.linalg.norm(ub - ua)), float(np.linalg.norm(ua - points[i - 1])))
+        u = r.x if r.converged and min(np.linalg.norm(r.x - ua), np.linalg.norm(r.x - ub)) <= 1.5 * gap else None
+    if u is None:
         return None
-    x = problem.embed(r.x[:-1])
+    x = problem.embed(u[:-1])
     idx = list(problem.free)
-    J = problem.stride_map(float(r.x[-1])).jacobian(x)[np.ix_(idx, idx)]
+    J = problem.stride_map(float(u[-1])).jacobian(x)[np.ix_(idx, idx)]
     lam = np.linalg.eigvals(J)
-    return SpecialPoint("fold", block, (), problem.p_of(r.x[-1]), x,
-                        complex(min(lam, key=lambda z: abs(z - 1.0))), i, problem.full_residual(r.x))
+    return SpecialPoint("fold", block, (), problem.p_of(u[-1]), x,
+                        complex(min(lam, key=lambda z: abs(z - 1.0))), i, problem.full_residual(u))
 
 
 def _builder(model, param: str, fixed: dict):
