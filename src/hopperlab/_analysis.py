@@ -85,12 +85,16 @@ def hopper_summary(B: Branch) -> dict:
         "param": B.param,
         "range": [float(B.p.min()), float(B.p.max())],
         "points": len(B),
+        "stops": list(B.stops),
+        "max_residual": float(np.max(B.residual)) if B.residual is not None else None,
         "stable_intervals": {half: stable_intervals(B, half)
                              for half in ("lower", "upper")},
         "special_points": [{
             "kind": sp.kind, "block": sp.block, "half": _half_of(B, sp),
-            "pieces": [list(k) for k in sp.pieces], B.param: sp.p, "delta2": float(sp.x[-1]),
-            "eigenvalue": [sp.eigenvalue.real, sp.eigenvalue.imag], "residual": sp.residual}
+            "pieces": [list(k) for k in sp.pieces], B.param: sp.p, "delta1": float(sp.x[-2]),
+            "delta2": float(sp.x[-1]),
+            "eigenvalue": None if np.isnan(sp.eigenvalue) else [sp.eigenvalue.real, sp.eigenvalue.imag],
+            "residual": sp.residual}
             for sp in B.special],
         "max_spectral_radius": {half: float(np.max(B.rho[h == half]))
                                 for half in ("lower", "upper") if np.any(h == half)},

@@ -121,9 +121,12 @@ def summary_markdown(summary: dict, seconds: float | None = None) -> str:
                          f"(spectral radius from {_fmt(h['min_spectral_radius'].get(half))} to "
                          f"{_fmt(h['max_spectral_radius'].get(half))})")
         for sp in h["special_points"]:
-            lam = complex(*sp["eigenvalue"])
+            if sp["eigenvalue"] is None:  # where a piece ends, its eigenvalue diverges
+                lam = "unbounded (the piece ends here)"
+            else:
+                lam = _fmt(complex(*sp["eigenvalue"]))
             lines.append(f"- {sp['kind']} ({sp['block']}, {sp['half']}) at k = {sp[h['param']]:.10f}, "
-                         f"δ2 = {sp['delta2']:.6f}, λ = {_fmt(lam)}, pieces {sp['pieces']}")
+                         f"δ2 = {sp['delta2']:.6f}, λ = {lam}, pieces {sp['pieces']}")
         lines.append("")
     lines += ["## Where this differs from the paper's text", "",
               "- δ1 is measured by eq. (7) at both touchdowns; the Appendix's R returns it with "
