@@ -119,7 +119,8 @@ def test_no_fixed_point_above_the_fold():
 
 # ---------------------------------------------------------------- eq. (20)
 
-@pytest.mark.parametrize("k,g,beta2", [(10.0, 0.4, BETA2), (8.0, 0.4, BETA2), (12.0, 0.3, 1.3), (7.0, 0.5, 1.2)])
+@pytest.mark.parametrize("k,g,beta2", [(10.0, 0.4, BETA2), (8.0, 0.4, BETA2), (12.0, 0.3, 1.3),
+                                      (7.0, 0.5, 1.2)])
 def test_eq20_matches_finite_differences_of_the_map(k, g, beta2):
     points = sagittal_fixed_points(k, beta2=beta2)
     assert len(points) == 2

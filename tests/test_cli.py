@@ -218,7 +218,8 @@ def test_paper_writes_figures_data_and_summary(tmp_path, capsys):
     summary = json.loads((tmp_path / "summary.json").read_text())
     slip = {sp["kind"]: sp["k"] for sp in summary["hoppers"]["slip3d"]["special_points"]}
     fold, flip = _appendix_fold_and_flip()
-    assert slip["fold"] == pytest.approx(fold, abs=1e-8) and slip["flip"] == pytest.approx(flip, abs=1e-8)
+    assert slip["fold"] == pytest.approx(fold, abs=1e-8)
+    assert slip["flip"] == pytest.approx(flip, abs=1e-8)
     status = [c["status"] for c in summary["conclusions"]]
     # the paper's conclusions (SPEC §5): all reproduced but the roach's, which is partly
     assert status == ["reproduced"] * 3 + ["partly reproduced", "reproduced"]

@@ -190,6 +190,27 @@ def test_contraction_is_not_measurable_without_a_perturbation():
         hl.perturbation_response(gait, [1e-3, 0.0], strides=5, tail=0)
 
 
+def test_contraction_window_on_known_sequences():
+    """measured_contraction on sequences with a known ratio: geometric decay that reaches a
+    round-off floor (only strides above 1e-9 d_0 count), growth, a window shorter than tail."""
+    from hopperlab._perturb import measured_contraction
+    n = np.arange(101)
+    decay = np.maximum(1e-3 * 0.37**n, 3e-16)  # below 1e-9 d_0 from stride 21, a floor from 29
+    # route: the closed-form ratio of the sequence
+    assert measured_contraction(decay, 10) == pytest.approx(0.37, rel=1e-12)
+    assert measured_contraction(np.where(n < 30, decay, 1e-12 * (1.5 ** (n - 30))), 10) == \
+        pytest.approx(0.37, rel=1e-12)  # round-off growing again later is not measured
+    assert measured_contraction(2e-4 * 1.1**n[:16], 10) == pytest.approx(1.1, rel=1e-12)
+    assert measured_contraction(2e-4 * 1.1**n[:4], 10) == pytest.approx(1.1, rel=1e-12)
+    assert measured_contraction([1e-3, 3.7e-4], 1) == pytest.approx(0.37, rel=1e-12)
+    assert np.isnan(measured_contraction(np.zeros(20), 10))
+    assert np.isnan(measured_contraction([1e-3, 1e-16, 1e-16], 10))  # round-off after one stride
+    assert np.isnan(measured_contraction([1e-3], 10))
+    for bad in (0, -1, 2.5):
+        with pytest.raises(ValueError):
+            measured_contraction(decay, bad)
+
+
 # ---------------------------------------------------------------- lateral foot placement
 
 def _out_of_plane_scipy(gain):

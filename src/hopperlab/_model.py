@@ -14,6 +14,7 @@ import numpy as np
 from numpy.polynomial import chebyshev
 
 LIFTOFF_RULES = ("first", "each")
+MIRROR_TOL = 1e-12  # feet and stiffness shares this close to mirror images are mirror images
 
 
 def _finite(owner: str, name: str, value, low=-math.inf, high=math.inf, *, open_low=False,
@@ -202,14 +203,20 @@ class Model:
 
     @property
     def mirror_symmetric(self) -> bool:
-        """Invariant under x → −x (β1 = 0 and the feet map onto each other with their laws),
-        so sagittal gaits exist and their eigenvalues split into in-plane and out-of-plane."""
+        """Invariant under x → −x (β1 = 0 and the feet map onto each other with their laws,
+        to ``MIRROR_TOL``), so sagittal gaits exist and their eigenvalues split into in-plane
+        and out-of-plane."""
         if self.beta1 != 0.0:
             return False
         pool = list(self.legs)
+
+        def mirrored(a, b):  # feet and shares equal to rounding (files hold cos/sin values)
+            return (abs(a.foot[0] + b.foot[0]) <= MIRROR_TOL and abs(a.foot[1] - b.foot[1]) <= MIRROR_TOL
+                    and abs(a.stiffness - b.stiffness) <= MIRROR_TOL * max(1.0, a.stiffness)
+                    and a.rest_length == b.rest_length)
+
         for leg in self.legs:
-            mirror = Leg((-leg.foot[0], leg.foot[1], 0.0), leg.stiffness, leg.rest_length)
-            match = next((j for j, other in enumerate(pool) if other == mirror), None)
+            match = next((j for j, other in enumerate(pool) if mirrored(leg, other)), None)
             if match is None:
                 return False
             pool.pop(match)
