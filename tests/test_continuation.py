@@ -231,11 +231,20 @@ def test_labels_do_not_depend_on_the_direction():
 
 def test_a_branch_that_leaves_the_domain_says_where_and_why():
     """With gravity in stance, 3D-SLIP's gait at k = 10 folds at k ≈ 17.25 and its other half
-    runs into strides that never come back to touchdown height: the branch stops there."""
+    runs towards grazing touchdowns (δ2 → 0 near k ≈ 11.46, strides beside it never come back
+    down): the branch says so and stops there, its last row still a fixed point of the scipy
+    route."""
+    from hopperlab.reference import stride_scipy
     b = follow("slip3d", "k", 10.0, 60.0, branch="upper", fixed={"stance_gravity": True})
-    assert len(b.stops) == 1 and "the branch ends near" in b.stops[0]
-    assert "no_touchdown" in b.stops[0]
+    assert len(b.stops) == 1 and "touchdowns graze" in b.stops[0]
+    assert 11.46 < b.p[-1] < 11.6 and b.x[-1, -1] < 1e-3
+    m = hl.preset("slip3d", k=float(b.p[-1]), stance_gravity=True)
+    assert np.max(np.abs(stride_scipy(m, b.x[-1])[0] - b.x[-1])) <= 1e-9
     assert np.max(b.residual) <= 1e-10
+    # a stride that fails, with its reason, ends a branch too: the corrector's reason is kept
+    with pytest.raises(ValueError) as e:
+        follow("slip3d", "k", 20.0, 30.0)
+    assert "no sagittal gait" in str(e.value)
 
 
 def test_follow_takes_a_model_and_rejects_bad_ranges():

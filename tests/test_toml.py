@@ -110,7 +110,9 @@ def test_new_morphologies_from_files_on_the_command_line(name, capsys):
     # route: hopperlab.reference
     ref, _, _ = stride_scipy(hl.load_model(path), x, **TIGHT)
     assert np.max(np.abs(ref - x)) <= 1e-9
-    assert main(["simulate", path, "--perturb", "delta1=0.001", "--strides", "3", "--json"]) == 0
+    # the upper gait: the hexapod's lower one grazes (δ2 ≈ 6e-5) and a kick ends its flight
+    assert main(["simulate", path, "--branch", "upper", "--perturb", "delta1=0.001",
+                 "--strides", "3", "--json"]) == 0
     sim = json.loads(capsys.readouterr().out)
     td = np.array([[t["delta1"], t["delta2"]] for t in sim["touchdowns"]])
     assert np.max(np.abs(td[1] - stride_scipy(hl.load_model(path), td[0], **TIGHT)[0])) <= 1e-9

@@ -39,6 +39,9 @@ def _finite_float(text: str) -> float:
 
 
 def _model_params(args) -> dict:
+    if not args.model.endswith(".toml") and args.model not in PRESETS:
+        raise UsageError(f"unknown model {args.model!r}: give a preset ({', '.join(PRESETS)}) or "
+                         "a model file ending in .toml")
     if args.k is None and not args.model.endswith(".toml"):
         raise UsageError(f"--k is required for the preset {args.model!r} (a model file carries its own k)")
     return dict(k=args.k, g=args.g, beta1=args.beta1, beta2=args.beta2,
@@ -105,9 +108,10 @@ def _branch(args) -> int:
             for end in branch.stops:
                 print(f"  end: {' '.join(end.split())}")
             for sp in branch.special:
+                lam = ("unbounded (a piece ends)" if np.isnan(sp.eigenvalue) else
+                       f"{sp.eigenvalue.real:+.6f}{sp.eigenvalue.imag:+.6f}i")
                 print(f"  {sp.kind:<5} {sp.block:<13} {args.param} = {sp.p:.10f}  "
-                      f"delta2 = {sp.x[-1]:.6f}  lambda = {sp.eigenvalue.real:+.6f}"
-                      f"{sp.eigenvalue.imag:+.6f}i")
+                      f"delta2 = {sp.x[-1]:.6f}  lambda = {lam}")
     return 0
 
 
@@ -181,6 +185,8 @@ def _simulate(args) -> int:
         if contraction is not None:
             print(f"measured contraction per stride {contraction:.6f} "
                   f"(spectral radius {gait.spectral_radius:.6f})")
+        elif len(d) < 2:
+            print("measured contraction per stride: not measurable (no stride completed)")
         else:
             print("measured contraction per stride: not measurable (the distance to the gait "
                   f"is at round-off; spectral radius {gait.spectral_radius:.6f})")

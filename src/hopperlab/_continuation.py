@@ -30,6 +30,7 @@ ROW_RESIDUAL = 1e-10  # every row's full fixed-point residual is at most this
 PREDICTOR_ERROR = 0.1  # a step is refused when the corrector moves farther than this × h
 TURN = 0.995  # ... or the tangent turns by more than acos(TURN)
 EIGEN_STEP = 0.1  # ... or |λ| of a piece moves by more than this × max(1, |λ|)
+GRAZING_DELTA2 = 1e-3  # a branch whose touchdowns graze (δ2 below this, rad) ends there
 MODEL_FIELDS = ("k", "g", "beta1", "beta2", "kappa_h", "placement_gain")
 
 
@@ -68,12 +69,32 @@ class Problem:
         if not jacobian:
             return F, None, None, st
         Fx = st.jacobian[np.ix_(idx, idx)] - np.eye(len(idx))
+        return F, Fx, self._dF_ds(x, sv, st.x_next[idx]), st
+
+    def _dF_ds(self, x, sv, here):
+        """∂F/∂s by a central difference; one-sided where one side leaves the parameter's
+        range or makes the stride fail (a gait beside a failing edge), with smaller steps if
+        need be."""
+        idx = list(self.free)
+
+        def at(s):
+            try:
+                return self.stride_map(s)(x)[idx]
+            except (StrideFailure, ValueError):
+                return None
+
         hs = 1e-6 * max(1.0, abs(self.p_of(sv))) / self.span
-        try:
-            Fp = (self.stride_map(sv + hs)(x)[idx] - self.stride_map(sv - hs)(x)[idx]) / (2 * hs)
-        except ValueError:  # at the edge of the parameter's range: one-sided
-            Fp = (self.stride_map(sv + hs)(x)[idx] - st.x_next[idx]) / hs
-        return F, Fx, Fp, st
+        for _ in range(4):
+            up, down = at(sv + hs), at(sv - hs)
+            if up is not None and down is not None:
+                return (up - down) / (2 * hs)
+            if up is not None:
+                return (up - here) / hs
+            if down is not None:
+                return (here - down) / hs
+            hs /= 10
+        raise StrideFailure("nonfinite", f"no stride near {self.p_of(sv):.10g} to take ∂F/∂p "
+                            "from: every neighbouring parameter value fails")
 
     def fold_test(self, u) -> float:
         """det ∂F/∂x on the free coordinates: it changes sign where the branch folds."""
@@ -220,6 +241,15 @@ def trace(problem: Problem, s0: float, x0, *, direction: int = 1, stability=None
             return points, rows, (f"the branch ends near {p:.8g}: no gait can be continued "
                                   f"beyond it ({last_failure or 'the corrector fails'})")
         u_pred = u + h * t
+        if not 0.0 <= u_pred[-1] <= 1.0:  # the step leaves the range: end on its bound
+            bound = 0.0 if u_pred[-1] < 0.0 else 1.0
+            ok_b, u_b = _correct_at(problem, u + ((bound - u[-1]) / t[-1]) * t, bound)
+            if ok_b and np.linalg.norm(u_b - u) <= 2 * h:
+                points.append(u_b)
+                rows.append(stability(u_b))
+                return points, rows, "range"
+            h *= 0.5
+            continue
         r = _correct(problem, u_pred, t)
         if not r.converged:
             last_failure = r.reason
@@ -264,10 +294,17 @@ def trace(problem: Problem, s0: float, x0, *, direction: int = 1, stability=None
         u, t = u_new, t_new
         points.append(u)
         rows.append(row)
+        if problem.embed(u[:-1])[-1] < GRAZING_DELTA2:
+            return points, rows, (f"the branch ends near {problem.p_of(u[-1]):.8g}, where its "
+                                  f"touchdowns graze (δ2 < {GRAZING_DELTA2:g} rad: the flight's "
+                                  "apex at touchdown height, beside strides that never come "
+                                  "back down)")
         h = min(1.3 * h if err < 0.25 * PREDICTOR_ERROR * h else h, h_max)
         if progress and len(points) % 20 == 0:
             progress(f"{len(points)} points, at {problem.p_of(u[-1]):.6g}")
-    return points, rows, f"stopped after {max_points} points"
+    where = f"stopped after {max_points} points, at {problem.p_of(u[-1]):.8g}"
+    return points, rows, where + (f" (steps refused beside failing strides: {last_failure})"
+                                  if last_failure else "")
 
 
 def _correct(problem, u_pred, t):

@@ -7,12 +7,13 @@ bisects every edge between working and failing strides down to ``EDGE_TOL``, bra
 sign change, and refines every local minimum of |δ2′ − δ2| (a minimisation between its
 neighbours; a minimum of the other sign splits the cell into two brackets). What it did not
 find it reports: the smallest residual it saw, where, and where strides fail and why.
+The two end cells of the grid are sampled geometrically towards the ends (down to ``END_TOL``),
+so that a root hugging an end (δ2 → 0 as the touchdown grazes) is bracketed like any other.
 """
 
 from __future__ import annotations
 
 import math
-from collections import Counter
 from dataclasses import dataclass
 from typing import Callable
 
@@ -23,6 +24,7 @@ from ._stride import StrideFailure
 
 SCAN_POINTS = 300
 EDGE_TOL = 1e-9  # failing intervals are located to this, in rad
+END_TOL = 1e-11  # the scan's end cells are sampled geometrically down to this from each end
 ROOT_XTOL = 1e-14
 
 
@@ -41,8 +43,9 @@ class Scan:
     def describe(self) -> str:
         """One sentence: what was scanned, at what resolution, and what was seen."""
         parts = [f"scanned δ2 in ({self.lo:.6g}, {self.hi:.6g}) rad at "
-                 f"{self.evaluations} strides (grid spacing {self.spacing:.2g} rad, failing "
-                 f"edges bisected to {EDGE_TOL:g} rad, every local minimum of |δ2′ − δ2| refined)"]
+                 f"{self.evaluations} strides (grid spacing {self.spacing:.2g} rad, end cells "
+                 f"sampled to {END_TOL:g} rad from the ends, failing edges bisected to "
+                 f"{EDGE_TOL:g} rad, every local minimum of |δ2′ − δ2| refined)"]
         if math.isfinite(self.closest[0]):
             parts.append(f"smallest |δ2′ − δ2| = {self.closest[0]:.3g} at δ2 = "
                          f"{self.closest[1]:.6g}")
@@ -72,6 +75,12 @@ def scan(residual: Callable[[float], float], lo: float, hi: float, *,
     grid = np.linspace(lo, hi, points + 2)[1:-1]
     for d in grid:
         ev(float(d))
+    step = float(grid[1] - grid[0])
+    gap = step / 2
+    while gap >= END_TOL:  # the end cells, towards each end
+        ev(lo + gap)
+        ev(hi - gap)
+        gap /= 2
     # the edges of failing intervals (the bisection's working samples crowd the edge)
     xs = sorted(samples)
     for a, b in zip(xs[:-1], xs[1:]):
@@ -166,12 +175,12 @@ def _runs(xs, ok):
 
 
 def _failures(xs, samples):
+    """Runs of failing samples with one reason each, as [first, last] sample."""
     out, cur = [], []
     for d in xs + [None]:
+        if cur and (d is None or samples[d] != samples[cur[0]]):
+            out.append((cur[0], cur[-1], samples[cur[0]]))
+            cur = []
         if d is not None and isinstance(samples[d], str):
             cur.append(d)
-        elif cur:
-            why = Counter(samples[c] for c in cur).most_common(1)[0][0]
-            out.append((cur[0], cur[-1], why))
-            cur = []
     return tuple(out)

@@ -18,7 +18,9 @@ LABELS = ("lower", "upper", "middle", "askew", "design")
 DECOUPLED_TOL = 1e-8
 SAME_GAIT = 1e-8  # gaits closer than this (max norm, rad) are one gait
 ASKEW_MIN = 1e-6  # |δ1| above this is not a sagittal gait
-DELTA2_MIN = 1e-6  # a touchdown must descend: δ2 at or below this is a grazing flight apex
+# δ2 of the Newton starts off the sagittal plane, geometric towards grazing touchdowns
+START_DELTA2 = np.concatenate([np.geomspace(1e-4, 1e-2, 4), np.linspace(0.03, 1.5, 14)])
+DELTA2_MIN = 1e-10  # a touchdown must descend: δ2 at or below this is the flight's apex
 
 
 class GaitNotFound(ValueError):
@@ -218,16 +220,19 @@ def _sagittal_gaits(P: StrideMap) -> tuple[list[Gait], Scan]:
                                "to separate them)", res)
         if all(np.max(np.abs(x - g.x)) > SAME_GAIT for g in found):
             found.append(_gait(P, x, s, res, None))
+    if not P.model.mirror_symmetric:
+        found = _general_gaits(P, found)
     found.sort(key=lambda g: g.delta2)
     return _label(found), sc
 
 
 def _askew_gaits(P: StrideMap, sagittal: list[Gait]) -> list[Gait]:
     """Gaits of a mirror-symmetric hopper with δ1 ≠ 0 (running steadily at an angle to the
-    feet's line), in mirror pairs: Newton in every coordinate from a grid of askew starts."""
+    feet's line), in mirror pairs: Newton in every coordinate from an 8 × 18 grid of askew
+    starts (δ1 > 0; each comes with its mirror image)."""
     found: list[Gait] = []
     for d1 in np.linspace(0.05, 1.2, 8):
-        for d2 in np.linspace(0.02, P.model.beta2 - 0.02, 16):
+        for d2 in START_DELTA2:
             x0 = _state(P.model, P.dim, float(d2), float(d1))
             try:
                 x, s, res = _solve(P, x0)
@@ -244,6 +249,31 @@ def _askew_gaits(P: StrideMap, sagittal: list[Gait]) -> list[Gait]:
                     found.append(_gait(P, xc, sc, rc, "askew"))
     found.sort(key=lambda g: (g.delta2, g.delta1))
     return found
+
+
+def _general_gaits(P: StrideMap, found: list[Gait]) -> list[Gait]:
+    """Gaits of a hopper without mirror symmetry beyond the scan at its heading: Newton in
+    every coordinate from a 17 × 18 grid of (δ1, δ2) starts about the heading β1 (δ2 spaced
+    geometrically towards grazing touchdowns). A search, not a proof: what it does not start
+    near it can miss."""
+    found = list(found)
+    b1 = P.model.beta1
+    for d1 in np.clip(b1 + np.linspace(-1.2, 1.2, 17), -1.45, 1.45):
+        for d2 in START_DELTA2:
+            try:
+                x, s, res = _solve(P, _state(P.model, P.dim, float(d2), float(d1)))
+            except (GaitNotFound, StrideFailure, ValueError):
+                continue
+            if all(np.max(np.abs(x - g.x)) > SAME_GAIT for g in found):
+                found.append(_gait(P, x, s, res, None))
+    return found
+
+
+def _design_label(model: Model, x: np.ndarray) -> str | None:
+    """``design`` for the gait a model was built around (v = 1, δ2 = design_delta2, to 1e-6);
+    None for another gait of it (say at another k, where the laws no longer retrace)."""
+    v = 1.0 if x.size == 2 else x[0]
+    return "design" if abs(x[-1] - model.design_delta2) <= 1e-6 and abs(v - 1.0) <= 1e-6 else None
 
 
 def _mirror(x: np.ndarray, dim: int) -> np.ndarray:
@@ -270,8 +300,12 @@ def find_gaits(model: Model, *, askew: bool = False, rtol: float = DEFAULT_RTOL,
     ``askew=True`` and a mirror-symmetric hopper, then the askew gaits (δ1 ≠ 0, in mirror
     pairs), labelled ``askew``. Empty when there is none; :func:`find_gait` says why.
 
-    For a hopper without mirror symmetry the scan runs at δ1 = β1, and Newton frees δ1."""
+    For a hopper without mirror symmetry the scan runs at δ1 = β1, Newton frees δ1, and a
+    grid of Newton starts off the heading adds what it finds. A model built around a design
+    gait (prescribed rest lengths) gives that gait alone, labelled ``design``."""
     P = _stride_map(model, None, rtol, atol)
+    if model.design_delta2 is not None:
+        return (find_gait(model, stride_map=P),)
     gaits, _ = _sagittal_gaits(P)
     if askew and model.mirror_symmetric:
         gaits = gaits + _askew_gaits(P, gaits)
@@ -308,7 +342,7 @@ def find_gait(model: Model, *, branch: str | None = None, delta2: float | None =
     if branch is None and delta2 is None and guess is None:
         if model.design_delta2 is not None:
             x, s, res = _solve(P, _state(model, dim, model.design_delta2, _heading(model)))
-            return _gait(P, x, s, res, "design")
+            return _gait(P, x, s, res, _design_label(model, x))
         gaits, sc = _sagittal_gaits(P)
         if len(gaits) == 1:  # nothing to choose between: the one gait, whichever its side
             return gaits[0]
@@ -325,16 +359,16 @@ def find_gait(model: Model, *, branch: str | None = None, delta2: float | None =
         label = None
         if model.mirror_symmetric and abs(x[dim - 2]) > ASKEW_MIN:
             label = "askew"
-        elif model.design_delta2 is not None and abs(x[-1] - model.design_delta2) <= SAME_GAIT:
-            label = "design"
+        elif model.design_delta2 is not None:
+            label = _design_label(model, x)
         return _gait(P, x, s, res, label)
     if branch not in BRANCHES:
         raise ValueError(f"branch = {branch!r} must be one of {BRANCHES}")
     if model.design_delta2 is not None:
         raise ValueError(f"{model.name} is built around its design gait (δ2 = "
                          f"{model.design_delta2:.6g}): its rest-length laws retrace that gait "
-                         "alone, so lower / upper do not apply; ask for the design gait or "
-                         "give delta2")
+                         "alone, so lower / upper do not apply: the design gait is the "
+                         "default, and a delta2 starts Newton elsewhere")
     gaits, sc = _sagittal_gaits(P)
     if not gaits:
         raise GaitNotFound(f"no sagittal gait of {_describe(model)}: {sc.describe()}",

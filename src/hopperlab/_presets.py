@@ -38,11 +38,16 @@ def roach(branch: str = "upper", target_delta2: float | None = None, **params) -
     from ._roach import tripod_legs
     from ._stride import StrideMap
 
+    from ._gait import GaitNotFound
+
     slip = slip3d(**params)
-    if target_delta2 is None:
-        target = find_gait(slip, branch=branch)
-    else:
-        target = find_gait(slip, delta2=target_delta2)
+    try:
+        if target_delta2 is None:
+            target = find_gait(slip, branch=branch)
+        else:
+            target = find_gait(slip, delta2=target_delta2)
+    except GaitNotFound as e:
+        raise GaitNotFound(f"roach: no 3D-SLIP gait to retrace: {e}", e.residual) from None
     legs = tripod_legs(StrideMap(target.model), target.x)
     return Model(legs=legs, name="roach", design_delta2=target.delta2,
                  **{**PRESET_DEFAULTS, **params})
@@ -58,10 +63,23 @@ def preset(name: str, **overrides) -> Model:
         build = PRESETS[name]
     except KeyError:
         raise ValueError(f"unknown model {name!r}: presets are {', '.join(PRESETS)}") from None
-    try:
-        return build(**overrides)
-    except TypeError as e:
-        raise ValueError(f"preset {name!r}: {e}") from None
+    allowed = preset_parameters(name)
+    unknown = sorted(set(overrides) - set(allowed))
+    if unknown:
+        raise ValueError(f"preset {name!r} has no parameter {unknown[0]!r}: it takes "
+                         f"{', '.join(allowed)}")
+    return build(**overrides)
+
+
+def preset_parameters(name: str) -> tuple[str, ...]:
+    """The keyword arguments preset ``name`` accepts: its own (the kangaroo's D, the roach's
+    branch, ...) and the Model's scalar fields."""
+    import inspect
+    from dataclasses import fields
+
+    own = [p for p in inspect.signature(PRESETS[name]).parameters if p != "params"]
+    model = [f.name for f in fields(Model) if f.name not in ("legs", "name", "design_delta2")]
+    return tuple(dict.fromkeys(own + model))
 
 
 def build_model(name: str, *, k=None, g=None, beta1=None, beta2=None, stance_gravity=False,
@@ -99,13 +117,13 @@ def preset_gaits(name: str, branch: str | None = None, *, delta2: float | None =
     if model.design_delta2 is not None:
         if branch is not None and not name == "roach":
             raise ValueError(f"{name} is built around its design gait (δ2 = "
-                             f"{model.design_delta2:.6g}): lower / upper / all do not apply to it; "
-                             "ask for its design gait or give a delta2")
+                             f"{model.design_delta2:.6g}): lower / upper / all do not apply to "
+                             "it; its design gait is the default, and a delta2 starts Newton "
+                             "elsewhere")
         gait = find_gait(model) if delta2 is None else find_gait(model, delta2=delta2)
-        label = "design" if branch is None else branch
-        if name == "roach" and branch is None:
-            label = "upper"  # the preset's default target (paper §III-C)
-        return [replace(gait, branch=label if gait.branch == "design" else gait.branch)]
+        if name == "roach" and gait.branch == "design":  # the 3D-SLIP gait it retraces
+            gait = replace(gait, branch=branch if branch in ("lower", "upper") else "upper")
+        return [gait]
     if delta2 is not None:
         return [find_gait(model, delta2=delta2)]
     if branch == "all":
