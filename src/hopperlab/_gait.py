@@ -356,11 +356,13 @@ def find_gait(model: Model, *, branch: str | None = None, delta2: float | None =
         else:
             x0 = _state(model, dim, float(delta2), _heading(model))
         x, s, res = _solve(P, x0)
-        label = None
-        if model.mirror_symmetric and abs(x[dim - 2]) > ASKEW_MIN:
-            label = "askew"
-        elif model.design_delta2 is not None:
+        if model.design_delta2 is not None:
             label = _design_label(model, x)
+        elif model.mirror_symmetric and abs(x[dim - 2]) > ASKEW_MIN:
+            label = "askew"
+        else:  # the label of the gait it is among those the search finds
+            label = next((g.branch for g in _sagittal_gaits(P)[0]
+                          if np.max(np.abs(g.x - x)) <= SAME_GAIT), None)
         return _gait(P, x, s, res, label)
     if branch not in BRANCHES:
         raise ValueError(f"branch = {branch!r} must be one of {BRANCHES}")
@@ -370,13 +372,16 @@ def find_gait(model: Model, *, branch: str | None = None, delta2: float | None =
                          "alone, so lower / upper do not apply: the design gait is the "
                          "default, and a delta2 starts Newton elsewhere")
     gaits, sc = _sagittal_gaits(P)
+    kind = "sagittal gait" if model.mirror_symmetric else "gait"
     if not gaits:
-        raise GaitNotFound(f"no sagittal gait of {_describe(model)}: {sc.describe()}",
+        raise GaitNotFound(f"no {kind} of {_describe(model)}: {sc.describe()}"
+                           + ("" if model.mirror_symmetric else
+                              "; Newton from a grid of (δ1, δ2) starts found none either"),
                            sc.closest[0])
     if len(gaits) == 1 and gaits[0].branch != branch:
         g = gaits[0]
         raise GaitNotFound(
-            f"no {branch} gait of {_describe(model)}: the only sagittal gait, δ2 = "
+            f"no {branch} gait of {_describe(model)}: the only {kind}, δ2 = "
             f"{g.delta2:.10g}, is on the {g.branch} side of the fold (in-plane eigenvalue "
             f"{'below' if g.branch == 'lower' else 'above'} 1); {sc.describe()}", 0.0)
     return gaits[0] if branch == "lower" else gaits[-1]
