@@ -75,3 +75,30 @@ def test_a_backward_bounce_is_a_failure_not_a_stride():
     assert e.value.reason == "reversal"
     r = hl.stride_batch(P.model, [[0.0, P.model.beta2], [0.0, 0.17]])
     assert r.reasons == ["reversal", "ok"]
+
+
+@pytest.mark.parametrize("k,beta2", [(0.5, 2 * math.pi / 5), (10.0, 1.5), (10.0, 1.57)])
+def test_gaits_hugging_the_ends_of_the_scan_match_the_appendix(k, beta2):
+    """Gaits within one grid cell of δ2 = 0 or of π/2 (the Appendix map's fixed points:
+    δ2 = 0.00506 at k = 0.5, 0.00120 at β2 = 1.5; 1.56902 at β2 = 1.57)."""
+    from hopperlab._appendix import sagittal_fixed_points
+    expected = sagittal_fixed_points(k, beta2=beta2)
+    found = hl.find_gaits(hl.preset("slip3d", k=k, beta2=beta2))
+    assert len(found) == len(expected)
+    for g, d in zip(found, expected):
+        assert g.delta2 == pytest.approx(d, abs=1e-9)
+
+
+def test_a_hopper_without_mirror_symmetry_gets_its_gaits_off_the_heading():
+    """Two legs at (±0.3, 0, 0) with the feet turned by β1 = 0.3: four forward gaits, each a
+    fixed point of the scipy route; the scan at the heading alone brackets two of them."""
+    from hopperlab.reference import stride_scipy
+    legs = (hl.Leg((0.3, 0.0, 0.0), 0.5), hl.Leg((-0.3, 0.0, 0.0), 0.5))
+    m = hl.Model(legs=legs, k=10.0, beta1=0.3, name="two")
+    gaits = hl.find_gaits(m)
+    assert len(gaits) == 4 and [g.branch for g in gaits] == ["lower", "middle", "middle", "upper"]
+    for g in gaits:
+        x_next = stride_scipy(m, g.x, rtol=1e-12, atol=1e-12)[0]
+        assert np.max(np.abs(x_next - g.x)) <= 1e-9
+    from hopperlab._gait import sagittal_scan
+    assert len(sagittal_scan(hl.StrideMap(m)).roots) < 4  # the heading's scan alone misses some

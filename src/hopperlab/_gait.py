@@ -226,47 +226,44 @@ def _sagittal_gaits(P: StrideMap) -> tuple[list[Gait], Scan]:
     return _label(found), sc
 
 
-def _askew_gaits(P: StrideMap, sagittal: list[Gait]) -> list[Gait]:
-    """Gaits of a mirror-symmetric hopper with δ1 ≠ 0 (running steadily at an angle to the
-    feet's line), in mirror pairs: Newton in every coordinate from an 8 × 18 grid of askew
-    starts (δ1 > 0; each comes with its mirror image)."""
-    found: list[Gait] = []
-    for d1 in np.linspace(0.05, 1.2, 8):
-        for d2 in START_DELTA2:
-            x0 = _state(P.model, P.dim, float(d2), float(d1))
-            try:
-                x, s, res = _solve(P, x0)
-            except (GaitNotFound, StrideFailure, ValueError):
-                continue
-            if abs(x[P.dim - 2]) <= ASKEW_MIN:
-                continue
-            for cand in (x, _mirror(x, P.dim)):
-                if all(np.max(np.abs(cand - g.x)) > SAME_GAIT for g in found):
-                    try:
-                        xc, sc, rc = _solve(P, cand)
-                    except GaitNotFound:
-                        continue
-                    found.append(_gait(P, xc, sc, rc, "askew"))
-    found.sort(key=lambda g: (g.delta2, g.delta1))
-    return found
-
-
-def _general_gaits(P: StrideMap, found: list[Gait]) -> list[Gait]:
-    """Gaits of a hopper without mirror symmetry beyond the scan at its heading: Newton in
-    every coordinate from a 17 × 18 grid of (δ1, δ2) starts about the heading β1 (δ2 spaced
-    geometrically towards grazing touchdowns). A search, not a proof: what it does not start
-    near it can miss."""
-    found = list(found)
-    b1 = P.model.beta1
-    for d1 in np.clip(b1 + np.linspace(-1.2, 1.2, 17), -1.45, 1.45):
+def _grid_search(P: StrideMap, d1_values, found: list[Gait], *, askew: bool) -> list[Gait]:
+    """``found`` and the new gaits Newton reaches, in every coordinate, from the starts
+    d1_values × START_DELTA2 (δ2 spaced geometrically towards grazing touchdowns). With
+    ``askew`` (a mirror-symmetric hopper): only gaits off the sagittal plane, each with its
+    mirror image, labelled ``askew``. A search, not a proof: what it does not start near it
+    can miss."""
+    out = list(found)
+    for d1 in d1_values:
         for d2 in START_DELTA2:
             try:
                 x, s, res = _solve(P, _state(P.model, P.dim, float(d2), float(d1)))
-            except (GaitNotFound, StrideFailure, ValueError):
+            except GaitNotFound:
                 continue
-            if all(np.max(np.abs(x - g.x)) > SAME_GAIT for g in found):
-                found.append(_gait(P, x, s, res, None))
-    return found
+            if askew and abs(x[P.dim - 2]) <= ASKEW_MIN:
+                continue
+            for cand in ((x, _mirror(x, P.dim)) if askew else (x,)):
+                if any(np.max(np.abs(cand - g.x)) <= SAME_GAIT for g in out):
+                    continue
+                try:
+                    xc, sc, rc = (x, s, res) if cand is x else _solve(P, cand)
+                except GaitNotFound:
+                    continue
+                out.append(_gait(P, xc, sc, rc, "askew" if askew else None))
+    return out
+
+
+def _askew_gaits(P: StrideMap) -> list[Gait]:
+    """Gaits of a mirror-symmetric hopper with δ1 ≠ 0 (running steadily at an angle to the
+    feet's line), in mirror pairs, from an 8 × 18 grid of starts with δ1 > 0."""
+    return sorted(_grid_search(P, np.linspace(0.05, 1.2, 8), [], askew=True),
+                  key=lambda g: (g.delta2, g.delta1))
+
+
+def _general_gaits(P: StrideMap, found: list[Gait]) -> list[Gait]:
+    """A hopper without mirror symmetry: the scan's gaits at its heading and those Newton
+    reaches from a 17 × 18 grid of (δ1, δ2) starts about the heading β1."""
+    d1_values = np.clip(P.model.beta1 + np.linspace(-1.2, 1.2, 17), -1.45, 1.45)
+    return _grid_search(P, d1_values, found, askew=False)
 
 
 def _design_label(model: Model, x: np.ndarray) -> str | None:
@@ -308,7 +305,7 @@ def find_gaits(model: Model, *, askew: bool = False, rtol: float = DEFAULT_RTOL,
         return (find_gait(model, stride_map=P),)
     gaits, _ = _sagittal_gaits(P)
     if askew and model.mirror_symmetric:
-        gaits = gaits + _askew_gaits(P, gaits)
+        gaits = gaits + _askew_gaits(P)
     return tuple(gaits)
 
 
