@@ -145,8 +145,8 @@ def _solve(P: StrideMap, x0: np.ndarray):
     def fun(xf):
         x = x0.copy()
         x[free] = xf
-        s = P.evaluate(x, jacobian=True)
-        return (s.x_next - x)[free], s.jacobian[np.ix_(free, free)] - eye
+        x_next, jac = P.step(x)
+        return (x_next - x)[free], jac[np.ix_(free, free)] - eye
 
     r = newton(fun, x0[free])
     if not r.converged:
@@ -357,9 +357,8 @@ def find_gait(model: Model, *, branch: str | None = None, delta2: float | None =
             label = _design_label(model, x)
         elif model.mirror_symmetric and abs(x[dim - 2]) > ASKEW_MIN:
             label = "askew"
-        else:  # the label of the gait it is among those the search finds
-            label = next((g.branch for g in _sagittal_gaits(P)[0]
-                          if np.max(np.abs(g.x - x)) <= SAME_GAIT), None)
+        else:  # unlabelled: naming it needs the whole search (``find_gaits``)
+            label = None
         return _gait(P, x, s, res, label)
     if branch not in BRANCHES:
         raise ValueError(f"branch = {branch!r} must be one of {BRANCHES}")

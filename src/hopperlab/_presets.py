@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from dataclasses import replace
 
 from ._model import Leg, Model
@@ -124,8 +126,11 @@ def preset_gaits(name: str, branch: str | None = None, *, delta2: float | None =
         if name == "roach" and gait.branch == "design":  # the 3D-SLIP gait it retraces
             gait = replace(gait, branch=branch if branch in ("lower", "upper") else "upper")
         return [gait]
-    if delta2 is not None:
-        return [find_gait(model, delta2=delta2)]
+    if delta2 is not None:  # named after the gait it is among those the search finds
+        gait = find_gait(model, delta2=delta2)
+        same = [g for g in find_gaits(model, askew=True)
+                if np.max(np.abs(g.x - gait.x)) <= 1e-8]
+        return [replace(gait, branch=same[0].branch) if same else gait]
     if branch == "all":
         gaits = list(find_gaits(model, askew=True))
         if not gaits:

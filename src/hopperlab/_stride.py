@@ -342,6 +342,16 @@ class StrideMap:
         self._kernel(full, False)
         return self._buf.x_next[1:].copy() if reduced else self._buf.x_next.copy()
 
+    def step(self, x) -> tuple[np.ndarray, np.ndarray]:
+        """(P(x), ∂P/∂x of the piece the stride took) as plain arrays, in x's coordinates: the
+        lean call an iteration makes (no :class:`Stride` is built)."""
+        full, reduced = self._full_state(x)
+        _, _, leg, n_pieces, _ = self._kernel(full, True)
+        b = self._buf
+        p = next((i for i in range(n_pieces) if b.piece_leg[i] == leg), 0)
+        sl = slice(1, 3) if reduced else slice(0, 3)
+        return b.x_next[sl].copy(), b.jac[p][sl, sl].copy()
+
     def jacobian(self, x) -> np.ndarray:
         """∂P/∂x of the piece the stride takes; :meth:`pieces` gives every piece."""
         return self._run(x, True)[0].jacobian
