@@ -75,8 +75,9 @@ def test_importing_compiles_nothing():
     assert out.stdout.strip() == "0"
 
 
-def test_stale_kernel_caches_are_dropped(tmp_path):
-    """numba does not notice an edit in a file a kernel inlines from: the guard does."""
+def test_kernel_cache_is_keyed_by_every_kernel_source(tmp_path):
+    """numba keys a kernel to its own file only, not to what it inlines from others: the
+    cache directory and stamp are the digest of all kernel sources, so any edit moves them."""
     import shutil
 
     from hopperlab import _cache
@@ -84,16 +85,14 @@ def test_stale_kernel_caches_are_dropped(tmp_path):
     src = Path(hl.__file__).parent
     for f in _cache.KERNEL_SOURCES:
         shutil.copy(src / f, tmp_path / f)
-    cache = tmp_path / "__pycache__"
-    cache.mkdir()
-    (cache / "_batch._strides-40.py311.nbi").write_text("x")
-    (cache / "_batch._strides-40.py311.1.nbc").write_text("x")
-    (cache / "_model.cpython-311.pyc").write_text("x")
-    assert _cache.drop_stale(tmp_path)  # no marker yet: drop
-    assert not list(cache.glob("*.nb?")) and (cache / "_model.cpython-311.pyc").exists()
-    (cache / "_batch._strides-40.py311.nbi").write_text("x")
-    assert not _cache.drop_stale(tmp_path)  # sources unchanged: keep
-    assert (cache / "_batch._strides-40.py311.nbi").exists()
-    (tmp_path / "_stance.py").write_text((tmp_path / "_stance.py").read_text() + "\n# edited\n")
-    assert _cache.drop_stale(tmp_path)  # a kernel source changed: drop again
-    assert not (cache / "_batch._strides-40.py311.nbi").exists()
+    before = _cache.source_digest(tmp_path)
+    assert before == _cache.DIGEST  # the running package's sources
+    for f in _cache.KERNEL_SOURCES:
+        (tmp_path / f).write_text((src / f).read_text() + "\n# edited\n")
+        assert _cache.source_digest(tmp_path) != before, f
+        shutil.copy(src / f, tmp_path / f)
+    assert _cache.source_digest(tmp_path) == before
+    # the running kernels are cached under that digest
+    from hopperlab._stride import stride_kernel
+    assert _cache.DIGEST[:24] in stride_kernel._cache.cache_path
+

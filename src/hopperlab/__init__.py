@@ -15,9 +15,9 @@ The public surface, all in one place::
     load_model(path), model_toml(model)         hoppers as TOML files
 """
 
-from ._cache import drop_stale as _drop_stale_kernels
+from ._cache import install as _install_kernel_cache
 
-_drop_stale_kernels()
+_install_kernel_cache()  # before any kernel is decorated: see _cache.py
 
 from ._batch import BATCH_REASONS, BatchResult  # noqa: E402
 from ._batch import gaits as gait_batch  # noqa: E402

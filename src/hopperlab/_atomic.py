@@ -1,20 +1,174 @@
-"""Output files written whole or not at all."""
+"""Output written whole or not at all: the one writer behind every file hopperlab makes.
+
+- :func:`atomic_path` hands out a temporary path beside the target (same directory, same
+  suffix, so matplotlib and Pillow pick the format from it); when the block ends without an
+  error the file is flushed to disk, given the directory's usual permissions (0666 less the
+  umask) and renamed onto the target, else removed.
+- :class:`Staging` is a multi-file job's run-private directory inside the output directory:
+  files are made there and published together under a lock when the job succeeds, the
+  manifest last, so a reader never sees two runs mixed; a killed run's staging directory is
+  removed by the next run.
+- Every failure to write becomes an :class:`OutputError` (a ``ValueError``) that names the path
+  and the reason.
+"""
 
 from __future__ import annotations
 
+import fcntl
 import os
+import secrets
+import shutil
 import tempfile
+from contextlib import contextmanager
 from pathlib import Path
 
+STAGING_PREFIX = ".hopperlab-run-"
+LOCK_NAME = ".hopperlab.lock"
 
-def write_atomic(path: Path, text: str) -> None:
-    """Write all of ``text`` or nothing: a temporary file renamed into place."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+_FILE_MODE = 0o666 & ~_umask()
+
+
+class OutputError(ValueError):
+    """An output that cannot be written: the path and why."""
+
+    def __init__(self, path, reason: str):
+        super().__init__(f"cannot write {path}: {reason}")
+        self.path = Path(path)
+
+
+def _reason(e: OSError) -> str:
+    if isinstance(e, IsADirectoryError):
+        return "it is a directory"
+    if isinstance(e, NotADirectoryError):
+        return "a part of the path is a file, not a directory"
+    if isinstance(e, FileExistsError):
+        return "a part of the path exists and is not a directory"
+    return (e.strerror or str(e)).lower()
+
+
+def _directory(path: Path) -> None:
     try:
-        with os.fdopen(fd, "w") as f:
-            f.write(text)
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise OutputError(path, _reason(e)) from None
+    if not path.is_dir():
+        raise OutputError(path, "it exists and is not a directory")
+
+
+def output_file(text: str, default_name: str) -> Path:
+    """The file a user means by ``--out TEXT``: TEXT itself, or ``default_name`` inside it
+    when TEXT names a directory (an existing one, or one written with a trailing slash)."""
+    if not text:
+        raise OutputError("''", "the output path is empty: give a file or a directory")
+    path = Path(text)
+    if text.endswith(("/", os.sep)) or path.is_dir():
+        return path / default_name
+    return path
+
+
+@contextmanager
+def atomic_path(path):
+    """A temporary path to write ``path`` through (see the module docstring)."""
+    path = Path(path)
+    if path.is_dir():
+        raise OutputError(path, "it is a directory")
+    _directory(path.parent)
+    try:
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=path.suffix)
+        os.close(fd)
+    except OSError as e:
+        raise OutputError(path, _reason(e)) from None
+    tmp = Path(tmp)
+    try:
+        yield tmp
+        with open(tmp, "rb+") as f:
+            os.fsync(f.fileno())
+        os.chmod(tmp, _FILE_MODE)
         os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    except OSError as e:
+        raise OutputError(path, _reason(e)) from None
+    finally:
+        tmp.unlink(missing_ok=True)
+
+
+def write_atomic(path, data: str | bytes) -> Path:
+    """Write all of ``data`` (text as UTF-8) to ``path`` or nothing."""
+    with atomic_path(path) as tmp:
+        if isinstance(data, bytes):
+            tmp.write_bytes(data)
+        else:
+            tmp.write_text(data, encoding="utf-8")
+    return Path(path)
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # someone else's process
+        return True
+    return True
+
+
+class Staging:
+    """A run-private directory inside ``out`` whose files are published together.
+
+    >>> with Staging(out) as st:
+    ...     write_atomic(st / "a.csv", text)
+    ...     st.publish(manifest="summary.json")
+    """
+
+    def __init__(self, out):
+        self.out = Path(out)
+        self.dir: Path | None = None
+
+    def __enter__(self) -> Staging:
+        _directory(self.out)
+        self.clean_leftovers()
+        self.dir = self.out / f"{STAGING_PREFIX}{os.getpid()}-{secrets.token_hex(4)}"
+        try:
+            self.dir.mkdir()
+        except OSError as e:
+            raise OutputError(self.out, _reason(e)) from None
+        return self
+
+    def __truediv__(self, name: str) -> Path:
+        return self.dir / name
+
+    def clean_leftovers(self) -> None:
+        """Remove staging directories of runs that are no longer alive."""
+        for d in self.out.glob(f"{STAGING_PREFIX}*"):
+            try:
+                pid = int(d.name[len(STAGING_PREFIX):].split("-")[0])
+            except ValueError:
+                continue
+            if not _alive(pid):
+                shutil.rmtree(d, ignore_errors=True)
+
+    def publish(self, manifest: str | None = None) -> list[Path]:
+        """Move every staged file into ``out`` (``manifest`` last) under an exclusive lock, so
+        that concurrent runs publish one after the other."""
+        names = sorted(p.name for p in self.dir.iterdir() if p.is_file())
+        if manifest in names:
+            names.remove(manifest)
+            names.append(manifest)
+        try:
+            with open(self.out / LOCK_NAME, "a") as lock:
+                fcntl.flock(lock, fcntl.LOCK_EX)
+                for name in names:
+                    os.replace(self.dir / name, self.out / name)
+        except OSError as e:
+            raise OutputError(self.out, _reason(e)) from None
+        return [self.out / n for n in names]
+
+    def __exit__(self, *exc) -> None:
+        if self.dir is not None:
+            shutil.rmtree(self.dir, ignore_errors=True)

@@ -17,7 +17,7 @@ from ._model import Model
 from ._newton import ACCEPT_TOL, BACKTRACKS, MAX_ITER, NEWTON_TOL
 from ._status import NEWTON as NEWTON_FAILED
 from ._status import OK, REASONS
-from ._stride import (DEFAULT_ATOL, DEFAULT_RTOL, DEFAULT_TIME_CAP, check_tolerances,
+from ._stride import (DEFAULT_ATOL, DEFAULT_RTOL, DEFAULT_TIME_CAP, MAX_SPEED, check_tolerances,
                       compile_model, stride_kernel)
 
 BATCH_REASONS = REASONS
@@ -233,10 +233,11 @@ def _prepare(model: Model, X, params: dict | None, compiled=None):
                 raise ValueError(f"batch parameter {e}") from None
     if len(full) != n:
         raise ValueError(f"{len(full)} states but {n} parameter values")
-    bad = (full[:, 0] <= 0) | (np.abs(full[:, 2]) >= np.pi / 2)
+    bad = (full[:, 0] <= 0) | (full[:, 0] > MAX_SPEED) | (np.abs(full[:, 2]) >= np.pi / 2)
     if bad.any():
         i = int(np.argmax(bad))
-        raise ValueError(f"state {i} = {full[i].tolist()}: v must be > 0 and δ2 in (−π/2, π/2)")
+        raise ValueError(f"state {i} = {full[i].tolist()}: v must be in (0, {MAX_SPEED:g}] and "
+                         "δ2 in (−π/2, π/2)")
     c = compiled or compile_model(model)
     shares = np.array([leg.stiffness for leg in model.legs])
     return full, reduced, PAR, c, shares

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import argparse
+import csv
+import io
 import json
 import math
 import sys
@@ -10,12 +12,14 @@ from pathlib import Path
 
 import numpy as np
 
-from ._atomic import write_atomic
+from ._atomic import output_file, write_atomic
 from ._gait import BRANCHES, GaitNotFound
-from ._presets import PRESETS, build_model, preset_gaits
+from ._presets import PRESETS, build_model, preset_gaits, preset_parameters
 from ._report import gait_record, gait_table, gait_text
 from ._stride import StrideFailure
 
+MAX_STRIDES = 100_000  # a simulation this long takes minutes and ~1 GB of path samples
+PERTURB_LIMITS = {"v": 10.0, "delta1": 1.5, "delta2": 1.5}
 CONTINUABLE = ("k", "g", "beta2", "beta1", "kappa_h", "placement_gain", "D")
 
 
@@ -49,14 +53,43 @@ def _model_params(args) -> dict:
 
 
 def _one_gait(args):
-    if args.branch == "all":
-        raise UsageError("--branch all lists gaits; this command follows one: lower or upper")
     return preset_gaits(args.model, args.branch, delta2=args.delta2, **_model_params(args))[0]
 
 
+def _check(args) -> None:
+    """What the command line says that can be checked without compiled code, checked before
+    the kernels compile (a first run compiles for about 25 s)."""
+    if args.command in ("gait", "simulate"):
+        if args.branch is not None and args.delta2 is not None:
+            raise UsageError("give --branch or --delta2, not both")
+        # the model's values (the roach's are its 3D-SLIP target's)
+        build_model("slip3d" if args.model == "roach" else args.model, **_model_params(args))
+    if args.command == "simulate":
+        if args.branch == "all":
+            raise UsageError("--branch all lists gaits; simulate follows one: lower or upper")
+        if not 1 <= args.strides <= MAX_STRIDES:
+            raise UsageError(f"--strides {args.strides}: must be from 1 to {MAX_STRIDES}")
+        if args.plot is not None and not args.plot:
+            raise UsageError("--plot is empty: give a directory")
+        if args.animate is not None:
+            output_file(args.animate, "animation.gif")
+        _perturb_values(args.perturb)
+    if args.command == "branch":
+        if args.out is not None:
+            output_file(args.out, "branch.csv")
+        if args.model.endswith(".toml"):
+            build_model(args.model)
+        elif args.model not in PRESETS:
+            raise UsageError(f"unknown model {args.model!r}: give a preset "
+                             f"({', '.join(PRESETS)}) or a model file ending in .toml")
+        elif args.param not in preset_parameters("slip3d" if args.model == "roach" else args.model):
+            raise UsageError(f"--param {args.param}: the preset {args.model!r} has no such "
+                             "parameter")
+    if args.command == "paper" and not args.out:
+        raise UsageError("--out is empty: give a directory")
+
+
 def _gait(args) -> int:
-    if args.branch is not None and args.delta2 is not None:
-        raise UsageError("give --branch or --delta2, not both")
     gaits = preset_gaits(args.model, args.branch, delta2=args.delta2, **_model_params(args))
     if args.json:
         records = [gait_record(g) for g in gaits]
@@ -92,19 +125,21 @@ def _branch(args) -> int:
     elif model not in PRESETS:
         raise UsageError(f"unknown model {model!r}: give a preset ({', '.join(PRESETS)}) or a "
                          "model file ending in .toml")
+    name = model if isinstance(model, str) else model.name
+    out = None if args.out is None else output_file(args.out, f"branch_{name}_{args.param}.csv")
     branch = follow(model, args.param, args.p_from, args.p_to, branch=args.branch or "lower",
                     start=args.start, fixed=fixed, progress=None if args.json else _progress)
     text = branch_csv(branch)
-    if args.out:
-        write_atomic(Path(args.out), text)
+    if out is not None:
+        write_atomic(out, text)
     if args.json:
         from ._analysis import hopper_summary
         print(json.dumps(hopper_summary(branch)))
     else:
-        if not args.out:
+        if out is None:
             print(text, end="")
         else:
-            print(f"{len(branch)} points, {len(branch.special)} special points -> {args.out}")
+            print(f"{len(branch)} points, {len(branch.special)} special points -> {out}")
             for end in branch.stops:
                 print(f"  end: {' '.join(end.split())}")
             for sp in branch.special:
@@ -117,36 +152,47 @@ def _branch(args) -> int:
 
 def _perturbation(items, gait) -> np.ndarray:
     """--perturb name=value (v, delta1, delta2) as a change of the touchdown state."""
-    names = ("v", "delta1", "delta2")
-    d = dict.fromkeys(names, 0.0)
-    for item in items or []:
-        key, sep, value = item.partition("=")
-        if not sep or key not in names:
-            raise UsageError(f"--perturb {item!r}: use NAME=VALUE with NAME one of {', '.join(names)}")
-        try:
-            d[key] = _finite_float(value)
-        except argparse.ArgumentTypeError as e:
-            raise UsageError(f"--perturb {item!r}: {e}") from None
+    d = _perturb_values(items)
     if gait.x.size == 2 and d["v"] == 0.0:
         return np.array([d["delta1"], d["delta2"]])
     return np.array([d["v"], d["delta1"], d["delta2"]])
 
 
+def _perturb_values(items) -> dict:
+    names = ("v", "delta1", "delta2")
+    d = dict.fromkeys(names, 0.0)
+    seen = set()
+    for item in items or []:
+        key, sep, value = item.partition("=")
+        if not sep or key not in names:
+            raise UsageError(f"--perturb {item!r}: use NAME=VALUE with NAME one of {', '.join(names)}")
+        if key in seen:
+            raise UsageError(f"--perturb {item!r}: {key} is perturbed twice; give each of "
+                             f"{', '.join(names)} at most once")
+        seen.add(key)
+        try:
+            d[key] = _finite_float(value)
+        except argparse.ArgumentTypeError as e:
+            raise UsageError(f"--perturb {item!r}: {e}") from None
+        limit = PERTURB_LIMITS[key]
+        if not abs(d[key]) <= limit:
+            raise UsageError(f"--perturb {item!r}: |{key}| must be at most {limit:g}")
+    return d
+
+
 def _simulate(args) -> int:
     from ._perturb import basin, perturbation_response
 
-    if args.strides < 1:
-        raise UsageError(f"--strides {args.strides}: must be ≥ 1")
+    animation = None if args.animate is None else output_file(args.animate, "animation.gif")
     gait = _one_gait(args)
     resp = perturbation_response(gait, _perturbation(args.perturb, gait), args.strides)
     sim, d = resp.simulation, resp.distance
     contraction = None if np.isnan(resp.contraction) else resp.contraction
-    if args.plot or args.animate:
+    if args.plot or animation is not None:
         from . import _pictures as pic
 
         if args.plot:
             out = Path(args.plot)
-            out.mkdir(parents=True, exist_ok=True)
             if len(sim.feet):
                 pic.trajectory(sim, out / "trajectory.png")
                 pic.forces(sim, out / "forces.png")
@@ -156,14 +202,16 @@ def _simulate(args) -> int:
             b = basin(gait, np.linspace(-0.3, 0.3, 25), np.linspace(-0.15, 0.15, 25),
                       max_strides=80, tolerance=1e-4)
             pic.basin(b, out / "basin.png")
-            rows = ["delta1,delta2,strides,reason"] + [
-                f"{a!r},{c!r},{n},{r}" for a, c, n, r in zip(
-                    np.broadcast_to(b.d1, b.strides.shape).ravel(),
-                    np.broadcast_to(b.d2[:, None], b.strides.shape).ravel(),
-                    b.strides.ravel(), b.reasons.ravel())]
-            write_atomic(out / "basin.csv", "\n".join(rows) + "\n")
-        if args.animate and len(sim.feet):
-            pic.animate(sim, Path(args.animate))
+            rows = io.StringIO()
+            w = csv.writer(rows, lineterminator="\n")
+            w.writerow(["delta1", "delta2", "strides", "reason"])
+            w.writerows([repr(float(a)), repr(float(c)), int(n), r] for a, c, n, r in zip(
+                np.broadcast_to(b.d1, b.strides.shape).ravel(),
+                np.broadcast_to(b.d2[:, None], b.strides.shape).ravel(),
+                b.strides.ravel(), b.reasons.ravel()))
+            write_atomic(out / "basin.csv", rows.getvalue())
+        if animation is not None and len(sim.feet):
+            pic.animate(sim, animation)
     full = sim.touchdowns if sim.touchdowns.shape[1] == 3 else \
         np.column_stack([np.ones(len(sim.touchdowns)), sim.touchdowns])
     failure = None if sim.failure is None else {"reason": sim.failure[0], "stride": sim.failure[1],
@@ -179,7 +227,7 @@ def _simulate(args) -> int:
         print(gait_text(gait))
         print(f"\n{'stride':>6} {'v':>14} {'delta1':>14} {'delta2':>14} {'|x - x*|':>10}")
         for n, ((v, a, b), dn) in enumerate(zip(full, d)):
-            print(f"{n:>6} {v:14.10f} {a:+14.10f} {b:14.10f} {dn:10.3e}")
+            print(f"{n:>6} {v:14.10g} {a:+14.10g} {b:14.10g} {dn:10.3e}")
         if failure:
             print(f"failed at stride {failure['stride']}: {failure['message']}")
         if contraction is not None:
@@ -196,6 +244,8 @@ def _simulate(args) -> int:
 def _paper(args) -> int:
     from ._paper import run_paper
 
+    if not args.out:
+        raise UsageError("--out is empty: give a directory")
     out = Path(args.out)
     summary = run_paper(out, progress=_progress)
     print(summary["table"])
@@ -271,6 +321,7 @@ def make_parser() -> argparse.ArgumentParser:
 def main(argv=None) -> int:
     try:
         args = make_parser().parse_args(argv)
+        _check(args)
         from ._warmup import warm_up
 
         warm_up(lambda msg: print(f"hopperlab: {msg}", file=sys.stderr, flush=True))
@@ -281,14 +332,18 @@ def main(argv=None) -> int:
     except (ValueError, GaitNotFound, StrideFailure) as e:
         print(f"hopperlab: error: {' '.join(str(e).split())}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print("hopperlab: interrupted", file=sys.stderr)
-        return 130
     except BrokenPipeError:  # the reader (head, less) left: not an error of ours
         import os
 
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
+    except OSError as e:  # any other file the command could not read or write
+        where = f"{e.filename}: " if e.filename else ""
+        print(f"hopperlab: error: {where}{(e.strerror or str(e)).lower()}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("hopperlab: interrupted", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":

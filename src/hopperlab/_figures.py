@@ -10,6 +10,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from ._atomic import atomic_path  # noqa: E402
 from ._continuation import Branch  # noqa: E402
 from ._analysis import halves  # noqa: E402
 
@@ -19,9 +20,12 @@ STYLE = {"lower": "-", "upper": "--"}
 
 def _save(fig, out: Path, stem: str, dpi: int = 150) -> list[Path]:
     paths = [out / f"{stem}.png", out / f"{stem}.svg"]
-    fig.savefig(paths[0], dpi=dpi)
-    fig.savefig(paths[1])
-    plt.close(fig)
+    try:
+        for path in paths:
+            with atomic_path(path) as tmp:
+                fig.savefig(tmp, dpi=dpi)
+    finally:
+        plt.close(fig)
     return paths
 
 

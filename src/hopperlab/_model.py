@@ -14,6 +14,11 @@ import numpy as np
 from numpy.polynomial import chebyshev
 
 LIFTOFF_RULES = ("first", "each")
+# Limits on the nondimensional parameters (k̃ = k L0²/(m v²), g̃ = g L0/v², SPEC §7): g̃ = 1000
+# is a 1 m leg at 0.1 m/s, k̃ = 1e6 a stance a thousandth of a leg-length/speed long; beyond
+# them the integrator's tolerances no longer mean what they say.
+MAX_G = 1e3
+MAX_K = 1e6
 MIRROR_TOL = 1e-12  # feet and stiffness shares this close to mirror images are mirror images
 
 
@@ -162,10 +167,10 @@ class Model:
             if not isinstance(leg, Leg):
                 raise ValueError(f"Model.legs[{i}] = {leg!r} is not a Leg")
         object.__setattr__(self, "legs", legs)
-        object.__setattr__(self, "k", _finite("Model", "k", self.k, 0.0, open_low=True,
-                                              allowed="a finite stiffness > 0"))
-        object.__setattr__(self, "g", _finite("Model", "g", self.g, 0.0,
-                                              allowed="a finite gravity ≥ 0"))
+        object.__setattr__(self, "k", _finite("Model", "k", self.k, 0.0, MAX_K, open_low=True,
+                                              allowed=f"a stiffness in (0, {MAX_K:g}]"))
+        object.__setattr__(self, "g", _finite("Model", "g", self.g, 0.0, MAX_G,
+                                              allowed=f"a gravity in [0, {MAX_G:g}]"))
         object.__setattr__(self, "beta1", _finite(
             "Model", "beta1", self.beta1, -math.pi / 2, math.pi / 2, open_low=True, open_high=True,
             allowed="an angle in (−π/2, π/2) rad"))

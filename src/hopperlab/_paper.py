@@ -171,14 +171,18 @@ def paper_gaits(k: float = 10.0, progress=None) -> list:
 
 def run_paper(out, progress=None) -> dict:
     """Everything of ``hopperlab paper``: branches, Figures 3 and 4, their data, the k = 10
-    gait table and the summary, written into ``out``. Returns the summary (with the gait
-    table as text under ``"table"``); prints nothing."""
+    gait table and the summary, written into ``out`` as one set (``_atomic.Staging``:
+    ``summary.json``, published last, lists every file of the run with its SHA-256). Returns
+    the summary (with the gait table as text under ``"table"``); prints nothing."""
+    import csv
+    import hashlib
+    import io
     import json
     import time
     from pathlib import Path
 
+    from ._atomic import Staging, write_atomic
     from ._branch_csv import branch_csv
-    from ._atomic import write_atomic
     from ._continuation import follow
     from ._report import gait_record, gait_table
     from ._simulate import simulate
@@ -190,31 +194,36 @@ def run_paper(out, progress=None) -> dict:
     for i, name in enumerate(HOPPERS, 1):
         say(f"[{i}/6] branch of {name} in k from {K_RANGE[0]:g} to {K_RANGE[1]:g}")
         branches[name] = follow(name, "k", *K_RANGE, branch="lower")
-        write_atomic(out / f"branch_{name}.csv", branch_csv(branches[name]))
     say("[5/6] gaits at k = 10 and their paths")
     gaits = paper_gaits(10.0)
     paths = {}
-    rows = ["half,stride_phase,x,y,z"]
+    rows = io.StringIO()
+    w = csv.writer(rows, lineterminator="\n")
+    w.writerow(["half", "stride_phase", "x", "y", "z"])
     for g in gaits[:2]:
         sim = simulate(g.model, g.x, strides=3, points=60)
         xyz, phase = sim.position, np.where(sim.stance, "stance", "flight")
         paths[g.branch], paths[g.branch + "_delta2"] = (xyz, phase, sim.feet[:, 0]), g.delta2
-        rows += [f"{g.branch},{ph},{p[0]!r},{p[1]!r},{p[2]!r}" for ph, p in zip(phase, xyz)]
-    write_atomic(out / "fig3a_paths.csv", "\n".join(rows) + "\n")
+        w.writerows([g.branch, ph, repr(float(p[0])), repr(float(p[1])), repr(float(p[2]))]
+                    for ph, p in zip(phase, xyz))
+    summary = summarise(branches)
+    summary["k10_gaits"] = [gait_record(g) for g in gaits]
     say("[6/6] figures and summary")
     from ._figures import figure3, figure4
 
-    tmp = out / ".tmp"
-    tmp.mkdir(parents=True, exist_ok=True)
-    for f in figure3(branches["slip3d"], paths, tmp) + figure4(branches, tmp):
-        f.replace(out / f.name)
-    tmp.rmdir()
-    summary = summarise(branches)
-    seconds = time.perf_counter() - t0
-    summary["k10_gaits"] = [gait_record(g) for g in gaits]
-    summary["seconds"] = seconds
-    write_atomic(out / "gaits.json", json.dumps(summary["k10_gaits"], indent=2) + "\n")
-    write_atomic(out / "summary.json", json.dumps(summary, indent=2) + "\n")
-    write_atomic(out / "summary.md", summary_markdown(summary, seconds))
+    with Staging(out) as st:
+        for name in HOPPERS:
+            write_atomic(st / f"branch_{name}.csv", branch_csv(branches[name]))
+        write_atomic(st / "fig3a_paths.csv", rows.getvalue())
+        figure3(branches["slip3d"], paths, st.dir)
+        figure4(branches, st.dir)
+        write_atomic(st / "gaits.json", json.dumps(summary["k10_gaits"], indent=2) + "\n")
+        seconds = time.perf_counter() - t0
+        summary["seconds"] = seconds
+        write_atomic(st / "summary.md", summary_markdown(summary, seconds))
+        summary["files"] = {p.name: hashlib.sha256(p.read_bytes()).hexdigest()
+                            for p in sorted(st.dir.iterdir())}
+        write_atomic(st / "summary.json", json.dumps(summary, indent=2) + "\n")
+        st.publish(manifest="summary.json")
     summary["table"] = gait_table(gaits)
     return summary

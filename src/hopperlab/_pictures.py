@@ -10,22 +10,20 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from ._atomic import atomic_path  # noqa: E402
 from ._simulate import Simulation  # noqa: E402
 
 LEG_COLORS = plt.rcParams["axes.prop_cycle"].by_key()["color"]
 
 
 def _save(fig, path: Path, dpi: int = 130) -> Path:
-    """Write the figure whole or not at all: a temporary file renamed into place."""
-    path = Path(path)
-    tmp = path.with_name(f".{path.name}.tmp{path.suffix}")
+    """Write the figure whole or not at all (``_atomic``)."""
     try:
-        fig.savefig(tmp, dpi=dpi)
-        tmp.replace(path)
+        with atomic_path(path) as tmp:
+            fig.savefig(tmp, dpi=dpi)
     finally:
         plt.close(fig)
-        tmp.unlink(missing_ok=True)
-    return path
+    return Path(path)
 
 
 def _legs_at(ax, sim: Simulation, idx, color, alpha=0.8):
@@ -213,13 +211,10 @@ def animate(sim: Simulation, path: Path, frames: int = 80, fps: int = 20) -> Pat
         ax.set_title(f"{sim.model.name}  t = {sim.t[i]:.2f}  stride {sim.stride[i]}")
         return [mass, *legs]
 
-    anim = FuncAnimation(fig, draw, frames=frames, blit=False)
-    path = Path(path)
-    tmp = path.with_name(f".{path.name}.tmp.gif")
     try:
-        anim.save(tmp, writer=PillowWriter(fps=fps))
-        tmp.replace(path)
+        with atomic_path(path) as tmp:  # the path is checked before the animation is made
+            FuncAnimation(fig, draw, frames=frames, blit=False).save(
+                tmp, writer=PillowWriter(fps=fps))
     finally:
         plt.close(fig)
-        tmp.unlink(missing_ok=True)
-    return path
+    return Path(path)

@@ -24,6 +24,7 @@ from ._model import Model, Passive
 DEFAULT_RTOL = 1e-12
 DEFAULT_ATOL = 1e-12
 DEFAULT_TIME_CAP = 50.0
+MAX_SPEED = 1e3  # touchdown speeds above this, in units of the model's own, are not strides
 MAX_TOL = 1e-3  # looser integration tolerances give strides that are not worth a fixed point
 SIMULTANEOUS = st.SIMULTANEOUS
 
@@ -299,8 +300,9 @@ class StrideMap:
         v, d1, d2 = (float(c) for c in full)
         if not (math.isfinite(v) and math.isfinite(d1) and math.isfinite(d2)):
             raise ValueError(f"touchdown state {x.tolist()} is not finite")
-        if v <= 0.0:
-            raise ValueError(f"touchdown speed v = {v!r} must be > 0")
+        if not 0.0 < v <= MAX_SPEED:
+            raise ValueError(f"touchdown speed v = {v!r} must be in (0, {MAX_SPEED:g}] "
+                             "(in units of the design touchdown speed)")
         if not -HALF_PI < d2 < HALF_PI:
             raise ValueError(f"δ2 = {d2!r} must lie in (−π/2, π/2)")
         return full, x.shape == (2,)

@@ -1,0 +1,167 @@
+"""Faults injected into real processes: a corrupted and a stale kernel cache in an install
+that cannot write beside its own files, ``kill -9`` of ``hopperlab paper`` at random moments,
+two runs into one directory at once, outputs that cannot be written, stdout closed early.
+
+Expected values come from outside the runs under test: the Appendix map's fixed point for
+3D-SLIP, the SHA-256 of each published file against the manifest that lists it."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import random
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+import hopperlab as hl
+from hopperlab._appendix import sagittal_fixed_points
+
+SRC = Path(hl.__file__).parent
+
+
+def _env(**extra) -> dict:
+    env = {k: v for k, v in os.environ.items() if not k.startswith("NUMBA_CACHE")}
+    env.update(extra)
+    return env
+
+
+def _run(args, env=None, cwd=None, timeout=600):
+    return subprocess.run([sys.executable, "-m", "hopperlab", *args], capture_output=True,
+                          text=True, env=env or _env(), cwd=cwd, timeout=timeout)
+
+
+def _errors(stderr: str) -> list[str]:
+    """stderr lines that are not progress (compiling, '  ... ' lines)."""
+    progress = ("  ... ", "hopperlab: compiling the stride kernels", "hopperlab: compiled in")
+    return [ln for ln in stderr.splitlines() if ln.strip() and not ln.startswith(progress)]
+
+
+def test_a_read_only_install_survives_a_corrupt_cache_and_an_edit(tmp_path):
+    """A copy of the package whose own directory cannot hold a cache (``__pycache__`` is a
+    file), so the kernels cache in the user's cache directory: a flipped byte in a cached
+    kernel is recompiled with one line on stderr, and an edited physics line is never served
+    from the old cache."""
+    pkg = tmp_path / "site" / "hopperlab"
+    shutil.copytree(SRC, pkg, ignore=shutil.ignore_patterns("__pycache__"))
+    (pkg / "__pycache__").write_text("not a directory")  # nothing can be cached in the install
+    xdg = tmp_path / "xdg"
+    env = _env(PYTHONPATH=str(tmp_path / "site"), XDG_CACHE_HOME=str(xdg),
+               PYTHONDONTWRITEBYTECODE="1")
+    lower = sagittal_fixed_points(10.0)[0]  # the Appendix map's lower gait
+
+    first = _run(["gait", "slip3d", "--k", "10", "--json"], env=env)
+    assert first.returncode == 0, first.stderr
+    assert json.loads(first.stdout)["delta2"] == pytest.approx(lower, abs=1e-10)
+    cached = sorted((xdg / "hopperlab" / "hopperlab-kernels").glob("*/*stride_kernel*.nbc"))
+    assert cached, "the kernels were not cached in the user's cache directory"
+
+    data = bytearray(cached[0].read_bytes())  # flip bytes inside the compiled code
+    for i in range(len(data) // 2, len(data) // 2 + 64):
+        data[i] ^= 0xFF
+    cached[0].write_bytes(bytes(data))
+    second = _run(["gait", "slip3d", "--k", "10", "--json"], env=env)
+    assert second.returncode == 0, second.stderr
+    assert json.loads(second.stdout)["delta2"] == pytest.approx(lower, abs=1e-10)
+    warnings = _errors(second.stderr)
+    assert len(warnings) == 1 and "recompiling" in warnings[0]
+
+    # an edit in a file the stride kernel inlines: every next touchdown 1e-3 rad steeper
+    flight = pkg / "_flight.py"
+    text = flight.read_text()
+    assert text.count("x_next[2] = np.arctan2(s, rho)") == 1
+    flight.write_text(text.replace("x_next[2] = np.arctan2(s, rho)",
+                                   "x_next[2] = np.arctan2(s, rho) + 1e-3"))
+    third = _run(["gait", "slip3d", "--k", "10", "--json"], env=env)
+    assert third.returncode == 0, third.stderr
+    assert abs(json.loads(third.stdout)["delta2"] - lower) > 1e-4  # the new physics ran
+
+
+def _check_published(out: Path) -> None:
+    """Either nothing was published, or a whole set whose manifest matches every file."""
+    summary = out / "summary.json"
+    if not summary.exists():
+        assert not list(out.glob("*.csv")) and not list(out.glob("*.png"))
+        return
+    files = json.loads(summary.read_text())["files"]
+    assert len(files) == 11
+    for name, digest in files.items():
+        assert hashlib.sha256((out / name).read_bytes()).hexdigest() == digest, name
+
+
+def test_paper_killed_at_random_moments_then_run_again(tmp_path):
+    out = tmp_path / "paper"
+    rng = random.Random(8)
+    for trial in range(3):
+        p = subprocess.Popen([sys.executable, "-m", "hopperlab", "paper", "--out", str(out)],
+                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=_env())
+        time.sleep(rng.uniform(0.5, 4.0))
+        p.send_signal(signal.SIGKILL if trial != 1 else signal.SIGTERM)
+        p.wait(timeout=60)
+        if out.exists():
+            _check_published(out)
+    done = _run(["paper", "--out", str(out)])
+    assert done.returncode == 0, done.stderr
+    _check_published(out)
+    assert not list(out.glob(".hopperlab-run-*"))  # the killed runs' staging is gone
+
+
+def test_two_paper_runs_into_one_directory(tmp_path):
+    out = tmp_path / "paper"
+    procs = [subprocess.Popen([sys.executable, "-m", "hopperlab", "paper", "--out", str(out)],
+                              stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                              env=_env()) for _ in range(2)]
+    for p in procs:
+        _, err = p.communicate(timeout=300)
+        assert p.returncode == 0, err
+    _check_published(out)
+    assert not list(out.glob(".hopperlab-run-*"))
+
+
+@pytest.mark.parametrize("args", [
+    ["branch", "slip3d", "--param", "k", "--from", "6", "--to", "7", "--out", "{file}/b.csv"],
+    ["branch", "slip3d", "--param", "k", "--from", "6", "--to", "7", "--out", "/proc/b.csv"],
+    ["branch", "slip3d", "--param", "k", "--from", "6", "--to", "7", "--out", ""],
+    ["paper", "--out", "{file}"],
+    ["paper", "--out", ""],
+    ["simulate", "slip3d", "--k", "10", "--strides", "2", "--animate", "{file}/a.gif"],
+    ["simulate", "slip3d", "--k", "10", "--strides", "2", "--plot", "{file}"],
+])
+def test_outputs_that_cannot_be_written_get_one_line(tmp_path, args):
+    blocker = tmp_path / "a-file"
+    blocker.write_text("x")
+    r = _run([a.replace("{file}", str(blocker)) for a in args], cwd=tmp_path)
+    assert r.returncode == 2
+    errors = _errors(r.stderr)
+    assert len(errors) == 1 and errors[0].startswith("hopperlab: error: ")
+    assert "Traceback" not in r.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a-file"]  # nothing half-written
+
+
+def test_out_means_what_a_user_means(tmp_path):
+    """``--out DIR/`` and an existing directory get a file inside; files are readable by
+    others as the umask allows (not 0600)."""
+    for target in (f"{tmp_path}/new/", str(tmp_path)):
+        r = _run(["branch", "slip3d", "--param", "k", "--from", "6", "--to", "7", "--k", "10",
+                  "--out", target])
+        assert r.returncode == 0, r.stderr
+    made = sorted(tmp_path.rglob("*.csv"))
+    assert [p.relative_to(tmp_path).as_posix() for p in made] == [
+        "branch_slip3d_k.csv", "new/branch_slip3d_k.csv"]
+    umask = os.umask(0)
+    os.umask(umask)
+    assert all(p.stat().st_mode & 0o777 == 0o666 & ~umask for p in made)
+
+
+def test_stdout_closed_early_ends_quietly():
+    r = subprocess.run(f"set -o pipefail; {sys.executable} -m hopperlab gait slip3d --k 10 "
+                       "--branch all | head -c 10", shell=True, capture_output=True, text=True,
+                       executable="/bin/bash", timeout=300)
+    assert r.returncode == 0 and len(r.stdout) == 10
+    assert "Traceback" not in r.stderr and "BrokenPipe" not in r.stderr
