@@ -9,8 +9,9 @@ import hopperlab as hl
 
 
 @pytest.mark.parametrize("field,value,words", [
-    ("k", 0.0, "Model.k = 0.0"), ("k", -3, "stiffness > 0"), ("k", math.nan, "Model.k = nan"),
-    ("g", -0.1, "Model.g = -0.1"), ("beta2", 1.6, "(0, π/2)"), ("beta2", 0.0, "Model.beta2"),
+    ("k", 0.0, "Model.k = 0.0"), ("k", -3, "stiffness in (0, 1e+06]"), ("k", math.nan, "Model.k = nan"),
+    ("k", 2e6, "stiffness in (0, 1e+06]"), ("g", -0.1, "Model.g = -0.1"),
+    ("g", 1e300, "gravity in [0, 1000]"), ("beta2", 1.6, "(0, π/2)"), ("beta2", 0.0, "Model.beta2"),
     ("beta1", 2.0, "Model.beta1"), ("kappa_h", -1.0, "Model.kappa_h"), ("k", "x", "not a number"),
     ("liftoff", "last", "Model.liftoff"),
 ])

@@ -9,7 +9,7 @@ import pytest
 from scipy.integrate import quad, solve_ivp
 
 import hopperlab as hl
-from hopperlab._appendix import appendix_map, sagittal_fixed_points, sweep_angle
+from hopperlab._appendix import appendix_map, sweep_angle
 from hopperlab.reference import stride_scipy
 
 BETA2 = 2 * np.pi / 5

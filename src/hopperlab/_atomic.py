@@ -23,7 +23,6 @@ from contextlib import contextmanager
 from pathlib import Path
 
 STAGING_PREFIX = ".hopperlab-run-"
-LOCK_NAME = ".hopperlab.lock"
 
 
 def _umask() -> int:
@@ -161,10 +160,13 @@ class Staging:
             names.remove(manifest)
             names.append(manifest)
         try:
-            with open(self.out / LOCK_NAME, "a") as lock:
-                fcntl.flock(lock, fcntl.LOCK_EX)
+            fd = os.open(self.out, os.O_RDONLY)  # the lock is the directory's own: no file
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX)
                 for name in names:
                     os.replace(self.dir / name, self.out / name)
+            finally:
+                os.close(fd)  # releases the lock
         except OSError as e:
             raise OutputError(self.out, _reason(e)) from None
         return [self.out / n for n in names]

@@ -602,15 +602,15 @@ def follow(model, param: str, p_from: float, p_to: float, *, branch: str = "lowe
     symmetric = model0.mirror_symmetric and nudge.mirror_symmetric and gait.delta1 == 0.0
     free = ((d - 1,) if d == 2 else (0, d - 1)) if symmetric else tuple(range(d))
     problem = Problem(build, gait.x.copy(), free, p_min, span, rtol, atol)
-    stability = None
-    if name == "roach" and isinstance(model, str):
-        def stability(u):
-            p = problem.p_of(u[-1])
-            m = preset("roach", **{**fixed, param: p}, target_delta2=float(problem.embed(u[:-1])[-1]))
-            g = find_gait(m, guess=[1.0, 0.0, float(problem.embed(u[:-1])[-1])], rtol=rtol,
-                          atol=atol)
-            return g.x, {(q.leg, q.side): q for q in g.stability}
-    stability = stability or _stability_of(problem)
+    def roach_stability(u):  # the roach built on each point's 3D-SLIP gait
+        p = problem.p_of(u[-1])
+        d2 = float(problem.embed(u[:-1])[-1])
+        m = preset("roach", **{**fixed, param: p}, target_delta2=d2)
+        g = find_gait(m, guess=[1.0, 0.0, d2], rtol=rtol, atol=atol)
+        return g.x, {(q.leg, q.side): q for q in g.stability}
+
+    roach = name == "roach" and isinstance(model, str)
+    stability = roach_stability if roach else _stability_of(problem)
     s0 = (start - p_min) / span
     up = 1 if p_to >= p_from else -1
     budget = max_points if s0 in (0.0, 1.0) else max_points // 2

@@ -11,7 +11,7 @@ import numpy as np
 from ._discovery import Scan, scan
 from ._model import Model
 from ._newton import newton
-from ._stride import DEFAULT_ATOL, DEFAULT_RTOL, Stride, StrideFailure, StrideMap
+from ._stride import DEFAULT_ATOL, DEFAULT_RTOL, Stride, StrideMap
 
 BRANCHES = ("lower", "upper")
 LABELS = ("lower", "upper", "middle", "askew", "design")

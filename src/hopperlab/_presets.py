@@ -6,8 +6,6 @@ import math
 
 import numpy as np
 
-from dataclasses import replace
-
 from ._model import Leg, Model
 
 PRESET_DEFAULTS = dict(k=10.0, g=0.4, beta1=0.0, beta2=2.0 * math.pi / 5.0, stance_gravity=False)

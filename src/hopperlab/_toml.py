@@ -22,7 +22,6 @@ Unknown keys are errors, so a misspelt field never silently falls back to a defa
 
 from __future__ import annotations
 
-import math
 import tomllib
 from pathlib import Path
 
@@ -42,13 +41,20 @@ class ModelFileError(ValueError):
 def load_model(path) -> Model:
     path = Path(path)
     try:
-        text = path.read_text()
+        raw = path.read_bytes()
     except OSError as e:
         raise ModelFileError(f"{path}: cannot read the model file ({e.strerror})") from None
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as e:
+        raise ModelFileError(f"{path}: not UTF-8 text (byte {e.start} is {raw[e.start]:#04x}); "
+                             "TOML files are UTF-8") from None
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:
         raise ModelFileError(f"{path}: not valid TOML: {e}") from None
+    except RecursionError:
+        raise ModelFileError(f"{path}: nested too deeply to be a model file") from None
     return model_from_dict(data, str(path))
 
 
@@ -133,28 +139,23 @@ def _leg(data: dict, where: str) -> Leg:
         raise ModelFileError(f"{where}: {e}") from None
 
 
-def _f(x: float) -> str:
-    if not math.isfinite(x):
-        raise ValueError(f"cannot write non-finite {x!r}")
-    return repr(float(x))
-
-
 def model_toml(model: Model) -> str:
-    """The model as a TOML file that :func:`load_model` reads back to an equal model."""
-    lines = [f'name = "{model.name}"', f"k = {_f(model.k)}", f"g = {_f(model.g)}",
-             f"beta1 = {_f(model.beta1)}", f"beta2 = {_f(model.beta2)}",
-             f"kappa_h = {_f(model.kappa_h)}", f"placement_gain = {_f(model.placement_gain)}",
-             f"stance_gravity = {'true' if model.stance_gravity else 'false'}",
-             f'liftoff = "{model.liftoff}"']
+    """The model as a TOML file that :func:`load_model` reads back to an equal model (written
+    by tomli-w, so every name, quotes and newlines included, round-trips)."""
+    import tomli_w
+
+    data = {"name": model.name, "k": model.k, "g": model.g, "beta1": model.beta1,
+            "beta2": model.beta2, "kappa_h": model.kappa_h,
+            "placement_gain": model.placement_gain, "stance_gravity": model.stance_gravity,
+            "liftoff": model.liftoff}
     if model.design_delta2 is not None:
-        lines.append(f"design_delta2 = {_f(model.design_delta2)}")
+        data["design_delta2"] = model.design_delta2
+    legs = []
     for leg in model.legs:
-        lines += ["", "[[legs]]", f"foot = [{', '.join(_f(c) for c in leg.foot)}]",
-                  f"stiffness = {_f(leg.stiffness)}"]
         law = leg.rest_length
-        if isinstance(law, Passive):
-            lines.append('rest_length = "passive"')
-        else:
-            lines += ["[legs.rest_length]", f"duration = {_f(law.duration)}",
-                      f"chebyshev = [{', '.join(_f(c) for c in law.coefficients)}]"]
-    return "\n".join(lines) + "\n"
+        rest = "passive" if isinstance(law, Passive) else {
+            "duration": law.duration, "chebyshev": [float(c) for c in law.coefficients]}
+        legs.append({"foot": [float(c) for c in leg.foot], "stiffness": leg.stiffness,
+                     "rest_length": rest})
+    data["legs"] = legs
+    return tomli_w.dumps(data)
