@@ -18,7 +18,7 @@ from ._presets import PRESETS, build_model, preset_gaits, preset_parameters
 from ._report import gait_record, gait_table, gait_text
 from ._stride import StrideFailure
 
-MAX_STRIDES = 100_000  # a simulation this long takes minutes and ~1 GB of path samples
+MAX_STRIDES = 10_000  # with 40 path samples per phase: within the library's sample limit
 PERTURB_LIMITS = {"v": 10.0, "delta1": 1.5, "delta2": 1.5}
 CONTINUABLE = ("k", "g", "beta2", "beta1", "kappa_h", "placement_gain", "D")
 

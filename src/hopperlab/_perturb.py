@@ -73,6 +73,8 @@ def perturbation_response(gait: Gait, delta, strides: int = 20, *, tail: int = 1
     return Response(gait, sim, d, measured_contraction(d, tail))
 
 
+MAX_BASIN_CELLS = 250_000  # each cell is a batch of strides per stride of the run
+
 @dataclass(frozen=True)
 class Basin:
     gait: Gait
@@ -90,7 +92,18 @@ def basin(gait: Gait, d1, d2, *, max_strides: int = 40, tolerance: float = 1e-6)
     happens within ``max_strides``. All cells advance together in one batch call per stride."""
     from ._batch import BATCH_REASONS
 
-    d1, d2 = np.asarray(d1, float), np.asarray(d2, float)
+    try:
+        d1, d2 = np.asarray(d1, float), np.asarray(d2, float)
+    except (TypeError, ValueError):
+        raise ValueError("basin grids d1, d2 must be 1-D arrays of numbers") from None
+    if d1.ndim != 1 or d2.ndim != 1 or not (np.all(np.isfinite(d1)) and np.all(np.isfinite(d2))):
+        raise ValueError("basin grids d1, d2 must be 1-D arrays of finite numbers")
+    if d1.size * d2.size > MAX_BASIN_CELLS:
+        raise ValueError(f"basin grid of {d1.size} × {d2.size} cells is more than "
+                         f"{MAX_BASIN_CELLS}: use coarser grids")
+    if not (isinstance(max_strides, (int, np.integer)) and 1 <= max_strides <= 10_000):
+        raise ValueError(f"basin max_strides = {max_strides!r} must be a whole number from 1 "
+                         "to 10000")
     D1, D2 = np.meshgrid(d1, d2)
     x = np.repeat(gait.x[None, :], D1.size, axis=0)
     x[:, -2] += D1.ravel()

@@ -47,15 +47,23 @@ class Simulation:
         return self.leg_forces.sum(axis=1)
 
 
+MAX_STRIDES = 100_000
+MAX_SAMPLES = 1_000_000  # path samples (strides × points per phase): about 0.2 GB at most
+
 def simulate(model: Model, x0, strides: int = 10, *, points: int = 40,
              stride_map: StrideMap | None = None) -> Simulation:
     """``strides`` strides from touchdown state ``x0``; stops at a failed stride with its
     reason and index. ``points`` samples per stance and per flight."""
-    if not (isinstance(strides, (int, np.integer)) and strides >= 1):
-        raise ValueError(f"strides = {strides!r} must be a whole number ≥ 1")
-    if not (isinstance(points, (int, np.integer)) and points >= 2):
-        raise ValueError(f"points = {points!r} must be a whole number ≥ 2")
+    if not (isinstance(strides, (int, np.integer)) and 1 <= strides <= MAX_STRIDES):
+        raise ValueError(f"strides = {strides!r} must be a whole number from 1 to {MAX_STRIDES}")
+    if not (isinstance(points, (int, np.integer)) and 2 <= points <= 10_000):
+        raise ValueError(f"points = {points!r} must be a whole number from 2 to 10000")
+    if strides * points > MAX_SAMPLES:
+        raise ValueError(f"strides × points = {strides * points} samples is more than "
+                         f"{MAX_SAMPLES}: fewer strides or points per phase")
     P = stride_map or StrideMap(model)
+    if P.model != model:
+        raise ValueError("stride_map must be a StrideMap of the same model")
     x = np.asarray(x0, dtype=float)
     reduced = x.shape == (2,)
     n_legs = len(model.legs)

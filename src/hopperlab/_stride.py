@@ -281,6 +281,9 @@ class StrideMap:
 
     def __init__(self, model: Model, *, rtol: float = DEFAULT_RTOL, atol: float = DEFAULT_ATOL,
                  time_cap: float = DEFAULT_TIME_CAP):
+        if not isinstance(model, Model):
+            raise ValueError(f"model = {model!r} must be a hopperlab Model (hl.preset, "
+                             "hl.load_model or hl.Model)")
         check_tolerances("StrideMap", rtol, atol, time_cap)
         self.model = model
         self.rtol, self.atol, self.time_cap = float(rtol), float(atol), float(time_cap)
@@ -362,6 +365,10 @@ class StrideMap:
         return self._run(x, True)[0].pieces
 
     def stance_trajectory(self, x, t) -> np.ndarray:
-        """Stance states (r, ṙ) at times ``t`` since touchdown (sorted; times after liftoff
-        are dropped), from the integrator's dense output."""
+        """Stance states (r, ṙ) at times ``t`` since touchdown (finite, ≥ 0, ascending; times
+        after liftoff are dropped), from the integrator's dense output."""
+        t = np.asarray(t, dtype=float)
+        if t.ndim != 1 or not np.all(np.isfinite(t)) or np.any(t < 0) or np.any(np.diff(t) < 0):
+            raise ValueError("stance times t must be a 1-D array of finite times ≥ 0 since "
+                             "touchdown, in ascending order")
         return self._run(x, False, t_eval=t)[1]
