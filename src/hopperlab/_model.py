@@ -18,6 +18,7 @@ LIFTOFF_RULES = ("first", "each")
 # is a 1 m leg at 0.1 m/s, k̃ = 1e6 a stance a thousandth of a leg-length/speed long; beyond
 # them the integrator's tolerances no longer mean what they say.
 MAX_G = 1e3
+MIN_G = 1e-9  # below it (but not 0) a flight lasts over 1e9 leg lengths / speed
 MAX_K = 1e6
 MIRROR_TOL = 1e-12  # feet and stiffness shares this close to mirror images are mirror images
 
@@ -171,6 +172,9 @@ class Model:
                                               allowed=f"a stiffness in (0, {MAX_K:g}]"))
         object.__setattr__(self, "g", _finite("Model", "g", self.g, 0.0, MAX_G,
                                               allowed=f"a gravity in [0, {MAX_G:g}]"))
+        if 0.0 < self.g < MIN_G:
+            raise ValueError(f"Model.g = {self.g!r} is out of range: must be 0 (no gravity) or "
+                             f"in [{MIN_G:g}, {MAX_G:g}] (a flight lasts about 2/g)")
         object.__setattr__(self, "beta1", _finite(
             "Model", "beta1", self.beta1, -math.pi / 2, math.pi / 2, open_low=True, open_high=True,
             allowed="an angle in (−π/2, π/2) rad"))

@@ -34,6 +34,8 @@ ERROR_EXPONENT = -1.0 / 8.0
 MAX_STEPS = 100_000
 
 SIMULTANEOUS = 1e-9  # legs within this (time, or length) of their rest length lift "at once"
+GROUND_WATCH = 0.25  # below this height a step's interpolant is searched for the ground
+GROUND_SAMPLES = 8
 
 RULE_FIRST = 0  # eq. (5): stance ends when any leg reaches its rest length
 RULE_EACH = 1  # each leg leaves on its own; flight starts when the last has left
@@ -289,8 +291,11 @@ def integrate_stance(y0, s0, dl, nvar, rest, feet, kleg, law_T, cheb, chebd, kap
         ldot = 0.0
         if law_T[i] >= 0.0:
             _, ldot = rest_length(i, 0.0, 1, law_T, cheb, chebd)
-        hdot = (q0 * y0[3] + q1 * y0[4] + q2 * y0[5]) / np.sqrt(q0 * q0 + q1 * q1 + q2 * q2) - ldot
-        if hdot >= 0.0:
+        zeta = np.sqrt(q0 * q0 + q1 * q1 + q2 * q2)
+        hdot = (q0 * y0[3] + q1 * y0[4] + q2 * y0[5]) / zeta - ldot
+        # a leg extending, or longer than its rest length (it would pull), does not load
+        longer = law_T[i] >= 0.0 and zeta - rest_length(i, 0.0, 1, law_T, cheb, chebd)[0] > SIMULTANEOUS
+        if hdot >= 0.0 or longer:
             if rule == RULE_FIRST:
                 return NO_LOAD, 0.0, i, 0, 0
             active[i] = False
@@ -385,7 +390,8 @@ def integrate_stance(y0, s0, dl, nvar, rest, feet, kleg, law_T, cheb, chebd, kap
                 if h_new[i] >= 0.0 and h_old[i] < 0.0:
                     crossed = True
         wanted = i_eval < t_eval.shape[0] and t_eval[i_eval] <= t_new
-        if crossed or wanted:
+        near = min(y[2], y_new[2]) < GROUND_WATCH  # the step may dip through the ground
+        if crossed or wanted or near:
             for s in range(_NS + 1, _NSE):  # the three extra stages of the interpolant
                 _combine(Ky, s, y, h, tmp, 6)
                 accel(t + _C[s] * h, tmp, Ky[s], active, rest, feet, kleg, law_T, cheb, chebd,
@@ -408,6 +414,12 @@ def integrate_stance(y0, s0, dl, nvar, rest, feet, kleg, law_T, cheb, chebd, kap
                     roots[i] = t + x * h
                     x_first = min(x_first, x)
             t_stop = t + x_first * h
+        if near:  # the ground on the interpolant, up to the liftoff if there is one
+            x_stop = (t_stop - t) / h
+            for j in range(1, GROUND_SAMPLES + 1):
+                _dense_eval(Fy, y, x_stop * j / GROUND_SAMPLES, 6, buf)
+                if buf[2] <= 0.0:
+                    return GROUND, t + x_stop * j / GROUND_SAMPLES * h, -1, step + 1, i_eval
         while i_eval < t_eval.shape[0] and t_eval[i_eval] <= t_stop:
             _dense_eval(Fy, y, (t_eval[i_eval] - t) / h, 6, buf)
             for j in range(6):

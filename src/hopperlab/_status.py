@@ -9,7 +9,7 @@ results hold the codes per element.
 OK = 0
 GROUND = 1  # the mass reached the ground during stance
 TIME_CAP = 2  # no leg unloaded before the stance time cap
-NO_LOAD = 3  # a leg is extending at touchdown and never loads (eq. 5 rule)
+NO_LOAD = 3  # a leg is extending or longer than its rest length at touchdown: never loads
 STEP_UNDERFLOW = 4  # the integrator's step size fell below rounding
 NONFINITE = 5  # the state became non-finite
 NO_TOUCHDOWN = 6  # the flight never comes back down to touchdown height
@@ -26,7 +26,7 @@ REASONS = {
 MESSAGES = {
     GROUND: "the mass reached the ground during stance",
     TIME_CAP: "no leg unloaded before the stance time cap",
-    NO_LOAD: "a leg is extending at touchdown and never loads",
+    NO_LOAD: "a leg is extending at touchdown, or longer than its rest length, and never loads",
     STEP_UNDERFLOW: "the stance integrator's step size fell below rounding",
     NONFINITE: "the state became non-finite",
     NO_TOUCHDOWN: "the flight never comes back down to touchdown height",

@@ -57,9 +57,14 @@ def stance_scipy(model: Model, x, *, method="DOP853", rtol=1e-13, atol=1e-13, t_
         h.terminal, h.direction = True, 1.0
         return h
 
-    for i in range(len(model.legs)):  # legs extending at touchdown do not load
-        q = r0 - feet[i]
-        if q @ u0 / np.linalg.norm(q) - laws[i][1](0.0) >= 0.0:
+    def ground(t, y):
+        return y[2]
+    ground.terminal, ground.direction = True, -1.0
+
+    for i in range(len(model.legs)):  # legs extending, or longer than their rest length
+        q = r0 - feet[i]                # (they would pull), at touchdown do not load
+        longer = np.linalg.norm(q) - laws[i][0](0.0) > 1e-9
+        if q @ u0 / np.linalg.norm(q) - laws[i][1](0.0) >= 0.0 or longer:
             if model.liftoff == "first":
                 raise RuntimeError(f"leg {i} extends at touchdown")
             active[i] = False
@@ -70,14 +75,23 @@ def stance_scipy(model: Model, x, *, method="DOP853", rtol=1e-13, atol=1e-13, t_
         t_end = next((b for b in breaks if b > t), t_cap)
         events = [leg_event(i) for i in range(len(active)) if active[i]]
         idx = [i for i in range(len(active)) if active[i]]
-        sol = solve_ivp(rhs, (t, t_end), y, method=method, rtol=rtol, atol=atol, events=events)
-        hit = [(te[0], j) for j, te in enumerate(sol.t_events) if te.size]
+        sol = solve_ivp(rhs, (t, t_end), y, method=method, rtol=rtol, atol=atol,
+                        events=events + [ground])
+        if sol.t_events[-1].size:
+            raise RuntimeError("the mass reached the ground during stance")
+        hit = [(te[0], j) for j, te in enumerate(sol.t_events[:-1]) if te.size]
         if hit:
             t_hit, j = min(hit)
             y = sol.y_events[j][0]
             if model.liftoff == "first" or sum(active) == 1:
                 return t_hit, y
             active[idx[j]] = False
+            # legs at their rest length at the same instant (to 1e-9) lift with it
+            for i in range(len(active)):
+                if active[i] and abs(np.linalg.norm(y[:3] - feet[i]) - laws[i][0](t_hit)) <= 1e-9:
+                    active[i] = False
+            if not any(active):
+                return t_hit, y
             t = t_hit
             continue
         if sol.t[-1] >= t_cap:
