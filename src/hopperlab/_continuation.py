@@ -575,6 +575,10 @@ def follow(model, param: str, p_from: float, p_to: float, *, branch: str = "lowe
     from ._gait import find_gait
     from ._presets import preset
 
+    if not isinstance(param, str):
+        raise ValueError(f"follow param = {param!r} must be a parameter's name")
+    if fixed is not None and not isinstance(fixed, dict):
+        raise ValueError(f"follow fixed = {fixed!r} must be a dict of parameter values")
     fixed = dict(fixed or {})
     for label, value in (("p_from", p_from), ("p_to", p_to)) + ((("start", start),) if start is not None else ()):
         if not (isinstance(value, (int, float, np.floating)) and math.isfinite(value)):

@@ -14,6 +14,11 @@ from ._simulate import Simulation, simulate
 ROUNDOFF = 1e-9  # distances at or below this fraction of the start distance are round-off
 
 
+
+def _check_gait(gait) -> None:
+    if not isinstance(gait, Gait):
+        raise ValueError(f"gait = {gait!r} must be a Gait (from find_gait or find_gaits)")
+
 @dataclass(frozen=True)
 class Response:
     gait: Gait
@@ -59,6 +64,7 @@ def perturbation_response(gait: Gait, delta, strides: int = 20, *, tail: int = 1
 
     ``delta`` is in the gait's coordinates, or (v, δ1, δ2) for a reduced gait, which then runs
     the full physics from (1, δ1*, δ2*) + delta."""
+    _check_gait(gait)
     if not (isinstance(tail, (int, np.integer)) and tail >= 1):
         raise ValueError(f"tail = {tail!r} must be a whole number ≥ 1")
     delta = np.asarray(delta, dtype=float)
@@ -90,6 +96,7 @@ def basin(gait: Gait, d1, d2, *, max_strides: int = 40, tolerance: float = 1e-6)
     """For every perturbation (δ1, δ2) on the grid, the strides until the touchdown state is
     within ``tolerance`` of the gait (recovered), −1 if a stride fails first, 0 if neither
     happens within ``max_strides``. All cells advance together in one batch call per stride."""
+    _check_gait(gait)
     from ._batch import BATCH_REASONS
 
     try:

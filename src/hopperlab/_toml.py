@@ -22,6 +22,7 @@ Unknown keys are errors, so a misspelt field never silently falls back to a defa
 
 from __future__ import annotations
 
+import os
 import tomllib
 from pathlib import Path
 
@@ -39,6 +40,8 @@ class ModelFileError(ValueError):
 
 
 def load_model(path) -> Model:
+    if not isinstance(path, (str, os.PathLike)):
+        raise ModelFileError(f"path = {path!r} must be a file name")
     path = Path(path)
     try:
         raw = path.read_bytes()
@@ -144,6 +147,8 @@ def model_toml(model: Model) -> str:
     by tomli-w, so every name, quotes and newlines included, round-trips)."""
     import tomli_w
 
+    if not isinstance(model, Model):
+        raise ValueError(f"model = {model!r} must be a hopperlab Model")
     data = {"name": model.name, "k": model.k, "g": model.g, "beta1": model.beta1,
             "beta2": model.beta2, "kappa_h": model.kappa_h,
             "placement_gain": model.placement_gain, "stance_gravity": model.stance_gravity,
