@@ -96,3 +96,19 @@ def test_kernel_cache_is_keyed_by_every_kernel_source(tmp_path):
     from hopperlab._stride import stride_kernel
     assert _cache.DIGEST[:24] in stride_kernel._cache.cache_path
 
+
+
+def test_kernel_sources_cover_every_module_a_kernel_reads():
+    """A kernel module's imports from the package are kernel sources too (their constants
+    and functions are compiled in), except the model's data classes."""
+    import re
+
+    from hopperlab import _cache
+
+    src = Path(hl.__file__).parent
+    for f in _cache.KERNEL_SOURCES:
+        text = (src / f).read_text()
+        mods = re.findall(r"^from \.(\w+) import", text, flags=re.M) + re.findall(
+            r"^from \. import (\w+)", text, flags=re.M)
+        for mod in mods:
+            assert f"{mod}.py" in _cache.KERNEL_SOURCES or mod == "_model", (f, mod)

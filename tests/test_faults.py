@@ -165,3 +165,33 @@ def test_stdout_closed_early_ends_quietly():
                        executable="/bin/bash", timeout=300)
     assert r.returncode == 0 and len(r.stdout) == 10
     assert "Traceback" not in r.stderr and "BrokenPipe" not in r.stderr
+
+
+def test_out_through_a_link_or_into_a_device(tmp_path):
+    """A symbolic link is written through (the link stays); a device is written into, never
+    replaced by a file."""
+    target, link = tmp_path / "target.csv", tmp_path / "link.csv"
+    link.symlink_to(target)
+    args = ["branch", "slip3d", "--param", "k", "--from", "9", "--to", "9.5", "--k", "10"]
+    assert _run(args + ["--out", str(link)]).returncode == 0
+    assert link.is_symlink() and target.read_text().startswith("# model: slip3d")
+    null = tmp_path / "null"
+    try:
+        os.mknod(null, 0o666 | __import__("stat").S_IFCHR, os.makedev(1, 3))
+    except (PermissionError, OSError):
+        pytest.skip("cannot make a device node here")
+    assert _run(args + ["--out", str(null)]).returncode == 0
+    assert __import__("stat").S_ISCHR(null.stat().st_mode)
+
+
+@pytest.mark.parametrize("kind", ["fifo", "device", "directory"])
+def test_a_model_file_that_is_not_a_file(tmp_path, kind):
+    path = tmp_path / "m.toml"
+    if kind == "fifo":
+        os.mkfifo(path)
+    elif kind == "device":
+        path.symlink_to("/dev/zero")
+    else:
+        path.mkdir()
+    r = _run(["gait", str(path)], timeout=60)
+    assert r.returncode == 2 and _errors(r.stderr) == [f"hopperlab: error: {path}: not a regular file"]

@@ -154,7 +154,7 @@ def test_malformed_files_get_clear_messages(tmp_path, text, message, capsys):
 
 def test_missing_file(capsys):
     assert main(["gait", "/nonexistent/model.toml"]) == 2
-    assert "cannot read" in capsys.readouterr().err
+    assert "no such model file" in capsys.readouterr().err
 
 
 @pytest.mark.parametrize("script,args", [("add_a_leg.py", []), ("sweep_gain.py", ["{tmp}"]),

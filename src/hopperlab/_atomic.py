@@ -57,6 +57,8 @@ def _directory(path: Path) -> None:
         path.mkdir(parents=True, exist_ok=True)
     except OSError as e:
         raise OutputError(path, _reason(e)) from None
+    except RecursionError:
+        raise OutputError(str(path)[:80] + "...", "the path is nested too deeply") from None
     if not path.is_dir():
         raise OutputError(path, "it exists and is not a directory")
 
@@ -74,13 +76,25 @@ def output_file(text: str, default_name: str) -> Path:
 
 @contextmanager
 def atomic_path(path):
-    """A temporary path to write ``path`` through (see the module docstring)."""
+    """A temporary path to write ``path`` through (see the module docstring). A symbolic link
+    is written through (the file it names is replaced, the link stays); a device or pipe that
+    already exists (``/dev/null``) is written to directly, never replaced."""
     path = Path(path)
+    if path.is_symlink():
+        path = Path(os.path.realpath(path))
     if path.is_dir():
         raise OutputError(path, "it is a directory")
+    if path.exists() and not path.is_file():  # a device, a pipe, a socket: write into it
+        try:
+            yield path
+        except OSError as e:
+            raise OutputError(path, _reason(e)) from None
+        return
     _directory(path.parent)
+    _clean_temporaries(path)
     try:
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=path.suffix)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.{os.getpid()}.",
+                                   suffix=path.suffix)
         os.close(fd)
     except OSError as e:
         raise OutputError(path, _reason(e)) from None
@@ -95,6 +109,23 @@ def atomic_path(path):
         raise OutputError(path, _reason(e)) from None
     finally:
         tmp.unlink(missing_ok=True)
+
+
+def _clean_temporaries(path: Path) -> None:
+    """Remove temporary files that killed writers of ``path`` left behind."""
+    for tmp in path.parent.glob(f".{glob_escape(path.name)}.*"):
+        try:
+            pid = int(tmp.name[len(path.name) + 2:].split(".")[0])
+        except ValueError:
+            continue
+        if not _alive(pid):
+            tmp.unlink(missing_ok=True)
+
+
+def glob_escape(name: str) -> str:
+    import glob
+
+    return glob.escape(name)
 
 
 def write_atomic(path, data: str | bytes) -> Path:

@@ -279,8 +279,8 @@ def gaits(model: Model, X0, *, params: dict | None = None, tol: float = NEWTON_T
     check_tolerances("gait_batch", rtol, atol, time_cap)
     if not (isinstance(tol, (int, float)) and math.isfinite(tol) and 0 < tol <= ACCEPT_TOL):
         raise ValueError(f"gait_batch tol = {tol!r} must be a number in (0, {ACCEPT_TOL:g}]")
-    if not (isinstance(max_iter, int) and max_iter >= 1):
-        raise ValueError(f"gait_batch max_iter = {max_iter!r} must be an integer ≥ 1")
+    if not (isinstance(max_iter, int) and 1 <= max_iter <= 10_000):
+        raise ValueError(f"gait_batch max_iter = {max_iter!r} must be an integer from 1 to 10000")
     full, reduced, PAR, c, shares = _prepare(model, X0, params, compiled)
     n, P = len(full), 2 * len(shares)
     X_out = np.empty((n, 3))

@@ -31,7 +31,9 @@ import sys
 import tempfile
 from pathlib import Path
 
-KERNEL_SOURCES = ("_appendix.py", "_batch.py", "_flight.py", "_stance.py", "_status.py", "_stride.py")
+# every module a kernel reads code or constants from (tests/test_batch.py checks the imports)
+KERNEL_SOURCES = ("_appendix.py", "_batch.py", "_flight.py", "_newton.py", "_stance.py",
+                  "_status.py", "_stride.py")
 HERE = Path(__file__).parent
 SUBDIR = "hopperlab-kernels"
 _warned = False
@@ -112,7 +114,9 @@ class _Files:
         self.sums = self.index.with_name(self.index.name + ".sha256")
 
     def _present(self) -> list[Path]:
-        return [self.index] + sorted(self.dir.glob(self.pattern)) if self.index.exists() else []
+        if not (self.index.exists() or self.sums.exists()):
+            return []
+        return [self.index] + sorted(self.dir.glob(self.pattern))
 
     def intact(self) -> bool:
         present = self._present()
@@ -132,8 +136,11 @@ class _Files:
         os.replace(tmp, self.sums)
 
     def remove(self) -> None:
-        for p in [self.sums, *self._present()]:
-            p.unlink(missing_ok=True)
+        for p in [self.sums, self.index, *sorted(self.dir.glob(self.pattern))]:
+            if p.is_dir() and not p.is_symlink():
+                shutil.rmtree(p, ignore_errors=True)
+            else:
+                p.unlink(missing_ok=True)
 
 
 def _ours(cache) -> bool:
@@ -165,12 +172,18 @@ def _guard(Cache) -> None:
             return None
 
     def save_overload(self, sig, data):
-        save(self, sig, data)
-        if _ours(self):
+        if not _ours(self):
+            return save(self, sig, data)
+        try:
+            save(self, sig, data)
+            _Files(self).record()
+        except Exception as e:  # noqa: BLE001 - the kernel runs from memory all the same
             try:
-                _Files(self).record()
-            except Exception:  # noqa: BLE001 - unrecorded means recompiled next time
+                _Files(self).remove()
+            except Exception:  # noqa: BLE001
                 pass
+            _say(f"a compiled kernel could not be cached ({type(e).__name__}); it runs "
+                 "uncached this time")
 
     load_overload._hopperlab = True
     Cache.load_overload, Cache.save_overload = load_overload, save_overload

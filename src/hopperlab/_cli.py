@@ -71,8 +71,9 @@ def _check(args) -> None:
             raise UsageError(f"--strides {args.strides}: must be from 1 to {MAX_STRIDES}")
         if args.plot is not None and not args.plot:
             raise UsageError("--plot is empty: give a directory")
-        if args.animate is not None:
-            output_file(args.animate, "animation.gif")
+        if args.animate is not None and output_file(args.animate, "animation.gif").suffix != ".gif":
+            raise UsageError(f"--animate {args.animate!r}: the animation is a GIF: give FILE.gif "
+                             "or a directory")
         _perturb_values(args.perturb)
     if args.command == "branch":
         if args.out is not None:
@@ -85,8 +86,16 @@ def _check(args) -> None:
         elif args.param not in preset_parameters("slip3d" if args.model == "roach" else args.model):
             raise UsageError(f"--param {args.param}: the preset {args.model!r} has no such "
                              "parameter")
+        else:  # both ends of the range are valid models
+            from ._presets import preset
+
+            base = "slip3d" if args.model == "roach" else args.model
+            for end in (args.p_from, args.p_to):
+                preset(base, **{args.param: end})
     if args.command == "paper" and not args.out:
         raise UsageError("--out is empty: give a directory")
+    if args.command == "paper" and Path(args.out).exists() and not Path(args.out).is_dir():
+        raise UsageError(f"--out {args.out}: it exists and is not a directory")
 
 
 def _gait(args) -> int:
@@ -180,6 +189,33 @@ def _perturb_values(items) -> dict:
     return d
 
 
+def _plots(where: Path, gait, resp, basin) -> None:
+    """The pictures and basin data of ``simulate --plot``, published as one set."""
+    from . import _pictures as pic
+    from ._atomic import Staging
+
+    sim, d = resp.simulation, resp.distance
+    b = basin(gait, np.linspace(-0.3, 0.3, 25), np.linspace(-0.15, 0.15, 25), max_strides=80,
+              tolerance=1e-4)
+    with Staging(where) as st:
+        if len(sim.feet):
+            pic.trajectory(sim, st / "trajectory.png")
+            pic.forces(sim, st / "forces.png")
+        pic.eigenvalues([(f"{gait.model.name} {gait.branch or ''}", gait)], st / "eigenvalues.png")
+        if len(d) > 1:
+            pic.response(resp, st / "response.png")
+        pic.basin(b, st / "basin.png")
+        rows = io.StringIO()
+        w = csv.writer(rows, lineterminator="\n")
+        w.writerow(["delta1", "delta2", "strides", "reason"])
+        w.writerows([repr(float(a)), repr(float(c)), int(n), r] for a, c, n, r in zip(
+            np.broadcast_to(b.d1, b.strides.shape).ravel(),
+            np.broadcast_to(b.d2[:, None], b.strides.shape).ravel(),
+            b.strides.ravel(), b.reasons.ravel()))
+        write_atomic(st / "basin.csv", rows.getvalue())
+        st.publish()
+
+
 def _simulate(args) -> int:
     from ._perturb import basin, perturbation_response
 
@@ -192,24 +228,7 @@ def _simulate(args) -> int:
         from . import _pictures as pic
 
         if args.plot:
-            out = Path(args.plot)
-            if len(sim.feet):
-                pic.trajectory(sim, out / "trajectory.png")
-                pic.forces(sim, out / "forces.png")
-            pic.eigenvalues([(f"{gait.model.name} {gait.branch or ''}", gait)], out / "eigenvalues.png")
-            if len(d) > 1:
-                pic.response(resp, out / "response.png")
-            b = basin(gait, np.linspace(-0.3, 0.3, 25), np.linspace(-0.15, 0.15, 25),
-                      max_strides=80, tolerance=1e-4)
-            pic.basin(b, out / "basin.png")
-            rows = io.StringIO()
-            w = csv.writer(rows, lineterminator="\n")
-            w.writerow(["delta1", "delta2", "strides", "reason"])
-            w.writerows([repr(float(a)), repr(float(c)), int(n), r] for a, c, n, r in zip(
-                np.broadcast_to(b.d1, b.strides.shape).ravel(),
-                np.broadcast_to(b.d2[:, None], b.strides.shape).ravel(),
-                b.strides.ravel(), b.reasons.ravel()))
-            write_atomic(out / "basin.csv", rows.getvalue())
+            _plots(Path(args.plot), gait, resp, basin)
         if animation is not None and len(sim.feet):
             pic.animate(sim, animation)
     full = sim.touchdowns if sim.touchdowns.shape[1] == 3 else \
@@ -320,6 +339,7 @@ def make_parser() -> argparse.ArgumentParser:
 
 def main(argv=None) -> int:
     try:
+        np.seterr(all="ignore")  # overflow in a failing stride is its failure, not a warning
         args = make_parser().parse_args(argv)
         _check(args)
         from ._warmup import warm_up

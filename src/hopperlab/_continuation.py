@@ -580,6 +580,9 @@ def follow(model, param: str, p_from: float, p_to: float, *, branch: str = "lowe
     if fixed is not None and not isinstance(fixed, dict):
         raise ValueError(f"follow fixed = {fixed!r} must be a dict of parameter values")
     fixed = dict(fixed or {})
+    if param in fixed:
+        raise ValueError(f"follow: {param} is the parameter continued, so it cannot also be "
+                         f"fixed (fixed[{param!r}] = {fixed[param]!r})")
     for label, value in (("p_from", p_from), ("p_to", p_to)) + ((("start", start),) if start is not None else ()):
         if not (isinstance(value, (int, float, np.floating)) and math.isfinite(value)):
             raise ValueError(f"follow {label} = {value!r} must be a finite number")
@@ -592,6 +595,7 @@ def follow(model, param: str, p_from: float, p_to: float, *, branch: str = "lowe
     if not (isinstance(max_points, int) and max_points >= 2):
         raise ValueError(f"follow: max_points = {max_points!r} must be an integer ≥ 2")
     build = _builder(model, param, fixed)
+    build(p_min), build(p_max)  # both ends are valid models (the Model's own checks)
     name = model if isinstance(model, str) else model.name
     model0 = build(start)
     if model0.design_delta2 is not None:

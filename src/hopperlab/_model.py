@@ -18,22 +18,37 @@ LIFTOFF_RULES = ("first", "each")
 # is a 1 m leg at 0.1 m/s, k̃ = 1e6 a stance a thousandth of a leg-length/speed long; beyond
 # them the integrator's tolerances no longer mean what they say.
 MAX_G = 1e3
+MAX_GAIN = 1e3  # a foot placed 1000 rad per unit lateral speed: far past any stable gain
+MAX_COEFFICIENTS = 1000  # of a prescribed law (the roach's laws need about 30)
 MIN_G = 1e-9  # below it (but not 0) a flight lasts over 1e9 leg lengths / speed
 MAX_K = 1e6
 MIRROR_TOL = 1e-12  # feet and stiffness shares this close to mirror images are mirror images
 
 
+def _short(value) -> str:
+    """A value for a message: its repr, cut short."""
+    import reprlib
+
+    r = reprlib.Repr()
+    r.maxstring, r.maxother, r.maxlist, r.maxtuple = 60, 60, 6, 6
+    return r.repr(value)
+
+
 def _finite(owner: str, name: str, value, low=-math.inf, high=math.inf, *, open_low=False,
             open_high=False, allowed: str | None = None) -> float:
     """Check one scalar field; raise ValueError naming field, value and allowed range."""
+    if isinstance(value, (bool, str, bytes)):
+        raise ValueError(f"{owner}.{name} = {_short(value)} is not a number")
     try:
         x = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{owner}.{name} = {value!r} is not a number") from None
+    except (TypeError, ValueError, OverflowError):
+        raise ValueError(f"{owner}.{name} = {_short(value)} is not a finite number") from None
     lo_ok = x > low if open_low else x >= low
     hi_ok = x < high if open_high else x <= high
     if not (math.isfinite(x) and lo_ok and hi_ok):
-        if allowed is None:
+        if allowed is None and math.isinf(low) and math.isinf(high):
+            allowed = "a finite number"
+        elif allowed is None:
             lb = "(" if open_low else "["
             rb = ")" if open_high else "]"
             allowed = f"a finite number in {lb}{low:g}, {high:g}{rb}"
@@ -55,11 +70,16 @@ class Prescribed:
     duration: float
 
     def __post_init__(self):
-        _finite("Prescribed", "duration", self.duration, 0.0, open_low=True,
-                allowed="a finite time > 0")
-        coeffs = tuple(float(c) for c in self.coefficients)
-        if not coeffs or not all(math.isfinite(c) for c in coeffs):
-            raise ValueError("Prescribed.coefficients must be a non-empty sequence of finite numbers")
+        _finite("Prescribed", "duration", self.duration, 1e-6, 1e3,
+                allowed="a time in [1e-06, 1000]")
+        try:
+            coeffs = tuple(float(c) for c in self.coefficients)
+        except (TypeError, ValueError, OverflowError):
+            raise ValueError("Prescribed.coefficients must be a sequence of numbers") from None
+        if not 1 <= len(coeffs) <= MAX_COEFFICIENTS or not all(
+                math.isfinite(c) and abs(c) <= 1e3 for c in coeffs):
+            raise ValueError(f"Prescribed.coefficients must be 1 to {MAX_COEFFICIENTS} finite "
+                             "numbers of size at most 1000 (rest lengths in leg lengths)")
         object.__setattr__(self, "coefficients", coeffs)
         lmin = float(np.min(self(np.linspace(0.0, self.duration, 257))))
         if lmin <= 0.0:
@@ -114,9 +134,12 @@ class Leg:
     rest_length: RestLength = field(default_factory=Passive)
 
     def __post_init__(self):
-        foot = tuple(self.foot)
+        try:
+            foot = tuple(self.foot)
+        except TypeError:
+            raise ValueError(f"Leg.foot = {_short(self.foot)} must be 3 numbers (x, y, z)") from None
         if len(foot) != 3:
-            raise ValueError(f"Leg.foot = {self.foot!r} must have 3 components (x, y, z)")
+            raise ValueError(f"Leg.foot = {_short(self.foot)} must have 3 components (x, y, z)")
         foot = tuple(_finite("Leg", f"foot[{i}]", c) for i, c in enumerate(foot))
         if foot[2] != 0.0:
             raise ValueError(f"Leg.foot[2] = {foot[2]!r}: feet stand on the ground, z must be 0")
@@ -161,6 +184,8 @@ class Model:
     design_delta2: float | None = None
 
     def __post_init__(self):
+        if not isinstance(self.legs, (tuple, list)):
+            raise ValueError(f"Model.legs = {_short(self.legs)} must be a tuple of Legs")
         legs = tuple(self.legs)
         if not legs:
             raise ValueError("Model.legs is empty: a hopper needs at least one leg")
@@ -183,8 +208,9 @@ class Model:
             allowed="an angle in (0, π/2) rad"))
         object.__setattr__(self, "kappa_h", _finite("Model", "kappa_h", self.kappa_h, 0.0,
                                                     allowed="a finite hip stiffness ≥ 0"))
-        object.__setattr__(self, "placement_gain", _finite("Model", "placement_gain",
-                                                           self.placement_gain))
+        object.__setattr__(self, "placement_gain", _finite(
+            "Model", "placement_gain", self.placement_gain, -MAX_GAIN, MAX_GAIN,
+            allowed=f"a gain in [-{MAX_GAIN:g}, {MAX_GAIN:g}]"))
         if not isinstance(self.stance_gravity, bool):
             raise ValueError(f"Model.stance_gravity = {self.stance_gravity!r} must be True or False")
         if self.liftoff not in LIFTOFF_RULES:

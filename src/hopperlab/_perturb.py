@@ -68,6 +68,10 @@ def perturbation_response(gait: Gait, delta, strides: int = 20, *, tail: int = 1
     if not (isinstance(tail, (int, np.integer)) and tail >= 1):
         raise ValueError(f"tail = {tail!r} must be a whole number ≥ 1")
     delta = np.asarray(delta, dtype=float)
+    if delta.ndim != 1 or not np.all(np.isfinite(delta)) or np.any(np.abs(delta[-2:]) > 1.5) \
+            or (delta.size == 3 and abs(delta[0]) > 10.0):
+        raise ValueError(f"perturbation {delta.tolist()} must be finite, with |δ1|, |δ2| ≤ 1.5 "
+                         "and |v| ≤ 10")
     if delta.shape == gait.x.shape:
         x_star = gait.x
     elif delta.shape == (3,):

@@ -18,8 +18,9 @@ def slip3d(**params) -> Model:
 
 def kangaroo(D: float = 0.35, stiffness: float = 1.15, **params) -> Model:
     """Two splayed legs, feet (±D, 0, 0), total stiffness 1.15 k (paper §III-B)."""
-    if not (isinstance(D, (int, float)) and math.isfinite(D) and D >= 0):
-        raise ValueError(f"kangaroo D = {D!r} must be a finite foot offset ≥ 0")
+    if not (isinstance(D, (int, float)) and not isinstance(D, bool) and math.isfinite(D)
+            and 0 <= D <= 10):
+        raise ValueError(f"kangaroo D = {D!r} must be a foot offset in [0, 10] leg lengths")
     legs = (Leg((D, 0.0, 0.0), stiffness / 2), Leg((-D, 0.0, 0.0), stiffness / 2))
     return Model(legs=legs, name="kangaroo", **{**PRESET_DEFAULTS, **params})
 

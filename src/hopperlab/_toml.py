@@ -28,6 +28,7 @@ from pathlib import Path
 
 from ._model import LIFTOFF_RULES, Leg, Model, Passive, Prescribed
 
+MAX_FILE_BYTES = 10_000_000
 REQUIRED = ("k", "g", "beta2", "legs")
 OPTIONAL = ("name", "beta1", "kappa_h", "placement_gain", "stance_gravity", "liftoff",
             "design_delta2")
@@ -44,11 +45,17 @@ def load_model(path) -> Model:
         raise ModelFileError(f"path = {path!r} must be a file name")
     path = Path(path)
     try:
+        if not path.is_file():  # a directory, a device (/dev/zero), a pipe that may never end
+            raise ModelFileError(f"{path}: not a regular file" if path.exists() else
+                                 f"{path}: no such model file")
+        if path.stat().st_size > MAX_FILE_BYTES:
+            raise ModelFileError(f"{path}: {path.stat().st_size} bytes is too large for a model "
+                                 f"file (at most {MAX_FILE_BYTES})")
         raw = path.read_bytes()
     except OSError as e:
         raise ModelFileError(f"{path}: cannot read the model file ({e.strerror})") from None
     try:
-        text = raw.decode("utf-8")
+        text = raw.decode("utf-8-sig")  # a byte-order mark is allowed
     except UnicodeDecodeError as e:
         raise ModelFileError(f"{path}: not UTF-8 text (byte {e.start} is {raw[e.start]:#04x}); "
                              "TOML files are UTF-8") from None
