@@ -203,9 +203,10 @@ class BatchResult:
 def _prepare(model: Model, X, params: dict | None, compiled=None):
     if not isinstance(model, Model):
         raise ValueError(f"model = {model!r} must be a hopperlab Model")
-    X = np.atleast_2d(np.asarray(X, dtype=float))
-    if X.ndim != 2 or X.shape[1] not in (2, 3):
-        raise ValueError(f"states must have shape (n, 2) or (n, 3), got {X.shape}")
+    given = np.asarray(X, dtype=float)
+    X = np.atleast_2d(given)
+    if X.ndim != 2 or X.shape[1] not in (2, 3) or X.shape[0] == 0:
+        raise ValueError(f"states must have shape (n, 2) or (n, 3) with n ≥ 1, got {given.shape}")
     if X.shape[1] == 2 and not model.conservative:
         raise ValueError(f"{model.name} does not conserve energy (prescribed rest lengths): "
                          "its states are (v, δ1, δ2), shape (n, 3), not (n, 2)")

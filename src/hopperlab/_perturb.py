@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -112,6 +113,8 @@ def basin(gait: Gait, d1, d2, *, max_strides: int = 40, tolerance: float = 1e-6)
     if d1.size * d2.size > MAX_BASIN_CELLS:
         raise ValueError(f"basin grid of {d1.size} × {d2.size} cells is more than "
                          f"{MAX_BASIN_CELLS}: use coarser grids")
+    if not (isinstance(tolerance, (int, float)) and math.isfinite(tolerance) and tolerance > 0):
+        raise ValueError(f"basin tolerance = {tolerance!r} must be a finite distance > 0")
     if not (isinstance(max_strides, (int, np.integer)) and 1 <= max_strides <= 10_000):
         raise ValueError(f"basin max_strides = {max_strides!r} must be a whole number from 1 "
                          "to 10000")
