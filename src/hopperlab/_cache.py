@@ -147,6 +147,14 @@ def _ours(cache) -> bool:
     return isinstance(getattr(cache._impl, "locator", None), KernelCacheLocator)
 
 
+def _forget(cache) -> None:
+    """Remove one kernel's cache entry, whatever state it is in (best effort)."""
+    try:
+        _Files(cache).remove()
+    except Exception:  # noqa: BLE001
+        pass
+
+
 def _guard(Cache) -> None:
     load, save = Cache.load_overload, Cache.save_overload
     if getattr(load, "_hopperlab", False):
@@ -163,10 +171,7 @@ def _guard(Cache) -> None:
                 return None
             return load(self, sig, target_context)
         except Exception as e:  # noqa: BLE001 - a cache entry must never break the program
-            try:
-                _Files(self).remove()
-            except Exception:  # noqa: BLE001
-                pass
+            _forget(self)
             _say(f"a cached compiled kernel could not be read ({type(e).__name__}); "
                  "recompiling it")
             return None
@@ -178,10 +183,7 @@ def _guard(Cache) -> None:
             save(self, sig, data)
             _Files(self).record()
         except Exception as e:  # noqa: BLE001 - the kernel runs from memory all the same
-            try:
-                _Files(self).remove()
-            except Exception:  # noqa: BLE001
-                pass
+            _forget(self)
             _say(f"a compiled kernel could not be cached ({type(e).__name__}); it runs "
                  "uncached this time")
 

@@ -243,10 +243,8 @@ def trace(problem: Problem, s0: float, x0, *, direction: int = 1, stability=None
         u_pred = u + h * t
         if not 0.0 <= u_pred[-1] <= 1.0:  # the step leaves the range: end on its bound
             bound = 0.0 if u_pred[-1] < 0.0 else 1.0
-            ok_b, u_b = _correct_at(problem, u + ((bound - u[-1]) / t[-1]) * t, bound)
-            if ok_b and np.linalg.norm(u_b - u) <= 2 * h:
-                points.append(u_b)
-                rows.append(stability(u_b))
+            if _end_on(problem, u + ((bound - u[-1]) / t[-1]) * t, bound, u, h, points, rows,
+                       stability):
                 return points, rows, "range"
             h *= 0.5
             continue
@@ -261,11 +259,8 @@ def trace(problem: Problem, s0: float, x0, *, direction: int = 1, stability=None
             h *= 0.5
             continue
         if u_new[-1] < 0.0 or u_new[-1] > 1.0:
-            bound = 0.0 if u_new[-1] < 0.0 else 1.0
-            ok_b, u_b = _correct_at(problem, u_new, bound)
-            if ok_b and np.linalg.norm(u_b - u) <= 2 * h:
-                points.append(u_b)
-                rows.append(stability(u_b))
+            if _end_on(problem, u_new, 0.0 if u_new[-1] < 0.0 else 1.0, u, h, points, rows,
+                       stability):
                 return points, rows, "range"
             h *= 0.5
             continue
@@ -305,6 +300,17 @@ def trace(problem: Problem, s0: float, x0, *, direction: int = 1, stability=None
     where = f"stopped after {max_points} points, at {problem.p_of(u[-1]):.8g}"
     return points, rows, where + (f" (steps refused beside failing strides: {last_failure})"
                                   if last_failure else "")
+
+
+def _end_on(problem, guess, bound, u, h, points, rows, stability) -> bool:
+    """Correct ``guess`` onto the branch at the range's ``bound``; if that lands within two
+    steps of the last point ``u``, append it as the branch's last row."""
+    ok, u_b = _correct_at(problem, guess, bound)
+    if ok and np.linalg.norm(u_b - u) <= 2 * h:
+        points.append(u_b)
+        rows.append(stability(u_b))
+        return True
+    return False
 
 
 def _correct(problem, u_pred, t):
