@@ -139,14 +139,14 @@ def _free(model: Model, dim: int, x0: np.ndarray) -> list[int]:
 def _solve(P: StrideMap, x0: np.ndarray):
     """Newton on P(x) − x from x0 over the free coordinates. Returns (x, stride with every
     piece's Jacobian, full residual) or raises GaitNotFound."""
-    free = _free(P.model, P.dim, x0)
+    free = np.array(_free(P.model, P.dim, x0))
     eye = np.eye(len(free))
+    x = x0.copy()
 
     def fun(xf):
-        x = x0.copy()
         x[free] = xf
         x_next, jac = P.step(x)
-        return (x_next - x)[free], jac[np.ix_(free, free)] - eye
+        return x_next[free] - xf, jac[free][:, free] - eye
 
     r = newton(fun, x0[free])
     if not r.converged:
