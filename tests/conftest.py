@@ -28,6 +28,17 @@ def gaits(models):
     return out
 
 
+def deflated_turning_quartic(k, s2):
+    """The turning point ζ_b of Q(ζ) = ζ²(1 − k(1−ζ)²) − s2 (numpy's companion-matrix roots,
+    Newton-polished) and Q/(ζ − ζ_b) by numpy's polydiv: for quadratures by scipy's quad with
+    the weight (ζ − ζ_b)^(−1/2), sharing nothing with the package's Appendix code."""
+    Q = np.array([-k, 2 * k, 1 - k, 0.0, -s2])
+    zb = max(r.real for r in np.roots(Q) if abs(r.imag) < 1e-12 and r.real < 1)
+    for _ in range(3):
+        zb -= np.polyval(Q, zb) / np.polyval(np.polyder(Q), zb)
+    return zb, np.polydiv(Q, [1.0, -zb])[0]
+
+
 def central_difference(f, x, h):
     x = np.asarray(x, dtype=float)
     cols = []

@@ -11,6 +11,7 @@ import hopperlab as hl
 from hopperlab._appendix import (appendix_map, eigenvalues_eq20, sagittal_fixed_points,
                                  sweep_angle, sweep_angle_dtheta)
 from hopperlab.reference import stride_scipy
+from conftest import deflated_turning_quartic
 
 BETA2 = 2 * np.pi / 5
 TIGHT = dict(rtol=1e-13, atol=1e-13)
@@ -57,13 +58,7 @@ def _sweep_by_quad(theta, k):
     quad (QAWS) with the weight (ζ − ζ_b)^(−1/2): ζ_b from numpy's companion-matrix roots
     (Newton-polished), Q/(ζ − ζ_b) by numpy's polydiv. Nothing shared with sweep_angle's
     bisection, synthetic division, substitution ζ = ζ_b + u² and Gauss–Legendre rule."""
-    s2 = np.sin(theta) ** 2
-    Q = np.array([-k, 2 * k, 1 - k, 0.0, -s2])
-    roots = np.roots(Q)
-    zb = max(r.real for r in roots if abs(r.imag) < 1e-12 and r.real < 1)
-    for _ in range(3):
-        zb -= np.polyval(Q, zb) / np.polyval(np.polyder(Q), zb)
-    R = np.polydiv(Q, [1.0, -zb])[0]
+    zb, R = deflated_turning_quartic(k, np.sin(theta) ** 2)
     val, _ = quad(lambda z: 1.0 / (z * np.sqrt(np.polyval(R, z))), zb, 1.0, weight="alg",
                   wvar=(-0.5, 0.0), epsabs=1e-14, epsrel=1e-14, limit=200)
     return 2 * np.sin(theta) * val

@@ -11,6 +11,7 @@ from scipy.integrate import quad, solve_ivp
 import hopperlab as hl
 from hopperlab._appendix import appendix_map, sweep_angle
 from hopperlab.reference import stride_scipy
+from conftest import deflated_turning_quartic
 
 BETA2 = 2 * np.pi / 5
 MODELS = Path(__file__).parent.parent / "examples" / "models"
@@ -107,13 +108,7 @@ def _stance_time_by_quad(x, k, beta2=BETA2):
     singularity at ζ_b is quad's 'alg' weight; Q is deflated at ζ_b by numpy's polydiv."""
     d1, d2 = x
     cos_t = np.cos(d2) * np.cos(beta2) * np.cos(d1) + np.sin(beta2) * np.sin(d2)
-    s2 = 1.0 - cos_t**2
-    Q = np.array([-k, 2 * k, 1 - k, 0.0, -s2])
-    roots = np.roots(Q)
-    zb = max(r.real for r in roots if abs(r.imag) < 1e-12 and r.real < 1)
-    for _ in range(3):
-        zb -= np.polyval(Q, zb) / np.polyval(np.polyder(Q), zb)
-    R = np.polydiv(Q, [1.0, -zb])[0]
+    zb, R = deflated_turning_quartic(k, 1.0 - cos_t**2)
     val, _ = quad(lambda z: z / np.sqrt(np.polyval(R, z)), zb, 1.0, weight="alg",
                   wvar=(-0.5, 0.0), epsabs=1e-14, epsrel=1e-14)
     return 2 * val

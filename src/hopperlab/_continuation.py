@@ -363,7 +363,7 @@ def analyse(name: str, param: str, problem: Problem, points: list[np.ndarray], r
                     continue
                 if progress:
                     progress(f"locating {tf} of {name} near {param} = {p[i]:.4g}")
-                sp = _locate(problem, stability, points[i], points[i + 1], a[tf], b[tf], key, tf, i)
+                sp = _locate(problem, stability, points[i], points[i + 1], key, tf, i)
                 if sp is not None:
                     special.append(sp)
     # where a piece appears or vanishes between two rows (a liftoff surface reached at zero
@@ -466,7 +466,7 @@ def _special_at(problem, stability, u, key, tf, row):
                         problem.full_residual(u))
 
 
-def _locate(problem, stability, ua, ub, fa, fb, key, tf, row):
+def _locate(problem, stability, ua, ub, key, tf, row):
     """The zero of the test function ``tf`` of piece ``key`` between two rows where it
     changes sign, on the branch."""
     def psi(u):
@@ -481,32 +481,22 @@ def _locate(problem, stability, ua, ub, fa, fb, key, tf, row):
 
 def _locate_piece_edge(problem, stability, ua, ub, key, row, tol=1e-10):
     """The point between rows ``ua`` and ``ub`` where piece ``key`` (present at one, absent at
-    the other) ends: bisection on the chord, each point corrected onto the branch on the plane
-    through it normal to the chord."""
-    chord = ub - ua
-    t = chord / np.linalg.norm(chord)
+    the other) ends: bisection along the chord (``_chord``), on the side where it differs."""
+    at = _chord(problem, ua, ub)
+    gap = float(np.linalg.norm(ub - ua))
     here = key in stability(ua)[1]
     lo, hi = 0.0, 1.0
-    u_edge = None
-    while (hi - lo) * np.linalg.norm(chord) > tol:
-        mid = 0.5 * (lo + hi)
-        r = _correct(problem, ua + mid * chord, t)
-        if not r.converged:
-            return None
-        try:
-            has = key in stability(r.x)[1]
-        except (StrideFailure, ValueError):
-            return None
-        if has == here:
-            lo = mid
-        else:
-            hi, u_edge = mid, r.x
-    if u_edge is None:
-        r = _correct(problem, ua + hi * chord, t)
-        if not r.converged:
-            return None
-        u_edge = r.x
-    x, _ = stability(u_edge)
+    try:
+        while (hi - lo) * gap > tol:
+            mid = 0.5 * (lo + hi)
+            if (key in stability(at(mid))[1]) == here:
+                lo = mid
+            else:
+                hi = mid
+        u_edge = at(hi)
+        x, _ = stability(u_edge)
+    except (StrideFailure, ValueError):
+        return None
     return SpecialPoint("piece", "mixed", (key,), problem.p_of(u_edge[-1]), x,
                         complex(np.nan, np.nan), row, problem.full_residual(u_edge))
 

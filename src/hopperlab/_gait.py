@@ -336,14 +336,6 @@ def find_gait(model: Model, *, branch: str | None = None, delta2: float | None =
     dim = P.dim
     if sum(a is not None for a in (branch, delta2, guess)) > 1:
         raise ValueError("give at most one of branch, delta2 and guess")
-    if branch is None and delta2 is None and guess is None:
-        if model.design_delta2 is not None:
-            x, s, res = _solve(P, _state(model, dim, model.design_delta2, _heading(model)))
-            return _gait(P, x, s, res, _design_label(model, x))
-        gaits, sc = _sagittal_gaits(P)
-        if len(gaits) == 1:  # nothing to choose between: the one gait, whichever its side
-            return gaits[0]
-        branch = "lower"
     if guess is not None or delta2 is not None:
         if guess is not None:
             x0 = np.asarray(guess, dtype=float)
@@ -360,14 +352,21 @@ def find_gait(model: Model, *, branch: str | None = None, delta2: float | None =
         else:  # unlabelled: naming it needs the whole search (``find_gaits``)
             label = None
         return _gait(P, x, s, res, label)
-    if branch not in BRANCHES:
+    if branch is not None and branch not in BRANCHES:
         raise ValueError(f"branch = {branch!r} must be one of {BRANCHES}")
     if model.design_delta2 is not None:
+        if branch is None:
+            x, s, res = _solve(P, _state(model, dim, model.design_delta2, _heading(model)))
+            return _gait(P, x, s, res, _design_label(model, x))
         raise ValueError(f"{model.name} is built around its design gait (δ2 = "
                          f"{model.design_delta2:.6g}): its rest-length laws retrace that gait "
                          "alone, so lower / upper do not apply: the design gait is the "
                          "default, and a delta2 starts Newton elsewhere")
     gaits, sc = _sagittal_gaits(P)
+    if branch is None:  # the only gait whichever its side, else the lower one
+        if len(gaits) == 1:
+            return gaits[0]
+        branch = "lower"
     kind = "sagittal gait" if model.mirror_symmetric else "gait"
     if not gaits:
         raise GaitNotFound(f"no {kind} of {_describe(model)}: {sc.describe()}"

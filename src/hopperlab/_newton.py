@@ -26,9 +26,6 @@ class NewtonResult:
     converged: bool
     reason: str  # "" when converged, else why it stopped
 
-    def __bool__(self):
-        return self.converged
-
 
 def newton(fun: Callable, x0, *, tol: float = NEWTON_TOL, max_iter: int = MAX_ITER,
            accept: float = ACCEPT_TOL) -> NewtonResult:

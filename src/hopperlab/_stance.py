@@ -288,14 +288,13 @@ def integrate_stance(y0, s0, dl, nvar, rest, feet, kleg, law_T, cheb, chebd, kap
         q0 = y0[0] - feet[i, 0]
         q1 = y0[1] - feet[i, 1]
         q2 = y0[2] - feet[i, 2]
-        ldot = 0.0
-        if law_T[i] >= 0.0:
-            _, ldot = rest_length(i, 0.0, 1, law_T, cheb, chebd)
         zeta = np.sqrt(q0 * q0 + q1 * q1 + q2 * q2)
+        l0, ldot = zeta, 0.0  # a passive leg starts at its rest length
+        if law_T[i] >= 0.0:
+            l0, ldot = rest_length(i, 0.0, 1, law_T, cheb, chebd)
         hdot = (q0 * y0[3] + q1 * y0[4] + q2 * y0[5]) / zeta - ldot
         # a leg extending, or longer than its rest length (it would pull), does not load
-        longer = law_T[i] >= 0.0 and zeta - rest_length(i, 0.0, 1, law_T, cheb, chebd)[0] > SIMULTANEOUS
-        if hdot >= 0.0 or longer:
+        if hdot >= 0.0 or zeta - l0 > SIMULTANEOUS:
             if rule == RULE_FIRST:
                 return NO_LOAD, 0.0, i, 0, 0
             active[i] = False

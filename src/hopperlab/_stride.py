@@ -16,8 +16,7 @@ import numpy as np
 from numba import njit
 
 from . import _stance as st
-from . import _status as status_codes
-from ._status import GRAZING, MESSAGES, NO_TOUCHDOWN, NONFINITE, OK, REASONS, REVERSAL
+from ._status import GRAZING, MESSAGES, NO_LOAD, NO_TOUCHDOWN, NONFINITE, OK, REASONS, REVERSAL
 from ._flight import flight, touchdown_state
 from ._model import Model, Passive
 
@@ -27,8 +26,6 @@ DEFAULT_TIME_CAP = 50.0
 MAX_SPEED = 1e3  # touchdown speeds above this, in units of the model's own, are not strides
 MAX_TOL = 1e-3  # looser integration tolerances give strides that are not worth a fixed point
 SIMULTANEOUS = st.SIMULTANEOUS
-
-
 HALF_PI = math.pi / 2
 
 
@@ -317,7 +314,7 @@ class StrideMap:
             c.g_stance, c.g, c.beta1, c.beta2, c.gain, c.rule, self.rtol, self.atol, self.time_cap,
             t_eval, y_eval, b.x_next, b.y_lo, b.jac, b.piece_leg, b.piece_side)
         if status != OK:
-            where = f" (leg {leg})" if status == status_codes.NO_LOAD and leg >= 0 else ""
+            where = f" (leg {leg})" if status == NO_LOAD and leg >= 0 else ""
             x = full.tolist()
             raise StrideFailure(REASONS[status], f"stride from {x} failed: "
                                 f"{MESSAGES[status]}{where} at t = {t_lo:.6g}", x)
