@@ -200,7 +200,9 @@ def test_a_parameter_that_breaks_the_mirror_frees_delta1():
 def test_a_long_range_turns_at_the_fold_with_the_same_stable_intervals(name):
     """Over k ∈ [5, 100] the branch turns at its fold (no gait beyond it) and comes back: the
     same fold, special points and stable intervals as over [5, 14], every end a located point
-    (a crossing, the fold, or where one of the roach's pieces ends)."""
+    (a crossing, the fold, or where one of the roach's pieces ends). An invariance of the
+    continuation under its range; the intervals themselves are checked against independent
+    routes (the Appendix map, solve_ivp, the roach leg's extension rate) in test_headline.py."""
     branch = "upper" if name == "roach" else "lower"
     short = follow(name, "k", 5.0, 14.0, branch=branch)
     long = follow(name, "k", 5.0, 100.0, branch=branch)
@@ -223,6 +225,7 @@ def test_labels_do_not_depend_on_the_direction():
     assert set(b.half) == {"lower"}
     flips = [sp for sp in b.special if sp.kind == "flip"]
     assert len(flips) == 1 and b.half[flips[0].after_row] == "lower"
+    # the interval starts at the located flip (itself checked against eq. 20 above)
     assert stable_intervals(b, "lower")[0][0] == pytest.approx(flips[0].p, abs=1e-12)
     s = follow("slip3d", "k", 10.0, 5.0, branch="lower")
     for k, d in zip(s.p, s.x[:, -1]):
