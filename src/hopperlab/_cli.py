@@ -14,13 +14,12 @@ import numpy as np
 
 from ._atomic import output_file, write_atomic
 from ._gait import BRANCHES, GaitNotFound
-from ._presets import PRESETS, build_model, preset_gaits, preset_parameters
+from ._presets import PRESETS, build_model, preset_gaits
 from ._report import gait_record, gait_table, gait_text
 from ._stride import StrideFailure
 
 MAX_STRIDES = 10_000  # with 40 path samples per phase: within the library's sample limit
 PERTURB_LIMITS = {"v": 10.0, "delta1": 1.5, "delta2": 1.5}
-CONTINUABLE = ("k", "g", "beta2", "beta1", "kappa_h", "placement_gain", "D")
 
 
 class UsageError(Exception):
@@ -78,20 +77,12 @@ def _check(args) -> None:
     if args.command == "branch":
         if args.out is not None:
             output_file(args.out, "branch.csv")
-        if args.model.endswith(".toml"):
-            build_model(args.model)
-        elif args.model not in PRESETS:
-            raise UsageError(f"unknown model {args.model!r}: give a preset "
-                             f"({', '.join(PRESETS)}) or a model file ending in .toml")
-        elif args.param not in preset_parameters("slip3d" if args.model == "roach" else args.model):
-            raise UsageError(f"--param {args.param}: the preset {args.model!r} has no such "
-                             "parameter")
-        else:  # both ends of the range are valid models
-            from ._presets import preset
-
-            base = "slip3d" if args.model == "roach" else args.model
-            for end in (args.p_from, args.p_to):
-                preset(base, **{args.param: end})
+        fam = _family(args)
+        if args.param not in fam.parameters:
+            raise UsageError(f"--param {args.param}: {fam.name} has no such parameter; its "
+                             f"parameters are {', '.join(fam.parameters)}")
+        for end in (args.p_from, args.p_to):  # both ends of the range are valid hoppers
+            fam.check(args.param, end)
     if args.command == "paper" and not args.out:
         raise UsageError("--out is empty: give a directory")
     if args.command == "paper" and Path(args.out).exists() and not Path(args.out).is_dir():
@@ -114,30 +105,52 @@ def _progress(msg):
     print(f"  ... {msg}", file=sys.stderr, flush=True)
 
 
+def _fixed(args, exclude=()) -> dict:
+    """The design parameters the command line sets: --k, --g, ... and every --set NAME=VALUE."""
+    fixed = {key: val for key, val in (("k", args.k), ("g", args.g), ("beta1", args.beta1),
+                                       ("beta2", args.beta2),
+                                       ("kappa_h", getattr(args, "kappa_h", None)),
+                                       ("placement_gain", args.placement_gain))
+             if val is not None}
+    for item in args.set or ():
+        name, sep, text = item.partition("=")
+        if not sep or not name:
+            raise UsageError(f"--set {item!r}: give NAME=VALUE")
+        try:
+            fixed[name.strip()] = _finite_float(text)
+        except argparse.ArgumentTypeError as e:
+            raise UsageError(f"--set {item}: {e}") from None
+    clash = sorted(set(fixed) & set(exclude))
+    if clash:
+        raise UsageError(f"{clash[0]} is varied, so it cannot also be set to one value")
+    return fixed
+
+
+def _family(args, exclude=()):
+    """The model's family with the command line's fixed values checked and set."""
+    from ._family import family
+
+    if not args.model.endswith(".toml") and args.model not in PRESETS:
+        raise UsageError(f"unknown model {args.model!r}: give a preset ({', '.join(PRESETS)}) "
+                         "or a model file ending in .toml")
+    fam = family(args.model)
+    fixed = _fixed(args, exclude)
+    for name, value in fixed.items():
+        fam.check(name, value)
+    if args.stance_gravity:
+        fixed["stance_gravity"] = True
+    return family(fam, **fixed)
+
+
 def _branch(args) -> int:
     from ._branch_csv import branch_csv
     from ._continuation import follow
 
-    fixed = {key: val for key, val in (("k", args.k), ("g", args.g), ("beta1", args.beta1),
-                                       ("beta2", args.beta2), ("kappa_h", args.kappa_h),
-                                       ("placement_gain", args.placement_gain))
-             if val is not None and key != args.param}
-    if args.stance_gravity:
-        fixed["stance_gravity"] = True
-    model = args.model
-    if model.endswith(".toml"):
-        if args.param == "D":
-            raise UsageError("--param D is the kangaroo preset's foot offset; a model file "
-                             "has its feet: continue it in k, g, beta1, beta2, kappa_h or "
-                             "placement_gain")
-        model = build_model(model)
-    elif model not in PRESETS:
-        raise UsageError(f"unknown model {model!r}: give a preset ({', '.join(PRESETS)}) or a "
-                         "model file ending in .toml")
-    name = model if isinstance(model, str) else model.name
+    fam = _family(args, exclude=(args.param,))
+    name = fam.name
     out = None if args.out is None else output_file(args.out, f"branch_{name}_{args.param}.csv")
-    branch = follow(model, args.param, args.p_from, args.p_to, branch=args.branch or "lower",
-                    start=args.start, fixed=fixed, progress=None if args.json else _progress)
+    branch = follow(fam, args.param, args.p_from, args.p_to, branch=args.branch or "lower",
+                    start=args.start, progress=None if args.json else _progress)
     text = branch_csv(branch)
     if out is not None:
         write_atomic(out, text)
@@ -312,8 +325,10 @@ def make_parser() -> argparse.ArgumentParser:
     b = sub.add_parser("branch", help="a branch of gaits by continuation in one parameter")
     b.add_argument("model", metavar="MODEL",
                    help=f"a preset ({', '.join(PRESETS)}) or a model file FILE.toml")
-    b.add_argument("--param", required=True, choices=CONTINUABLE,
-                   help=f"the parameter to vary: {', '.join(CONTINUABLE)}")
+    b.add_argument("--param", required=True,
+                   help="the parameter to vary: k, g, beta1, beta2, kappa_h, placement_gain, a "
+                   "preset's shape parameter (D, share1, foot_radius, azimuth1, ...) or a model "
+                   "file's declared parameter")
     b.add_argument("--from", dest="p_from", type=_finite_float, required=True)
     b.add_argument("--to", dest="p_to", type=_finite_float, required=True)
     b.add_argument("--start", type=_finite_float, help="where to start (default --from)")
@@ -328,6 +343,8 @@ def make_parser() -> argparse.ArgumentParser:
     b.add_argument("--placement-gain", type=_finite_float,
                    help="lateral foot placement gain when not the parameter")
     b.add_argument("--stance-gravity", action="store_true", help="gravity during stance too")
+    b.add_argument("--set", action="append", metavar="NAME=VALUE",
+                   help="any other design parameter, e.g. D=0.3 (repeatable)")
     b.add_argument("--out", help="write the branch as CSV here")
     b.add_argument("--json", action="store_true", help="one JSON summary object on stdout")
     b.set_defaults(run=_branch)

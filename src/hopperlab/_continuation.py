@@ -31,7 +31,6 @@ PREDICTOR_ERROR = 0.1  # a step is refused when the corrector moves farther than
 TURN = 0.995  # ... or the tangent turns by more than acos(TURN)
 EIGEN_STEP = 0.1  # ... or |λ| of a piece moves by more than this × max(1, |λ|)
 GRAZING_DELTA2 = 1e-3  # a branch whose touchdowns graze (δ2 below this, rad) ends there
-MODEL_FIELDS = ("k", "g", "beta1", "beta2", "kappa_h", "placement_gain")
 
 
 @dataclass(frozen=True)
@@ -532,22 +531,19 @@ def _locate_fold(problem, points, i, dets, block):
 
 
 def _builder(model, param: str, fixed: dict):
-    """p ↦ Model: a preset by name with ``fixed`` and ``param`` overridden (any preset
-    argument, D included), or a Model's field."""
-    from ._presets import PRESETS, preset
+    """p ↦ Model: the family of ``model`` (a preset name, a model file, a Model or a Family)
+    with ``fixed`` and ``param`` set; for a family that retraces another one's gait (the
+    roach), the traced family, which ignores the parameters it does not have."""
+    from ._family import family
 
-    if isinstance(model, str):
-        if model not in PRESETS:
-            raise ValueError(f"unknown model {model!r}: presets are {', '.join(PRESETS)}")
-        traced = "slip3d" if model == "roach" else model
-        return lambda p: preset(traced, **{**fixed, param: p})
-    if not isinstance(model, Model):
-        raise ValueError(f"model = {model!r} must be a preset name or a Model")
-    if param not in MODEL_FIELDS:
-        raise ValueError(f"param = {param!r}: a Model can be continued in "
-                         f"{', '.join(MODEL_FIELDS)}")
-    base = model.with_(**fixed) if fixed else model
-    return lambda p: base.with_(**{param: p})
+    fam = family(model)
+    fam.check_names({**fixed, param: 0.0})
+    traced = family(fam.retraces) if fam.retraces else fam
+    keep = set(traced.defaults) | {"stance_gravity", "liftoff"}
+    base = {k: v for k, v in fixed.items() if k in keep}
+    if param not in traced.defaults:
+        return lambda p: traced.model(**base)
+    return lambda p: traced.model(**{**base, param: p})
 
 
 def follow(model, param: str, p_from: float, p_to: float, *, branch: str = "lower",
@@ -557,8 +553,9 @@ def follow(model, param: str, p_from: float, p_to: float, *, branch: str = "lowe
     """The branch of gaits through the gait on ``branch`` at ``start`` (default ``p_from``),
     continued in ``param`` both ways while it stays in [p_from, p_to], through folds.
 
-    ``model`` is a preset name (any preset argument may be ``param``, e.g. the kangaroo's D)
-    or a :class:`Model` (``param`` one of its fields; a file's model, a custom one). A
+    ``model`` is a preset name, a model file, a :class:`Model` or a Family; ``param`` any of
+    its design parameters (the Model's fields, a preset's shape parameters such as the
+    kangaroo's D, a model file's declared parameters). A
     parameter that breaks mirror symmetry (β1, or any parameter of an asymmetric hopper)
     frees δ1; otherwise the branch stays on the sagittal plane exactly. Every row's full
     residual is at most ``ROW_RESIDUAL``; ``Branch.stops`` says why each end is where it is;
@@ -568,8 +565,8 @@ def follow(model, param: str, p_from: float, p_to: float, *, branch: str = "lowe
     The roach (by name) is evaluated along the 3D-SLIP branch it is built from (paper
     §III-C): each point's roach retraces that point's 3D-SLIP gait.
     """
+    from ._family import family
     from ._gait import find_gait
-    from ._presets import preset
 
     if not isinstance(param, str):
         raise ValueError(f"follow param = {param!r} must be a parameter's name")
@@ -591,8 +588,11 @@ def follow(model, param: str, p_from: float, p_to: float, *, branch: str = "lowe
     if not (isinstance(max_points, int) and max_points >= 2):
         raise ValueError(f"follow: max_points = {max_points!r} must be an integer ≥ 2")
     build = _builder(model, param, fixed)
-    build(p_min), build(p_max)  # both ends are valid models (the Model's own checks)
-    name = model if isinstance(model, str) else model.name
+    fam = family(model)
+    for end in (p_min, p_max):  # both ends are valid hoppers (the Model's own checks)
+        fam.check(param, end)
+        build(end)
+    name = fam.name
     model0 = build(start)
     if model0.design_delta2 is not None:
         gait = find_gait(model0, rtol=rtol, atol=atol)
@@ -609,12 +609,11 @@ def follow(model, param: str, p_from: float, p_to: float, *, branch: str = "lowe
     def roach_stability(u):  # the roach built on each point's 3D-SLIP gait
         p = problem.p_of(u[-1])
         d2 = float(problem.embed(u[:-1])[-1])
-        m = preset("roach", **{**fixed, param: p}, target_delta2=d2)
+        m = fam.model(**{**fixed, param: p}, target_delta2=d2)
         g = find_gait(m, guess=[1.0, 0.0, d2], rtol=rtol, atol=atol)
         return g.x, {(q.leg, q.side): q for q in g.stability}
 
-    roach = name == "roach" and isinstance(model, str)
-    stability = roach_stability if roach else _stability_of(problem)
+    stability = roach_stability if fam.retraces else _stability_of(problem)
     s0 = (start - p_min) / span
     up = 1 if p_to >= p_from else -1
     budget = max_points if s0 in (0.0, 1.0) else max_points // 2

@@ -16,25 +16,41 @@ def slip3d(**params) -> Model:
     return Model(legs=(Leg(),), name="slip3d", **{**PRESET_DEFAULTS, **params})
 
 
-def kangaroo(D: float = 0.35, stiffness: float = 1.15, **params) -> Model:
-    """Two splayed legs, feet (±D, 0, 0), total stiffness 1.15 k (paper §III-B)."""
-    if not (isinstance(D, (int, float)) and not isinstance(D, bool) and math.isfinite(D)
-            and 0 <= D <= 10):
-        raise ValueError(f"kangaroo D = {D!r} must be a foot offset in [0, 10] leg lengths")
-    legs = (Leg((D, 0.0, 0.0), stiffness / 2), Leg((-D, 0.0, 0.0), stiffness / 2))
+def _shape(owner: str, name: str, value, low: float, high: float, what: str) -> float:
+    """A shape parameter of a preset, checked: a finite number in [low, high]."""
+    if not (isinstance(value, (int, float)) and not isinstance(value, bool)
+            and math.isfinite(value) and low <= value <= high):
+        raise ValueError(f"{owner} {name} = {value!r} must be {what} in [{low:g}, {high:g}]")
+    return float(value)
+
+
+def kangaroo(D: float = 0.35, share1: float = 0.575, share2: float = 0.575, **params) -> Model:
+    """Two splayed legs, feet (±D, 0, 0) (D: the paper's b), stiffness shares 0.575 k each,
+    1.15 k in all (paper §III-B)."""
+    D = _shape("kangaroo", "D", D, 0.0, 10.0, "a foot offset (leg lengths)")
+    legs = (Leg((D, 0.0, 0.0), share1), Leg((-D, 0.0, 0.0), share2))
     return Model(legs=legs, name="kangaroo", **{**PRESET_DEFAULTS, **params})
 
 
-def rhex(kappa_h: float = 10.0, **params) -> Model:
+def rhex(kappa_h: float = 10.0, share1: float = 1 / 3, share2: float = 1 / 3,
+         share3: float = 1 / 3, **params) -> Model:
     """Three aligned legs at the virtual foot, stiffness k/3 each, lateral hip spring κ_h."""
-    legs = tuple(Leg((0.0, 0.0, 0.0), 1.0 / 3.0) for _ in range(3))
+    legs = tuple(Leg((0.0, 0.0, 0.0), s) for s in (share1, share2, share3))
     return Model(legs=legs, kappa_h=kappa_h, name="rhex", **{**PRESET_DEFAULTS, **params})
 
 
-def roach(branch: str = "upper", target_delta2: float | None = None, **params) -> Model:
+ROACH_AZIMUTHS = (2 * math.pi / 3, 0.0, -2 * math.pi / 3)  # the paper's tripod (§III-C)
+
+
+def roach(branch: str = "upper", target_delta2: float | None = None, foot_radius: float = 1.0,
+          azimuth1: float = ROACH_AZIMUTHS[0], azimuth2: float = ROACH_AZIMUTHS[1],
+          azimuth3: float = ROACH_AZIMUTHS[2], share1: float = 1 / 3, share2: float = 1 / 3,
+          share3: float = 1 / 3, **params) -> Model:
     """Three legs in a tripod whose rest lengths l_i(t) retrace the sagittal 3D-SLIP gait of
     the same k, g, β on ``branch`` (paper §III-C; the paper uses the upper one), or the one
-    nearest ``target_delta2`` when given."""
+    nearest ``target_delta2`` when given. Foot i stands at ``foot_radius`` · z_m ·
+    (cos azimuth_i, sin azimuth_i, 0) (z_m: the target's midstance height; azimuths in rad
+    from the lateral axis, the paper's 120°, 0°, −120° by default) with share_i of k."""
     from ._gait import find_gait
     from ._roach import tripod_legs
     from ._stride import StrideMap
@@ -49,7 +65,12 @@ def roach(branch: str = "upper", target_delta2: float | None = None, **params) -
             target = find_gait(slip, delta2=target_delta2)
     except GaitNotFound as e:
         raise GaitNotFound(f"roach: no 3D-SLIP gait to retrace: {e}", e.residual) from None
-    legs = tripod_legs(StrideMap(target.model), target.x)
+    radius = _shape("roach", "foot_radius", foot_radius, 1e-3, 10.0,
+                    "a factor on the midstance height")
+    azimuths = tuple(_shape("roach", f"azimuth{i + 1}", a, -2 * math.pi, 2 * math.pi,
+                            "an angle (rad)") for i, a in enumerate((azimuth1, azimuth2, azimuth3)))
+    legs = tripod_legs(StrideMap(target.model), target.x, radius, azimuths,
+                       (share1, share2, share3))
     return Model(legs=legs, name="roach", design_delta2=target.delta2,
                  **{**PRESET_DEFAULTS, **params})
 

@@ -42,12 +42,23 @@ def midstance_height(target_map: StrideMap, x_target) -> float:
     return float(target_map.stance_trajectory(x_target, [t_half])[0, 2])
 
 
-def tripod_legs(target_map: StrideMap, x_target) -> tuple[Leg, ...]:
-    """The roach's three legs (paper §III-C): feet z_m(−1/2, √3/2, 0), z_m(1, 0, 0),
-    z_m(−1/2, −√3/2, 0), stiffness k/3 each, laws retracing the target."""
+S3 = np.sqrt(3.0) / 2.0
+# the paper's foot directions, exactly (cos and sin of ±2π/3 round differently)
+PAPER_DIRECTIONS = {2 * np.pi / 3: (-0.5, S3, 0.0), 0.0: (1.0, 0.0, 0.0),
+                    -2 * np.pi / 3: (-0.5, -S3, 0.0)}
+
+
+def tripod_legs(target_map: StrideMap, x_target, radius=1.0,
+                azimuths=(2 * np.pi / 3, 0.0, -2 * np.pi / 3), shares=(1 / 3, 1 / 3, 1 / 3)
+                ) -> tuple[Leg, ...]:
+    """The roach's legs (paper §III-C): feet radius · z_m (cos a_i, sin a_i, 0), by default
+    z_m(−1/2, √3/2, 0), z_m(1, 0, 0), z_m(−1/2, −√3/2, 0), stiffness k/3 each, laws retracing
+    the target."""
     z_m = midstance_height(target_map, x_target)
-    s3 = np.sqrt(3.0) / 2.0
-    feet = z_m * np.array([[-0.5, s3, 0.0], [1.0, 0.0, 0.0], [-0.5, -s3, 0.0]])
-    shares = np.full(3, 1.0 / 3.0)
+    feet = radius * z_m * np.array([PAPER_DIRECTIONS.get(float(a), (np.cos(a), np.sin(a), 0.0))
+                                    for a in azimuths])
+    shares = np.asarray(shares, dtype=float)
+    if not np.all(np.isfinite(shares) & (shares > 0)):
+        raise ValueError(f"roach shares = {shares.tolist()} must be finite shares of k > 0")
     laws = rest_length_laws(target_map, x_target, feet, shares)
     return tuple(Leg(tuple(f), s, law) for f, s, law in zip(feet, shares, laws))

@@ -11,13 +11,18 @@
     liftoff = "first"           # optional: "first" (eq. 5, default) or "each"
     design_delta2 = 0.737       # optional: the gait prescribed rest lengths were made for
 
+    [parameters]                # optional: named design parameters (atlas axes, branches)
+    w = 0.3                     # a number, or an expression of other parameters ("2 * w")
+
     [[legs]]                    # one table per leg, at least one
     foot = [0.3, 0.2, 0.0]      # required: foot offset from the virtual foot, z = 0
     stiffness = 0.25            # required: this leg's share of k
+    # a foot component or a share may be an expression of the parameters: foot = ["-w", 0, 0]
     rest_length = "passive"     # optional, default "passive"; or a prescribed law:
     # rest_length = { duration = 0.63, chebyshev = [1.3, -0.01, ...] }
 
-Unknown keys are errors, so a misspelt field never silently falls back to a default.
+Unknown keys are errors, so a misspelt field never silently falls back to a default. The
+expression grammar, and why it is this small, is in ``_expressions.py``.
 """
 
 from __future__ import annotations
@@ -26,12 +31,14 @@ import os
 import tomllib
 from pathlib import Path
 
+from . import _expressions as expr
 from ._model import LIFTOFF_RULES, Leg, Model, Passive, Prescribed
 
 MAX_FILE_BYTES = 10_000_000
 REQUIRED = ("k", "g", "beta2", "legs")
 OPTIONAL = ("name", "beta1", "kappa_h", "placement_gain", "stance_gravity", "liftoff",
-            "design_delta2")
+            "design_delta2", "parameters")
+SCALARS = ("k", "g", "beta2", "beta1", "kappa_h", "placement_gain", "design_delta2")
 LEG_KEYS = ("foot", "stiffness", "rest_length")
 LAW_KEYS = ("duration", "chebyshev")
 
@@ -41,6 +48,42 @@ class ModelFileError(ValueError):
 
 
 def load_model(path) -> Model:
+    """The hopper a model file describes (its parameters at their declared values)."""
+    return load_family(path).model()
+
+
+def load_family(path):
+    """The model file as a :class:`~hopperlab._family.Family`: its declared parameters and
+    its scalar fields, each an argument of ``family.model(...)``."""
+    from ._family import Family
+
+    text = _read(path)
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as e:
+        raise ModelFileError(f"{path}: not valid TOML: {e}") from None
+    except RecursionError:
+        raise ModelFileError(f"{path}: nested too deeply to be a model file") from None
+    where = str(path)
+    model = model_from_dict(data, where)  # checked once, at the declared values
+    declared = dict(data.get("parameters", {}))
+    defaults = {name: getattr(model, name) for name in SCALARS[:-1]}
+    defaults.update(expr.resolve(declared))
+
+    def build(**values):
+        own = {k: v for k, v in values.items() if k in declared}
+        fields = {k: v for k, v in values.items() if k not in declared}
+        try:
+            params = expr.resolve(declared, own)
+        except expr.ExpressionError as e:
+            raise ModelFileError(f"{where}: {e}") from None
+        m = model_from_dict(data, where, params) if own else model
+        return m.with_(**fields) if fields else m
+
+    return Family(model.name, defaults, build, text)
+
+
+def _read(path) -> str:
     if not isinstance(path, (str, os.PathLike)):
         raise ModelFileError(f"path = {path!r} must be a file name")
     path = Path(path)
@@ -59,22 +102,56 @@ def load_model(path) -> Model:
     except UnicodeDecodeError as e:
         raise ModelFileError(f"{path}: not UTF-8 text (byte {e.start} is {raw[e.start]:#04x}); "
                              "TOML files are UTF-8") from None
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as e:
-        raise ModelFileError(f"{path}: not valid TOML: {e}") from None
-    except RecursionError:
-        raise ModelFileError(f"{path}: nested too deeply to be a model file") from None
-    return model_from_dict(data, str(path))
+    return text
 
 
-def _number(where, key, value):
+def _number(where, key, value, params=None):
+    """A number, or (where ``params`` are given) an expression of them."""
+    if params is not None and isinstance(value, str):
+        try:
+            tree = expr.parse(value)
+            unknown = sorted(expr.names(tree) - set(params))
+            if unknown:
+                raise expr.ExpressionError(
+                    f"{value!r} uses {unknown[0]!r}, which is not a declared parameter "
+                    f"(declared in [parameters]: {', '.join(sorted(params)) or 'none'})")
+            return expr.evaluate(tree, params)
+        except expr.ExpressionError as e:
+            raise ModelFileError(f"{where}: {key}: {e}") from None
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ModelFileError(f"{where}: {key} = {value!r} must be a number")
+        raise ModelFileError(f"{where}: {key} = {value!r} must be a number"
+                             + (" or an expression of the [parameters]" if params is not None
+                                else ""))
     return float(value)
 
 
-def model_from_dict(data: dict, where: str = "model") -> Model:
+def _parameters(data: dict, where: str) -> dict[str, float]:
+    """The declared parameters' values, checked: names, numbers or expressions, no cycles."""
+    from ._expressions import CONSTANTS, FUNCTIONS
+
+    declared = data.get("parameters", {})
+    if not isinstance(declared, dict):
+        raise ModelFileError(f"{where}: parameters must be a table [parameters] of names = "
+                             "numbers or expressions")
+    for name, value in declared.items():
+        if not name.isidentifier() or name in FUNCTIONS or name in CONSTANTS:
+            raise ModelFileError(f"{where}: parameters: {name!r} cannot be a parameter's name "
+                                 "(a name is letters, digits and _, not a function or pi)")
+        if name in REQUIRED + OPTIONAL:
+            raise ModelFileError(f"{where}: parameters: {name!r} is a model field; set it as "
+                                 f"{name} = ... (it is a parameter of every model already)")
+        if isinstance(value, bool) or not isinstance(value, (int, float, str)):
+            raise ModelFileError(f"{where}: parameters: {name} = {value!r} must be a number or "
+                                 "an expression")
+    try:
+        return expr.resolve(declared)
+    except expr.ExpressionError as e:
+        raise ModelFileError(f"{where}: parameters: {e}") from None
+
+
+def model_from_dict(data: dict, where: str = "model", params: dict | None = None) -> Model:
+    """The model ``data`` describes; ``params``: values of its declared parameters (default:
+    as declared)."""
     unknown = sorted(set(data) - set(REQUIRED) - set(OPTIONAL))
     if unknown:
         raise ModelFileError(f"{where}: unknown field(s) {', '.join(unknown)}; allowed are "
@@ -85,10 +162,10 @@ def model_from_dict(data: dict, where: str = "model") -> Model:
     legs_data = data["legs"]
     if not isinstance(legs_data, list) or not legs_data or not all(isinstance(v, dict) for v in legs_data):
         raise ModelFileError(f"{where}: legs must be one or more [[legs]] tables")
-    legs = tuple(_leg(leg, f"{where}: legs[{i}]") for i, leg in enumerate(legs_data))
-    fields = {key: _number(where, key, data[key]) for key in ("k", "g", "beta2", "beta1",
-                                                                "kappa_h", "placement_gain",
-                                                                "design_delta2") if key in data}
+    if params is None:
+        params = _parameters(data, where)
+    legs = tuple(_leg(leg, f"{where}: legs[{i}]", params) for i, leg in enumerate(legs_data))
+    fields = {key: _number(where, key, data[key]) for key in SCALARS if key in data}
     if "stance_gravity" in data:
         if not isinstance(data["stance_gravity"], bool):
             raise ModelFileError(f"{where}: stance_gravity = {data['stance_gravity']!r} must be "
@@ -111,7 +188,7 @@ def model_from_dict(data: dict, where: str = "model") -> Model:
         raise ModelFileError(f"{where}: {e}") from None
 
 
-def _leg(data: dict, where: str) -> Leg:
+def _leg(data: dict, where: str, params: dict) -> Leg:
     unknown = sorted(set(data) - set(LEG_KEYS))
     if unknown:
         raise ModelFileError(f"{where}: unknown field(s) {', '.join(unknown)}; allowed are "
@@ -122,8 +199,8 @@ def _leg(data: dict, where: str) -> Leg:
     foot = data["foot"]
     if not isinstance(foot, list) or len(foot) != 3:
         raise ModelFileError(f"{where}: foot = {foot!r} must be a list of 3 numbers [x, y, z]")
-    foot = tuple(_number(where, f"foot[{i}]", c) for i, c in enumerate(foot))
-    stiffness = _number(where, "stiffness", data["stiffness"])
+    foot = tuple(_number(where, f"foot[{i}]", c, params) for i, c in enumerate(foot))
+    stiffness = _number(where, "stiffness", data["stiffness"], params)
     law = data.get("rest_length", "passive")
     if law == "passive":
         rest = Passive()

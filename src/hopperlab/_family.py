@@ -1,0 +1,126 @@
+"""Design parameters: a hopper as a function of named parameters.
+
+A :class:`Family` is what an atlas axis, a branch's parameter or a boundary's pair of
+parameters vary: every scalar field of the Model (k, g, beta1, beta2, kappa_h,
+placement_gain), the presets' shape parameters (the kangaroo's foot offset D and stiffness
+shares, RHex's shares, the roach's foot radius, azimuths and shares) and the parameters a
+model file declares in its ``[parameters]`` table (see ``_expressions.py``).
+"""
+
+from __future__ import annotations
+
+import inspect
+import math
+from dataclasses import dataclass, field
+from typing import Callable
+
+from ._model import Model
+
+MODEL_FIELDS = ("k", "g", "beta1", "beta2", "kappa_h", "placement_gain")
+# long names and units (CF attributes); "1": nondimensional (SPEC §7: k̃ = k L0²/(m v²), ...)
+DESCRIPTIONS = {
+    "k": ("leg stiffness k L0^2/(m v^2)", "1"),
+    "g": ("gravity g L0/v^2", "1"),
+    "beta1": ("lateral touchdown angle beta1", "rad"),
+    "beta2": ("touchdown angle beta2 above the ground", "rad"),
+    "kappa_h": ("lateral hip stiffness kappa_h", "1"),
+    "placement_gain": ("lateral foot placement gain", "rad"),
+    "D": ("kangaroo foot offset D (the paper's b)", "L0"),
+    "foot_radius": ("roach foot radius, a factor on the midstance height z_m", "1"),
+}
+for _i in (1, 2, 3):
+    DESCRIPTIONS[f"share{_i}"] = (f"leg {_i}'s share of the stiffness k", "1")
+    DESCRIPTIONS[f"azimuth{_i}"] = (f"roach foot {_i}'s azimuth from the lateral axis", "rad")
+
+
+@dataclass(frozen=True)
+class Family:
+    """Hoppers as a function of named parameters: ``model(**values)`` builds one.
+
+    - ``defaults``: every parameter and its value when not given;
+    - ``source``: the family as text (a model file's TOML, or the preset's name);
+    - ``retraces``: for a family built around another one's gait (the roach retraces the
+      sagittal 3D-SLIP gait of the same k, g, β; paper §III-C), that family's name, whose
+      parameters are the Model fields.
+    """
+
+    name: str
+    defaults: dict = field(compare=False)
+    build: Callable[..., Model] = field(compare=False, repr=False)
+    source: str = ""
+    retraces: str | None = None
+
+    @property
+    def parameters(self) -> tuple[str, ...]:
+        return tuple(self.defaults)
+
+    def model(self, **values) -> Model:
+        """The hopper at ``values`` (the rest at their defaults); unknown names are errors."""
+        self.check_names(values)
+        return self.build(**values)
+
+    def check_names(self, values) -> None:
+        flags = {"stance_gravity", "liftoff"} | ({"target_delta2", "branch"} if self.retraces
+                                                 else set())
+        unknown = sorted(set(values) - set(self.defaults) - flags)
+        if unknown:
+            raise ValueError(f"{self.name} has no parameter {unknown[0]!r}: its parameters are "
+                             f"{', '.join(self.defaults)}")
+
+    def check(self, name: str, value) -> None:
+        """Raise ValueError (naming the parameter, the value and what is allowed) unless the
+        hopper exists at ``name = value``."""
+        self.check_names({name: value})
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+            raise ValueError(f"{name} = {value!r} is not a finite number")
+        if self.retraces is not None and name in MODEL_FIELDS:
+            family(self.retraces).model(**{name: value})  # the target's checks (no gait search)
+        elif self.retraces is None:
+            self.model(**{name: value})
+
+    def describe(self, name: str) -> tuple[str, str]:
+        """(long_name, units) of a parameter."""
+        return DESCRIPTIONS.get(name, (f"model file parameter {name}", "1"))
+
+
+def family(spec, **fixed) -> Family:
+    """The family of ``spec``: a preset name, a model file (``*.toml``), a :class:`Model`
+    (its scalar fields) or a Family; ``fixed`` values become its defaults."""
+    if isinstance(spec, Family):
+        base = spec
+    elif isinstance(spec, Model):
+        base = _model_family(spec)
+    elif isinstance(spec, str) and spec.endswith(".toml"):
+        from ._toml import load_family
+
+        base = load_family(spec)
+    elif isinstance(spec, str):
+        base = _preset_family(spec)
+    else:
+        raise ValueError(f"model = {spec!r} must be a preset name, a model file (.toml), a "
+                         "Model or a Family")
+    if not fixed:
+        return base
+    base.check_names(fixed)
+    defaults = {**base.defaults, **{k: v for k, v in fixed.items() if k in base.defaults}}
+    return Family(base.name, defaults, lambda **v: base.build(**{**fixed, **v}), base.source,
+                  base.retraces)
+
+
+def _model_family(model: Model) -> Family:
+    defaults = {name: getattr(model, name) for name in MODEL_FIELDS}
+    return Family(model.name, defaults, lambda **v: model.with_(**v) if v else model)
+
+
+def _preset_family(name: str) -> Family:
+    from ._presets import PRESET_DEFAULTS, PRESETS, preset
+
+    if name not in PRESETS:
+        raise ValueError(f"unknown model {name!r}: presets are {', '.join(PRESETS)}")
+    own = {p.name: p.default for p in inspect.signature(PRESETS[name]).parameters.values()
+           if isinstance(p.default, (int, float)) and not isinstance(p.default, bool)}
+    model_defaults = {"kappa_h": 0.0, "placement_gain": 0.0, **PRESET_DEFAULTS}
+    defaults = {f: float(own.pop(f, model_defaults[f])) for f in MODEL_FIELDS}
+    defaults.update({k: float(v) for k, v in own.items()})
+    return Family(name, defaults, lambda **v: preset(name, **v), name,
+                  "slip3d" if name == "roach" else None)
