@@ -155,7 +155,7 @@ def test_branch_command(tmp_path, capsys):
 
 def test_torus_test_function_vanishes_for_a_complex_pair_on_the_circle():
     """det(B ⊙ B − I) = Π_{i<j} (λ_i λ_j − 1): zero exactly when a pair has λ_i λ_j = 1."""
-    from hopperlab._continuation import _bialternate_minus_identity
+    from hopperlab._eigen import bialternate_minus_identity as _bialternate_minus_identity
     rng = np.random.default_rng(5)
     for m in (2, 3):
         B = rng.normal(size=(m, m))

@@ -308,3 +308,45 @@ def gaits(model: Model, X0, *, params: dict | None = None, tol: float = NEWTON_T
     JAC = JAC[:, :, sl, sl]
     JAC[np.arange(P)[None, :] >= NP[:, None]] = np.nan
     return BatchResult(X_out[:, sl], None, status, JAC, NP, residual=RES, iterations=ITERS)
+
+
+class Solver:
+    """Gait solves of one model by the compiled Newton, at per-call parameters, with no
+    per-call checks: for loops that checked their model and parameter values once (atlas
+    rows, the boundaries between their points). States are full (v, δ1, δ2)."""
+
+    def __init__(self, model: Model, rtol: float = DEFAULT_RTOL, atol: float = DEFAULT_ATOL,
+                 time_cap: float = DEFAULT_TIME_CAP):
+        self.model = model
+        self.c = compile_model(model)
+        self.shares = np.array([leg.stiffness for leg in model.legs])
+        self.reduced = model.conservative
+        self.par = np.array([float(getattr(model, name)) for name in PARAMS])
+        self.rtol, self.atol, self.time_cap = rtol, atol, time_cap
+        P = 2 * len(model.legs)
+        self.P = P
+        self._x = np.empty(3)
+        self._jac = np.empty((P, 3, 3))
+        self._legs = np.empty(P, dtype=np.int64)
+        self._sides = np.empty(P, dtype=np.int64)
+
+    def params(self, **values) -> np.ndarray:
+        """The kernel's parameter vector with some Model fields changed."""
+        par = self.par.copy()
+        for name, v in values.items():
+            par[PARAMS.index(name)] = v
+        return par
+
+    def solve(self, x0, par=None):
+        """(status, x (3,), residual, pieces: list of (leg, side, J (3, 3)))."""
+        c = self.c
+        code, norm, _, npc = newton(
+            np.asarray(x0, dtype=float), self.reduced, self.shares, c.feet, c.law_T, c.cheb,
+            c.chebd, c.breaks, self.par if par is None else par, self.model.stance_gravity,
+            c.rule, self.rtol, self.atol, self.time_cap, NEWTON_TOL, MAX_ITER, self._x,
+            self._jac, self._legs, self._sides)
+        if code != OK:
+            return code, None, norm, []
+        pieces = [(int(self._legs[i]), int(self._sides[i]), self._jac[i].copy())
+                  for i in range(npc)]
+        return code, self._x.copy(), norm, pieces

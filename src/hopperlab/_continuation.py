@@ -20,6 +20,7 @@ from typing import Callable
 import numpy as np
 from scipy.optimize import brentq
 
+from . import _eigen
 from ._gait import PieceStability
 from ._model import Model
 from ._newton import newton
@@ -122,37 +123,11 @@ def _stability_of(problem: Problem):
     return pieces
 
 
-def _bialternate_minus_identity(B):
-    """B ⊙ B − I for a square B: its determinant vanishes when λ_i λ_j = 1."""
-    m = B.shape[0]
-    pairs = [(p, q) for p in range(1, m) for q in range(p)]
-    M = np.empty((len(pairs), len(pairs)))
-    for a, (p, q) in enumerate(pairs):
-        for b, (r, s) in enumerate(pairs):
-            M[a, b] = B[p, r] * B[q, s] - B[p, s] * B[q, r]
-    return M - np.eye(len(pairs))
-
-
 def test_functions(piece: PieceStability) -> dict[str, float]:
     """ψ for each kind of unit-circle crossing of one piece, on its decoupled blocks."""
-    J = piece.jacobian
-    out = {}
-    if piece.out_of_plane is not None:
-        i1 = J.shape[0] - 2
-        idx = [j for j in range(J.shape[0]) if j != i1]
-        blocks = {"in-plane": J[np.ix_(idx, idx)]}
-        a = J[i1, i1]
-        out["+1 out-of-plane"] = a - 1.0
-        out["flip out-of-plane"] = a + 1.0
-    else:
-        blocks = {"mixed": J}
-    for name, B in blocks.items():
-        n = B.shape[0]
-        out[f"+1 {name}"] = float(np.linalg.det(B - np.eye(n)))
-        out[f"flip {name}"] = float(np.linalg.det(B + np.eye(n)))
-        if n >= 2:
-            out[f"torus {name}"] = float(np.linalg.det(_bialternate_minus_identity(B)))
-    return out
+    i1 = piece.jacobian.shape[0] - 2
+    return {k: float(v) for k, v in
+            _eigen.test_functions(piece.jacobian, i1, piece.out_of_plane is not None).items()}
 
 
 @dataclass(frozen=True)
@@ -500,6 +475,26 @@ def _locate_piece_edge(problem, stability, ua, ub, key, row, tol=1e-10):
                         complex(np.nan, np.nan), row, problem.full_residual(u_edge))
 
 
+def fold_newton(problem, u0):
+    """The fold nearest ``u0``: Newton on {F(x, s) = 0, det ∂F/∂x = 0} in (x, s) (the
+    determinant's gradient by central differences); None if it does not converge."""
+    n = u0.size
+
+    def fun(u):
+        F, Fx, Fp, _ = problem.residual(u)
+        h = 1e-7
+        grad = np.array([(problem.fold_test(u + h * e) - problem.fold_test(u - h * e))
+                         / (2 * h) for e in np.eye(n)])
+        return (np.append(F, problem.fold_test(u)),
+                np.vstack([np.hstack([Fx, Fp[:, None]]), grad]))
+
+    try:
+        r = newton(fun, u0, tol=CORRECTOR_TOL, max_iter=15, accept=ROW_RESIDUAL)
+    except (StrideFailure, ValueError):
+        return None
+    return r.x if r.converged else None
+
+
 def _locate_fold(problem, points, i, dets, block):
     """The fold between rows i and i + 1 (a sign change of det ∂F/∂x, located on the branch),
     or next to row i where the parameter turns (Newton on {F = 0, det ∂F/∂x = 0} from it)."""
@@ -507,27 +502,38 @@ def _locate_fold(problem, points, i, dets, block):
     if dets[i] * dets[i + 1] < 0:
         u = _root_on_chord(problem, ua, ub, problem.fold_test)
     else:
-        n = ua.size
-
-        def fun(u):
-            F, Fx, Fp, _ = problem.residual(u)
-            h = 1e-7
-            grad = np.array([(problem.fold_test(u + h * e) - problem.fold_test(u - h * e))
-                             / (2 * h) for e in np.eye(n)])
-            return (np.append(F, problem.fold_test(u)),
-                    np.vstack([np.hstack([Fx, Fp[:, None]]), grad]))
-
-        r = newton(fun, ua, tol=CORRECTOR_TOL, max_iter=15, accept=ROW_RESIDUAL)
+        u = fold_newton(problem, ua)
         gap = max(float(np.linalg.norm(ub - ua)), float(np.linalg.norm(ua - points[i - 1])))
-        u = r.x if r.converged and min(np.linalg.norm(r.x - ua), np.linalg.norm(r.x - ub)) <= 1.5 * gap else None
-    if u is None:
-        return None
+        if u is not None and min(np.linalg.norm(u - ua), np.linalg.norm(u - ub)) > 1.5 * gap:
+            u = None
+    return None if u is None else fold_at(problem, u, i, block)
+
+
+def fold_at(problem, u, row, block) -> SpecialPoint:
+    """The fold at the branch point u, with its eigenvalue nearest +1."""
     x = problem.embed(u[:-1])
     idx = list(problem.free)
     J = problem.stride_map(float(u[-1])).jacobian(x)[np.ix_(idx, idx)]
     lam = np.linalg.eigvals(J)
     return SpecialPoint("fold", block, (), problem.p_of(u[-1]), x,
-                        complex(min(lam, key=lambda z: abs(z - 1.0))), i, problem.full_residual(u))
+                        complex(min(lam, key=lambda z: abs(z - 1.0))), row, problem.full_residual(u))
+
+
+def retracing_stability(problem: Problem, fam, param: str, fixed: dict, rtol: float,
+                        atol: float):
+    """The stability evaluator of a family built around another one's gait (the roach,
+    paper §III-C): at each point u of the traced branch, the hopper retracing that point's
+    gait, and its own gait and pieces."""
+    from ._gait import find_gait
+
+    def pieces(u):
+        p = problem.p_of(u[-1])
+        d2 = float(problem.embed(u[:-1])[-1])
+        m = fam.model(**{**fixed, param: p}, target_delta2=d2)
+        g = find_gait(m, guess=[1.0, 0.0, d2], rtol=rtol, atol=atol)
+        return g.x, {(q.leg, q.side): q for q in g.stability}
+
+    return pieces
 
 
 def _builder(model, param: str, fixed: dict):
@@ -606,14 +612,8 @@ def follow(model, param: str, p_from: float, p_to: float, *, branch: str = "lowe
     symmetric = model0.mirror_symmetric and nudge.mirror_symmetric and gait.delta1 == 0.0
     free = ((d - 1,) if d == 2 else (0, d - 1)) if symmetric else tuple(range(d))
     problem = Problem(build, gait.x.copy(), free, p_min, span, rtol, atol)
-    def roach_stability(u):  # the roach built on each point's 3D-SLIP gait
-        p = problem.p_of(u[-1])
-        d2 = float(problem.embed(u[:-1])[-1])
-        m = fam.model(**{**fixed, param: p}, target_delta2=d2)
-        g = find_gait(m, guess=[1.0, 0.0, d2], rtol=rtol, atol=atol)
-        return g.x, {(q.leg, q.side): q for q in g.stability}
-
-    stability = roach_stability if fam.retraces else _stability_of(problem)
+    stability = (retracing_stability(problem, fam, param, fixed, rtol, atol) if fam.retraces
+                 else _stability_of(problem))
     s0 = (start - p_min) / span
     up = 1 if p_to >= p_from else -1
     budget = max_points if s0 in (0.0, 1.0) else max_points // 2

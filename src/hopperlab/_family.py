@@ -38,7 +38,9 @@ class Family:
     """Hoppers as a function of named parameters: ``model(**values)`` builds one.
 
     - ``defaults``: every parameter and its value when not given;
-    - ``source``: the family as text (a model file's TOML, or the preset's name);
+    - ``source``: the family as text: a preset's name (``kind`` "preset") or a model file's
+      TOML (``kind`` "toml"), from which another process rebuilds it; ``fixed``: the values
+      set on top of it;
     - ``retraces``: for a family built around another one's gait (the roach retraces the
       sagittal 3D-SLIP gait of the same k, g, β; paper §III-C), that family's name, whose
       parameters are the Model fields.
@@ -49,6 +51,8 @@ class Family:
     build: Callable[..., Model] = field(compare=False, repr=False)
     source: str = ""
     retraces: str | None = None
+    kind: str = "toml"
+    fixed: dict = field(default_factory=dict, compare=False)
 
     @property
     def parameters(self) -> tuple[str, ...]:
@@ -104,12 +108,15 @@ def family(spec, **fixed) -> Family:
     base.check_names(fixed)
     defaults = {**base.defaults, **{k: v for k, v in fixed.items() if k in base.defaults}}
     return Family(base.name, defaults, lambda **v: base.build(**{**fixed, **v}), base.source,
-                  base.retraces)
+                  base.retraces, base.kind, {**base.fixed, **fixed})
 
 
 def _model_family(model: Model) -> Family:
+    from ._toml import model_toml
+
     defaults = {name: getattr(model, name) for name in MODEL_FIELDS}
-    return Family(model.name, defaults, lambda **v: model.with_(**v) if v else model)
+    return Family(model.name, defaults, lambda **v: model.with_(**v) if v else model,
+                  model_toml(model), None, "toml")
 
 
 def _preset_family(name: str) -> Family:
@@ -123,4 +130,4 @@ def _preset_family(name: str) -> Family:
     defaults = {f: float(own.pop(f, model_defaults[f])) for f in MODEL_FIELDS}
     defaults.update({k: float(v) for k, v in own.items()})
     return Family(name, defaults, lambda **v: preset(name, **v), name,
-                  "slip3d" if name == "roach" else None)
+                  "slip3d" if name == "roach" else None, "preset")

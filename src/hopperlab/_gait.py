@@ -9,13 +9,13 @@ import math
 import numpy as np
 
 from ._discovery import Scan, scan
+from ._eigen import spectrum
 from ._model import Model
 from ._newton import newton
 from ._stride import DEFAULT_ATOL, DEFAULT_RTOL, Stride, StrideMap
 
 BRANCHES = ("lower", "upper")
 LABELS = ("lower", "upper", "middle", "askew", "design")
-DECOUPLED_TOL = 1e-8
 SAME_GAIT = 1e-8  # gaits closer than this (max norm, rad) are one gait
 ASKEW_MIN = 1e-6  # |δ1| above this is not a sagittal gait
 # δ2 of the Newton starts off the sagittal plane, geometric towards grazing touchdowns
@@ -49,15 +49,12 @@ class PieceStability:
         w, vec = np.linalg.eig(jacobian)
         order = np.argsort(-np.abs(w), kind="stable")
         w, vec = w[order], vec[:, order]
-        others = [j for j in range(jacobian.shape[0]) if j != i_delta1]
-        scale = max(1.0, float(np.max(np.abs(jacobian))))
-        in_plane = out_of_plane = None
-        # the sagittal subspace δ1 = 0 is invariant: row δ1 vanishes off the diagonal
-        if max(abs(jacobian[i_delta1, j]) for j in others) <= DECOUPLED_TOL * scale:
-            block = jacobian[np.ix_(others, others)]
-            in_plane = block[0] if block.shape == (1, 1) else np.linalg.eigvals(block)
-            in_plane = in_plane[np.argsort(-np.abs(in_plane), kind="stable")]
-            out_of_plane = complex(jacobian[i_delta1, i_delta1])
+        _, in_plane, out_of_plane, split = spectrum(jacobian, i_delta1)
+        if not split:
+            in_plane = out_of_plane = None
+        else:
+            in_plane = in_plane.real if not np.any(in_plane.imag) else in_plane
+            out_of_plane = complex(out_of_plane)
         return cls(leg, side, jacobian, w, vec, float(np.max(np.abs(w))), in_plane, out_of_plane)
 
 

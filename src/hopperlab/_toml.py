@@ -55,16 +55,20 @@ def load_model(path) -> Model:
 def load_family(path):
     """The model file as a :class:`~hopperlab._family.Family`: its declared parameters and
     its scalar fields, each an argument of ``family.model(...)``."""
+    return family_from_text(_read(path), str(path))
+
+
+def family_from_text(text: str, where: str = "model"):
+    """The family a model file's text describes (see :func:`load_family`)."""
     from ._family import Family
 
-    text = _read(path)
+    path = where
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:
         raise ModelFileError(f"{path}: not valid TOML: {e}") from None
     except RecursionError:
         raise ModelFileError(f"{path}: nested too deeply to be a model file") from None
-    where = str(path)
     model = model_from_dict(data, where)  # checked once, at the declared values
     declared = dict(data.get("parameters", {}))
     defaults = {name: getattr(model, name) for name in SCALARS[:-1]}
@@ -80,7 +84,7 @@ def load_family(path):
         m = model_from_dict(data, where, params) if own else model
         return m.with_(**fields) if fields else m
 
-    return Family(model.name, defaults, build, text)
+    return Family(model.name, defaults, build, text, None, "toml")
 
 
 def _read(path) -> str:

@@ -9,24 +9,27 @@ import time
 import numpy as np
 
 
-def _kernels():
+def _kernels(atlas: bool):
+    from ._batch import newton
     from ._stride import stride_kernel
 
-    return (stride_kernel,)
+    return (stride_kernel, newton) if atlas else (stride_kernel,)
 
 
-def cached() -> bool:
-    """True when every kernel the command line uses has a compiled copy on disk."""
+def cached(atlas: bool = False) -> bool:
+    """True when every kernel the command line uses (with ``atlas``: the atlas's compiled
+    Newton too) has a compiled copy on disk."""
     try:
-        return all(os.path.exists(k._cache._cache_file._index_path) for k in _kernels())
+        return all(os.path.exists(k._cache._cache_file._index_path) for k in _kernels(atlas))
     except AttributeError:  # a numba without this cache layout: assume nothing is cached
         return False
 
 
-def warm_up(say=None) -> float | None:
+def warm_up(say=None, *, atlas: bool = False) -> float | None:
     """If the kernels are not cached, compile them, telling ``say`` before and after.
-    Returns the compile time in seconds, or None when they were cached (nothing is run)."""
-    if cached():
+    Returns the compile time in seconds, or None when they were cached (nothing is run).
+    An atlas compiles before it hands work to other processes, which then load the cache."""
+    if cached(atlas):
         return None
     if say:
         say("compiling the stride kernels (first run only; cached afterwards) ...")
@@ -35,6 +38,10 @@ def warm_up(say=None) -> float | None:
     from ._presets import slip3d
 
     find_gait(slip3d(), guess=np.array([0.0, 0.17]))
+    if atlas:
+        from ._batch import Solver
+
+        Solver(slip3d()).solve(np.array([1.0, 0.0, 0.17]))
     seconds = time.perf_counter() - t0
     if say:
         say(f"compiled in {seconds:.1f} s")

@@ -1,0 +1,470 @@
+"""Stability atlases: the gaits of both branches and their stability over a grid of design
+parameters, with the exact boundaries between the grid's points.
+
+The grid is the product of the axes. A *row* runs along the first axis with the others
+fixed; rows are independent, so the atlas is the same however rows are grouped into tasks.
+Along a row each branch is filled by natural-parameter continuation: every point starts the
+compiled Newton from its neighbour's gait (secant-extrapolated from the two before it), and a
+point is accepted only when Newton converges, lands within ``JUMP`` of the prediction and on
+the same side of the fold (the sign of det(∂F/∂x − I), in-plane where it decouples: SPEC §7).
+Anywhere else — the start of a row, a lost gait, a jump — the full gait discovery (the
+adaptive scan of ``_discovery.py``) runs at that point and labels its gaits lower / upper.
+
+Between two neighbours of a row the continuation's locators find what changed, exactly:
+a fold (the gait ends), an eigenvalue crossing the unit circle (+1, flip, torus, per piece and
+block), a smooth piece that ends, or an edge where the gait is lost without a fold (its
+strides start to fail). They are kept per row and branch in ``SLOTS`` slots.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+
+from . import _eigen
+from ._batch import PARAMS, Solver
+from ._family import Family, family
+from ._status import NEWTON, OK, REASONS
+from ._stride import DEFAULT_ATOL, DEFAULT_RTOL, StrideFailure, StrideMap
+
+NO_GAIT = 10  # the branch has no gait here (beyond its fold): a result, not a failure
+STATUS = {**REASONS, NO_GAIT: "no_gait"}
+KINDS = ("fold", "+1", "flip", "torus", "piece", "edge")
+BLOCKS = ("in-plane", "out-of-plane", "mixed")
+SLOTS = 16  # boundary points kept per row and branch
+JUMP = 0.05  # rad: a continued gait farther than this from its prediction is re-discovered
+MAX_POINTS = 10**9
+BRANCH_NAMES = ("lower", "upper")
+
+
+@dataclass(frozen=True)
+class Grid:
+    """What an atlas computes: the family, the axes (name, values) in order, the branches
+    and the integration tolerances."""
+
+    family: Family
+    axes: tuple[tuple[str, tuple[float, ...]], ...]
+    branches: tuple[str, ...] = BRANCH_NAMES
+    rtol: float = DEFAULT_RTOL
+    atol: float = DEFAULT_ATOL
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        return tuple(name for name, _ in self.axes)
+
+    @property
+    def shape(self) -> tuple[int, ...]:
+        return tuple(len(v) for _, v in self.axes)
+
+    @property
+    def n_rows(self) -> int:
+        return math.prod(self.shape[1:])
+
+    @property
+    def size(self) -> int:
+        return math.prod(self.shape)
+
+    def row_values(self, row: int) -> dict[str, float]:
+        idx = np.unravel_index(row, self.shape[1:]) if len(self.shape) > 1 else ()
+        return {name: values[int(i)] for (name, values), i in zip(self.axes[1:], idx)}
+
+    @property
+    def base(self):
+        """The hopper at the grid's first point (its legs decide the state's and the pieces'
+        sizes, which every point shares)."""
+        first = {name: values[0] for name, values in self.axes}
+        if self.family.retraces:
+            return family(self.family.retraces).model(
+                **{k: v for k, v in first.items() if k in family(self.family.retraces).defaults})
+        return self.family.model(**first)
+
+    @property
+    def dim(self) -> int:
+        """2 for (δ1, δ2), 3 for (v, δ1, δ2)."""
+        return 3 if self.family.retraces or not self.base.conservative else 2
+
+    @property
+    def n_legs(self) -> int:
+        return len(self.family.model().legs) if self.family.retraces else len(self.base.legs)
+
+
+def make_grid(model, axes: dict, branches: Sequence[str] = BRANCH_NAMES, *,
+              rtol: float = DEFAULT_RTOL, atol: float = DEFAULT_ATOL, fixed: dict | None = None
+              ) -> Grid:
+    """The grid, every value checked: names the family has, at least one value per axis,
+    distinct values in order along each axis, every value a valid hopper."""
+    from ._stride import check_tolerances
+
+    check_tolerances("atlas", rtol, atol, 50.0)
+    fam = family(model, **(fixed or {}))
+    if not isinstance(axes, dict) or not axes:
+        raise ValueError("atlas axes must be a dict {name: values} with at least one axis")
+    out = []
+    for name, values in axes.items():
+        if not isinstance(name, str) or name not in fam.parameters:
+            raise ValueError(f"axis {name!r}: {fam.name} has no such parameter; its parameters "
+                             f"are {', '.join(fam.parameters)}")
+        if fixed and name in fixed:
+            raise ValueError(f"axis {name}: it is also fixed to {fixed[name]!r}")
+        try:
+            vals = np.asarray(values, dtype=float).ravel()
+        except (TypeError, ValueError):
+            raise ValueError(f"axis {name}: {values!r} must be numbers") from None
+        if vals.size < 1:
+            raise ValueError(f"axis {name}: give at least one value")
+        if not np.all(np.isfinite(vals)):
+            raise ValueError(f"axis {name}: every value must be finite")
+        d = np.diff(vals)
+        if vals.size > 1 and not (np.all(d > 0) or np.all(d < 0)):
+            raise ValueError(f"axis {name}: the values must be distinct and in increasing or "
+                             "decreasing order")
+        for v in (vals.min(), vals.max()) if name in PARAMS else vals:
+            try:
+                fam.check(name, float(v))
+            except ValueError as e:
+                raise ValueError(f"axis {name}: value {float(v):g} is not allowed: "
+                                 f"{' '.join(str(e).split())}") from None
+        out.append((name, tuple(float(v) for v in vals)))
+    branches = tuple(branches)
+    if not branches or len(set(branches)) != len(branches) or not set(branches) <= set(BRANCH_NAMES):
+        raise ValueError(f"atlas branches = {branches!r}: give lower, upper or both, once each")
+    grid = Grid(fam, tuple(out), branches, float(rtol), float(atol))
+    if grid.size > MAX_POINTS:
+        raise ValueError(f"the grid has {grid.size} points: at most {MAX_POINTS} in one atlas")
+    return grid
+
+
+@dataclass
+class Point:
+    """One branch's result at one grid point."""
+
+    status: int
+    x: np.ndarray | None = None  # (dim,)
+    residual: float = math.nan
+    pieces: tuple = ()  # ((leg, side, J (dim, dim)), ...), the stride's own piece first
+
+
+@dataclass(frozen=True)
+class Boundary:
+    kind: str
+    block: str
+    p: float  # the first axis's value
+    delta2: float
+    leg: int
+    side: int
+    eigenvalue: complex
+
+
+class _Row:
+    """One row's hopper as a function of the first axis: the compiled solver (one per row
+    when the first axis is a Model field, else one per point), the discovery, and the
+    continuation problem whose locators find the boundaries."""
+
+    def __init__(self, grid: Grid, row: int):
+        self.grid = grid
+        self.values = grid.row_values(row)
+        self.name, self.ps = grid.axes[0]
+        fam = grid.family
+        self.retraced = family(fam.retraces) if fam.retraces else None
+        self.traced = self.retraced or fam
+        keep = set(self.traced.defaults)
+        self.traced_values = {k: v for k, v in self.values.items() if k in keep}
+        self.moves = self.name in keep  # the traced hopper depends on the first axis
+        self.batch = self.name in PARAMS
+        self._solver = None
+        self._solvers = {}
+
+    def model(self, p):
+        vals = dict(self.traced_values)
+        if self.moves:
+            vals[self.name] = p
+        return self.traced.model(**vals)
+
+    def solver(self, j):
+        if self.batch or not self.moves:
+            if self._solver is None:
+                self._solver = Solver(self.model(self.ps[0]), self.grid.rtol, self.grid.atol)
+            s = self._solver
+            par = s.params(**{self.name: self.ps[j]}) if self.batch else s.par
+            return s, par
+        if j not in self._solvers:
+            self._solvers = {j: Solver(self.model(self.ps[j]), self.grid.rtol, self.grid.atol)}
+        s = self._solvers[j]
+        return s, s.par
+
+    def solve(self, j, x0) -> Point:
+        s, par = self.solver(j)
+        full = np.asarray(x0, dtype=float)
+        if full.size == 2:
+            full = np.concatenate([[1.0], full])
+        code, x, res, pieces = s.solve(full, par)
+        if code != OK:
+            return Point(code)
+        if s.reduced:
+            x, pieces = x[1:], tuple((l, sd, J[1:, 1:]) for l, sd, J in pieces)
+        else:
+            pieces = tuple(pieces)
+        if s.model.mirror_symmetric and abs(x[-2]) <= 1e-12:
+            x[-2] = 0.0
+        return Point(OK, x, res, pieces)
+
+    def discover(self, j) -> dict[str, Point]:
+        """The full gait discovery at point j: the labelled gaits, or each branch's reason."""
+        from ._gait import GaitNotFound, _sagittal_gaits
+
+        P = StrideMap(self.model(self.ps[j]), rtol=self.grid.rtol, atol=self.grid.atol)
+        try:
+            gaits, sc = _sagittal_gaits(P)
+        except GaitNotFound:
+            return {b: Point(NEWTON) for b in BRANCH_NAMES}
+        found = {g.branch: Point(OK, g.x.copy(), g.residual,
+                                 tuple((q.leg, q.side, q.jacobian) for q in g.stability))
+                 for g in gaits if g.branch in BRANCH_NAMES}
+        missing = NO_GAIT
+        if not gaits and sc.failures:  # every stride fails: the failure is the result
+            covered = sum(b - a for a, b, _ in sc.failures)
+            if covered >= 0.99 * (sc.hi - sc.lo):
+                longest = max(sc.failures, key=lambda f: f[1] - f[0])[2]
+                missing = next((c for c, n in REASONS.items() if n == longest), NO_GAIT)
+        return {b: found.get(b, Point(missing)) for b in BRANCH_NAMES}
+
+
+def _fold_side(point: Point, mirror: bool) -> float:
+    """sign det(B − I) of the stride's own piece, B its in-plane block where it decouples."""
+    J = point.pieces[0][2]
+    i1 = J.shape[0] - 2
+    if mirror and _eigen.decoupled(J, i1):
+        others = [j for j in range(J.shape[0]) if j != i1]
+        J = J[np.ix_(others, others)]
+    return float(np.sign(np.linalg.det(J - np.eye(J.shape[0]))))
+
+
+def fill_row(grid: Grid, row: int) -> tuple[dict[str, list[Point]], dict[str, list[Boundary]]]:
+    """Every branch's gaits along one row, and the boundaries between its points."""
+    r = _Row(grid, row)
+    N = len(r.ps)
+    mirror = r.model(r.ps[0]).mirror_symmetric
+    found: dict[int, dict[str, Point]] = {}
+
+    def discovered(j):
+        if j not in found:
+            found[j] = r.discover(j)
+        return found[j]
+
+    traced = {}
+    for b in grid.branches:
+        pts: list[Point] = []
+        for j in range(N):
+            prev = pts[j - 1] if j >= 1 and pts[j - 1].status == OK else None
+            point = None
+            if prev is not None:
+                pred = prev.x
+                if j >= 2 and pts[j - 2].status == OK:
+                    w = (r.ps[j] - r.ps[j - 1]) / (r.ps[j - 1] - r.ps[j - 2])
+                    pred = prev.x + w * (prev.x - pts[j - 2].x)
+                cand = r.solve(j, pred)
+                if (cand.status == OK and np.max(np.abs(cand.x - pred)) <= JUMP
+                        and cand.pieces and _fold_side(cand, mirror) == _fold_side(prev, mirror)):
+                    point = cand
+            if point is None:
+                point = discovered(j)[b]
+            pts.append(point)
+        traced[b] = pts
+    if grid.family.retraces:
+        points = {b: [_retrace(r, j, p) for j, p in enumerate(traced[b])] for b in grid.branches}
+    else:
+        points = traced
+    bounds = {b: _boundaries(r, traced[b], points[b], mirror) for b in grid.branches}
+    return points, bounds
+
+
+def _retrace(r: _Row, j: int, slip: Point) -> Point:
+    """The retracing hopper (the roach) built on the traced gait at point j, and its gait."""
+    from ._gait import GaitNotFound, find_gait
+
+    if slip.status != OK:
+        return slip
+    d2 = float(slip.x[-1])
+    try:
+        m = r.grid.family.model(**r.values, **{r.name: r.ps[j]}, target_delta2=d2)
+        g = find_gait(m, guess=[1.0, 0.0, d2], rtol=r.grid.rtol, atol=r.grid.atol)
+    except (GaitNotFound, StrideFailure, ValueError):
+        return Point(NEWTON)
+    return Point(OK, g.x.copy(), g.residual, tuple((q.leg, q.side, q.jacobian) for q in g.stability))
+
+
+def _problem(r: _Row, point: Point, mirror: bool):
+    """The continuation problem along the row through ``point``'s gait (traced hopper)."""
+    from ._continuation import Problem
+
+    d = point.x.size
+    sagittal = mirror and point.x[-2] == 0.0
+    free = ((d - 1,) if d == 2 else (0, d - 1)) if sagittal else tuple(range(d))
+    lo, hi = min(r.ps), max(r.ps)
+    span = (hi - lo) or 1.0
+    return Problem(r.model, point.x.copy(), free, lo, span, r.grid.rtol, r.grid.atol)
+
+
+def _u(problem, r: _Row, j: int, point: Point):
+    return np.append(point.x[list(problem.free)], (r.ps[j] - problem.p_min) / problem.span)
+
+
+def _boundaries(r: _Row, traced: list[Point], points: list[Point], mirror: bool) -> list[Boundary]:
+    """What changes between neighbours j, j + 1 of one branch, located on the branch."""
+    from ._continuation import (_locate, _locate_piece_edge, _stability_of, fold_at,
+                                fold_newton, retracing_stability)
+
+    if len(r.ps) < 2 or not r.moves:
+        return []
+    out: list[Boundary] = []
+    for j in range(len(r.ps) - 1):
+        a, b = traced[j], traced[j + 1]
+        if a.status != OK and b.status != OK:
+            continue
+        here = a if a.status == OK else b
+        problem = _problem(r, here, mirror)
+        if r.grid.family.retraces:
+            stability = retracing_stability(problem, r.grid.family, r.name, r.values,
+                                            r.grid.rtol, r.grid.atol)
+        else:
+            stability = _stability_of(problem)
+        block = "in-plane" if len(problem.free) < problem.x_fixed.size else "mixed"
+        if a.status != OK or b.status != OK:  # the gait ends between them
+            k = j if a.status == OK else j + 1
+            u0 = _u(problem, r, k, here)
+            u = fold_newton(problem, u0)
+            lo, hi = sorted((r.ps[j], r.ps[j + 1]))
+            if u is not None and lo <= problem.p_of(u[-1]) <= hi:
+                sp = fold_at(problem, u, j, block)
+                out.append(Boundary("fold", block, sp.p, float(sp.x[-1]), -1, -1, sp.eigenvalue))
+            else:
+                out.append(_edge(problem, r, k, j + 1 if k == j else j, u0))
+            continue
+        ua, ub = _u(problem, r, j, a), _u(problem, r, j + 1, b)
+        pa, pb = points[j], points[j + 1]
+        if pa.status != OK or pb.status != OK:
+            continue
+        keys_a = {(l, s): J for l, s, J in pa.pieces}
+        keys_b = {(l, s): J for l, s, J in pb.pieces}
+        for key in sorted(set(keys_a) & set(keys_b)):
+            psi_a, psi_b = _psi(keys_a[key]), _psi(keys_b[key])
+            for tf in psi_a:
+                if tf in psi_b and psi_a[tf] * psi_b[tf] < 0:
+                    sp = _locate(problem, stability, ua, ub, key, tf, j)
+                    if sp is not None:
+                        out.append(Boundary(sp.kind, sp.block, sp.p, float(sp.x[-1]), key[0],
+                                            key[1], sp.eigenvalue))
+        for key in sorted(set(keys_a) ^ set(keys_b)):
+            sp = _locate_piece_edge(problem, stability, ua, ub, key, j)
+            if sp is not None:
+                out.append(Boundary("piece", "mixed", sp.p, float(sp.x[-1]), key[0], key[1],
+                                    sp.eigenvalue))
+    return out
+
+
+def _psi(J) -> dict[str, float]:
+    """The test functions of one piece, split as :class:`PieceStability` splits them."""
+    i1 = J.shape[0] - 2
+    split = bool(_eigen.decoupled(J, i1))
+    return {k: float(v) for k, v in _eigen.test_functions(J, i1, split).items()}
+
+
+def _edge(problem, r: _Row, k: int, k_lost: int, u0) -> Boundary:
+    """Where the branch through point k is lost towards point k_lost without a fold (its
+    strides start to fail): bisection in the first axis, each point corrected from the last
+    one kept, to 1e-9 of the axis's span."""
+    from ._continuation import _correct_at
+
+    s_good, s_bad = u0[-1], (r.ps[k_lost] - problem.p_min) / problem.span
+    u_good = u0
+    while abs(s_bad - s_good) > 1e-9:
+        s_mid = 0.5 * (s_good + s_bad)
+        try:
+            ok, u = _correct_at(problem, u_good, s_mid)
+        except (StrideFailure, ValueError):
+            ok = False
+        if ok:
+            s_good, u_good = s_mid, u
+        else:
+            s_bad = s_mid
+    x = problem.embed(u_good[:-1])
+    return Boundary("edge", "mixed", problem.p_of(s_good), float(x[-1]), -1, -1,
+                    complex(np.nan, np.nan))
+
+
+# ---- arrays -------------------------------------------------------------------------------
+
+def block_arrays(grid: Grid, rows: Sequence[int]) -> dict[str, np.ndarray]:
+    """The atlas variables for ``rows``: point variables (rows, N0, branch, ...) and boundary
+    variables (rows, branch, slot)."""
+    R, N, B = len(rows), grid.shape[0], len(grid.branches)
+    d, P = grid.dim, 2 * grid.n_legs
+    nan = np.nan
+    a = {
+        "status": np.full((R, N, B), NO_GAIT, dtype=np.int8),
+        "x": np.full((R, N, B, d), nan),
+        "residual": np.full((R, N, B), nan),
+        "n_pieces": np.zeros((R, N, B), dtype=np.int8),
+        "piece_leg": np.full((R, N, B, P), -1, dtype=np.int8),
+        "piece_side": np.full((R, N, B, P), -1, dtype=np.int8),
+        "jacobian": np.full((R, N, B, P, d, d), nan),
+        "boundary_kind": np.full((R, B, SLOTS), -1, dtype=np.int8),
+        "boundary_block": np.full((R, B, SLOTS), -1, dtype=np.int8),
+        "boundary_p": np.full((R, B, SLOTS), nan),
+        "boundary_delta2": np.full((R, B, SLOTS), nan),
+        "boundary_leg": np.full((R, B, SLOTS), -1, dtype=np.int8),
+        "boundary_side": np.full((R, B, SLOTS), -1, dtype=np.int8),
+        "boundary_eigenvalue": np.full((R, B, SLOTS), complex(nan, nan)),
+        "boundary_count": np.zeros((R, B), dtype=np.int16),
+    }
+    for i, row in enumerate(rows):
+        points, bounds = fill_row(grid, row)
+        for ib, b in enumerate(grid.branches):
+            for j, p in enumerate(points[b]):
+                a["status"][i, j, ib] = p.status
+                if p.status != OK:
+                    continue
+                a["x"][i, j, ib] = p.x
+                a["residual"][i, j, ib] = p.residual
+                a["n_pieces"][i, j, ib] = len(p.pieces)
+                for q, (leg, side, J) in enumerate(p.pieces):
+                    a["piece_leg"][i, j, ib, q] = leg
+                    a["piece_side"][i, j, ib, q] = side
+                    a["jacobian"][i, j, ib, q] = J
+            bs = sorted(bounds[b], key=lambda z: z.p)
+            a["boundary_count"][i, ib] = len(bs)
+            for s, z in enumerate(bs[:SLOTS]):
+                a["boundary_kind"][i, ib, s] = KINDS.index(z.kind)
+                a["boundary_block"][i, ib, s] = BLOCKS.index(z.block)
+                a["boundary_p"][i, ib, s] = z.p
+                a["boundary_delta2"][i, ib, s] = z.delta2
+                a["boundary_leg"][i, ib, s] = z.leg
+                a["boundary_side"][i, ib, s] = z.side
+                a["boundary_eigenvalue"][i, ib, s] = z.eigenvalue
+    return derived(grid, a)
+
+
+def derived(grid: Grid, a: dict) -> dict[str, np.ndarray]:
+    """Eigenvalues, their split, spectral radius and stability from the Jacobians."""
+    J = a.pop("jacobian")
+    d = J.shape[-1]
+    i1 = d - 2
+    have = ~np.isnan(J[..., 0, 0])
+    Jz = np.where(have[..., None, None], J, 0.0)
+    w, inp, out, _ = _eigen.spectrum(Jz, i1)
+    nanc = complex(np.nan, np.nan)
+    w = np.where(have[..., None], w, nanc)
+    inp = np.where(have[..., None], inp, nanc)
+    out = np.where(have, out, nanc)
+    radius = np.where(have, np.abs(w[..., 0]), -np.inf).max(axis=-1)
+    ok = a["status"] == OK
+    a["spectral_radius"] = np.where(ok, radius, np.nan)
+    a["stable"] = ok & (radius < 1.0)
+    a["eigenvalues"] = w
+    a["in_plane"] = inp
+    a["out_of_plane"] = out
+    a["jacobian"] = J
+    return a

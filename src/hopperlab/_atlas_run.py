@@ -1,0 +1,166 @@
+"""Running an atlas: in this process, or block by block on a Dask cluster into a Zarr store.
+
+- ``workers=0`` (the library's default): in this process; with ``out`` the blocks are
+  written to the store as they finish, so a rerun resumes.
+- ``workers=N``: a ``LocalCluster`` of N worker processes on this machine, one thread each.
+- ``scheduler=ADDRESS``: any running Dask cluster (``dask scheduler`` / ``dask worker``,
+  dask-jobqueue, Kubernetes); its workers must see ``out``.
+
+Compiled kernels are compiled (or found in the on-disk cache) before any block is handed
+out, so every worker loads them from the cache. A block is marked done by this process only
+after the task that wrote it has returned; a killed worker's tasks are rescheduled by Dask,
+a killed client's unmarked blocks are recomputed by the next run.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import sys
+import time
+from pathlib import Path
+from typing import Callable, Sequence
+
+import numpy as np
+
+from . import _atlas_store as store
+from ._atlas import BRANCH_NAMES, make_grid
+from ._stride import DEFAULT_ATOL, DEFAULT_RTOL
+
+
+def atlas(model, axes: dict, branches: Sequence[str] = BRANCH_NAMES, *, fixed: dict | None = None,
+          out=None, workers: int = 0, scheduler: str | None = None,
+          rows_per_block: int | None = None, rtol: float = DEFAULT_RTOL,
+          atol: float = DEFAULT_ATOL, progress: bool | Callable | None = None):
+    """The stability atlas of ``model`` (a preset name, a model file, a Model or a Family)
+    over the product of ``axes`` ({name: values}, any design parameter; rows run along the
+    first) on ``branches``, as an ``xarray.Dataset``.
+
+    Dimensions: one per axis (coordinates with ``long_name`` and ``units``), ``branch``,
+    ``piece`` (the stride map's smooth pieces), ``mode`` / ``in_plane_mode`` (eigenvalues),
+    ``slot`` (the exact boundary points of each row). Variables: ``delta2``, ``delta1`` (and
+    ``v`` for non-conservative hoppers), ``spectral_radius``, ``stable``, ``status`` (flag
+    codes: ok, no_gait, each failure reason), ``residual``, ``n_pieces``, ``eigenvalues``,
+    ``in_plane``, ``out_of_plane``, ``piece_leg``, ``piece_side`` and the ``boundary_*``
+    table (``boundary_p``: the first axis's value at each fold, crossing, piece end or edge).
+
+    With ``out`` (a directory) the atlas is the Zarr store ``out/atlas.zarr``, resumed if it
+    exists for the same grid. ``progress``: True for a bar on stderr, or a callable
+    ``(done_points, total_points)``.
+    """
+    from ._warmup import warm_up
+
+    grid = make_grid(model, axes, branches, rtol=rtol, atol=atol, fixed=fixed)
+    rpb = rows_per_block or store.block_rows(grid)
+    if not (isinstance(rpb, int) and rpb >= 1):
+        raise ValueError(f"rows_per_block = {rows_per_block!r} must be an integer ≥ 1")
+    if not (isinstance(workers, int) and 0 <= workers <= 1024):
+        raise ValueError(f"workers = {workers!r} must be an integer from 0 to 1024")
+    if scheduler is not None and out is None:
+        raise ValueError("a Dask cluster writes into a store: give out= (a directory its "
+                         "workers can reach)")
+    if workers and out is None:
+        raise ValueError("worker processes write into a store: give out= (a directory)")
+    warm_up(atlas=True)
+    bl = store.blocks(grid, rpb)
+    if out is None:
+        return _in_memory(grid, bl, rpb, _reporter(progress, grid.size))
+    out = Path(out)
+    done = store.prepare(out, grid, rpb)
+    todo = [b for b in bl if b.index not in done]
+    report = _reporter(progress, grid.size)
+    report(sum(len(b.rows) for b in bl if b.index in done) * grid.shape[0])
+    t0 = time.perf_counter()
+    if scheduler is None and workers == 0:
+        s = store.spec(grid)
+        for b in todo:
+            store.compute_block(s, str(out), b.index, rpb)
+            store.mark_done(out, b)
+            report(len(b.rows) * grid.shape[0])
+    else:
+        _on_dask(grid, out, todo, rpb, workers, scheduler, report)
+    report(None)
+    ds = open_atlas(out)
+    ds.attrs["seconds"] = time.perf_counter() - t0
+    return ds
+
+
+def open_atlas(out):
+    """The atlas store under ``out`` as a lazy Dataset."""
+    import xarray as xr
+
+    return xr.open_zarr(Path(out) / "atlas.zarr")
+
+
+def _in_memory(grid, bl, rpb, report):
+    s = store.spec(grid)
+    arrays = None
+    for b in bl:
+        _, a = store.compute_block(s, None, b.index, rpb)
+        if arrays is None:
+            arrays = {k: [] for k in a}
+        for k, v in a.items():
+            arrays[k].append(v)
+        report(len(b.rows) * grid.shape[0])
+    report(None)
+    order = np.argsort(np.concatenate([b.rows for b in bl]))
+    merged = {k: np.concatenate(v)[order] for k, v in arrays.items()}
+    return store.dataset(grid, merged)
+
+
+def _on_dask(grid, out: Path, todo, rpb, workers, scheduler, report):
+    from distributed import Client, LocalCluster, as_completed
+
+    logging.getLogger("distributed").setLevel(logging.ERROR)
+    if scheduler is not None:
+        client, cluster = Client(scheduler, timeout="30s"), None
+    else:
+        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                               dashboard_address=None, silence_logs=logging.ERROR,
+                               env={"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1",
+                                    "NUMBA_NUM_THREADS": "1"})
+        client = Client(cluster)
+    try:
+        s = store.spec(grid)
+        futures = {client.submit(store.compute_block, s, str(out.resolve()), b.index, rpb,
+                                 pure=False, retries=3): b for b in todo}
+        for fut in as_completed(futures):
+            fut.result()
+            b = futures[fut]
+            store.mark_done(out, b)
+            report(len(b.rows) * grid.shape[0])
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+
+
+def _reporter(progress, total: int):
+    """progress(n) adds n points; progress(None) ends."""
+    if callable(progress):
+        done = [0]
+
+        def call(n):
+            if n is not None:
+                done[0] += n
+                progress(done[0], total)
+        return call
+    if not progress:
+        return lambda n: None
+    from tqdm import tqdm
+
+    bar = tqdm(total=total, unit="pt", file=sys.stderr, dynamic_ncols=True, smoothing=0.1,
+               disable=not sys.stderr.isatty())
+    t0 = time.perf_counter()
+    state = {"done": 0}
+
+    def update(n):
+        if n is None:
+            bar.close()
+            if not sys.stderr.isatty():
+                dt = time.perf_counter() - t0
+                print(f"atlas: {state['done']} of {total} points in {dt:.1f} s", file=sys.stderr)
+            return
+        state["done"] += n
+        bar.update(n)
+    return update

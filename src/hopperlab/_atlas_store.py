@@ -1,0 +1,278 @@
+"""An atlas as an xarray Dataset, and as a Zarr store filled block by block.
+
+A *block* is a run of rows along the second axis (one value of every later axis) and is one
+chunk of every variable, so blocks never share a chunk and can be written by any process at
+any time. The store ``DIR/atlas.zarr`` is made whole, metadata and coordinates, before any
+block runs; ``DIR/.blocks/grid.json`` (what the store holds: model, grid, tolerances, block
+size, version) is written after it, and ``DIR/.blocks/<n>`` after block n's data are written.
+A rerun skips the blocks marked done and recomputes the rest; a store made for another grid
+is an error and is left untouched.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import shutil
+import warnings
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ._atlas import BLOCKS, KINDS, NO_GAIT, SLOTS, STATUS, Grid, block_arrays, make_grid
+from ._atomic import OutputError, write_atomic
+
+NOT_COMPUTED = -1  # status of a point whose block has not been written yet
+TARGET_POINTS_PER_BLOCK = 2000  # about 0.5–2 s of work per block (docs/scaling.md)
+
+
+def spec(grid: Grid) -> dict:
+    """The grid as plain data: what a worker rebuilds it from, and what a store must match."""
+    from importlib.metadata import version
+
+    fam = grid.family
+    return {"format": 1, "hopperlab": version("hopperlab"), "model_kind": fam.kind,
+            "model": fam.source, "fixed": dict(fam.fixed),
+            "axes": [[n, list(v)] for n, v in grid.axes], "branches": list(grid.branches),
+            "rtol": grid.rtol, "atol": grid.atol}
+
+
+def grid_of(s: dict) -> Grid:
+    from ._family import family
+    from ._toml import family_from_text
+
+    base = family_from_text(s["model"]) if s["model_kind"] == "toml" else family(s["model"])
+    return make_grid(base, dict((n, v) for n, v in s["axes"]), s["branches"], rtol=s["rtol"],
+                     atol=s["atol"], fixed=s["fixed"] or None)
+
+
+@dataclass(frozen=True)
+class Block:
+    index: int
+    rows: tuple[int, ...]
+    region: tuple  # index into the axes after the first: a slice on the second, ints after
+
+
+def block_rows(grid: Grid) -> int:
+    """Rows per block along the second axis: about TARGET_POINTS_PER_BLOCK points."""
+    if len(grid.shape) < 2:
+        return 1
+    return int(max(1, min(grid.shape[1], math.ceil(TARGET_POINTS_PER_BLOCK / grid.shape[0]))))
+
+
+def blocks(grid: Grid, rows_per_block: int) -> list[Block]:
+    shape = grid.shape[1:]
+    if not shape:
+        return [Block(0, (0,), ())]
+    out = []
+    later = list(np.ndindex(*shape[1:])) if len(shape) > 1 else [()]
+    for rest in later:
+        for a in range(0, shape[0], rows_per_block):
+            b = min(a + rows_per_block, shape[0])
+            rows = tuple(int(np.ravel_multi_index((i,) + rest, shape)) for i in range(a, b))
+            out.append(Block(len(out), rows, (slice(a, b),) + tuple(rest)))
+    return out
+
+
+# ---- the dataset --------------------------------------------------------------------------
+
+def _layout(grid: Grid) -> dict:
+    """name -> (dims after the grid's, dtype, fill, attrs); point variables carry every axis,
+    boundary variables every axis but the first."""
+    d = grid.dim
+    pt = ("branch",)
+    flags = {"flag_values": np.array([NOT_COMPUTED] + list(STATUS), dtype=np.int8),
+             "flag_meanings": " ".join(["not_computed"] + list(STATUS.values()))}
+    out = {
+        "delta2": (pt, "f8", np.nan, {"long_name": "touchdown angle delta2 of the gait", "units": "rad"}),
+        "delta1": (pt, "f8", np.nan, {"long_name": "heading delta1 of the gait", "units": "rad"}),
+        "spectral_radius": (pt, "f8", np.nan, {"long_name": "largest |eigenvalue| over the smooth pieces", "units": "1"}),
+        "stable": (pt, "bool", False, {"long_name": "every eigenvalue of every piece inside the unit circle"}),
+        "status": (pt, "i1", NOT_COMPUTED, {"long_name": "outcome", **flags}),
+        "residual": (pt, "f8", np.nan, {"long_name": "max |P(x) - x| over the state", "units": "rad"}),
+        "n_pieces": (pt, "i1", 0, {"long_name": "smooth pieces of the stride map at the gait"}),
+        "piece_leg": (pt + ("piece",), "i1", -1, {"long_name": "leg whose liftoff ends the piece's stance (-1: none)"}),
+        "piece_side": (pt + ("piece",), "i1", -1, {"long_name": "side of the piece (-1: none)"}),
+        "eigenvalues": (pt + ("piece", "mode"), "c16", complex(np.nan, np.nan), {"long_name": "eigenvalues of each piece, largest modulus first"}),
+        "in_plane": (pt + ("piece", "in_plane_mode"), "c16", complex(np.nan, np.nan), {"long_name": "eigenvalues of the in-plane block (NaN where it does not decouple)"}),
+        "out_of_plane": (pt + ("piece",), "c16", complex(np.nan, np.nan), {"long_name": "out-of-plane (delta1) eigenvalue (NaN where it does not decouple)"}),
+    }
+    if d == 3:
+        out["v"] = (pt, "f8", np.nan, {"long_name": "touchdown speed of the gait", "units": "1"})
+    bnd = ("branch", "slot")
+    name0, _ = grid.axes[0]
+    out.update({
+        "boundary_kind": (bnd, "i1", -1, {"long_name": "kind of boundary point on the row (-1: empty slot)",
+                                          "flag_values": np.arange(-1, len(KINDS), dtype=np.int8),
+                                          "flag_meanings": " ".join(("empty",) + tuple(k.replace("+1", "plus1") for k in KINDS))}),
+        "boundary_block": (bnd, "i1", -1, {"long_name": "eigenvalue block of the boundary point",
+                                           "flag_values": np.arange(-1, len(BLOCKS), dtype=np.int8),
+                                           "flag_meanings": " ".join(("empty",) + BLOCKS)}),
+        "boundary_p": (bnd, "f8", np.nan, {"long_name": f"{name0} at the boundary point (exact, not on the grid)"}),
+        "boundary_delta2": (bnd, "f8", np.nan, {"long_name": "delta2 of the gait at the boundary point", "units": "rad"}),
+        "boundary_leg": (bnd, "i1", -1, {"long_name": "piece's leg (-1: the branch itself)"}),
+        "boundary_side": (bnd, "i1", -1, {"long_name": "piece's side (-1: the branch itself)"}),
+        "boundary_eigenvalue": (bnd, "c16", complex(np.nan, np.nan), {"long_name": "the eigenvalue on the unit circle"}),
+        "boundary_count": (("branch",), "i2", 0, {"long_name": f"boundary points found on the row (at most {SLOTS} kept)"}),
+    })
+    return out
+
+
+def _point_vars(a: dict, grid: Grid) -> dict:
+    """The stored variables from a block's arrays (rows, N0, branch, ...)."""
+    x = a["x"]
+    out = {"delta2": x[..., -1], "delta1": x[..., -2]}
+    if grid.dim == 3:
+        out["v"] = x[..., 0]
+    for name in ("spectral_radius", "stable", "status", "residual", "n_pieces", "piece_leg",
+                 "piece_side", "eigenvalues", "in_plane", "out_of_plane", "boundary_kind",
+                 "boundary_block", "boundary_p", "boundary_delta2", "boundary_leg",
+                 "boundary_side", "boundary_eigenvalue", "boundary_count"):
+        out[name] = a[name]
+    return out
+
+
+def _to_grid_order(arr: np.ndarray, lead: tuple[int, ...], point: bool) -> np.ndarray:
+    """(rows, N0, ...) or (rows, ...) to (N0, *lead, ...) or (*lead, ...)."""
+    if point:
+        arr = arr.reshape(lead + arr.shape[1:])
+        return np.moveaxis(arr, len(lead), 0)
+    return arr.reshape(lead + arr.shape[1:])
+
+
+def _coords(grid: Grid) -> dict:
+    import xarray as xr
+
+    coords = {}
+    for name, values in grid.axes:
+        long_name, units = grid.family.describe(name)
+        coords[name] = xr.Variable(name, np.array(values), {"long_name": long_name, "units": units})
+    coords["branch"] = np.array(grid.branches, dtype=object)
+    coords["piece"] = np.arange(2 * grid.n_legs)
+    coords["mode"] = np.arange(grid.dim)
+    coords["in_plane_mode"] = np.arange(grid.dim - 1)
+    coords["slot"] = np.arange(SLOTS)
+    return coords
+
+
+def _attrs(grid: Grid) -> dict:
+    s = spec(grid)
+    return {"title": f"stability atlas of {grid.family.name}", "model_toml": _model_toml(grid),
+            "model_kind": s["model_kind"], "model_source": s["model"],
+            "hopperlab_version": s["hopperlab"], "rtol": grid.rtol, "atol": grid.atol,
+            "newton_tol": 1e-12, "rows_along": grid.axes[0][0],
+            "branch_rule": "lower/upper as labelled by the gait discovery at the start of each "
+                           "row and wherever continuation loses the gait",
+            "hopperlab_grid": json.dumps(s)}
+
+
+def _model_toml(grid: Grid) -> str:
+    from ._toml import model_toml
+
+    if spec(grid)["model_kind"] == "toml":
+        return spec(grid)["model"]
+    m = grid.family.model()
+    return model_toml(m)
+
+
+def dataset(grid: Grid, arrays: dict | None = None, *, lazy_chunks: int | None = None):
+    """The atlas Dataset from all rows' arrays, or (``lazy_chunks``) an empty lazy template
+    chunked by blocks of that many rows."""
+    import xarray as xr
+
+    lead = grid.shape[1:]
+    layout = _layout(grid)
+    data_vars = {}
+    names = list(grid.names)
+    for name, (tail, dtype, fill, attrs) in layout.items():
+        point = not name.startswith("boundary_")
+        dims = tuple((names if point else names[1:]) + list(tail))
+        if lazy_chunks is None:
+            arr = _to_grid_order(_point_vars(arrays, grid)[name], lead, point)
+        else:
+            import dask.array as da
+
+            shape = tuple(grid.shape if point else grid.shape[1:]) + tuple(
+                {"branch": len(grid.branches), "piece": 2 * grid.n_legs, "mode": grid.dim,
+                 "in_plane_mode": grid.dim - 1, "slot": SLOTS}[t] for t in tail)
+            lead_chunks = (lazy_chunks,) + (1,) * (len(lead) - 1) if lead else ()
+            chunks = ((grid.shape[0],) if point else ()) + lead_chunks + shape[len(dims) - len(tail):]
+            arr = da.full(shape, fill, dtype=dtype, chunks=chunks)
+        data_vars[name] = xr.Variable(dims, arr, attrs)
+    return xr.Dataset(data_vars, coords=_coords(grid), attrs=_attrs(grid))
+
+
+# ---- the store ----------------------------------------------------------------------------
+
+class StoreMismatch(ValueError):
+    """An existing store made for another model, grid or tolerance."""
+
+
+def prepare(out: Path, grid: Grid, rows_per_block: int) -> set[int]:
+    """Make (or check) the store under ``out``; the indices of the blocks already done."""
+    store, marks = out / "atlas.zarr", out / ".blocks"
+    want = {**spec(grid), "rows_per_block": rows_per_block}
+    meta = marks / "grid.json"
+    if meta.exists():
+        have = json.loads(meta.read_text())
+        if have != want:
+            diff = sorted(k for k in set(have) | set(want) if have.get(k) != want.get(k))
+            raise StoreMismatch(
+                f"{store} holds an atlas of another {' and '.join(diff)}: give another --out, "
+                "or remove it to start again (it is left as it is)")
+        return {int(p.name) for p in marks.iterdir() if p.name.isdigit()}
+    if store.exists() or marks.exists():  # a creation that never finished: nothing is done
+        shutil.rmtree(store, ignore_errors=True)
+        shutil.rmtree(marks, ignore_errors=True)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        ds = dataset(grid, lazy_chunks=rows_per_block)
+        encoding = {name: {"fill_value": _layout(grid)[name][2]} for name in ds.data_vars}
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            ds.to_zarr(store, mode="w-", compute=False, zarr_format=3, consolidated=True,
+                       encoding=encoding)
+        marks.mkdir(exist_ok=True)
+        write_atomic(meta, json.dumps(want, indent=1))
+    except OSError as e:
+        raise OutputError(out, e.strerror or str(e)) from None
+    return set()
+
+
+def write_block(out: Path, grid: Grid, block: Block, arrays: dict) -> None:
+    """Block ``block``'s values into the store (its own chunks only)."""
+    import zarr
+
+    g = zarr.open_group(str(out / "atlas.zarr"), mode="r+")
+    lead = (block.region[0].stop - block.region[0].start,) + (1,) * (len(block.region) - 1) \
+        if block.region else ()
+    for name, arr in _point_vars(arrays, grid).items():
+        point = not name.startswith("boundary_")
+        val = _to_grid_order(arr, lead, point)
+        region = ((slice(None),) if point else ()) + tuple(
+            r if isinstance(r, slice) else slice(r, r + 1) for r in block.region)
+        g[name][region] = val
+
+
+def mark_done(out: Path, block: Block) -> None:
+    write_atomic(out / ".blocks" / str(block.index), "")
+
+
+def compute_block(s: dict, out: str | None, index: int, rows_per_block: int):
+    """One task: rebuild the grid from its spec, fill the block's rows, write them (when
+    ``out``), and return the block's index and its counts (or its arrays when not writing)."""
+    grid = grid_of(s)
+    block = blocks(grid, rows_per_block)[index]
+    arrays = block_arrays(grid, block.rows)
+    if out is None:
+        return index, arrays
+    write_block(Path(out), grid, block, arrays)
+    return index, counts(arrays["status"], arrays["stable"])
+
+
+def counts(status: np.ndarray, stable: np.ndarray) -> dict[str, int]:
+    ok = status == 0
+    return {"stable": int(np.sum(ok & stable)), "unstable": int(np.sum(ok & ~stable)),
+            "no_gait": int(np.sum(status == NO_GAIT)),
+            "failed": int(np.sum((status != 0) & (status != NO_GAIT) & (status != NOT_COMPUTED)))}
