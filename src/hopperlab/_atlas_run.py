@@ -81,7 +81,8 @@ def atlas(model, axes: dict, branches: Sequence[str] = BRANCH_NAMES, *, fixed: d
         _on_dask(grid, out, todo, rpb, workers, scheduler, report)
     report(None)
     ds = open_atlas(out)
-    ds.attrs["seconds"] = time.perf_counter() - t0
+    ds.attrs.update(seconds=time.perf_counter() - t0, blocks_total=len(bl),
+                    blocks_computed=len(todo))
     return ds
 
 

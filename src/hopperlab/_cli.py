@@ -8,6 +8,7 @@ import io
 import json
 import math
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -83,6 +84,22 @@ def _check(args) -> None:
                              f"parameters are {', '.join(fam.parameters)}")
         for end in (args.p_from, args.p_to):  # both ends of the range are valid hoppers
             fam.check(args.param, end)
+    if args.command == "atlas":
+        if not args.out:
+            raise UsageError("--out is empty: give a directory")
+        if Path(args.out).exists() and not Path(args.out).is_dir():
+            raise UsageError(f"--out {args.out}: it exists and is not a directory")
+        if args.workers is not None and args.scheduler is not None:
+            raise UsageError("give --workers or --scheduler, not both")
+        if args.workers is not None and not 0 <= args.workers <= 1024:
+            raise UsageError(f"--workers {args.workers}: must be from 0 (this process) to 1024")
+        if args.rows_per_block is not None and args.rows_per_block < 1:
+            raise UsageError(f"--rows-per-block {args.rows_per_block}: must be at least 1")
+        if args.workers is None and args.scheduler is None:
+            import os
+
+            args.workers = os.cpu_count() or 1
+        _atlas_grid(args)
     if args.command == "paper" and not args.out:
         raise UsageError("--out is empty: give a directory")
     if args.command == "paper" and Path(args.out).exists() and not Path(args.out).is_dir():
@@ -273,6 +290,96 @@ def _simulate(args) -> int:
     return 0
 
 
+def _axis(text: str):
+    """NAME=START:STOP:N (N values, both ends included) or NAME=V1,V2,... or NAME=V."""
+    name, sep, spec = text.partition("=")
+    name = name.strip()
+    if not sep or not name or not spec.strip():
+        raise UsageError(f"--axis {text!r}: give NAME=START:STOP:N or NAME=V1,V2,...")
+    try:
+        if ":" in spec:
+            parts = spec.split(":")
+            if len(parts) != 3:
+                raise UsageError(f"--axis {text}: START:STOP:N has three parts")
+            a, b = _finite_float(parts[0]), _finite_float(parts[1])
+            try:
+                n = int(parts[2])
+            except ValueError:
+                raise UsageError(f"--axis {text}: N = {parts[2]!r} must be a whole number") from None
+            if n < 1:
+                raise UsageError(f"--axis {text}: N = {n} must be at least 1")
+            if n > 1_000_000:
+                raise UsageError(f"--axis {text}: N = {n} is more than 1000000 values")
+            if n == 1 and a != b:
+                raise UsageError(f"--axis {text}: one value cannot include both ends; give "
+                                 f"{name}={parts[0]}")
+            if n > 1 and a == b:
+                raise UsageError(f"--axis {text}: START and STOP are equal: the values would repeat")
+            values = list(np.linspace(a, b, n))
+        else:
+            values = [_finite_float(v) for v in spec.split(",")]
+    except argparse.ArgumentTypeError as e:
+        raise UsageError(f"--axis {text}: {e}") from None
+    return name, values
+
+
+def _atlas_grid(args):
+    from ._atlas import make_grid
+
+    axes = {}
+    for item in args.axis:
+        name, values = _axis(item)
+        if name in axes:
+            raise UsageError(f"--axis {name} is given twice")
+        axes[name] = values
+    fam = _family(args, exclude=tuple(axes))
+    branches = tuple(b.strip() for b in args.branch.split(","))
+    return make_grid(fam, axes, branches)
+
+
+def _atlas(args) -> int:
+    from ._atlas_figure import atlas_figure
+    from ._atlas_run import atlas
+    from ._atlas_store import counts
+
+    grid = _atlas_grid(args)
+    out = Path(args.out)
+    t0 = time.perf_counter()
+    ds = atlas(grid.family, dict(grid.axes), grid.branches, out=out, workers=args.workers or 0,
+               scheduler=args.scheduler, rows_per_block=args.rows_per_block,
+               progress=not args.json)
+    seconds = time.perf_counter() - t0
+    status, stable = ds.status.values, ds.stable.values
+    per = {}
+    for i, b in enumerate(grid.branches):
+        c = counts(status[..., i], stable[..., i])
+        c["stable_fraction"] = c["stable"] / max(1, status[..., i].size)
+        per[b] = c
+    total = counts(status, stable)
+    n = grid.size * len(grid.branches)
+    summary = {"model": grid.family.name, "axes": {k: [v[0], v[-1], len(v)] for k, v in grid.axes},
+               "branches": per, **total, "stable_fraction": total["stable"] / max(1, n),
+               "points": grid.size, "gait_analyses": n, "seconds": round(seconds, 3),
+               "points_per_second": round(grid.size / seconds, 1),
+               "boundary_points": int(np.sum(ds.boundary_kind.values >= 0)),
+               "blocks_total": ds.attrs["blocks_total"],
+               "blocks_computed": ds.attrs["blocks_computed"],
+               "store": str(out / "atlas.zarr")}
+    design = {k: v for k, v in grid.family.defaults.items()}
+    atlas_figure(ds, out, design)
+    write_atomic(out / "summary.json", json.dumps(summary, indent=1) + "\n")
+    if args.json:
+        print(json.dumps(summary))
+    else:
+        for b, c in per.items():
+            print(f"{b:>6}: {c['stable']} stable, {c['unstable']} unstable, {c['no_gait']} no "
+                  f"gait, {c['failed']} failed (stable fraction {c['stable_fraction']:.3f})")
+        print(f"{grid.size} points x {len(grid.branches)} branches in {seconds:.1f} s "
+              f"({grid.size / seconds:.0f} points/s) -> {out}/ (atlas.zarr, atlas.png, "
+              "atlas.svg, summary.json)")
+    return 0
+
+
 def _paper(args) -> int:
     from ._paper import run_paper
 
@@ -348,6 +455,34 @@ def make_parser() -> argparse.ArgumentParser:
     b.add_argument("--out", help="write the branch as CSV here")
     b.add_argument("--json", action="store_true", help="one JSON summary object on stdout")
     b.set_defaults(run=_branch)
+    a = sub.add_parser("atlas", help="stability over a grid of design parameters (Dask, Zarr)")
+    a.add_argument("model", metavar="MODEL",
+                   help=f"a preset ({', '.join(PRESETS)}) or a model file FILE.toml")
+    a.add_argument("--axis", action="append", required=True, metavar="NAME=START:STOP:N",
+                   help="an axis: N evenly spaced values, both ends included, or NAME=V1,V2,... "
+                   "(repeatable; rows run along the first; angles in rad)")
+    a.add_argument("--branch", default="lower,upper",
+                   help="lower, upper or lower,upper (default both)")
+    a.add_argument("--k", type=_finite_float, help="leg stiffness when not an axis")
+    a.add_argument("--g", type=_finite_float, help="gravity when not an axis")
+    a.add_argument("--beta2", type=_finite_float, help="touchdown angle (rad) when not an axis")
+    a.add_argument("--beta1", type=_finite_float, help="lateral touchdown angle when not an axis")
+    a.add_argument("--kappa-h", dest="kappa_h", type=_finite_float, help="hip stiffness")
+    a.add_argument("--placement-gain", type=_finite_float, help="lateral foot placement gain")
+    a.add_argument("--stance-gravity", action="store_true", help="gravity during stance too")
+    a.add_argument("--set", action="append", metavar="NAME=VALUE",
+                   help="any other design parameter, e.g. D=0.3 (repeatable)")
+    a.add_argument("--out", required=True, metavar="DIR",
+                   help="writes DIR/atlas.zarr, atlas.png, atlas.svg, summary.json; a rerun "
+                   "resumes")
+    a.add_argument("--workers", type=int, help="worker processes of a local Dask cluster "
+                   "(default: one per core; 0: in this process)")
+    a.add_argument("--scheduler", metavar="ADDRESS",
+                   help="run on an existing Dask cluster, e.g. tcp://host:8786")
+    a.add_argument("--rows-per-block", type=int, help="rows per task and chunk (default: "
+                   "about 2000 points per block)")
+    a.add_argument("--json", action="store_true", help="one JSON summary on stdout, no progress")
+    a.set_defaults(run=_atlas)
     pp = sub.add_parser("paper", help="reproduce the paper's Figures 3 and 4 and its conclusions")
     pp.add_argument("--out", default="out/paper", help="output folder (default out/paper)")
     pp.set_defaults(run=_paper)
@@ -361,7 +496,8 @@ def main(argv=None) -> int:
         _check(args)
         from ._warmup import warm_up
 
-        warm_up(lambda msg: print(f"hopperlab: {msg}", file=sys.stderr, flush=True))
+        warm_up(lambda msg: print(f"hopperlab: {msg}", file=sys.stderr, flush=True),
+                atlas=args.command == "atlas")
         return args.run(args)
     except UsageError as e:
         print(f"hopperlab: error: {e}", file=sys.stderr)

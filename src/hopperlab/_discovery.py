@@ -56,9 +56,11 @@ class Scan:
 
 
 def scan(residual: Callable[[float], float], lo: float, hi: float, *,
-         points: int = SCAN_POINTS) -> Scan:
+         points: int = SCAN_POINTS, many: Callable | None = None) -> Scan:
     """All roots of ``residual`` on (lo, hi); ``residual`` raises :class:`StrideFailure` where
-    the stride fails."""
+    the stride fails. ``many(d2s)``, when given, evaluates the uniform grid and the end cells
+    at once (a residual value or a failure reason for each; the same values ``residual``
+    gives, in one compiled call)."""
     samples: dict[float, float | str] = {}
 
     def ev(d):
@@ -73,14 +75,17 @@ def scan(residual: Callable[[float], float], lo: float, hi: float, *,
         return not isinstance(samples[d], str)
 
     grid = np.linspace(lo, hi, points + 2)[1:-1]
-    for d in grid:
-        ev(float(d))
     step = float(grid[1] - grid[0])
+    ends = []
     gap = step / 2
     while gap >= END_TOL:  # the end cells, towards each end
-        ev(lo + gap)
-        ev(hi - gap)
+        ends += [lo + gap, hi - gap]
         gap /= 2
+    first = [float(d) for d in grid] + ends
+    if many is not None:
+        samples.update(zip(first, many(first)))
+    for d in first:
+        ev(d)
     # the edges of failing intervals (the bisection's working samples crowd the edge)
     xs = sorted(samples)
     for a, b in zip(xs[:-1], xs[1:]):

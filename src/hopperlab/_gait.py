@@ -193,7 +193,16 @@ def sagittal_scan(P: StrideMap) -> Scan:
     def residual(d2):
         return float(P(_state(P.model, P.dim, d2, d1))[-1] - d2)
 
-    return scan(residual, 0.0, math.pi / 2)
+    def many(d2s):  # the same strides in one compiled call (bit for bit the same values)
+        from ._batch import strides
+        from ._status import REASONS
+
+        X = np.array([_state(P.model, P.dim, d2, d1) for d2 in d2s])
+        b = strides(P.model, X, rtol=P.rtol, atol=P.atol, time_cap=P.time_cap)
+        return [float(xn[-1] - d2) if code == 0 else REASONS[int(code)]
+                for d2, xn, code in zip(d2s, b.x_next, b.status)]
+
+    return scan(residual, 0.0, math.pi / 2, many=many)
 
 
 def _sagittal_gaits(P: StrideMap) -> tuple[list[Gait], Scan]:

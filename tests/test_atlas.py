@@ -1,0 +1,191 @@
+"""Atlases against routes that do not go through them: the Appendix's analytic fixed points
+and eq. (20)'s closed-form eigenvalues (3D-SLIP), find_gait at sampled points, the stable
+intervals and special points that pseudo-arclength continuation (follow) finds, and the
+mirror symmetry and grid invariances the results must have."""
+
+import math
+
+import numpy as np
+import pytest
+
+import hopperlab as hl
+from hopperlab._analysis import stable_intervals
+from hopperlab._appendix import eigenvalues_eq20, sagittal_fixed_points
+from hopperlab._atlas import NO_GAIT, make_grid
+from hopperlab._atlas_run import atlas
+
+B72 = 2 * math.pi / 5
+
+
+@pytest.fixture(scope="module")
+def slip_atlas():
+    return atlas("slip3d", {"k": np.linspace(5.0, 14.0, 10),
+                            "beta2": np.radians([66.0, 70.0, 72.0, 76.0])})
+
+
+def test_layout_and_attributes(slip_atlas):
+    ds = slip_atlas
+    assert ds.status.dims == ("k", "beta2", "branch")
+    assert list(ds.branch.values) == ["lower", "upper"]
+    assert ds.eigenvalues.dims == ("k", "beta2", "branch", "piece", "mode")
+    assert ds.eigenvalues.dtype == np.complex128
+    assert ds.k.attrs["units"] == "1" and ds.beta2.attrs["units"] == "rad"
+    assert "long_name" in ds.k.attrs and "long_name" in ds.beta2.attrs
+    meanings = ds.status.attrs["flag_meanings"].split()
+    assert len(meanings) == len(ds.status.attrs["flag_values"])
+    assert {"ok", "no_gait", "ground", "reversal", "grazing"} <= set(meanings)
+    assert hl.load_model  # the model travels as TOML text
+    assert 'name = "slip3d"' in ds.attrs["model_toml"] and ds.attrs["rtol"] > 0
+    assert ds.attrs["hopperlab_version"]
+
+
+def test_slip3d_gaits_equal_the_appendix(slip_atlas):
+    # route: the Appendix's analytic sagittal fixed points (sweep angle by quadrature,
+    # gravity-free stance is exact there) and eq. (20)'s eigenvalues
+    ds = slip_atlas
+    checked = 0
+    for k in ds.k.values:
+        for b2 in ds.beta2.values:
+            roots = sagittal_fixed_points(k, b2)
+            pt = ds.sel(k=k, beta2=b2)
+            if len(roots) < 2:  # beyond the fold: no gait on either branch
+                assert np.all(pt.status.values == NO_GAIT), (k, b2)
+                continue
+            for b, d2 in zip(("lower", "upper"), (roots[0], roots[-1])):
+                p = pt.sel(branch=b)
+                assert int(p.status) == 0
+                assert abs(float(p.delta2) - d2) <= 1e-9, (k, b2, b)
+                lam1, lam2 = eigenvalues_eq20(d2, k, 0.4, b2)
+                assert abs(complex(p.out_of_plane.values[0]) - lam1) <= 1e-7
+                assert abs(complex(p.in_plane.values[0, 0]) - lam2) <= 1e-7
+                rho = max(abs(lam1), abs(lam2))
+                assert abs(float(p.spectral_radius) - rho) <= 1e-7
+                checked += 1
+    assert checked >= 40
+
+
+@pytest.mark.parametrize("name", ["kangaroo", "rhex"])
+def test_values_equal_find_gait_at_sampled_points(name):
+    # route: find_gait, the adaptive discovery at each point on its own (no continuation)
+    ds = atlas(name, {"beta2": np.radians([64.0, 72.0, 80.0]), "k": [6.0, 11.0]})
+    for b2 in ds.beta2.values:
+        for k in ds.k.values:
+            m = hl.preset(name, k=float(k), beta2=float(b2))
+            gaits = {g.branch: g for g in hl.find_gaits(m)}
+            for b in ("lower", "upper"):
+                p = ds.sel(beta2=b2, k=k, branch=b)
+                if b not in gaits:
+                    assert int(p.status) == NO_GAIT
+                    assert np.isnan(float(p.delta2))
+                    continue
+                g = gaits[b]
+                assert int(p.status) == 0
+                assert abs(float(p.delta2) - g.delta2) <= 1e-10
+                assert float(p.delta1) == 0.0  # mirror symmetric: exactly sagittal
+                assert abs(float(p.spectral_radius) - g.spectral_radius) <= 1e-8
+                assert bool(p.stable) == (g.spectral_radius < 1)
+                assert int(p.n_pieces) == len(g.stability)
+
+
+@pytest.mark.parametrize("name", ["slip3d", "kangaroo", "rhex", "roach"])
+def test_stable_flags_along_k_equal_follow(name):
+    # route: pseudo-arclength continuation through the fold (follow), whose halves and stable
+    # intervals do not come from the atlas's natural-parameter rows
+    ks = np.linspace(5.0, 14.0, 37 if name != "roach" else 19)
+    ds = atlas(name, {"k": ks})
+    br = hl.follow(name, "k", 5.0, 14.0, branch="lower")
+    for b in ("lower", "upper"):
+        iv = stable_intervals(br, b)
+        ks_half = br.p[br.half == b]
+        for k, st, s in zip(ks, ds.stable.sel(branch=b).values, ds.status.sel(branch=b).values):
+            if any(abs(k - e) < 1e-6 for lohi in iv for e in lohi):
+                continue
+            exists = ks_half.size and ks_half.min() - 1e-9 <= k <= ks_half.max() + 1e-9
+            if not exists:
+                assert s == NO_GAIT, (name, b, k)
+                continue
+            assert s == 0, (name, b, k)
+            assert bool(st) == any(lo <= k <= hi for lo, hi in iv), (name, b, k, iv)
+
+
+@pytest.mark.parametrize("name", ["kangaroo", "rhex"])
+def test_boundaries_are_follows_special_points(name):
+    # route: the special points follow locates along its own traced branch
+    ds = atlas(name, {"k": np.linspace(5.0, 14.0, 13)})
+    br = hl.follow(name, "k", 5.0, 14.0, branch="lower")
+    ours = []
+    for b in ("lower", "upper"):
+        sub = ds.sel(branch=b)
+        for kind, p in zip(sub.boundary_kind.values, sub.boundary_p.values):
+            if kind >= 0:
+                ours.append(p)
+    theirs = [sp.p for sp in br.special if sp.kind in ("fold", "flip", "+1", "torus")]
+    assert theirs
+    for p in theirs:
+        assert min(abs(p - q) for q in ours) <= 1e-8, (p, ours)
+    for q in ours:
+        assert min(abs(p - q) for p in theirs) <= 1e-8, (q, theirs)
+
+
+def test_results_do_not_depend_on_blocks():
+    axes = {"k": np.linspace(6.0, 13.5, 8), "beta2": np.radians([68.0, 70.0, 72.0, 74.0, 76.0])}
+    one = atlas("kangaroo", axes, rows_per_block=1)
+    all_ = atlas("kangaroo", axes, rows_per_block=5)
+    three = atlas("kangaroo", axes, rows_per_block=3)
+    for v in one.data_vars:
+        assert np.array_equal(one[v].values, all_[v].values, equal_nan=True), v
+        assert np.array_equal(one[v].values, three[v].values, equal_nan=True), v
+
+
+def test_a_single_value_and_a_shape_axis():
+    # the kangaroo's D as a row axis: each point has its own feet. At D = 0 the kangaroo is
+    # 3D-SLIP with stiffness 1.15 k (two legs at the virtual foot): route, slip3d at 1.15 k
+    ds = atlas("kangaroo", {"D": [0.0, 0.2, 0.35], "k": [10.0]})
+    slip = hl.find_gait(hl.preset("slip3d", k=11.5), branch="lower")
+    p = ds.sel(D=0.0, k=10.0, branch="lower")
+    assert abs(float(p.delta2) - slip.delta2) <= 1e-10
+    ref = hl.find_gait(hl.preset("kangaroo", D=0.2), branch="upper")
+    assert abs(float(ds.sel(D=0.2, k=10.0, branch="upper").delta2) - ref.delta2) <= 1e-10
+
+
+def test_toml_parameters_drive_an_atlas(tmp_path):
+    # a model file declaring the kangaroo's half-width b: the same hopper as the preset's D
+    f = tmp_path / "splay.toml"
+    f.write_text('k = 10.0\ng = 0.4\nbeta2 = 1.2566370614359172\n[parameters]\nb = 0.35\n'
+                 's = "1.15 / 2"\n[[legs]]\nfoot = ["b", 0, 0]\nstiffness = "s"\n'
+                 '[[legs]]\nfoot = ["-b", 0, 0]\nstiffness = "s"\n')
+    a = atlas(str(f), {"b": [0.25, 0.35]})
+    b = atlas("kangaroo", {"D": [0.25, 0.35]})
+    for v in ("delta2", "spectral_radius", "status"):
+        assert np.array_equal(a[v].values, b[v].values, equal_nan=True), v
+    assert "[parameters]" in a.attrs["model_toml"]
+
+
+def test_mirror_pair_of_beta1():
+    # symmetry: β1 → −β1 mirrors the hopper (x → −x), so δ1 → −δ1 and the spectra are equal
+    ds = atlas("kangaroo", {"beta1": [-0.1, 0.1], "k": [8.0, 10.0]})
+    for k in (8.0, 10.0):
+        a, b = ds.sel(beta1=-0.1, k=k), ds.sel(beta1=0.1, k=k)
+        assert np.allclose(a.delta2.values, b.delta2.values, atol=1e-10, equal_nan=True)
+        assert np.allclose(a.delta1.values, -b.delta1.values, atol=1e-10, equal_nan=True)
+        assert np.allclose(a.spectral_radius.values, b.spectral_radius.values, atol=1e-8,
+                           equal_nan=True)
+
+
+@pytest.mark.parametrize("axes,fragment", [
+    ({"q": [1.0]}, "has no such parameter"),
+    ({"k": []}, "at least one value"),
+    ({"k": [1.0, 1.0]}, "distinct"),
+    ({"k": [-1.0, 2.0]}, "is not allowed"),
+    ({"beta2": [2.0]}, "is not allowed"),
+    ({"D": [11.0]}, "is not allowed"),
+    ({"k": [float("nan")]}, "finite"),
+])
+def test_bad_axes_are_one_clear_error(axes, fragment):
+    with pytest.raises(ValueError, match=fragment):
+        make_grid("kangaroo", axes)
+
+
+def test_bad_branches():
+    with pytest.raises(ValueError, match="lower, upper or both"):
+        make_grid("kangaroo", {"k": [10.0]}, branches=("middle",))

@@ -1,0 +1,205 @@
+"""The atlas store and its engines with real processes: a `dask scheduler` and two
+`dask worker`s on 127.0.0.1, one of them killed with SIGKILL mid-run; the client killed with
+SIGKILL and run again; a store of another grid refused; the command line's one-line errors.
+Every store is compared with the in-process atlas of the same grid, value for value."""
+
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import xarray as xr
+
+from hopperlab._atlas_run import atlas
+
+BIN = Path(sys.executable).parent
+HOPPERLAB = str(BIN / "hopperlab")
+ENV = {**os.environ, "NUMBA_NUM_THREADS": "1", "OMP_NUM_THREADS": "1",
+       "OPENBLAS_NUM_THREADS": "1"}
+AXES = ["--axis", "k=5:14:13", "--axis", "beta2=1.15:1.38:20"]
+GRID = {"k": np.linspace(5, 14, 13), "beta2": np.linspace(1.15, 1.38, 20)}
+BLOCKS = 20  # one row (one beta2) per block with --rows-per-block 1
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _wait(cond, timeout, what, run=None):
+    t0 = time.monotonic()
+    while not cond():
+        if run is not None and run.poll() is not None:
+            raise AssertionError(f"the run ended (status {run.returncode}) before {what}")
+        if time.monotonic() - t0 > timeout:
+            raise AssertionError(f"timed out waiting for {what}")
+        time.sleep(0.02)
+
+
+def _done(out: Path) -> int:
+    d = out / ".blocks"
+    return sum(1 for p in d.iterdir() if p.name.isdigit()) if d.exists() else 0
+
+
+@pytest.fixture(scope="module")
+def reference():
+    return atlas("kangaroo", GRID)
+
+
+def _same(store: Path, ref):
+    ds = xr.open_zarr(store / "atlas.zarr")
+    for v in ref.data_vars:
+        assert np.array_equal(ds[v].values, ref[v].values, equal_nan=True), v
+    for c in ref.coords:
+        assert np.array_equal(ds[c].values, ref[c].values), c
+
+
+@pytest.fixture
+def cluster(tmp_path):
+    """A real scheduler and two single-threaded workers (no nanny: a SIGKILL ends one)."""
+    port = _free_port()
+    addr = f"tcp://127.0.0.1:{port}"
+    log = open(tmp_path / "dask.log", "w")
+    procs = [subprocess.Popen([str(BIN / "dask"), "scheduler", "--host", "127.0.0.1", "--port",
+                               str(port), "--no-dashboard", "--no-show"], stdout=log,
+                              stderr=log, env=ENV)]
+    _wait(lambda: _connects(port), 60, "the scheduler")
+    for i in range(2):
+        procs.append(subprocess.Popen(
+            [str(BIN / "dask"), "worker", addr, "--nthreads", "1", "--no-nanny",
+             "--no-dashboard", "--host", "127.0.0.1", "--name", f"w{i}"],
+            stdout=log, stderr=log, env=ENV))
+    from distributed import Client
+
+    with Client(addr, timeout="30s") as c:
+        c.wait_for_workers(2, timeout=60)
+    yield addr, procs[1:]
+    for p in procs:
+        if p.poll() is None:
+            p.kill()
+        p.wait()
+    log.close()
+
+
+def _connects(port) -> bool:
+    try:
+        with socket.create_connection(("127.0.0.1", port), timeout=0.2):
+            return True
+    except OSError:
+        return False
+
+
+def test_a_worker_killed_mid_run(cluster, tmp_path, reference):
+    addr, workers = cluster
+    out = tmp_path / "a"
+    run = subprocess.Popen([HOPPERLAB, "atlas", "kangaroo", *AXES, "--rows-per-block", "1",
+                            "--scheduler", addr, "--out", str(out), "--json"],
+                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=ENV, text=True)
+    _wait(lambda: _done(out) >= 2, 120, "two blocks", run)
+    workers[0].send_signal(signal.SIGKILL)
+    killed_at = _done(out)
+    assert killed_at < BLOCKS, "the run ended before the worker was killed"
+    stdout, stderr = run.communicate(timeout=300)
+    assert run.returncode == 0, stderr
+    summary = json.loads(stdout)
+    assert summary["blocks_computed"] == BLOCKS and _done(out) == BLOCKS
+    assert workers[0].wait() == -signal.SIGKILL
+    _same(out, reference)
+
+
+@pytest.mark.parametrize("after", [0, 4])
+def test_the_client_killed_then_run_again(tmp_path, reference, after):
+    out = tmp_path / "b"
+    cmd = [HOPPERLAB, "atlas", "kangaroo", *AXES, "--rows-per-block", "1", "--workers", "2",
+           "--out", str(out), "--json"]
+    run = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=ENV,
+                           start_new_session=True)
+    if after:
+        _wait(lambda: _done(out) >= after, 120, f"{after} blocks", run)
+    else:
+        _wait(lambda: (out / "atlas.zarr").exists(), 120, "the store", run)
+    os.killpg(run.pid, signal.SIGKILL)  # the client and its local workers, at once
+    run.wait()
+    time.sleep(0.2)
+    done = _done(out)
+    assert done < BLOCKS, "the run ended before it was killed"
+    again = subprocess.run(cmd, capture_output=True, text=True, env=ENV, timeout=300)
+    assert again.returncode == 0, again.stderr
+    summary = json.loads(again.stdout)
+    assert summary["blocks_total"] == BLOCKS
+    assert summary["blocks_computed"] == BLOCKS - done  # only the missing ones
+    _same(out, reference)
+    for name in ("atlas.png", "atlas.svg", "summary.json"):
+        assert (out / name).stat().st_size > 0
+
+
+def test_another_grid_or_model_is_refused_and_the_store_untouched(tmp_path):
+    out = tmp_path / "c"
+    base = [HOPPERLAB, "atlas", "kangaroo", "--axis", "k=8:10:3", "--out", str(out),
+            "--workers", "0", "--json"]
+    assert subprocess.run(base, capture_output=True, env=ENV, timeout=300).returncode == 0
+    before = {p: p.stat().st_mtime_ns for p in out.rglob("*")}
+    head, tail = base[:3], base[5:]
+    for other in (["--axis", "k=8:10:4"],                       # another grid
+                  ["--axis", "k=8:10:3", "--set", "D=0.3"],     # another shape
+                  ["--axis", "k=8:10:3", "--g", "0.3"],         # another fixed value
+                  ["--axis", "k=8:10:3", "--branch", "lower"]):  # other branches
+        r = subprocess.run(head + other + tail, capture_output=True, text=True, env=ENV,
+                           timeout=300)
+        assert r.returncode == 2, (other, r.stderr)
+        lines = r.stderr.strip().splitlines()
+        assert len(lines) == 1 and "holds an atlas of another" in lines[0], r.stderr
+    other_model = base[:2] + ["rhex"] + base[3:]
+    r = subprocess.run(other_model, capture_output=True, text=True, env=ENV, timeout=300)
+    assert r.returncode == 2 and "another" in r.stderr and "model" in r.stderr
+    after = {p: p.stat().st_mtime_ns for p in out.rglob("*")}
+    assert after == before
+
+
+@pytest.mark.parametrize("args,fragment", [
+    (["--axis", "q=1:2:3"], "no such parameter"),
+    (["--axis", "k=1:2:0"], "at least 1"),
+    (["--axis", "k=1:2"], "three parts"),
+    (["--axis", "k=1:2:x"], "whole number"),
+    (["--axis", "k=-1:2:3"], "not allowed"),
+    (["--axis", "beta2=0.5:1.7:3"], "not allowed"),
+    (["--axis", "k=1:2:1"], "one value"),
+    (["--axis", "k=2,1,2"], "distinct"),
+    (["--axis", "k=1,nan"], "finite"),
+    (["--axis", "k"], "NAME="),
+    (["--axis", "k=8:10:3", "--axis", "k=1"], "twice"),
+    (["--axis", "k=8:10:3", "--k", "10"], "varied"),
+    (["--axis", "k=8:10:3", "--branch", "middle"], "lower, upper or both"),
+    (["--axis", "k=8:10:3", "--workers", "-1"], "--workers"),
+    (["--axis", "k=8:10:3", "--workers", "1", "--scheduler", "tcp://x:1"], "not both"),
+    (["--axis", "D=0:20:3"], "not allowed"),
+])
+def test_bad_axes_one_line_exit_2(tmp_path, args, fragment):
+    r = subprocess.run([HOPPERLAB, "atlas", "kangaroo", *args, "--out", str(tmp_path / "d")],
+                       capture_output=True, text=True, env=ENV, timeout=120)
+    assert r.returncode == 2
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and fragment in lines[0], r.stderr
+    assert "Traceback" not in r.stderr
+    assert not (tmp_path / "d").exists()
+
+
+def test_progress_line_and_outputs(tmp_path, reference):
+    out = tmp_path / "e"
+    r = subprocess.run([HOPPERLAB, "atlas", "kangaroo", "--axis", "k=8:10:3", "--axis",
+                        "D=0.2,0.35", "--out", str(out), "--workers", "0"], capture_output=True,
+                       text=True, env=ENV, timeout=300)
+    assert r.returncode == 0, r.stderr
+    assert r.stderr.strip().splitlines()[-1].startswith("atlas: 6 of 6 points")
+    s = json.loads((out / "summary.json").read_text())
+    assert s["points"] == 6 and s["gait_analyses"] == 12
+    assert s["stable"] + s["unstable"] + s["no_gait"] + s["failed"] == 12
+    ds = xr.open_zarr(out / "atlas.zarr")
+    assert ds.status.dims == ("k", "D", "branch")
