@@ -206,7 +206,8 @@ def test_paper_writes_figures_data_and_summary(tmp_path, capsys):
     assert main(["paper", "--out", str(tmp_path)]) == 0
     rows = json.loads((tmp_path / "gaits.json").read_text())
     assert len(rows) == 8 and {r["model"] for r in rows} == {"slip3d", "kangaroo", "rhex", "roach"}
-    for name in ("fig3.png", "fig3.svg", "fig4.png", "fig4.svg", "fig3a_paths.csv", "summary.md",
+    for name in ("fig3.png", "fig3.svg", "fig4.png", "fig4.svg", "fig5.png", "fig5.svg",
+                 "fig3a_paths.csv", "summary.md",
                  "branch_slip3d.csv", "branch_kangaroo.csv", "branch_rhex.csv", "branch_roach.csv"):
         assert (tmp_path / name).stat().st_size > 0, name
     # route: eq. (20) for the 3D-SLIP rows of the k = 10 table
@@ -224,7 +225,17 @@ def test_paper_writes_figures_data_and_summary(tmp_path, capsys):
     # the paper's conclusions (SPEC §5): all reproduced but the roach's, which is partly
     assert status == ["reproduced"] * 3 + ["partly reproduced", "reproduced"]
     assert not list(tmp_path.glob(".*"))  # no temporary files left behind
-    assert "[6/6]" in capsys.readouterr().err
+    assert "[7/7]" in capsys.readouterr().err
+    # fig5's findings: the kangaroo and RHex are stable at the design point on the lower
+    # branch (route: follow's stable intervals above, which contain k = 10), 3D-SLIP nowhere
+    atl = summary["atlas"]
+    assert summary["atlas_points"] == 60
+    assert atl["slip3d"]["stable_fraction_lower"] == 0.0 == atl["slip3d"]["stable_fraction_upper"]
+    for name in ("kangaroo", "rhex"):
+        lo, hi = atl[name]["stable_beta2_deg_at_k_row_lower"]
+        assert lo < 72.0 < hi
+        assert atl[name]["stable_beta2_deg_at_k_row_upper"] is None
+    assert "fig5" in (tmp_path / "summary.md").read_text()
 
 
 # ---------------------------------------------------------------- bad input

@@ -90,7 +90,7 @@ def _check_published(out: Path) -> None:
         assert not list(out.glob("*.csv")) and not list(out.glob("*.png"))
         return
     files = json.loads(summary.read_text())["files"]
-    assert len(files) == 11
+    assert len(files) == 13
     for name, digest in files.items():
         assert hashlib.sha256((out / name).read_bytes()).hexdigest() == digest, name
 
@@ -99,14 +99,15 @@ def test_paper_killed_at_random_moments_then_run_again(tmp_path):
     out = tmp_path / "paper"
     rng = random.Random(8)
     for trial in range(3):
-        p = subprocess.Popen([sys.executable, "-m", "hopperlab", "paper", "--out", str(out)],
+        p = subprocess.Popen([sys.executable, "-m", "hopperlab", "paper", "--out", str(out),
+                              "--atlas-points", "12"],
                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=_env())
         time.sleep(rng.uniform(0.5, 4.0))
         p.send_signal(signal.SIGKILL if trial != 1 else signal.SIGTERM)
         p.wait(timeout=60)
         if out.exists():
             _check_published(out)
-    done = _run(["paper", "--out", str(out)])
+    done = _run(["paper", "--out", str(out), "--atlas-points", "12"])
     assert done.returncode == 0, done.stderr
     _check_published(out)
     assert not list(out.glob(".hopperlab-run-*"))  # the killed runs' staging is gone
@@ -114,7 +115,8 @@ def test_paper_killed_at_random_moments_then_run_again(tmp_path):
 
 def test_two_paper_runs_into_one_directory(tmp_path):
     out = tmp_path / "paper"
-    procs = [subprocess.Popen([sys.executable, "-m", "hopperlab", "paper", "--out", str(out)],
+    procs = [subprocess.Popen([sys.executable, "-m", "hopperlab", "paper", "--out", str(out),
+                              "--atlas-points", "12"],
                               stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
                               env=_env()) for _ in range(2)]
     for p in procs:

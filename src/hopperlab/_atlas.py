@@ -38,6 +38,10 @@ SLOTS = 16  # boundary points kept per row and branch
 JUMP = 0.05  # rad: a continued gait farther than this from its prediction is re-discovered
 MAX_POINTS = 10**9
 BRANCH_NAMES = ("lower", "upper")
+# which boundaries each row locates: every fold, crossing and piece end ("all"); only where
+# the gait appears, vanishes or changes stability ("stability": what a picture of the stable
+# region needs, at a fraction of the cost for many-piece hoppers); none
+BOUNDARIES = ("all", "stability", "none")
 
 
 @dataclass(frozen=True)
@@ -50,6 +54,7 @@ class Grid:
     branches: tuple[str, ...] = BRANCH_NAMES
     rtol: float = DEFAULT_RTOL
     atol: float = DEFAULT_ATOL
+    boundaries: str = "all"
 
     @property
     def names(self) -> tuple[str, ...]:
@@ -92,8 +97,8 @@ class Grid:
 
 
 def make_grid(model, axes: dict, branches: Sequence[str] = BRANCH_NAMES, *,
-              rtol: float = DEFAULT_RTOL, atol: float = DEFAULT_ATOL, fixed: dict | None = None
-              ) -> Grid:
+              rtol: float = DEFAULT_RTOL, atol: float = DEFAULT_ATOL, fixed: dict | None = None,
+              boundaries: str = "all") -> Grid:
     """The grid, every value checked: names the family has, at least one value per axis,
     distinct values in order along each axis, every value a valid hopper."""
     from ._stride import check_tolerances
@@ -131,7 +136,9 @@ def make_grid(model, axes: dict, branches: Sequence[str] = BRANCH_NAMES, *,
     branches = tuple(branches)
     if not branches or len(set(branches)) != len(branches) or not set(branches) <= set(BRANCH_NAMES):
         raise ValueError(f"atlas branches = {branches!r}: give lower, upper or both, once each")
-    grid = Grid(fam, tuple(out), branches, float(rtol), float(atol))
+    if boundaries not in BOUNDARIES:
+        raise ValueError(f"atlas boundaries = {boundaries!r} must be one of {', '.join(BOUNDARIES)}")
+    grid = Grid(fam, tuple(out), branches, float(rtol), float(atol), boundaries)
     if grid.size > MAX_POINTS:
         raise ValueError(f"the grid has {grid.size} points: at most {MAX_POINTS} in one atlas")
     return grid
@@ -317,7 +324,7 @@ def _boundaries(r: _Row, traced: list[Point], points: list[Point], mirror: bool)
     from ._continuation import (_locate, _locate_piece_edge, _stability_of, fold_at,
                                 fold_newton, retracing_stability)
 
-    if len(r.ps) < 2 or not r.moves:
+    if len(r.ps) < 2 or not r.moves or r.grid.boundaries == "none":
         return []
     out: list[Boundary] = []
     for j in range(len(r.ps) - 1):
@@ -343,10 +350,12 @@ def _boundaries(r: _Row, traced: list[Point], points: list[Point], mirror: bool)
             else:
                 out.append(_edge(problem, r, k, j + 1 if k == j else j, u0))
             continue
-        ua, ub = _u(problem, r, j, a), _u(problem, r, j + 1, b)
         pa, pb = points[j], points[j + 1]
         if pa.status != OK or pb.status != OK:
             continue
+        if r.grid.boundaries == "stability" and _stable(pa) == _stable(pb):
+            continue
+        ua, ub = _u(problem, r, j, a), _u(problem, r, j + 1, b)
         keys_a = {(l, s): J for l, s, J in pa.pieces}
         keys_b = {(l, s): J for l, s, J in pb.pieces}
         for key in sorted(set(keys_a) & set(keys_b)):
@@ -363,6 +372,10 @@ def _boundaries(r: _Row, traced: list[Point], points: list[Point], mirror: bool)
                 out.append(Boundary("piece", "mixed", sp.p, float(sp.x[-1]), key[0], key[1],
                                     sp.eigenvalue))
     return out
+
+
+def _stable(point: Point) -> bool:
+    return all(np.max(np.abs(np.linalg.eigvals(J))) < 1.0 for _, _, J in point.pieces)
 
 
 def _psi(J) -> dict[str, float]:

@@ -153,3 +153,28 @@ def _line_figure(ds, out, name, stem, dpi):
     ax.legend(fontsize=8)
     ax.set_title(ds.attrs.get("title", "stability atlas"))
     return _save(fig, out, stem, dpi)
+
+
+def figure5(atlases: dict, out: Path, dpi: int = 150) -> list[Path]:
+    """fig5: the four hoppers (columns) on both branches (rows) over (k, β2), one colour
+    scale, the paper's design point (k = 10, β2 = 72°) starred."""
+    names = list(atlases)
+    fig, axes = plt.subplots(2, len(names), figsize=(3.6 * len(names) + 1.6, 7.4),
+                             squeeze=False, constrained_layout=True, sharex=True, sharey=True)
+    norm = TwoSlopeNorm(vmin=0.0, vcenter=1.0, vmax=3.0)
+    design = {"k": 10.0, "beta2": 2 * math.pi / 5}
+    mesh = None
+    for j, name in enumerate(names):
+        for i, b in enumerate(("lower", "upper")):
+            mesh = panel(axes[i, j], atlases[name], b, design, None, norm, f"{name}, {b} branch")
+            if j:
+                axes[i, j].set_ylabel("")
+            if i == 0:
+                axes[i, j].set_xlabel("")
+    fig.colorbar(mesh, ax=axes, shrink=0.7, extend="max",
+                 label="spectral radius (largest |λ| over the smooth pieces)")
+    fig.legend(handles=legend_handles(), loc="outside lower center", ncol=5, fontsize=8,
+               frameon=False)
+    fig.suptitle("Figure 5 (beyond the paper): where the four hoppers run stably in (k, β2); "
+                 "blue: stable, red: unstable")
+    return _save(fig, out, "fig5", dpi)

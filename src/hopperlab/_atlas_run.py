@@ -31,7 +31,8 @@ from ._stride import DEFAULT_ATOL, DEFAULT_RTOL
 def atlas(model, axes: dict, branches: Sequence[str] = BRANCH_NAMES, *, fixed: dict | None = None,
           out=None, workers: int = 0, scheduler: str | None = None,
           rows_per_block: int | None = None, rtol: float = DEFAULT_RTOL,
-          atol: float = DEFAULT_ATOL, progress: bool | Callable | None = None):
+          atol: float = DEFAULT_ATOL, boundaries: str = "all",
+          progress: bool | Callable | None = None):
     """The stability atlas of ``model`` (a preset name, a model file, a Model or a Family)
     over the product of ``axes`` ({name: values}, any design parameter; rows run along the
     first) on ``branches``, as an ``xarray.Dataset``.
@@ -43,6 +44,8 @@ def atlas(model, axes: dict, branches: Sequence[str] = BRANCH_NAMES, *, fixed: d
     codes: ok, no_gait, each failure reason), ``residual``, ``n_pieces``, ``eigenvalues``,
     ``in_plane``, ``out_of_plane``, ``piece_leg``, ``piece_side`` and the ``boundary_*``
     table (``boundary_p``: the first axis's value at each fold, crossing, piece end or edge).
+    ``boundaries``: "all" (every one), "stability" (only where the gait appears, vanishes or
+    changes stability) or "none".
 
     With ``out`` (a directory) the atlas is the Zarr store ``out/atlas.zarr``, resumed if it
     exists for the same grid. ``progress``: True for a bar on stderr, or a callable
@@ -50,7 +53,8 @@ def atlas(model, axes: dict, branches: Sequence[str] = BRANCH_NAMES, *, fixed: d
     """
     from ._warmup import warm_up
 
-    grid = make_grid(model, axes, branches, rtol=rtol, atol=atol, fixed=fixed)
+    grid = make_grid(model, axes, branches, rtol=rtol, atol=atol, fixed=fixed,
+                     boundaries=boundaries)
     rpb = rows_per_block or store.block_rows(grid)
     if not (isinstance(rpb, int) and rpb >= 1):
         raise ValueError(f"rows_per_block = {rows_per_block!r} must be an integer ≥ 1")

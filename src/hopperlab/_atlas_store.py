@@ -35,7 +35,7 @@ def spec(grid: Grid) -> dict:
     return {"format": 1, "hopperlab": version("hopperlab"), "model_kind": fam.kind,
             "model": fam.source, "fixed": dict(fam.fixed),
             "axes": [[n, list(v)] for n, v in grid.axes], "branches": list(grid.branches),
-            "rtol": grid.rtol, "atol": grid.atol}
+            "rtol": grid.rtol, "atol": grid.atol, "boundaries": grid.boundaries}
 
 
 def grid_of(s: dict) -> Grid:
@@ -44,7 +44,7 @@ def grid_of(s: dict) -> Grid:
 
     base = family_from_text(s["model"]) if s["model_kind"] == "toml" else family(s["model"])
     return make_grid(base, dict((n, v) for n, v in s["axes"]), s["branches"], rtol=s["rtol"],
-                     atol=s["atol"], fixed=s["fixed"] or None)
+                     atol=s["atol"], fixed=s["fixed"] or None, boundaries=s["boundaries"])
 
 
 @dataclass(frozen=True)
@@ -161,7 +161,7 @@ def _attrs(grid: Grid) -> dict:
     return {"title": f"stability atlas of {grid.family.name}", "model_toml": _model_toml(grid),
             "model_kind": s["model_kind"], "model_source": s["model"],
             "hopperlab_version": s["hopperlab"], "rtol": grid.rtol, "atol": grid.atol,
-            "newton_tol": 1e-12, "rows_along": grid.axes[0][0],
+            "newton_tol": 1e-12, "rows_along": grid.axes[0][0], "boundaries": grid.boundaries,
             "branch_rule": "lower/upper as labelled by the gait discovery at the start of each "
                            "row and wherever continuation loses the gait",
             "hopperlab_grid": json.dumps(s)}

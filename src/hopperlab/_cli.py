@@ -78,7 +78,7 @@ def _check(args) -> None:
     if args.command == "branch":
         if args.out is not None:
             output_file(args.out, "branch.csv")
-        fam = _family(args)
+        fam = _family(args, ignore=(args.param,))
         if args.param not in fam.parameters:
             raise UsageError(f"--param {args.param}: {fam.name} has no such parameter; its "
                              f"parameters are {', '.join(fam.parameters)}")
@@ -100,6 +100,8 @@ def _check(args) -> None:
 
             args.workers = os.cpu_count() or 1
         _atlas_grid(args)
+    if args.command == "paper" and not 2 <= args.atlas_points <= 400:
+        raise UsageError(f"--atlas-points {args.atlas_points}: must be from 2 to 400")
     if args.command == "paper" and not args.out:
         raise UsageError("--out is empty: give a directory")
     if args.command == "paper" and Path(args.out).exists() and not Path(args.out).is_dir():
@@ -122,8 +124,9 @@ def _progress(msg):
     print(f"  ... {msg}", file=sys.stderr, flush=True)
 
 
-def _fixed(args, exclude=()) -> dict:
-    """The design parameters the command line sets: --k, --g, ... and every --set NAME=VALUE."""
+def _fixed(args, exclude=(), ignore=()) -> dict:
+    """The design parameters the command line sets: --k, --g, ... and every --set NAME=VALUE;
+    one of ``exclude`` is an error, ``ignore``d ones are left out (a branch's parameter)."""
     fixed = {key: val for key, val in (("k", args.k), ("g", args.g), ("beta1", args.beta1),
                                        ("beta2", args.beta2),
                                        ("kappa_h", getattr(args, "kappa_h", None)),
@@ -140,10 +143,10 @@ def _fixed(args, exclude=()) -> dict:
     clash = sorted(set(fixed) & set(exclude))
     if clash:
         raise UsageError(f"{clash[0]} is varied, so it cannot also be set to one value")
-    return fixed
+    return {k: v for k, v in fixed.items() if k not in ignore}
 
 
-def _family(args, exclude=()):
+def _family(args, exclude=(), ignore=()):
     """The model's family with the command line's fixed values checked and set."""
     from ._family import family
 
@@ -151,7 +154,7 @@ def _family(args, exclude=()):
         raise UsageError(f"unknown model {args.model!r}: give a preset ({', '.join(PRESETS)}) "
                          "or a model file ending in .toml")
     fam = family(args.model)
-    fixed = _fixed(args, exclude)
+    fixed = _fixed(args, exclude, ignore)
     for name, value in fixed.items():
         fam.check(name, value)
     if args.stance_gravity:
@@ -163,7 +166,7 @@ def _branch(args) -> int:
     from ._branch_csv import branch_csv
     from ._continuation import follow
 
-    fam = _family(args, exclude=(args.param,))
+    fam = _family(args, ignore=(args.param,))  # --k with --param k: k is continued
     name = fam.name
     out = None if args.out is None else output_file(args.out, f"branch_{name}_{args.param}.csv")
     branch = follow(fam, args.param, args.p_from, args.p_to, branch=args.branch or "lower",
@@ -334,7 +337,7 @@ def _atlas_grid(args):
         axes[name] = values
     fam = _family(args, exclude=tuple(axes))
     branches = tuple(b.strip() for b in args.branch.split(","))
-    return make_grid(fam, axes, branches)
+    return make_grid(fam, axes, branches, boundaries=args.boundaries)
 
 
 def _atlas(args) -> int:
@@ -347,7 +350,7 @@ def _atlas(args) -> int:
     t0 = time.perf_counter()
     ds = atlas(grid.family, dict(grid.axes), grid.branches, out=out, workers=args.workers or 0,
                scheduler=args.scheduler, rows_per_block=args.rows_per_block,
-               progress=not args.json)
+               boundaries=grid.boundaries, progress=not args.json)
     seconds = time.perf_counter() - t0
     status, stable = ds.status.values, ds.stable.values
     per = {}
@@ -386,12 +389,12 @@ def _paper(args) -> int:
     if not args.out:
         raise UsageError("--out is empty: give a directory")
     out = Path(args.out)
-    summary = run_paper(out, progress=_progress)
+    summary = run_paper(out, progress=_progress, atlas_points=args.atlas_points)
     print(summary["table"])
     print()
     for c in summary["conclusions"]:
         print(f"{c['status']:>18}: {c['claim']}")
-    print(f"\nwrote {out}/ (fig3, fig4 as PNG and SVG, branch CSVs, summary.md, summary.json) "
+    print(f"\nwrote {out}/ (fig3, fig4, fig5 as PNG and SVG, branch CSVs, summary.md, summary.json) "
           f"in {summary['seconds']:.1f} s")
     return 0
 
@@ -481,10 +484,15 @@ def make_parser() -> argparse.ArgumentParser:
                    help="run on an existing Dask cluster, e.g. tcp://host:8786")
     a.add_argument("--rows-per-block", type=int, help="rows per task and chunk (default: "
                    "about 2000 points per block)")
+    a.add_argument("--boundaries", choices=("all", "stability", "none"), default="all",
+                   help="exact boundary points per row: every fold, crossing and piece end "
+                   "(all, default), only where stability or existence changes, or none")
     a.add_argument("--json", action="store_true", help="one JSON summary on stdout, no progress")
     a.set_defaults(run=_atlas)
     pp = sub.add_parser("paper", help="reproduce the paper's Figures 3 and 4 and its conclusions")
     pp.add_argument("--out", default="out/paper", help="output folder (default out/paper)")
+    pp.add_argument("--atlas-points", type=int, default=60,
+                    help="fig5's resolution: points per axis of its (k, beta2) atlases (default 60)")
     pp.set_defaults(run=_paper)
     return p
 

@@ -47,12 +47,19 @@ class Problem:
     span: float = 1.0
     rtol: float = DEFAULT_RTOL
     atol: float = DEFAULT_ATOL
+    _maps: dict = field(default_factory=dict, compare=False, repr=False)
 
     def p_of(self, s) -> float:
         return self.p_min + float(s) * self.span
 
     def stride_map(self, s: float) -> StrideMap:
-        return StrideMap(self.build(self.p_of(s)), rtol=self.rtol, atol=self.atol)
+        """The stride map at s (the last few kept: locators come back to the same s)."""
+        key = float(s)
+        if key not in self._maps:
+            if len(self._maps) >= 16:
+                self._maps.clear()
+            self._maps[key] = StrideMap(self.build(self.p_of(s)), rtol=self.rtol, atol=self.atol)
+        return self._maps[key]
 
     def embed(self, xc) -> np.ndarray:
         x = self.x_fixed.copy()

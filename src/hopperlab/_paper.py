@@ -11,6 +11,60 @@ from ._continuation import Branch
 
 HOPPERS = ("slip3d", "kangaroo", "rhex", "roach")
 K_RANGE = (5.0, 14.0)
+FIG5_BETA2_DEG = (62.0, 82.0)  # around the paper's 72°
+FIG5_POINTS = 60  # per axis
+
+
+def paper_atlases(points: int = FIG5_POINTS, progress=None) -> dict:
+    """Figure 5's atlases: each hopper over (k, β2), k in the paper's range, β2 within 10° of
+    72°, both branches, the boundaries where stability or existence changes located exactly."""
+    from ._atlas_run import atlas
+
+    axes = {"k": np.linspace(*K_RANGE, points),
+            "beta2": np.radians(np.linspace(*FIG5_BETA2_DEG, points))}
+    return {name: atlas(name, axes, boundaries="stability") for name in HOPPERS
+            if not progress or progress(f"fig5: atlas of {name}, {points} x {points}") or True}
+
+
+def atlas_findings(atlases: dict) -> dict:
+    """From each atlas: the stable fraction per branch, and along k = 10 (the grid's nearest
+    row) the β2 interval of stable gaits containing 72° (or the nearest stable β2)."""
+    out = {}
+    for name, ds in atlases.items():
+        k = float(ds.k.values[np.argmin(np.abs(ds.k.values - 10.0))])
+        b2 = np.degrees(ds.beta2.values)
+        rec = {"k_row": k, "beta2_step_deg": float(abs(b2[1] - b2[0])) if b2.size > 1 else 0.0}
+        for b in ("lower", "upper"):
+            st = ds.stable.sel(branch=b)
+            rec[f"stable_fraction_{b}"] = float(st.values.mean())
+            row = st.sel(k=k).values
+            i72 = int(np.argmin(np.abs(b2 - 72.0)))
+            if row[i72]:
+                lo = hi = i72
+                while lo > 0 and row[lo - 1]:
+                    lo -= 1
+                while hi < row.size - 1 and row[hi + 1]:
+                    hi += 1
+                rec[f"stable_beta2_deg_at_k_row_{b}"] = [float(b2[lo]), float(b2[hi])]
+            else:
+                rec[f"stable_beta2_deg_at_k_row_{b}"] = None
+        out[name] = rec
+    return out
+
+
+def _atlas_sentences(f: dict) -> list[str]:
+    lines = []
+    for name, rec in f.items():
+        parts = []
+        for b in ("lower", "upper"):
+            iv = rec[f"stable_beta2_deg_at_k_row_{b}"]
+            where = (f"stable at k = {rec['k_row']:.4g} for β2 from {iv[0]:.1f}° to {iv[1]:.1f}°"
+                     f" (to the grid's {rec['beta2_step_deg']:.2f}°)"
+                     if iv else f"not stable at k = {rec['k_row']:.3g}, β2 = 72°")
+            parts.append(f"{b} branch {where} ({100 * rec[f'stable_fraction_{b}']:.0f} % of "
+                         "the grid stable)")
+        lines.append(f"- {name}: " + "; ".join(parts) + ".")
+    return lines
 
 
 def summarise(branches: dict[str, Branch]) -> dict:
@@ -138,6 +192,15 @@ def summary_markdown(summary: dict, seconds: float | None = None) -> str:
               "so the stride map is only piecewise smooth; a gait is called stable only if every "
               "piece is. The roach has 6 pieces (each leg first, before or after its rest-length "
               "law ends).", ""]
+    if "atlas" in summary:
+        lines += ["## Beyond the paper: stability in (k, β2) (fig5)", "",
+                  f"Figure 5 maps the spectral radius of both branches of each hopper over k from "
+                  f"{K_RANGE[0]:g} to {K_RANGE[1]:g} and β2 from {FIG5_BETA2_DEG[0]:g}° to "
+                  f"{FIG5_BETA2_DEG[1]:g}° ({summary['atlas_points']} × "
+                  f"{summary['atlas_points']} points), the stable regions outlined and the exact "
+                  "folds and stability edges of every row marked. How far the stable bands "
+                  "reach from the paper's β2 = 72°:", ""]
+        lines += _atlas_sentences(summary["atlas"]) + [""]
     if seconds is not None:
         lines.append(f"Run time of `hopperlab paper`: {seconds:.1f} s.")
     return "\n".join(lines) + "\n"
@@ -169,7 +232,7 @@ def paper_gaits(k: float = 10.0, progress=None) -> list:
     return gaits
 
 
-def run_paper(out, progress=None) -> dict:
+def run_paper(out, progress=None, atlas_points: int = FIG5_POINTS) -> dict:
     """Everything of ``hopperlab paper``: branches, Figures 3 and 4, their data, the k = 10
     gait table and the summary, written into ``out`` as one set (``_atomic.Staging``:
     ``summary.json``, published last, lists every file of the run with its SHA-256). Returns
@@ -192,9 +255,9 @@ def run_paper(out, progress=None) -> dict:
     say = progress or (lambda msg: None)
     branches = {}
     for i, name in enumerate(HOPPERS, 1):
-        say(f"[{i}/6] branch of {name} in k from {K_RANGE[0]:g} to {K_RANGE[1]:g}")
+        say(f"[{i}/7] branch of {name} in k from {K_RANGE[0]:g} to {K_RANGE[1]:g}")
         branches[name] = follow(name, "k", *K_RANGE, branch="lower")
-    say("[5/6] gaits at k = 10 and their paths")
+    say("[5/7] gaits at k = 10 and their paths")
     gaits = paper_gaits(10.0)
     paths = {}
     rows = io.StringIO()
@@ -208,7 +271,13 @@ def run_paper(out, progress=None) -> dict:
                     for ph, p in zip(phase, xyz))
     summary = summarise(branches)
     summary["k10_gaits"] = [gait_record(g) for g in gaits]
-    say("[6/6] figures and summary")
+    say(f"[6/7] fig5: atlases of the four hoppers over (k, beta2), {atlas_points} x "
+        f"{atlas_points}")
+    atlases = paper_atlases(atlas_points)
+    summary["atlas"] = atlas_findings(atlases)
+    summary["atlas_points"] = atlas_points
+    say("[7/7] figures and summary")
+    from ._atlas_figure import figure5
     from ._figures import figure3, figure4
 
     with Staging(out) as st:
@@ -217,6 +286,7 @@ def run_paper(out, progress=None) -> dict:
         write_atomic(st / "fig3a_paths.csv", rows.getvalue())
         figure3(branches["slip3d"], paths, st.dir)
         figure4(branches, st.dir)
+        figure5(atlases, st.dir)
         write_atomic(st / "gaits.json", json.dumps(summary["k10_gaits"], indent=2) + "\n")
         seconds = time.perf_counter() - t0
         summary["seconds"] = seconds
