@@ -204,7 +204,7 @@ def main(argv=None):
 
     say("hopperlab paper (wall time, kernels cached)")
     walls = []
-    for _ in range(2 if args.quick else 3):
+    for _ in range(1 if args.quick else 2):
         t0 = time.perf_counter()
         subprocess.run([sys.executable, "-m", "hopperlab", "paper", "--out", str(out / "paper")],
                        check=True, capture_output=True)
@@ -234,10 +234,14 @@ def main(argv=None):
             t = timeit(lambda: f(Xw[0]), repeats=3, min_time=0.3)
             wp[method].append({"tol": tol, "error": max_error(f, Xw), "s": t[0]})
 
+    import atlas_bench
+
+    atlas_results = atlas_bench.main(say, quick=args.quick)
+
     results = {"machine": {"python": platform.python_version(), "numba": numba.__version__,
                            "cpu_count": os.cpu_count(), "processor": platform.processor()},
                "target_error": TARGET_ERROR, "tolerances": tolerances, "cases": rows,
-               "two_cores": scaling, "legs": legs, "work_precision": wp}
+               "two_cores": scaling, "legs": legs, "work_precision": wp, "atlas": atlas_results}
     (out / "results.json").write_text(json.dumps(results, indent=2) + "\n")
     figure(wp, legs, out / "work_precision.png")
     if args.docs:
@@ -329,6 +333,10 @@ def report(r):
     print("work–precision (error @ µs per stride):")
     for name, pts in r["work_precision"].items():
         print(f"  {name:<9} " + "  ".join(f"{p['error']:.0e}@{p['s'] * 1e6:.0f}" for p in pts))
+    if "atlas" in r:
+        import atlas_bench
+
+        atlas_bench.report(r["atlas"])
 
 
 if __name__ == "__main__":

@@ -152,6 +152,7 @@ class Point:
     x: np.ndarray | None = None  # (dim,)
     residual: float = math.nan
     pieces: tuple = ()  # ((leg, side, J (dim, dim)), ...), the stride's own piece first
+    side: float | None = None  # the side of the fold (see _fold_side), once asked
 
 
 @dataclass(frozen=True)
@@ -240,13 +241,18 @@ class _Row:
 
 
 def _fold_side(point: Point, mirror: bool) -> float:
-    """sign det(B − I) of the stride's own piece, B its in-plane block where it decouples."""
-    J = point.pieces[0][2]
-    i1 = J.shape[0] - 2
-    if mirror and _eigen.decoupled(J, i1):
-        others = [j for j in range(J.shape[0]) if j != i1]
-        J = J[np.ix_(others, others)]
-    return float(np.sign(np.linalg.det(J - np.eye(J.shape[0]))))
+    """sign det(B − I) of the stride's own piece, B its in-plane block where it decouples
+    (kept on the point: each is asked twice)."""
+    if point.side is None:
+        J = point.pieces[0][2]
+        i1 = J.shape[0] - 2
+        if mirror and _eigen.decoupled(J, i1):
+            others = [j for j in range(J.shape[0]) if j != i1]
+            J = J[np.ix_(others, others)]
+        n = J.shape[0]
+        det = J[0, 0] - 1.0 if n == 1 else float(np.linalg.det(J - np.eye(n)))
+        point.side = float(np.sign(det))
+    return point.side
 
 
 def fill_row(grid: Grid, row: int) -> tuple[dict[str, list[Point]], dict[str, list[Boundary]]]:
@@ -268,10 +274,7 @@ def fill_row(grid: Grid, row: int) -> tuple[dict[str, list[Point]], dict[str, li
             prev = pts[j - 1] if j >= 1 and pts[j - 1].status == OK else None
             point = None
             if prev is not None:
-                pred = prev.x
-                if j >= 2 and pts[j - 2].status == OK:
-                    w = (r.ps[j] - r.ps[j - 1]) / (r.ps[j - 1] - r.ps[j - 2])
-                    pred = prev.x + w * (prev.x - pts[j - 2].x)
+                pred = _predict(r.ps, pts, j)
                 cand = r.solve(j, pred)
                 if (cand.status == OK and np.max(np.abs(cand.x - pred)) <= JUMP
                         and cand.pieces and _fold_side(cand, mirror) == _fold_side(prev, mirror)):
@@ -286,6 +289,24 @@ def fill_row(grid: Grid, row: int) -> tuple[dict[str, list[Point]], dict[str, li
         points = traced
     bounds = {b: _boundaries(r, traced[b], points[b], mirror) for b in grid.branches}
     return points, bounds
+
+
+def _predict(ps, pts: list[Point], j: int) -> np.ndarray:
+    """The gait at point j extrapolated from the run of gaits before it: the polynomial
+    through the last one, two or three (quadratic: one Newton step usually lands within the
+    tolerance, so a seeded point costs two strides with their Jacobian)."""
+    run = 0
+    while run < 3 and j - run - 1 >= 0 and pts[j - run - 1].status == OK:
+        run += 1
+    idx = range(j - run, j)
+    pred = np.zeros_like(pts[j - 1].x)
+    for a in idx:  # Lagrange's form
+        w = 1.0
+        for b in idx:
+            if b != a:
+                w *= (ps[j] - ps[b]) / (ps[a] - ps[b])
+        pred += w * pts[a].x
+    return pred
 
 
 def _retrace(r: _Row, j: int, slip: Point) -> Point:
@@ -326,6 +347,7 @@ def _boundaries(r: _Row, traced: list[Point], points: list[Point], mirror: bool)
 
     if len(r.ps) < 2 or not r.moves or r.grid.boundaries == "none":
         return []
+    psis = _test_functions(points)
     out: list[Boundary] = []
     for j in range(len(r.ps) - 1):
         a, b = traced[j], traced[j + 1]
@@ -356,10 +378,9 @@ def _boundaries(r: _Row, traced: list[Point], points: list[Point], mirror: bool)
         if r.grid.boundaries == "stability" and _stable(pa) == _stable(pb):
             continue
         ua, ub = _u(problem, r, j, a), _u(problem, r, j + 1, b)
-        keys_a = {(l, s): J for l, s, J in pa.pieces}
-        keys_b = {(l, s): J for l, s, J in pb.pieces}
+        keys_a, keys_b = psis[j], psis[j + 1]
         for key in sorted(set(keys_a) & set(keys_b)):
-            psi_a, psi_b = _psi(keys_a[key]), _psi(keys_b[key])
+            psi_a, psi_b = keys_a[key], keys_b[key]
             for tf in psi_a:
                 if tf in psi_b and psi_a[tf] * psi_b[tf] < 0:
                     sp = _locate(problem, stability, ua, ub, key, tf, j)
@@ -378,11 +399,25 @@ def _stable(point: Point) -> bool:
     return all(np.max(np.abs(np.linalg.eigvals(J))) < 1.0 for _, _, J in point.pieces)
 
 
-def _psi(J) -> dict[str, float]:
-    """The test functions of one piece, split as :class:`PieceStability` splits them."""
-    i1 = J.shape[0] - 2
-    split = bool(_eigen.decoupled(J, i1))
-    return {k: float(v) for k, v in _eigen.test_functions(J, i1, split).items()}
+def _test_functions(points: list[Point]) -> list[dict]:
+    """Per point, {piece key: {test function: value}}, split into in-plane and out-of-plane
+    as :class:`PieceStability` splits them; evaluated on all the row's pieces at once."""
+    items = [(j, (leg, side), J) for j, p in enumerate(points) if p.status == OK
+             for leg, side, J in p.pieces]
+    out: list[dict] = [{} for _ in points]
+    if not items:
+        return out
+    J = np.array([J for _, _, J in items])
+    i1 = J.shape[-1] - 2
+    split = _eigen.decoupled(J, i1)
+    for flag in (True, False):
+        idx = np.nonzero(split == flag)[0]
+        if idx.size:
+            tfs = _eigen.test_functions(J[idx], i1, flag)
+            for n, i in enumerate(idx):
+                j, key, _ = items[i]
+                out[j][key] = {name: float(v[n]) for name, v in tfs.items()}
+    return out
 
 
 def _edge(problem, r: _Row, k: int, k_lost: int, u0) -> Boundary:

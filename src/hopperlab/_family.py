@@ -101,7 +101,9 @@ def family(spec, **fixed) -> Family:
     elif isinstance(spec, str):
         base = _preset_family(spec)
     else:
-        raise ValueError(f"model = {spec!r} must be a preset name, a model file (.toml), a "
+        from ._model import _short
+
+        raise ValueError(f"model = {_short(spec)} must be a preset name, a model file (.toml), a "
                          "Model or a Family")
     if not fixed:
         return base

@@ -1,0 +1,126 @@
+"""Atlas throughput, measured in one run (called by run.py; `make bench`).
+
+- one core, in this process: the kangaroo on a 200 × 200 (k, β2) grid around the paper's
+  design point (k 5–14, β2 62°–82°), every boundary located, written to a Zarr store;
+- the same grid through a one-worker LocalCluster (the overhead of Dask and of the worker
+  process against the in-process path);
+- two workers against one on a 200 × 50 slice, in alternating pairs (the spread is reported:
+  this machine's second core is unsteady);
+- the parts: a seeded gait analysis (Newton from the neighbours' extrapolated gait, to 1e-12,
+  plus every piece's eigenvalues), a full gait discovery where there is no gait, and the
+  location of one boundary point.
+"""
+
+from __future__ import annotations
+
+import shutil
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+import hopperlab as hl
+from hopperlab._atlas import NO_GAIT, make_grid, _Row, _predict, Point
+from hopperlab._atlas_run import atlas
+
+AXES = {"k": np.linspace(5.0, 14.0, 200), "beta2": np.radians(np.linspace(62.0, 82.0, 200))}
+SLICE = {"k": np.linspace(5.0, 14.0, 200), "beta2": np.radians(np.linspace(70.0, 82.0, 50))}
+
+
+def _run(axes, workers, rows_per_block=None):
+    tmp = Path(tempfile.mkdtemp(prefix="atlas-bench-"))
+    try:
+        t0 = time.perf_counter()
+        ds = atlas("kangaroo", axes, out=tmp, workers=workers, rows_per_block=rows_per_block)
+        status = ds.status.values
+        seconds = time.perf_counter() - t0
+        return seconds, status, int((ds.boundary_kind.values >= 0).sum())
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
+def parts(say):
+    """µs per seeded analysis, ms per discovery and per boundary, on one row."""
+    grid = make_grid("kangaroo", {"k": AXES["k"], "beta2": [2 * np.pi / 5]})
+    r = _Row(grid, 0)
+    start = r.discover(0)["lower"]
+    pts = [start]
+    times = []
+    for j in range(1, len(r.ps)):
+        if pts[-1].status != 0:
+            break
+        pred = _predict(r.ps, pts, j)
+        t0 = time.perf_counter()
+        p = r.solve(j, pred)
+        if p.status == 0:
+            np.linalg.eigvals(np.array([J for _, _, J in p.pieces]))
+        times.append(time.perf_counter() - t0)
+        pts.append(p if p.status == 0 else Point(p.status))
+    seeded = np.array(times[3:-3]) * 1e6
+    none = [j for j in range(len(r.ps)) if r.ps[j] > 13.6]  # beyond the fold (≈ 13.15)
+    t0 = time.perf_counter()
+    for j in none:
+        assert r.discover(j)["lower"].status == NO_GAIT
+    discovery = (time.perf_counter() - t0) / len(none) * 1e3
+    row = {"k": AXES["k"]}
+    t0 = time.perf_counter()
+    ds = atlas("kangaroo", row, boundaries="all")
+    with_b = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    atlas("kangaroo", row, boundaries="none")
+    without = time.perf_counter() - t0
+    nb = int((ds.boundary_kind.values >= 0).sum())
+    return {"seeded_analysis_us_median": float(np.median(seeded)),
+            "seeded_analysis_us_p10_p90": [float(np.percentile(seeded, 10)),
+                                           float(np.percentile(seeded, 90))],
+            "seeded_analyses_per_second": float(1e6 / np.median(seeded)),
+            "discovery_ms_per_point_without_gait": discovery,
+            "boundary_ms_each": (with_b - without) / max(1, nb) * 1e3, "boundaries_on_row": nb}
+
+
+def main(say, quick=False):
+    out = {"grid": "kangaroo, k 5–14 × beta2 62°–82°, 200 × 200, both branches"}
+    say("atlas: the parts of a row (seeded analysis, discovery, boundary)")
+    out["parts"] = parts(say)
+    axes = SLICE if quick else AXES
+    say(f"atlas: {len(axes['k'])} × {len(axes['beta2'])} kangaroo, one core, in this process")
+    t_in, status, nb = _run(axes, 0)
+    n_points = status.shape[0] * status.shape[1]
+    ok = int((status == 0).sum())
+    out["in_process"] = {"seconds": t_in, "points": n_points, "gait_analyses": ok,
+                         "no_gait_point_branches": int((status == NO_GAIT).sum()),
+                         "boundaries": nb, "points_per_second": n_points / t_in,
+                         "gait_analyses_per_second": ok / t_in}
+    say("atlas: the same grid through a one-worker LocalCluster")
+    t_one, status1, _ = _run(axes, 1)
+    out["one_worker"] = {"seconds": t_one, "overhead": t_one / t_in - 1.0,
+                         "same_result": bool(np.array_equal(status, status1))}
+    say("atlas: two workers against one, alternating pairs on a 200 × 50 slice")
+    pairs = []
+    for _ in range(1 if quick else 3):
+        one, _, _ = _run(SLICE, 1)
+        two, _, _ = _run(SLICE, 2)
+        pairs.append({"one_s": one, "two_s": two, "speedup": one / two})
+    sp = [p["speedup"] for p in pairs]
+    out["two_workers"] = {"pairs": pairs, "speedup_median": float(np.median(sp)),
+                          "speedup_min": float(min(sp)), "speedup_max": float(max(sp))}
+    return out
+
+
+def report(a):
+    p, i, o, t = a["parts"], a["in_process"], a["one_worker"], a["two_workers"]
+    print(f"\natlas ({a['grid']}):")
+    print(f"  in process, one core: {i['seconds']:.1f} s, {i['points_per_second']:.0f} points/s, "
+          f"{i['gait_analyses_per_second']:.0f} gait analyses/s ({i['gait_analyses']} analyses, "
+          f"{i['no_gait_point_branches']} point-branches without a gait, {i['boundaries']} "
+          "boundary points)")
+    print(f"  a seeded gait analysis: {p['seeded_analysis_us_median']:.0f} µs median "
+          f"({p['seeded_analysis_us_p10_p90'][0]:.0f}–{p['seeded_analysis_us_p10_p90'][1]:.0f} "
+          f"µs p10–p90; {p['seeded_analyses_per_second']:.0f}/s); a discovery where there is "
+          f"no gait: {p['discovery_ms_per_point_without_gait']:.1f} ms; a boundary point: "
+          f"{p['boundary_ms_each']:.1f} ms")
+    print(f"  one-worker LocalCluster: {o['seconds']:.1f} s, overhead {100 * o['overhead']:+.1f} % "
+          f"(same result: {o['same_result']})")
+    print(f"  two workers against one: {t['speedup_median']:.2f}× (pairs "
+          f"{t['speedup_min']:.2f}–{t['speedup_max']:.2f})")
