@@ -203,3 +203,39 @@ def test_progress_line_and_outputs(tmp_path, reference):
     assert s["stable"] + s["unstable"] + s["no_gait"] + s["failed"] == 12
     ds = xr.open_zarr(out / "atlas.zarr")
     assert ds.status.dims == ("k", "D", "branch")
+
+
+def test_progress_bar_on_a_terminal(tmp_path):
+    # stderr a real pseudo-terminal: tqdm draws points done / total, a rate and a time left
+    import fcntl
+    import pty
+    import struct
+    import termios
+
+    master, slave = pty.openpty()
+    fcntl.ioctl(slave, termios.TIOCSWINSZ, struct.pack("HHHH", 24, 100, 0, 0))
+    r = subprocess.run([HOPPERLAB, "atlas", "kangaroo", "--axis", "k=8:10:5", "--out",
+                        str(tmp_path / "f"), "--workers", "0"], stdout=subprocess.DEVNULL,
+                       stderr=slave, env=ENV, timeout=300)
+    os.close(slave)
+    chunks = []
+    while True:
+        try:
+            data = os.read(master, 4096)
+        except OSError:
+            break
+        if not data:
+            break
+        chunks.append(data)
+    os.close(master)
+    text = b"".join(chunks).decode(errors="replace")
+    assert r.returncode == 0, text
+    assert "5/5" in text and "pt/s" in text and "<" in text, text
+
+
+def test_json_is_silent_on_stderr(tmp_path):
+    r = subprocess.run([HOPPERLAB, "atlas", "kangaroo", "--axis", "k=8:10:3", "--out",
+                        str(tmp_path / "g"), "--workers", "0", "--json"], capture_output=True,
+                       text=True, env=ENV, timeout=300)
+    assert r.returncode == 0 and r.stderr == "", r.stderr
+    assert json.loads(r.stdout)["points"] == 3

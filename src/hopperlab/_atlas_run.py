@@ -154,8 +154,10 @@ def _reporter(progress, total: int):
         return lambda n: None
     from tqdm import tqdm
 
-    bar = tqdm(total=total, unit="pt", file=sys.stderr, dynamic_ncols=True, smoothing=0.1,
-               disable=not sys.stderr.isatty())
+    tty = sys.stderr.isatty()
+    width = os.get_terminal_size(sys.stderr.fileno()).columns if tty else 0
+    bar = tqdm(total=total, unit="pt", file=sys.stderr, ncols=width or 80, smoothing=0.1,
+               disable=not tty)
     t0 = time.perf_counter()
     state = {"done": 0}
 

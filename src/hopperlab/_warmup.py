@@ -10,10 +10,10 @@ import numpy as np
 
 
 def _kernels(atlas: bool):
-    from ._batch import newton
+    from ._batch import _strides, newton
     from ._stride import stride_kernel
 
-    return (stride_kernel, newton) if atlas else (stride_kernel,)
+    return (stride_kernel, _strides, newton) if atlas else (stride_kernel, _strides)
 
 
 def cached(atlas: bool = False) -> bool:
@@ -38,6 +38,9 @@ def warm_up(say=None, *, atlas: bool = False) -> float | None:
     from ._presets import slip3d
 
     find_gait(slip3d(), guess=np.array([0.0, 0.17]))
+    from ._batch import strides
+
+    strides(slip3d(), np.array([[0.0, 0.17]]))  # the gait discovery's scan
     if atlas:
         from ._batch import Solver
 
