@@ -189,3 +189,20 @@ def test_bad_axes_are_one_clear_error(axes, fragment):
 def test_bad_branches():
     with pytest.raises(ValueError, match="lower, upper or both"):
         make_grid("kangaroo", {"k": [10.0]}, branches=("middle",))
+
+
+def test_a_gait_that_ends_between_two_points_is_a_boundary():
+    # kangaroo with unequal shares (no mirror symmetry: askew gaits, δ1 up to 1 rad). The
+    # upper gait followed from D = 0.5 is, at D = 0.6, one of four gaits the discovery finds
+    # (route: find_gaits at that point); it ends before D = 0.7, where the discovery's upper
+    # gait is another one: the row records where the followed gait ended
+    ds = atlas("kangaroo", {"D": np.linspace(0.4, 0.8, 5), "share1": [0.4]})
+    up = ds.sel(share1=0.4, branch="upper")
+    at06 = [g.delta2 for g in hl.find_gaits(hl.preset("kangaroo", D=0.6, share1=0.4))]
+    assert len(at06) == 4
+    assert min(abs(float(up.sel(D=0.6).delta2) - d) for d in at06) <= 1e-10
+    at07 = {g.branch: g.delta2 for g in hl.find_gaits(hl.preset("kangaroo", D=0.7, share1=0.4))}
+    assert abs(float(up.sel(D=0.7).delta2) - at07["upper"]) <= 1e-10
+    kinds, ps = up.boundary_kind.values, up.boundary_p.values
+    between = [(k, p) for k, p in zip(kinds, ps) if k >= 0 and 0.6 < p < 0.7]
+    assert between, (kinds, ps)

@@ -27,6 +27,7 @@ import numpy as np
 from . import _eigen
 from ._batch import PARAMS, Solver
 from ._family import Family, family
+from ._model import _short
 from ._status import NEWTON, OK, REASONS
 from ._stride import DEFAULT_ATOL, DEFAULT_RTOL, StrideFailure, StrideMap
 
@@ -104,7 +105,15 @@ def make_grid(model, axes: dict, branches: Sequence[str] = BRANCH_NAMES, *,
     from ._stride import check_tolerances
 
     check_tolerances("atlas", rtol, atol, 50.0)
-    fam = family(model, **(fixed or {}))
+    base = family(model)
+    for name, value in (fixed or {}).items():
+        if name in ("stance_gravity", "liftoff"):
+            continue
+        try:
+            base.check(name, value)
+        except ValueError as e:
+            raise ValueError(f"fixed {name}: {' '.join(str(e).split())}") from None
+    fam = family(base, **(fixed or {}))
     if not isinstance(axes, dict) or not axes:
         raise ValueError("atlas axes must be a dict {name: values} with at least one axis")
     out = []
@@ -115,9 +124,14 @@ def make_grid(model, axes: dict, branches: Sequence[str] = BRANCH_NAMES, *,
         if fixed and name in fixed:
             raise ValueError(f"axis {name}: it is also fixed to {fixed[name]!r}")
         try:
-            vals = np.asarray(values, dtype=float).ravel()
+            if any(isinstance(v, (bool, np.bool_)) for v in np.atleast_1d(np.asarray(values, dtype=object))):
+                raise TypeError
+            vals = np.asarray(values, dtype=float)
         except (TypeError, ValueError):
-            raise ValueError(f"axis {name}: {values!r} must be numbers") from None
+            raise ValueError(f"axis {name}: {_short(values)} must be numbers") from None
+        if vals.ndim > 1:
+            raise ValueError(f"axis {name}: give a flat list of values, not shape {vals.shape}")
+        vals = vals.ravel()
         if vals.size < 1:
             raise ValueError(f"axis {name}: give at least one value")
         if not np.all(np.isfinite(vals)):
@@ -153,6 +167,9 @@ class Point:
     residual: float = math.nan
     pieces: tuple = ()  # ((leg, side, J (dim, dim)), ...), the stride's own piece first
     side: float | None = None  # the side of the fold (see _fold_side), once asked
+    rediscovered: bool = False  # found by discovery after the gait before it was lost
+    turn: np.ndarray | None = None  # where the gait followed to it turned back (a fold)
+    last: np.ndarray | None = None  # where the gait followed to it ended
 
 
 @dataclass(frozen=True)
@@ -240,13 +257,13 @@ class _Row:
         return {b: found.get(b, Point(missing)) for b in BRANCH_NAMES}
 
 
-def _fold_side(point: Point, mirror: bool) -> float:
+def _fold_side(point: Point) -> float:
     """sign det(B − I) of the stride's own piece, B its in-plane block where it decouples
     (kept on the point: each is asked twice)."""
     if point.side is None:
         J = point.pieces[0][2]
         i1 = J.shape[0] - 2
-        if mirror and _eigen.decoupled(J, i1):
+        if _eigen.decoupled(J, i1):
             others = [j for j in range(J.shape[0]) if j != i1]
             J = J[np.ix_(others, others)]
         n = J.shape[0]
@@ -259,7 +276,6 @@ def fill_row(grid: Grid, row: int) -> tuple[dict[str, list[Point]], dict[str, li
     """Every branch's gaits along one row, and the boundaries between its points."""
     r = _Row(grid, row)
     N = len(r.ps)
-    mirror = r.model(r.ps[0]).mirror_symmetric
     found: dict[int, dict[str, Point]] = {}
 
     def discovered(j):
@@ -277,17 +293,18 @@ def fill_row(grid: Grid, row: int) -> tuple[dict[str, list[Point]], dict[str, li
                 pred = _predict(r.ps, pts, j)
                 cand = r.solve(j, pred)
                 if (cand.status == OK and np.max(np.abs(cand.x - pred)) <= JUMP
-                        and cand.pieces and _fold_side(cand, mirror) == _fold_side(prev, mirror)):
+                        and cand.pieces and _fold_side(cand) == _fold_side(prev)):
                     point = cand
             if point is None:
                 point = discovered(j)[b]
+                point.rediscovered = prev is not None
             pts.append(point)
         traced[b] = pts
     if grid.family.retraces:
         points = {b: [_retrace(r, j, p) for j, p in enumerate(traced[b])] for b in grid.branches}
     else:
         points = traced
-    bounds = {b: _boundaries(r, traced[b], points[b], mirror) for b in grid.branches}
+    bounds = {b: _boundaries(r, traced[b], points[b]) for b in grid.branches}
     return points, bounds
 
 
@@ -318,18 +335,26 @@ def _retrace(r: _Row, j: int, slip: Point) -> Point:
     d2 = float(slip.x[-1])
     try:
         m = r.grid.family.model(**r.values, **{r.name: r.ps[j]}, target_delta2=d2)
+    except (GaitNotFound, StrideFailure, ValueError):
+        return Point(NEWTON)
+    try:
         g = find_gait(m, guess=[1.0, 0.0, d2], rtol=r.grid.rtol, atol=r.grid.atol)
     except (GaitNotFound, StrideFailure, ValueError):
+        try:  # the stride from the retraced state says why, when it fails
+            StrideMap(m, rtol=r.grid.rtol, atol=r.grid.atol)(np.array([1.0, 0.0, d2]))
+        except StrideFailure as e:
+            return Point(next((c for c, n in REASONS.items() if n == e.reason), NEWTON))
         return Point(NEWTON)
     return Point(OK, g.x.copy(), g.residual, tuple((q.leg, q.side, q.jacobian) for q in g.stability))
 
 
-def _problem(r: _Row, point: Point, mirror: bool):
-    """The continuation problem along the row through ``point``'s gait (traced hopper)."""
+def _problem(r: _Row, point: Point, ends):
+    """The continuation problem along the row through ``point``'s gait (traced hopper), on
+    the sagittal coordinates when the hopper is mirror symmetric at both ``ends``."""
     from ._continuation import Problem
 
     d = point.x.size
-    sagittal = mirror and point.x[-2] == 0.0
+    sagittal = point.x[-2] == 0.0 and all(r.model(p).mirror_symmetric for p in ends)
     free = ((d - 1,) if d == 2 else (0, d - 1)) if sagittal else tuple(range(d))
     lo, hi = min(r.ps), max(r.ps)
     span = (hi - lo) or 1.0
@@ -340,7 +365,7 @@ def _u(problem, r: _Row, j: int, point: Point):
     return np.append(point.x[list(problem.free)], (r.ps[j] - problem.p_min) / problem.span)
 
 
-def _boundaries(r: _Row, traced: list[Point], points: list[Point], mirror: bool) -> list[Boundary]:
+def _boundaries(r: _Row, traced: list[Point], points: list[Point]) -> list[Boundary]:
     """What changes between neighbours j, j + 1 of one branch, located on the branch."""
     from ._continuation import (_locate, _locate_piece_edge, _stability_of, fold_at,
                                 fold_newton, retracing_stability)
@@ -354,24 +379,30 @@ def _boundaries(r: _Row, traced: list[Point], points: list[Point], mirror: bool)
         if a.status != OK and b.status != OK:
             continue
         here = a if a.status == OK else b
-        problem = _problem(r, here, mirror)
+        problem = _problem(r, here, (r.ps[j], r.ps[j + 1]))
         if r.grid.family.retraces:
             stability = retracing_stability(problem, r.grid.family, r.name, r.values,
                                             r.grid.rtol, r.grid.atol)
         else:
             stability = _stability_of(problem)
         block = "in-plane" if len(problem.free) < problem.x_fixed.size else "mixed"
-        if a.status != OK or b.status != OK:  # the gait ends between them
+        if a.status != OK or b.status != OK or (b.rediscovered and not _same_branch(
+                problem, r, j, a, b)):  # the gait followed from j ends before j + 1
             k = j if a.status == OK else j + 1
             u0 = _u(problem, r, k, here)
-            u = fold_newton(problem, u0)
+            u = fold_newton(problem, b.turn if b.turn is not None else u0)
             lo, hi = sorted((r.ps[j], r.ps[j + 1]))
             if u is not None and lo <= problem.p_of(u[-1]) <= hi:
                 sp = fold_at(problem, u, j, block)
                 out.append(Boundary("fold", block, sp.p, float(sp.x[-1]), -1, -1, sp.eigenvalue))
+            elif b.status == OK and a.status == OK and b.last is not None:  # it ended there
+                x = problem.embed(b.last[:-1])
+                out.append(Boundary("edge", "mixed", problem.p_of(b.last[-1]), float(x[-1]),
+                                    -1, -1, complex(np.nan, np.nan)))
             else:
                 out.append(_edge(problem, r, k, j + 1 if k == j else j, u0))
-            continue
+            if a.status != OK or b.status != OK:
+                continue
         pa, pb = points[j], points[j + 1]
         if pa.status != OK or pb.status != OK:
             continue
@@ -393,6 +424,18 @@ def _boundaries(r: _Row, traced: list[Point], points: list[Point], mirror: bool)
                 out.append(Boundary("piece", "mixed", sp.p, float(sp.x[-1]), key[0], key[1],
                                     sp.eigenvalue))
     return out
+
+
+def _same_branch(problem, r: _Row, j: int, a: Point, b: Point) -> bool:
+    """Whether the gait at j + 1, found by discovery after continuation lost it, is the one
+    followed from j (continued along the branch, it arrives there); else the followed gait
+    ended between them and the label now names another gait."""
+    from ._continuation import _trace_to
+
+    x, turn, last = _trace_to(problem, _u(problem, r, j, a),
+                              (r.ps[j + 1] - problem.p_min) / problem.span)
+    b.turn, b.last = turn, last
+    return x is not None and bool(np.max(np.abs(problem.embed(x[:-1]) - b.x)) <= 1e-7)
 
 
 def _stable(point: Point) -> bool:
@@ -432,6 +475,7 @@ def _edge(problem, r: _Row, k: int, k_lost: int, u0) -> Boundary:
         s_mid = 0.5 * (s_good + s_bad)
         try:
             ok, u = _correct_at(problem, u_good, s_mid)
+            ok = ok and float(np.max(np.abs(u[:-1] - u_good[:-1]))) <= JUMP  # the same gait
         except (StrideFailure, ValueError):
             ok = False
         if ok:

@@ -55,11 +55,14 @@ def atlas(model, axes: dict, branches: Sequence[str] = BRANCH_NAMES, *, fixed: d
 
     grid = make_grid(model, axes, branches, rtol=rtol, atol=atol, fixed=fixed,
                      boundaries=boundaries)
-    rpb = rows_per_block or store.block_rows(grid)
-    if not (isinstance(rpb, int) and rpb >= 1):
-        raise ValueError(f"rows_per_block = {rows_per_block!r} must be an integer ≥ 1")
-    if not (isinstance(workers, int) and 0 <= workers <= 1024):
-        raise ValueError(f"workers = {workers!r} must be an integer from 0 to 1024")
+    for name, v, lo in (("rows_per_block", rows_per_block, 1), ("workers", workers, 0)):
+        if v is not None and (isinstance(v, bool) or not isinstance(v, (int, np.integer))
+                              or not lo <= v <= 10**9):
+            raise ValueError(f"{name} = {v!r} must be a whole number ≥ {lo}")
+    workers = int(workers)
+    if rows_per_block is None and out is not None:  # a rerun resumes with the store's blocks
+        rows_per_block = store.stored_rows_per_block(Path(out))
+    rpb = store.clamp_rows(grid, int(rows_per_block or store.block_rows(grid)))
     if scheduler is not None and out is None:
         raise ValueError("a Dask cluster writes into a store: give out= (a directory its "
                          "workers can reach)")
@@ -70,6 +73,7 @@ def atlas(model, axes: dict, branches: Sequence[str] = BRANCH_NAMES, *, fixed: d
     if out is None:
         return _in_memory(grid, bl, rpb, _reporter(progress, grid.size))
     out = Path(out)
+    client = _client(scheduler) if scheduler is not None else None  # fails before any output
     done = store.prepare(out, grid, rpb)
     todo = [b for b in bl if b.index not in done]
     report = _reporter(progress, grid.size)
@@ -82,11 +86,12 @@ def atlas(model, axes: dict, branches: Sequence[str] = BRANCH_NAMES, *, fixed: d
             store.mark_done(out, b)
             report(len(b.rows) * grid.shape[0])
     else:
-        _on_dask(grid, out, todo, rpb, workers, scheduler, report)
+        _on_dask(grid, out, todo, rpb, min(workers, max(1, len(todo))), client, report)
     report(None)
     ds = open_atlas(out)
     ds.attrs.update(seconds=time.perf_counter() - t0, blocks_total=len(bl),
-                    blocks_computed=len(todo))
+                    blocks_computed=len(todo),
+                    points_computed=sum(len(b.rows) for b in todo) * grid.shape[0])
     return ds
 
 
@@ -113,15 +118,36 @@ def _in_memory(grid, bl, rpb, report):
     return store.dataset(grid, merged)
 
 
-def _on_dask(grid, out: Path, todo, rpb, workers, scheduler, report):
+WORKER_WAIT = 60.0  # s a cluster may take to show its first worker
+
+
+def _client(address: str):
+    """A client of the running cluster at ``address``, with a worker, or one clear error."""
+    from distributed import Client
+
+    logging.getLogger("distributed").setLevel(logging.CRITICAL)
+    try:
+        client = Client(address, timeout="10s")
+    except (OSError, ValueError, TypeError) as e:
+        raise ValueError(f"--scheduler {address}: no Dask scheduler answers there "
+                         f"({' '.join(str(e).split())[:120]})") from None
+    try:
+        client.wait_for_workers(1, timeout=WORKER_WAIT)
+    except Exception:
+        client.close()
+        raise ValueError(f"--scheduler {address}: the scheduler has no workers (none joined "
+                         f"within {WORKER_WAIT:g} s)") from None
+    return client
+
+
+def _on_dask(grid, out: Path, todo, rpb, workers, client, report):
     from distributed import Client, LocalCluster, as_completed
 
-    logging.getLogger("distributed").setLevel(logging.ERROR)
-    if scheduler is not None:
-        client, cluster = Client(scheduler, timeout="30s"), None
-    else:
+    logging.getLogger("distributed").setLevel(logging.CRITICAL)
+    cluster = None
+    if client is None:
         cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                               dashboard_address=None, silence_logs=logging.ERROR,
+                               dashboard_address=None, silence_logs=logging.CRITICAL,
                                env={"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1",
                                     "NUMBA_NUM_THREADS": "1"})
         client = Client(cluster)

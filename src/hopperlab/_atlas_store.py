@@ -61,6 +61,11 @@ def block_rows(grid: Grid) -> int:
     return int(max(1, min(grid.shape[1], math.ceil(TARGET_POINTS_PER_BLOCK / grid.shape[0]))))
 
 
+def clamp_rows(grid: Grid, rows_per_block: int) -> int:
+    """A block holds at most every row along the second axis."""
+    return int(min(rows_per_block, grid.shape[1] if len(grid.shape) > 1 else 1))
+
+
 def blocks(grid: Grid, rows_per_block: int) -> list[Block]:
     shape = grid.shape[1:]
     if not shape:
@@ -209,34 +214,78 @@ class StoreMismatch(ValueError):
     """An existing store made for another model, grid or tolerance."""
 
 
+WORDS = {"axes": "grid", "fixed": "set of fixed parameters", "model": "model",
+         "model_kind": "model", "branches": "set of branches", "rtol": "tolerance",
+         "atol": "tolerance", "boundaries": "--boundaries", "rows_per_block": "block size",
+         "hopperlab": "hopperlab version", "format": "store format"}
+
+
+def stored_rows_per_block(out: Path) -> int | None:
+    """The block size an existing store under ``out`` was made with (None if there is none)."""
+    try:
+        return int(_read_meta(out / ".blocks" / "grid.json")["rows_per_block"])
+    except (OSError, KeyError, TypeError, ValueError):
+        return None
+
+
+def _read_meta(meta: Path) -> dict:
+    try:
+        have = json.loads(meta.read_text())
+    except (OSError, ValueError):
+        have = None
+    if not isinstance(have, dict):
+        raise StoreMismatch(f"{meta} is damaged (not the description of an atlas): remove "
+                            f"{meta.parent.parent} to start again (it is left as it is)")
+    return have
+
+
 def prepare(out: Path, grid: Grid, rows_per_block: int) -> set[int]:
-    """Make (or check) the store under ``out``; the indices of the blocks already done."""
+    """Make (or check) the store under ``out``; the indices of the blocks already done.
+
+    ``.blocks/creating`` is written before the store is made and removed after
+    ``grid.json``: a store found with it is one this program began and never finished (made
+    again); a store found with neither is someone else's (an error, left alone)."""
     store, marks = out / "atlas.zarr", out / ".blocks"
     want = {**spec(grid), "rows_per_block": rows_per_block}
-    meta = marks / "grid.json"
-    if meta.exists():
-        have = json.loads(meta.read_text())
+    meta, creating = marks / "grid.json", marks / "creating"
+    if meta.exists() and not creating.exists():
+        have = _read_meta(meta)
         if have != want:
-            diff = sorted(k for k in set(have) | set(want) if have.get(k) != want.get(k))
+            diff = sorted({WORDS.get(k, k) for k in set(have) | set(want)
+                           if have.get(k) != want.get(k)})
             raise StoreMismatch(
-                f"{store} holds an atlas of another {' and '.join(diff)}: give another --out, "
-                "or remove it to start again (it is left as it is)")
+                f"{store} holds an atlas made with another {' and another '.join(diff)}: give "
+                "another --out, or remove it to start again (it is left as it is)")
+        if not (store / "zarr.json").exists():
+            raise StoreMismatch(f"{store} is missing but {marks} says blocks are done: remove "
+                                f"{marks} to start again")
         return {int(p.name) for p in marks.iterdir() if p.name.isdigit()}
-    if store.exists() or marks.exists():  # a creation that never finished: nothing is done
-        shutil.rmtree(store, ignore_errors=True)
-        shutil.rmtree(marks, ignore_errors=True)
+    if (store.exists() or marks.exists()) and not creating.exists():
+        raise StoreMismatch(f"{out} already holds {store.name if store.exists() else marks.name}"
+                            " that this run did not make: give another --out (it is left as "
+                            "it is)")
     try:
-        out.mkdir(parents=True, exist_ok=True)
+        if creating.exists():  # a creation that never finished: nothing in it is done
+            shutil.rmtree(store, ignore_errors=True)
+            for p in marks.iterdir():
+                if p.name != "creating":
+                    p.unlink()
+        marks.mkdir(parents=True, exist_ok=True)
+        write_atomic(creating, "")
         ds = dataset(grid, lazy_chunks=rows_per_block)
         encoding = {name: {"fill_value": _layout(grid)[name][2]} for name in ds.data_vars}
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             ds.to_zarr(store, mode="w-", compute=False, zarr_format=3, consolidated=True,
                        encoding=encoding)
-        marks.mkdir(exist_ok=True)
         write_atomic(meta, json.dumps(want, indent=1))
+        creating.unlink()
     except OSError as e:
-        raise OutputError(out, e.strerror or str(e)) from None
+        raise OutputError(e.filename or out, e.strerror or str(e)) from None
+    except Exception as e:  # zarr's own errors: another run creating the same store
+        if "already contains data" in str(e) or "exists" in str(e):
+            raise StoreMismatch(f"{store}: another run is creating this store") from None
+        raise
     return set()
 
 

@@ -360,10 +360,11 @@ def _atlas(args) -> int:
         per[b] = c
     total = counts(status, stable)
     n = grid.size * len(grid.branches)
-    summary = {"model": grid.family.name, "axes": {k: [v[0], v[-1], len(v)] for k, v in grid.axes},
+    summary = {"model": grid.family.name, "axes": {k: list(v) for k, v in grid.axes},
                "branches": per, **total, "stable_fraction": total["stable"] / max(1, n),
                "points": grid.size, "gait_analyses": n, "seconds": round(seconds, 3),
-               "points_per_second": round(grid.size / seconds, 1),
+               "points_computed": ds.attrs["points_computed"],
+               "points_per_second": round(ds.attrs["points_computed"] / seconds, 1),
                "boundary_points": int(np.sum(ds.boundary_kind.values >= 0)),
                "blocks_total": ds.attrs["blocks_total"],
                "blocks_computed": ds.attrs["blocks_computed"],
@@ -377,9 +378,9 @@ def _atlas(args) -> int:
         for b, c in per.items():
             print(f"{b:>6}: {c['stable']} stable, {c['unstable']} unstable, {c['no_gait']} no "
                   f"gait, {c['failed']} failed (stable fraction {c['stable_fraction']:.3f})")
-        print(f"{grid.size} points x {len(grid.branches)} branches in {seconds:.1f} s "
-              f"({grid.size / seconds:.0f} points/s) -> {out}/ (atlas.zarr, atlas.png, "
-              "atlas.svg, summary.json)")
+        print(f"{grid.size} points x {len(grid.branches)} branches ({summary['points_computed']}"
+              f" computed now) in {seconds:.1f} s ({summary['points_per_second']:.0f} points/s) "
+              f"-> {out}/ (atlas.zarr, atlas.png, atlas.svg, summary.json)")
     return 0
 
 

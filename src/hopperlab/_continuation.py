@@ -301,6 +301,35 @@ def _correct(problem, u_pred, t):
     return newton(fun, u_pred, tol=CORRECTOR_TOL, max_iter=12, accept=ROW_RESIDUAL)
 
 
+def _trace_to(problem, u0, s_end, max_points: int = 200):
+    """The branch through u0 followed (pseudo-arclength, through folds) until it reaches the
+    parameter s_end: (the point there, or None if it turns back, ends or fails first; the
+    first point past a fold where the parameter turns back, or None; the last point reached,
+    rescaled to ``problem``)."""
+    direction = 1 if s_end > u0[-1] else -1
+    sub = Problem(problem.build, problem.x_fixed, problem.free,
+                  problem.p_of(min(u0[-1], s_end)), abs(s_end - u0[-1]) * problem.span,
+                  problem.rtol, problem.atol)
+    v0 = np.append(u0[:-1], 0.0 if direction > 0 else 1.0)
+    try:
+        points, _, why = trace(sub, v0[-1], sub.embed(v0[:-1]), direction=direction,
+                               stability=lambda u: (None, {}), max_points=max_points)
+    except (StrideFailure, ValueError, np.linalg.LinAlgError):
+        return None, None, None
+    s_of = [sub.p_of(u[-1]) for u in points]
+    ds = np.diff(s_of) * direction
+    turn = next((i for i in range(len(ds)) if ds[i] < 0), None)
+    near = None
+    if turn is not None:
+        u = points[turn]
+        near = np.append(u[:-1], (sub.p_of(u[-1]) - problem.p_min) / problem.span)
+    end = points[-1]
+    last = np.append(end[:-1], (sub.p_of(end[-1]) - problem.p_min) / problem.span)
+    if why != "range" or turn is not None or abs(end[-1] - (1.0 if direction > 0 else 0.0)) > 1e-12:
+        return None, near, last
+    return np.append(end[:-1], s_end), None, last
+
+
 def _correct_at(problem, u, s):
     def fun(v):
         F, Fx, _, _ = problem.residual(np.append(v, s))

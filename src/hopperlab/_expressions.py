@@ -91,7 +91,7 @@ def resolve(definitions: dict[str, float | str], overrides: dict[str, float] | N
             raise ExpressionError(f"parameter {k} = {definitions[k]!r} uses {unknown[0]!r}, "
                                   f"which is not a declared parameter (declared: "
                                   f"{', '.join(sorted(definitions)) or 'none'})")
-    values = {k: float(v) for k, v in definitions.items() if k not in trees}
+    values = {k: float(v) for k, v in definitions.items() if k not in trees and k not in overrides}
     values.update({k: float(v) for k, v in overrides.items()})
     state: dict[str, int] = {}  # 1: being resolved, 2: done
 

@@ -73,13 +73,15 @@ class Family:
 
     def check(self, name: str, value) -> None:
         """Raise ValueError (naming the parameter, the value and what is allowed) unless the
-        hopper exists at ``name = value``."""
-        self.check_names({name: value})
+        hopper exists at ``name = value`` (a design parameter, not a flag)."""
+        if name not in self.defaults:
+            raise ValueError(f"{name} is not a design parameter of {self.name}: its design "
+                             f"parameters are {', '.join(self.defaults)}")
         if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
             raise ValueError(f"{name} = {value!r} is not a finite number")
         if self.retraces is not None and name in MODEL_FIELDS:
             family(self.retraces).model(**{name: value})  # the target's checks (no gait search)
-        elif self.retraces is None:
+        else:  # builds the hopper (the roach: around its 3D-SLIP gait at the defaults)
             self.model(**{name: value})
 
     def describe(self, name: str) -> tuple[str, str]:
