@@ -196,7 +196,7 @@ def test_a_gait_that_ends_between_two_points_is_a_boundary():
     # upper gait followed from D = 0.5 is, at D = 0.6, one of four gaits the discovery finds
     # (route: find_gaits at that point); it ends before D = 0.7, where the discovery's upper
     # gait is another one: the row records where the followed gait ended
-    ds = atlas("kangaroo", {"D": np.linspace(0.4, 0.8, 5), "share1": [0.4]})
+    ds = atlas("kangaroo", {"D": [0.4, 0.5, 0.6, 0.7, 0.8], "share1": [0.4]})
     up = ds.sel(share1=0.4, branch="upper")
     at06 = [g.delta2 for g in hl.find_gaits(hl.preset("kangaroo", D=0.6, share1=0.4))]
     assert len(at06) == 4
