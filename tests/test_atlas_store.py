@@ -155,7 +155,7 @@ def test_another_grid_or_model_is_refused_and_the_store_untouched(tmp_path):
                            timeout=300)
         assert r.returncode == 2, (other, r.stderr)
         lines = r.stderr.strip().splitlines()
-        assert len(lines) == 1 and "holds an atlas of another" in lines[0], r.stderr
+        assert len(lines) == 1 and "holds an atlas made with another" in lines[0], r.stderr
     other_model = base[:2] + ["rhex"] + base[3:]
     r = subprocess.run(other_model, capture_output=True, text=True, env=ENV, timeout=300)
     assert r.returncode == 2 and "another" in r.stderr and "model" in r.stderr
@@ -239,3 +239,30 @@ def test_json_is_silent_on_stderr(tmp_path):
                        text=True, env=ENV, timeout=300)
     assert r.returncode == 0 and r.stderr == "", r.stderr
     assert json.loads(r.stdout)["points"] == 3
+
+
+def test_a_store_this_program_did_not_make_is_left_alone(tmp_path):
+    out = tmp_path / "h"
+    (out / "atlas.zarr").mkdir(parents=True)
+    (out / "atlas.zarr" / "mine.txt").write_text("someone's data")
+    r = subprocess.run([HOPPERLAB, "atlas", "kangaroo", "--axis", "k=9,10", "--out", str(out),
+                        "--workers", "0"], capture_output=True, text=True, env=ENV, timeout=300)
+    assert r.returncode == 2 and "did not make" in r.stderr
+    assert (out / "atlas.zarr" / "mine.txt").read_text() == "someone's data"
+
+
+def test_a_damaged_description_is_one_line(tmp_path):
+    out = tmp_path / "i"
+    cmd = [HOPPERLAB, "atlas", "kangaroo", "--axis", "k=9,10", "--out", str(out), "--workers", "0"]
+    assert subprocess.run(cmd, capture_output=True, env=ENV, timeout=300).returncode == 0
+    (out / ".blocks" / "grid.json").write_text("[1, 2]")
+    r = subprocess.run(cmd, capture_output=True, text=True, env=ENV, timeout=300)
+    assert r.returncode == 2 and "damaged" in r.stderr and len(r.stderr.splitlines()) == 1
+
+
+def test_no_scheduler_is_one_line_and_no_output(tmp_path):
+    r = subprocess.run([HOPPERLAB, "atlas", "kangaroo", "--axis", "k=9,10", "--out",
+                        str(tmp_path / "j"), "--scheduler", f"tcp://127.0.0.1:{_free_port()}"],
+                       capture_output=True, text=True, env=ENV, timeout=120)
+    assert r.returncode == 2 and "--scheduler" in r.stderr and len(r.stderr.splitlines()) == 1
+    assert not (tmp_path / "j").exists()

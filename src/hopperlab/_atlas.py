@@ -19,7 +19,7 @@ strides start to fail). They are kept per row and branch in ``SLOTS`` slots.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Sequence
 
 import numpy as np
@@ -288,16 +288,23 @@ def fill_row(grid: Grid, row: int) -> tuple[dict[str, list[Point]], dict[str, li
         pts: list[Point] = []
         for j in range(N):
             prev = pts[j - 1] if j >= 1 and pts[j - 1].status == OK else None
-            point = None
+            point = cand = None
             if prev is not None:
                 pred = _predict(r.ps, pts, j)
                 cand = r.solve(j, pred)
                 if (cand.status == OK and np.max(np.abs(cand.x - pred)) <= JUMP
                         and cand.pieces and _fold_side(cand) == _fold_side(prev)):
                     point = cand
+            turn = last = None
+            if point is None and prev is not None and (cand.status == OK
+                                                       or discovered(j)[b].status == OK):
+                # Newton failed or went elsewhere, and the label still names a gait here (a
+                # big step, or a fold between and another gait): follow the branch
+                point, turn, last = _follow(r, j, prev)
             if point is None:
                 point = discovered(j)[b]
-                point.rediscovered = prev is not None
+                if prev is not None:  # the gait followed from j − 1 ends before j
+                    point = replace(point, rediscovered=True, turn=turn, last=last)
             pts.append(point)
         traced[b] = pts
     if grid.family.retraces:
@@ -386,8 +393,11 @@ def _boundaries(r: _Row, traced: list[Point], points: list[Point]) -> list[Bound
         else:
             stability = _stability_of(problem)
         block = "in-plane" if len(problem.free) < problem.x_fixed.size else "mixed"
-        if a.status != OK or b.status != OK or (b.rediscovered and not _same_branch(
-                problem, r, j, a, b)):  # the gait followed from j ends before j + 1
+        if a.status == OK and b.status == OK and b.rediscovered and b.turn is None and b.last is None:
+            found, b.turn, b.last = _follow(r, j + 1, a)  # where the followed gait ended
+            if found is not None and np.max(np.abs(found.x - b.x)) <= 1e-8:
+                b.rediscovered = False
+        if a.status != OK or b.status != OK or b.rediscovered:  # the gait ends before j + 1
             k = j if a.status == OK else j + 1
             u0 = _u(problem, r, k, here)
             u = fold_newton(problem, b.turn if b.turn is not None else u0)
@@ -426,16 +436,21 @@ def _boundaries(r: _Row, traced: list[Point], points: list[Point]) -> list[Bound
     return out
 
 
-def _same_branch(problem, r: _Row, j: int, a: Point, b: Point) -> bool:
-    """Whether the gait at j + 1, found by discovery after continuation lost it, is the one
-    followed from j (continued along the branch, it arrives there); else the followed gait
-    ended between them and the label now names another gait."""
+def _follow(r: _Row, j: int, prev: Point):
+    """The gait at j on the branch through ``prev`` (at j − 1), by pseudo-arclength
+    continuation through any fold between: (the point or None, where the branch turned back,
+    where it ended) — the last two say where the gait followed from j − 1 ends."""
     from ._continuation import _trace_to
 
-    x, turn, last = _trace_to(problem, _u(problem, r, j, a),
-                              (r.ps[j + 1] - problem.p_min) / problem.span)
-    b.turn, b.last = turn, last
-    return x is not None and bool(np.max(np.abs(problem.embed(x[:-1]) - b.x)) <= 1e-7)
+    problem = _problem(r, prev, (r.ps[j - 1], r.ps[j]))
+    u, turn, last = _trace_to(problem, _u(problem, r, j - 1, prev),
+                              (r.ps[j] - problem.p_min) / problem.span)
+    if u is None:
+        return None, turn, last
+    cand = r.solve(j, problem.embed(u[:-1]))
+    if cand.status != OK or np.max(np.abs(cand.x - problem.embed(u[:-1]))) > 1e-8:
+        return None, turn, last
+    return cand, None, None
 
 
 def _stable(point: Point) -> bool:
@@ -489,6 +504,19 @@ def _edge(problem, r: _Row, k: int, k_lost: int, u0) -> Boundary:
 
 # ---- arrays -------------------------------------------------------------------------------
 
+def _merged(bounds: list[Boundary]) -> list[Boundary]:
+    """In order of p, one entry per boundary: the same crossing of mirror-image pieces (the
+    kangaroo's two legs) is kept once, with its first piece."""
+    out: list[Boundary] = []
+    for z in sorted(bounds, key=lambda z: (z.p, z.kind, z.block, z.leg, z.side)):
+        if any(o.kind == z.kind and o.block == z.block and abs(o.p - z.p) <= 1e-9
+               and (np.isnan(z.eigenvalue) or abs(o.eigenvalue - z.eigenvalue) <= 1e-8)
+               for o in out):
+            continue
+        out.append(z)
+    return out
+
+
 def block_arrays(grid: Grid, rows: Sequence[int]) -> dict[str, np.ndarray]:
     """The atlas variables for ``rows``: point variables (rows, N0, branch, ...) and boundary
     variables (rows, branch, slot)."""
@@ -526,7 +554,7 @@ def block_arrays(grid: Grid, rows: Sequence[int]) -> dict[str, np.ndarray]:
                     a["piece_leg"][i, j, ib, q] = leg
                     a["piece_side"][i, j, ib, q] = side
                     a["jacobian"][i, j, ib, q] = J
-            bs = sorted(bounds[b], key=lambda z: z.p)
+            bs = _merged(bounds[b])
             a["boundary_count"][i, ib] = len(bs)
             for s, z in enumerate(bs[:SLOTS]):
                 a["boundary_kind"][i, ib, s] = KINDS.index(z.kind)

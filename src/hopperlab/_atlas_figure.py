@@ -33,6 +33,16 @@ def _shown(ds, name):
     return v, name if units in ("", "1") else f"{name} ({units})"
 
 
+def _edges(v):
+    """Cell edges around the values (one value gets a cell of its own)."""
+    v = np.asarray(v, dtype=float)
+    if v.size == 1:
+        w = max(0.02 * abs(v[0]), 1e-3)
+        return np.array([v[0] - w, v[0] + w])
+    mid = 0.5 * (v[1:] + v[:-1])
+    return np.concatenate([[2 * v[0] - mid[0]], mid, [2 * v[-1] - mid[-1]]])
+
+
 def _radius_norm(rho):
     top = np.nanmax(rho) if np.any(np.isfinite(rho)) else 2.0
     return TwoSlopeNorm(vmin=0.0, vcenter=1.0, vmax=float(np.clip(top, 1.5, 4.0)))
@@ -53,12 +63,13 @@ def panel(ax, ds, branch: str, design: dict | None = None, sel: dict | None = No
     stable = sub.stable.transpose(a1, a0).values
     norm = norm or _radius_norm(rho)
     ax.set_facecolor(NO_GAIT_COLOR)
-    mesh = ax.pcolormesh(x, y, np.ma.masked_invalid(rho), cmap="RdBu_r", norm=norm,
-                         shading="nearest", rasterized=True)
+    xe, ye = _edges(x), _edges(y)
+    mesh = ax.pcolormesh(xe, ye, np.ma.masked_invalid(rho), cmap="RdBu_r", norm=norm,
+                         shading="flat", rasterized=True)
     failed = (status != 0) & (status != NO_GAIT) & (status >= 0)
     if failed.any():
-        ax.pcolormesh(x, y, np.ma.masked_where(~failed, np.ones_like(rho)),
-                      cmap=matplotlib.colors.ListedColormap([FAILED_COLOR]), shading="nearest",
+        ax.pcolormesh(xe, ye, np.ma.masked_where(~failed, np.ones_like(rho)),
+                      cmap=matplotlib.colors.ListedColormap([FAILED_COLOR]), shading="flat",
                       rasterized=True)
     if stable.any() and not stable.all() and len(x) > 1 and len(y) > 1:
         ax.contour(x, y, stable.astype(float), levels=[0.5], colors="k", linewidths=1.2)
@@ -71,7 +82,9 @@ def panel(ax, ds, branch: str, design: dict | None = None, sel: dict | None = No
         if rows.size:
             m, c = MARKERS[kind]
             ax.scatter(ps[rows, slots], y[rows], marker=m, s=14, c=c, lw=0.9, zorder=3)
-    if design and a0 in design and a1 in design:
+    at_design = all(abs(float(v) - design[k]) <= 1e-9 * max(1.0, abs(design[k]))
+                    for k, v in (sel or {}).items() if design and k in design)
+    if design and a0 in design and a1 in design and at_design:
         dx, dy = design[a0], design[a1]
         if ds[a0].attrs.get("units") == "rad":
             dx = math.degrees(dx)
@@ -141,13 +154,16 @@ def _line_figure(ds, out, name, stem, dpi):
     fig, ax = plt.subplots(figsize=(7, 4), constrained_layout=True)
     for b, ls in zip(ds.branch.values, ("-", "--")):
         sub = ds.sel(branch=b)
-        ax.plot(x, sub.spectral_radius.values, ls=ls, color="k", label=f"{b} branch")
+        ax.plot(x, sub.spectral_radius.values, ls=ls, color="k", marker="o" if x.size < 30 else None,
+                ms=3, label=f"{b} branch")
         ps = sub.boundary_p.values
         ps = np.degrees(ps) if ds[name].attrs.get("units") == "rad" else ps
         for code, kind in enumerate(KINDS):
             for p in ps[sub.boundary_kind.values == code]:
                 ax.axvline(p, color=MARKERS[kind][1], lw=0.8, ls=":")
     ax.axhline(1.0, color="0.4", lw=0.8)
+    e = _edges(x)
+    ax.set_xlim(e[0], e[-1])
     ax.set_xlabel(xl)
     ax.set_ylabel("spectral radius")
     ax.legend(fontsize=8)

@@ -196,7 +196,7 @@ def _moduli(pieces: dict) -> dict:
 
 def trace(problem: Problem, s0: float, x0, *, direction: int = 1, stability=None,
           h0: float = 0.01, h_max: float = 0.02, h_min: float = 1e-7, max_points: int = 400,
-          progress: Callable[[str], None] | None = None):
+          progress: Callable[[str], None] | None = None, until_turn: bool = False):
     """Pseudo-arclength continuation from the solution (x0, s0) while s stays in [0, 1].
 
     A step is refused and halved when the corrector fails (a stride fails, the gait stops
@@ -204,7 +204,7 @@ def trace(problem: Problem, s0: float, x0, *, direction: int = 1, stability=None
     predictor, when the tangent turns by more than acos(``TURN``) or when an eigenvalue of a
     piece moves by more than ``EIGEN_STEP`` (so no pair of crossings hides in one step).
     Returns the points u = (x_free, s), the stability at each (when ``stability`` is given)
-    and why it stopped."""
+    and why it stopped (``until_turn``: also at the first point past a fold, "turn")."""
     stability = stability or _stability_of(problem)
     h = h0
     u = np.append(np.asarray(x0, dtype=float)[list(problem.free)], s0)
@@ -267,9 +267,12 @@ def trace(problem: Problem, s0: float, x0, *, direction: int = 1, stability=None
             if jump > EIGEN_STEP and h > h0 / 64:
                 h *= 0.5
                 continue
+        turned = until_turn and (u_new[-1] - u[-1]) * direction < 0
         u, t = u_new, t_new
         points.append(u)
         rows.append(row)
+        if turned:
+            return points, rows, "turn"
         if problem.embed(u[:-1])[-1] < GRAZING_DELTA2:
             return points, rows, (f"the branch ends near {problem.p_of(u[-1]):.8g}, where its "
                                   f"touchdowns graze (δ2 < {GRAZING_DELTA2:g} rad: the flight's "
@@ -313,7 +316,8 @@ def _trace_to(problem, u0, s_end, max_points: int = 200):
     v0 = np.append(u0[:-1], 0.0 if direction > 0 else 1.0)
     try:
         points, _, why = trace(sub, v0[-1], sub.embed(v0[:-1]), direction=direction,
-                               stability=lambda u: (None, {}), max_points=max_points)
+                               stability=lambda u: (None, {}), max_points=max_points,
+                               until_turn=True, h0=0.1, h_max=0.5)
     except (StrideFailure, ValueError, np.linalg.LinAlgError):
         return None, None, None
     s_of = [sub.p_of(u[-1]) for u in points]
