@@ -136,6 +136,8 @@ def _fixed(args, exclude=(), ignore=()) -> dict:
         name, sep, text = item.partition("=")
         if not sep or not name:
             raise UsageError(f"--set {item!r}: give NAME=VALUE")
+        if name.strip() in fixed:
+            raise UsageError(f"--set {item}: {name.strip()} is set twice")
         try:
             fixed[name.strip()] = _finite_float(text)
         except argparse.ArgumentTypeError as e:

@@ -138,9 +138,12 @@ def _parameters(data: dict, where: str) -> dict[str, float]:
         raise ModelFileError(f"{where}: parameters must be a table [parameters] of names = "
                              "numbers or expressions")
     for name, value in declared.items():
-        if not name.isidentifier() or name in FUNCTIONS or name in CONSTANTS:
+        import keyword
+
+        if (not name.isidentifier() or keyword.iskeyword(name) or name in FUNCTIONS
+                or name in CONSTANTS):
             raise ModelFileError(f"{where}: parameters: {name!r} cannot be a parameter's name "
-                                 "(a name is letters, digits and _, not a function or pi)")
+                                 "(a name is letters, digits and _, not a Python keyword, a function or pi)")
         if name in REQUIRED + OPTIONAL:
             raise ModelFileError(f"{where}: parameters: {name!r} is a model field; set it as "
                                  f"{name} = ... (it is a parameter of every model already)")
