@@ -36,7 +36,9 @@ def test_layout_and_attributes(slip_atlas):
     assert {"ok", "no_gait", "ground", "reversal", "grazing"} <= set(meanings)
     assert hl.load_model  # the model travels as TOML text
     assert 'name = "slip3d"' in ds.attrs["model_toml"] and ds.attrs["rtol"] > 0
-    assert ds.attrs["hopperlab_version"]
+    assert ds.attrs["hopperlab_version"] and ds.attrs["Conventions"].startswith("CF-")
+    assert all("long_name" in ds[c].attrs for c in ("branch", "piece", "mode", "slot"))
+    assert ds.boundary_p.attrs["units"] == "1"  # k's units: the rows run along k
 
 
 def test_slip3d_gaits_equal_the_appendix(slip_atlas):
@@ -150,7 +152,7 @@ def test_a_single_value_and_a_shape_axis():
 
 def test_toml_parameters_drive_an_atlas(tmp_path):
     # a model file declaring the kangaroo's half-width b: the same hopper as the preset's D
-    f = tmp_path / "splay.toml"
+    f = tmp_path / "Splay.TOML"  # the suffix in any case
     f.write_text('k = 10.0\ng = 0.4\nbeta2 = 1.2566370614359172\n[parameters]\nb = 0.35\n'
                  's = "1.15 / 2"\n[[legs]]\nfoot = ["b", 0, 0]\nstiffness = "s"\n'
                  '[[legs]]\nfoot = ["-b", 0, 0]\nstiffness = "s"\n')

@@ -114,7 +114,8 @@ def _layout(grid: Grid) -> dict:
         "boundary_block": (bnd, "i1", -1, {"long_name": "eigenvalue block of the boundary point",
                                            "flag_values": np.arange(-1, len(BLOCKS), dtype=np.int8),
                                            "flag_meanings": " ".join(("empty",) + BLOCKS)}),
-        "boundary_p": (bnd, "f8", np.nan, {"long_name": f"{name0} at the boundary point (exact, not on the grid)"}),
+        "boundary_p": (bnd, "f8", np.nan, {"long_name": f"{name0} at the boundary point (exact, not on the grid)",
+                                           "units": grid.family.describe(name0)[1]}),
         "boundary_delta2": (bnd, "f8", np.nan, {"long_name": "delta2 of the gait at the boundary point", "units": "rad"}),
         "boundary_leg": (bnd, "i1", -1, {"long_name": "piece's leg (-1: the branch itself)"}),
         "boundary_side": (bnd, "i1", -1, {"long_name": "piece's side (-1: the branch itself)"}),
@@ -153,17 +154,24 @@ def _coords(grid: Grid) -> dict:
     for name, values in grid.axes:
         long_name, units = grid.family.describe(name)
         coords[name] = xr.Variable(name, np.array(values), {"long_name": long_name, "units": units})
-    coords["branch"] = np.array(grid.branches, dtype=object)
-    coords["piece"] = np.arange(2 * grid.n_legs)
-    coords["mode"] = np.arange(grid.dim)
-    coords["in_plane_mode"] = np.arange(grid.dim - 1)
-    coords["slot"] = np.arange(SLOTS)
+    coords["branch"] = xr.Variable("branch", np.array(grid.branches, dtype=object), {
+        "long_name": "branch of gaits: lower / upper as the gait discovery labels them at the "
+                     "start of each row, then followed by continuation"})
+    coords["piece"] = xr.Variable("piece", np.arange(2 * grid.n_legs), {
+        "long_name": "smooth piece of the stride map at the gait (see piece_leg, piece_side)"})
+    coords["mode"] = xr.Variable("mode", np.arange(grid.dim), {
+        "long_name": "eigenvalue of a piece, by decreasing modulus"})
+    coords["in_plane_mode"] = xr.Variable("in_plane_mode", np.arange(grid.dim - 1), {
+        "long_name": "eigenvalue of a piece's in-plane block, by decreasing modulus"})
+    coords["slot"] = xr.Variable("slot", np.arange(SLOTS), {
+        "long_name": "boundary point of a row, in order of the first axis"})
     return coords
 
 
 def _attrs(grid: Grid) -> dict:
     s = spec(grid)
-    return {"title": f"stability atlas of {grid.family.name}", "model_toml": _model_toml(grid),
+    return {"Conventions": "CF-1.10", "title": f"stability atlas of {grid.family.name}",
+            "model_toml": _model_toml(grid),
             "model_kind": s["model_kind"], "model_source": s["model"],
             "hopperlab_version": s["hopperlab"], "rtol": grid.rtol, "atol": grid.atol,
             "newton_tol": 1e-12, "rows_along": grid.axes[0][0], "boundaries": grid.boundaries,

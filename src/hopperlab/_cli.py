@@ -43,10 +43,10 @@ def _finite_float(text: str) -> float:
 
 
 def _model_params(args) -> dict:
-    if not args.model.endswith(".toml") and args.model not in PRESETS:
+    if not args.model.lower().endswith(".toml") and args.model not in PRESETS:
         raise UsageError(f"unknown model {args.model!r}: give a preset ({', '.join(PRESETS)}) or "
                          "a model file ending in .toml")
-    if args.k is None and not args.model.endswith(".toml"):
+    if args.k is None and not args.model.lower().endswith(".toml"):
         raise UsageError(f"--k is required for the preset {args.model!r} (a model file carries its own k)")
     return dict(k=args.k, g=args.g, beta1=args.beta1, beta2=args.beta2,
                 stance_gravity=args.stance_gravity, placement_gain=args.placement_gain)
@@ -152,7 +152,7 @@ def _family(args, exclude=(), ignore=()):
     """The model's family with the command line's fixed values checked and set."""
     from ._family import family
 
-    if not args.model.endswith(".toml") and args.model not in PRESETS:
+    if not args.model.lower().endswith(".toml") and args.model not in PRESETS:
         raise UsageError(f"unknown model {args.model!r}: give a preset ({', '.join(PRESETS)}) "
                          "or a model file ending in .toml")
     fam = family(args.model)

@@ -96,7 +96,7 @@ def family(spec, **fixed) -> Family:
         base = spec
     elif isinstance(spec, Model):
         base = _model_family(spec)
-    elif isinstance(spec, str) and spec.endswith(".toml"):
+    elif isinstance(spec, str) and spec.lower().endswith(".toml"):
         from ._toml import load_family
 
         base = load_family(spec)

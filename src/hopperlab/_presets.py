@@ -112,7 +112,7 @@ def build_model(name: str, *, k=None, g=None, beta1=None, beta2=None, stance_gra
                                            ("placement_gain", placement_gain)) if val is not None}
     if stance_gravity:
         overrides["stance_gravity"] = True
-    if name.endswith(".toml"):
+    if name.lower().endswith(".toml"):
         from ._toml import load_model
 
         model = load_model(name)

@@ -188,7 +188,7 @@ def model_from_dict(data: dict, where: str = "model", params: dict | None = None
             raise ModelFileError(f"{where}: name = {data['name']!r} must be a string")
         fields["name"] = data["name"]
     else:
-        fields["name"] = Path(where).stem if where.endswith(".toml") else "custom"
+        fields["name"] = Path(where).stem if where.lower().endswith(".toml") else "custom"
     try:
         return Model(legs=legs, **fields)
     except ValueError as e:
