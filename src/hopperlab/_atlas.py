@@ -3,12 +3,13 @@ parameters, with the exact boundaries between the grid's points.
 
 The grid is the product of the axes. A *row* runs along the first axis with the others
 fixed; rows are independent, so the atlas is the same however rows are grouped into tasks.
-Along a row each branch is filled by natural-parameter continuation: every point starts the
-compiled Newton from its neighbour's gait (secant-extrapolated from the two before it), and a
-point is accepted only when Newton converges, lands within ``JUMP`` of the prediction and on
-the same side of the fold (the sign of det(∂F/∂x − I), in-plane where it decouples: SPEC §7).
-Anywhere else — the start of a row, a lost gait, a jump — the full gait discovery (the
-adaptive scan of ``_discovery.py``) runs at that point and labels its gaits lower / upper.
+Along a row each branch is filled by continuation: every point starts the compiled Newton
+from the row's gaits extrapolated (``_predict``), and a point is accepted only when Newton
+converges, lands within ``JUMP`` of the prediction and on the same side of the fold (the sign
+of det(∂F/∂x − I), in-plane where it decouples: SPEC §7). Where it is not, the branch is
+followed by pseudo-arclength continuation from the point before (``_follow``). The full gait
+discovery (the adaptive scan of ``_discovery.py``) runs at the start of a row, where the
+followed gait ends, and wherever there is no gait, and labels its gaits lower / upper.
 
 Between two neighbours of a row the continuation's locators find what changed, exactly:
 a fold (the gait ends), an eigenvalue crossing the unit circle (+1, flip, torus, per piece and
@@ -20,6 +21,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
+from functools import cached_property
 from typing import Sequence
 
 import numpy as np
@@ -28,7 +30,7 @@ from . import _eigen
 from ._batch import PARAMS, Solver
 from ._family import Family, family
 from ._model import _short
-from ._status import NEWTON, OK, REASONS
+from ._status import CODES, NEWTON, OK, REASONS
 from ._stride import DEFAULT_ATOL, DEFAULT_RTOL, StrideFailure, StrideMap
 
 NO_GAIT = 10  # the branch has no gait here (beyond its fold): a result, not a failure
@@ -66,10 +68,6 @@ class Grid:
         return tuple(len(v) for _, v in self.axes)
 
     @property
-    def n_rows(self) -> int:
-        return math.prod(self.shape[1:])
-
-    @property
     def size(self) -> int:
         return math.prod(self.shape)
 
@@ -77,7 +75,7 @@ class Grid:
         idx = np.unravel_index(row, self.shape[1:]) if len(self.shape) > 1 else ()
         return {name: values[int(i)] for (name, values), i in zip(self.axes[1:], idx)}
 
-    @property
+    @cached_property
     def base(self):
         """The hopper at the grid's first point (its legs decide the state's and the pieces'
         sizes, which every point shares)."""
@@ -87,12 +85,12 @@ class Grid:
                 **{k: v for k, v in first.items() if k in family(self.family.retraces).defaults})
         return self.family.model(**first)
 
-    @property
+    @cached_property
     def dim(self) -> int:
         """2 for (δ1, δ2), 3 for (v, δ1, δ2)."""
         return 3 if self.family.retraces or not self.base.conservative else 2
 
-    @property
+    @cached_property
     def n_legs(self) -> int:
         return len(self.family.model().legs) if self.family.retraces else len(self.base.legs)
 
@@ -200,7 +198,7 @@ class _Row:
         self.moves = self.name in keep  # the traced hopper depends on the first axis
         self.batch = self.name in PARAMS
         self._solver = None
-        self._solvers = {}
+        self._at = (None, None)  # (j, solver) when every point has its own model
 
     def model(self, p):
         vals = dict(self.traced_values)
@@ -215,9 +213,9 @@ class _Row:
             s = self._solver
             par = s.params(**{self.name: self.ps[j]}) if self.batch else s.par
             return s, par
-        if j not in self._solvers:
-            self._solvers = {j: Solver(self.model(self.ps[j]), self.grid.rtol, self.grid.atol)}
-        s = self._solvers[j]
+        if self._at[0] != j:
+            self._at = (j, Solver(self.model(self.ps[j]), self.grid.rtol, self.grid.atol))
+        s = self._at[1]
         return s, s.par
 
     def solve(self, j, x0) -> Point:
@@ -253,7 +251,7 @@ class _Row:
             covered = sum(b - a for a, b, _ in sc.failures)
             if covered >= 0.99 * (sc.hi - sc.lo):
                 longest = max(sc.failures, key=lambda f: f[1] - f[0])[2]
-                missing = next((c for c, n in REASONS.items() if n == longest), NO_GAIT)
+                missing = CODES.get(longest, NO_GAIT)
         return {b: found.get(b, Point(missing)) for b in BRANCH_NAMES}
 
 
@@ -350,7 +348,7 @@ def _retrace(r: _Row, j: int, slip: Point) -> Point:
         try:  # the stride from the retraced state says why, when it fails
             StrideMap(m, rtol=r.grid.rtol, atol=r.grid.atol)(np.array([1.0, 0.0, d2]))
         except StrideFailure as e:
-            return Point(next((c for c, n in REASONS.items() if n == e.reason), NEWTON))
+            return Point(CODES.get(e.reason, NEWTON))
         return Point(NEWTON)
     return Point(OK, g.x.copy(), g.residual, tuple((q.leg, q.side, q.jacobian) for q in g.stability))
 
@@ -385,19 +383,25 @@ def _boundaries(r: _Row, traced: list[Point], points: list[Point]) -> list[Bound
         a, b = traced[j], traced[j + 1]
         if a.status != OK and b.status != OK:
             continue
+        ends = a.status != OK or b.status != OK or b.rediscovered  # the gait ends before j + 1
+        pa, pb = points[j], points[j + 1]
+        keys_a, keys_b = psis[j], psis[j + 1]
+        compare = (pa.status == OK and pb.status == OK and not (
+            r.grid.boundaries == "stability" and _stable(pa) == _stable(pb)))
+        crossings = [(key, tf) for key in sorted(set(keys_a) & set(keys_b))
+                     for tf in keys_a[key] if tf in keys_b[key]
+                     and keys_a[key][tf] * keys_b[key][tf] < 0] if compare else []
+        changed = sorted(set(keys_a) ^ set(keys_b)) if compare else []
+        if not (ends or crossings or changed):
+            continue
         here = a if a.status == OK else b
         problem = _problem(r, here, (r.ps[j], r.ps[j + 1]))
-        if r.grid.family.retraces:
-            stability = retracing_stability(problem, r.grid.family, r.name, r.values,
-                                            r.grid.rtol, r.grid.atol)
-        else:
-            stability = _stability_of(problem)
         block = "in-plane" if len(problem.free) < problem.x_fixed.size else "mixed"
-        if a.status == OK and b.status == OK and b.rediscovered and b.turn is None and b.last is None:
+        if ends and a.status == OK and b.status == OK and b.turn is None and b.last is None:
             found, b.turn, b.last = _follow(r, j + 1, a)  # where the followed gait ended
             if found is not None and np.max(np.abs(found.x - b.x)) <= 1e-8:
-                b.rediscovered = False
-        if a.status != OK or b.status != OK or b.rediscovered:  # the gait ends before j + 1
+                ends = b.rediscovered = False
+        if ends:
             k = j if a.status == OK else j + 1
             u0 = _u(problem, r, k, here)
             u = fold_newton(problem, b.turn if b.turn is not None else u0)
@@ -413,22 +417,20 @@ def _boundaries(r: _Row, traced: list[Point], points: list[Point]) -> list[Bound
                 out.append(_edge(problem, r, k, j + 1 if k == j else j, u0))
             if a.status != OK or b.status != OK:
                 continue
-        pa, pb = points[j], points[j + 1]
-        if pa.status != OK or pb.status != OK:
+        if not (crossings or changed):
             continue
-        if r.grid.boundaries == "stability" and _stable(pa) == _stable(pb):
-            continue
+        if r.grid.family.retraces:
+            stability = retracing_stability(problem, r.grid.family, r.name, r.values,
+                                            r.grid.rtol, r.grid.atol)
+        else:
+            stability = _stability_of(problem)
         ua, ub = _u(problem, r, j, a), _u(problem, r, j + 1, b)
-        keys_a, keys_b = psis[j], psis[j + 1]
-        for key in sorted(set(keys_a) & set(keys_b)):
-            psi_a, psi_b = keys_a[key], keys_b[key]
-            for tf in psi_a:
-                if tf in psi_b and psi_a[tf] * psi_b[tf] < 0:
-                    sp = _locate(problem, stability, ua, ub, key, tf, j)
-                    if sp is not None:
-                        out.append(Boundary(sp.kind, sp.block, sp.p, float(sp.x[-1]), key[0],
-                                            key[1], sp.eigenvalue))
-        for key in sorted(set(keys_a) ^ set(keys_b)):
+        for key, tf in crossings:
+            sp = _locate(problem, stability, ua, ub, key, tf, j)
+            if sp is not None:
+                out.append(Boundary(sp.kind, sp.block, sp.p, float(sp.x[-1]), key[0], key[1],
+                                    sp.eigenvalue))
+        for key in changed:
             sp = _locate_piece_edge(problem, stability, ua, ub, key, j)
             if sp is not None:
                 out.append(Boundary("piece", "mixed", sp.p, float(sp.x[-1]), key[0], key[1],
@@ -586,5 +588,4 @@ def derived(grid: Grid, a: dict) -> dict[str, np.ndarray]:
     a["eigenvalues"] = w
     a["in_plane"] = inp
     a["out_of_plane"] = out
-    a["jacobian"] = J
     return a

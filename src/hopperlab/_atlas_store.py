@@ -24,7 +24,7 @@ from ._atlas import BLOCKS, KINDS, NO_GAIT, SLOTS, STATUS, Grid, block_arrays, m
 from ._atomic import OutputError, write_atomic
 
 NOT_COMPUTED = -1  # status of a point whose block has not been written yet
-TARGET_POINTS_PER_BLOCK = 2000  # about 0.5–2 s of work per block (docs/scaling.md)
+TARGET_POINTS_PER_BLOCK = 2000  # about 4–16 s of work per block (docs/scaling.md)
 
 
 def spec(grid: Grid) -> dict:
@@ -175,18 +175,17 @@ def _attrs(grid: Grid) -> dict:
             "model_kind": s["model_kind"], "model_source": s["model"],
             "hopperlab_version": s["hopperlab"], "rtol": grid.rtol, "atol": grid.atol,
             "newton_tol": 1e-12, "rows_along": grid.axes[0][0], "boundaries": grid.boundaries,
-            "branch_rule": "lower/upper as labelled by the gait discovery at the start of each "
-                           "row and wherever continuation loses the gait",
+            "branch_rule": "lower/upper as the gait discovery labels them at the start of each "
+                           "row, then followed by continuation; labelled again by the "
+                           "discovery where the followed gait ends",
             "hopperlab_grid": json.dumps(s)}
 
 
 def _model_toml(grid: Grid) -> str:
     from ._toml import model_toml
 
-    if spec(grid)["model_kind"] == "toml":
-        return spec(grid)["model"]
-    m = grid.family.model()
-    return model_toml(m)
+    fam = grid.family
+    return fam.source if fam.kind == "toml" else model_toml(fam.model())
 
 
 def dataset(grid: Grid, arrays: dict | None = None, *, lazy_chunks: int | None = None):
@@ -198,11 +197,12 @@ def dataset(grid: Grid, arrays: dict | None = None, *, lazy_chunks: int | None =
     layout = _layout(grid)
     data_vars = {}
     names = list(grid.names)
+    values = _point_vars(arrays, grid) if lazy_chunks is None else None
     for name, (tail, dtype, fill, attrs) in layout.items():
         point = not name.startswith("boundary_")
         dims = tuple((names if point else names[1:]) + list(tail))
         if lazy_chunks is None:
-            arr = _to_grid_order(_point_vars(arrays, grid)[name], lead, point)
+            arr = _to_grid_order(values[name], lead, point)
         else:
             import dask.array as da
 

@@ -23,6 +23,8 @@ REASONS = {
     REVERSAL: "reversal", GRAZING: "grazing", NEWTON: "newton",
 }
 
+CODES = {name: code for code, name in REASONS.items()}  # a reason's short name to its code
+
 MESSAGES = {
     GROUND: "the mass reached the ground during stance",
     TIME_CAP: "no leg unloaded before the stance time cap",
