@@ -1,6 +1,11 @@
 """hopperlab against the way a researcher computes stride maps today (scipy's solve_ivp with
 events, finite-difference Jacobians, scipy.optimize.root), measured in the same process.
 
+Beside each baseline, the compiled limit: the same stride written by hand in C (slip3d.c: the
+same DOP853, step control and liftoff location), built with the system C compiler, checked to
+agree with hopperlab to 1e-13 rad and step for step, and timed in the same run, interleaved
+with hopperlab ("×C" is hopperlab's time over C's).
+
 Prints a table and writes out/bench/results.json and out/bench/work_precision.png (a copy goes
 to docs/ with --docs). Times are medians over repeated runs with their min–max; errors are
 against the Appendix map P_a of gravity-free 3D-SLIP. Run by `make bench`.
@@ -99,13 +104,112 @@ def ring(n, radius=0.3, k=K):
     return hl.Model(legs=legs, k=k, name=f"ring{n}")
 
 
-def row(name, ours, base=None, note=""):
+def row(name, ours, base=None, note="", c=None):
     r = {"case": name, "hopperlab_s": ours[0], "hopperlab_min_s": ours[1], "hopperlab_max_s": ours[2],
          "note": note}
     if base is not None:
         r.update(baseline_s=base[0], baseline_min_s=base[1], baseline_max_s=base[2],
                  ratio=base[0] / ours[0])
+    if c is not None:
+        r.update(c_s=c[0], c_min_s=c[1], c_max_s=c[2], c_ratio=ours[0] / c[0],
+                 c_ratio_min=ours[1] / c[1])
     return r
+
+
+def interleaved(fns, *, repeats=7, min_time=0.2):
+    """{name: (median, min, max)} seconds per call, the functions timed in turn in every
+    repeat so that all of them see the same machine."""
+    counts = {}
+    for name, fn in fns.items():
+        fn()
+        n = 1
+        while True:
+            t0 = time.perf_counter()
+            for _ in range(n):
+                fn()
+            if time.perf_counter() - t0 >= min_time / repeats or n >= 1 << 20:
+                break
+            n *= 2
+        counts[name] = n
+    runs = {name: [] for name in fns}
+    for _ in range(repeats):
+        for name, fn in fns.items():
+            t0 = time.perf_counter()
+            for _ in range(counts[name]):
+                fn()
+            runs[name].append((time.perf_counter() - t0) / counts[name])
+    return {name: (float(np.median(r)), float(min(r)), float(max(r))) for name, r in runs.items()}
+
+
+def hopperlab_steps(model, X, tol):
+    """Stance steps of hopperlab's integrator per full state (v, δ1, δ2) in X."""
+    from hopperlab._flight import touchdown_state
+    from hopperlab._stance import integrate_stance
+    from hopperlab._stride import compile_model
+
+    c = compile_model(model)
+    n = len(model.legs)
+    out = []
+    for x in X:
+        y0, dy0 = np.zeros(6), np.zeros((6, 3))
+        touchdown_state(x, c.beta1, c.beta2, c.gain, y0, dy0)
+        rest = np.array([np.linalg.norm(y0[:3] - f) for f in c.feet])
+        res = integrate_stance(y0, dy0, np.zeros((n, 3)), False, rest, c.feet, c.kleg, c.law_T,
+                               c.cheb, c.chebd, c.kappa_h, c.g_stance, c.rule, tol, tol, 50.0,
+                               c.breaks, np.empty(0), np.empty((0, 6)), np.empty(6),
+                               np.empty((6, 3)), np.empty(6), np.empty(n),
+                               np.empty(n, dtype=np.bool_))
+        out.append(res[3])
+    return np.array(out)
+
+
+def c_reference(out, say, P, X, tol, reps):
+    """Build the C stride, check it against hopperlab, time both interleaved. Returns the
+    C section of the results (or why it was skipped) and the C timings for the table."""
+    import c_reference
+
+    lib, info = c_reference.build(out / "c")
+    if lib is None:
+        say(info)
+        return {"skipped": info}, None
+    m = P.model
+    XF = np.column_stack([np.ones(len(X)), X])
+    kw = dict(k=m.k, g=m.g, beta2=m.beta2, tol=tol)
+    check = {}
+    for jac in (False, True):
+        xn, J, steps = lib.strides(XF, jacobian=jac, **kw)
+        b = hl.stride_batch(m, XF, rtol=tol, atol=tol, jacobian=jac)
+        check["max_difference_rad" + ("_with_jacobian" if jac else "")] = float(
+            np.max(np.abs(xn - b.x_next)))
+        if jac:
+            check["max_jacobian_difference"] = float(np.nanmax(np.abs(J - b.jacobians[:, 0])))
+    ours_steps = hopperlab_steps(m, XF, tol)
+    check.update(steps_equal=bool(np.array_equal(steps, ours_steps)),
+                 mean_steps=float(np.mean(steps)))
+    if not (check["max_difference_rad"] <= 1e-13 and check["max_difference_rad_with_jacobian"]
+            <= 1e-13 and check["steps_equal"]):
+        raise SystemExit(f"the C reference disagrees with hopperlab: {check}")
+    say(f"C reference ({info}) agrees: {check['max_difference_rad']:.1e} rad, "
+        f"{check['mean_steps']:.2f} steps per stride in both")
+    XB = np.tile(XF, (100, 1))
+    t = interleaved({
+        "c": lambda: lib.strides(XB, **kw),
+        "hopperlab": lambda: hl.stride_batch(m, XB, rtol=tol, atol=tol),
+        "c_jac": lambda: lib.strides(XB, jacobian=True, **kw),
+        "hopperlab_jac": lambda: hl.stride_batch(m, XB, rtol=tol, atol=tol, jacobian=True),
+        "single": lambda: P(X[3]),
+        "single_jac": lambda: P.jacobian(X[3]),
+        "batch_fixed": lambda: hl.stride_batch(m, XF[:1], rtol=tol, atol=tol),
+    }, repeats=3 * reps)
+    per = {k: tuple(v / len(XB) for v in t[k]) for k in ("c", "hopperlab", "c_jac",
+                                                          "hopperlab_jac")}
+    # the fixed cost of a batch call: a one-state call less one stride
+    fixed = tuple(v - per["hopperlab"][0] for v in t["batch_fixed"])
+    section = {"compiler": info, "check": check, "states_per_call": len(XB),
+               "c_s": per["c"][0], "c_min_s": per["c"][1], "c_jac_s": per["c_jac"][0],
+               "c_jac_min_s": per["c_jac"][1], "batch_fixed_s": fixed[0]}
+    return section, {"per": per, "single": t["single"], "single_jac": t["single_jac"],
+                     "batch_fixed": fixed}
 
 
 def fmt_time(s):
@@ -135,18 +239,25 @@ def main(argv=None):
     tolerances = {"hopperlab_rtol_atol": tol_h, "hopperlab_error": err_h,
                   "scipy_DOP853_rtol_atol": tol_s, "scipy_error": err_s}
 
-    say("reduced 3D-SLIP stride map")
-    XB = np.tile(X, (100, 1))  # interleaved, so that both halves of a batch cost the same
-    batch = timeit(lambda: hl.stride_batch(P.model, XB, rtol=tol_h, atol=tol_h), repeats=reps)
-    per = tuple(t / len(XB) for t in batch)
-    single = timeit(lambda: P(X[3]), repeats=reps)
+    say("reduced 3D-SLIP stride map, against scipy and against C")
     baseline = timeit(lambda: base(X[3]), repeats=reps, min_time=1.0)
-    rows.append(row("stride map, batch call, 1 core (per stride)", per, baseline,
-                    f"{len(XB)} states per call"))
-    rows.append(row("stride map, single Python call", single, baseline))
+    c_section, ct = c_reference(out, say, P, X, tol_h, reps)
+    if ct is None:  # no C compiler: hopperlab alone
+        XB = np.tile(X, (100, 1))
+        batch = timeit(lambda: hl.stride_batch(P.model, XB, rtol=tol_h, atol=tol_h), repeats=reps)
+        ct = {"per": {"hopperlab": tuple(t / len(XB) for t in batch),
+                      "hopperlab_jac": tuple(t / len(XB) for t in timeit(
+                          lambda: hl.stride_batch(P.model, XB, rtol=tol_h, atol=tol_h,
+                                                  jacobian=True), repeats=reps))},
+              "single": timeit(lambda: P(X[3]), repeats=reps),
+              "single_jac": timeit(lambda: P.jacobian(X[3]), repeats=reps)}
+    per = ct["per"]
+    c, c_jac = per.get("c"), per.get("c_jac")
+    rows.append(row("stride map, batch call, 1 core (per stride)", per["hopperlab"], baseline,
+                    "2400 states per call", c=c))
+    rows.append(row("stride map, single Python call", ct["single"], baseline, c=c))
 
     say("stride map with its Jacobian")
-    jac = timeit(lambda: P.jacobian(X[3]), repeats=reps)
     base_jac = timeit(lambda: fd_jacobian(base, X[3]), repeats=reps, min_time=1.0)
     lower = sagittal_fixed_points(K)[0]
     from hopperlab._appendix import eigenvalues_eq20
@@ -154,8 +265,15 @@ def main(argv=None):
     x_fp = np.array([0.0, lower])
     err_jac = float(np.max(np.abs(np.diag(P.jacobian(x_fp)) - lam)))
     err_fd = float(np.max(np.abs(np.diag(fd_jacobian(base, x_fp)) - lam)))
-    rows.append(row("stride map + exact Jacobian (baseline: central differences)", jac, base_jac,
-                    f"error vs eq. (20): {err_jac:.1e} (ours), {err_fd:.1e} (finite differences)"))
+    rows.append(row("stride map + Jacobian, batch call, 1 core (per stride)",
+                    per["hopperlab_jac"], base_jac, c=c_jac))
+    rows.append(row("stride map + exact Jacobian, single call (baseline: central differences)",
+                    ct["single_jac"], base_jac,
+                    f"error vs eq. (20): {err_jac:.1e} (ours), {err_fd:.1e} (finite differences)",
+                    c=c_jac))
+    if "batch_fixed" in ct:
+        rows.append(row("fixed cost of a batch call (a one-state call less one stride)",
+                        ct["batch_fixed"]))
 
     say("roach stride map (prescribed rest lengths)")
     roach = hl.preset("roach", k=K)
@@ -220,12 +338,27 @@ def main(argv=None):
         legs.append({"legs": n, "s_per_stride": t[0] / len(xs)})
 
     say("work–precision: error against time per stride")
-    wp = {"hopperlab": [], "RK45": [], "DOP853": [], "LSODA": []}
+    wp = {"hopperlab": [], "C": [], "RK45": [], "DOP853": [], "LSODA": []}
     Xw = X[:6]
+    XB = np.tile(X, (100, 1))
+    XF = np.column_stack([np.ones(len(XB)), XB])
+    clib = None
+    if "skipped" not in c_section:
+        import c_reference
+
+        clib = c_reference.CStride(out / "c" / "libslip3d.so")
     for tol in [1e-6, 1e-7, 1e-8, 1e-9, 1e-10, 1e-11, 1e-12, 1e-13]:
         Pt = hopper_map(tol)
-        t = timeit(lambda: hl.stride_batch(Pt.model, XB, rtol=tol, atol=tol), repeats=3)
-        wp["hopperlab"].append({"tol": tol, "error": max_error(Pt, X), "s": t[0] / len(XB)})
+        fns = {"hopperlab": lambda: hl.stride_batch(Pt.model, XB, rtol=tol, atol=tol)}
+        if clib is not None:
+            kw = dict(k=K, g=Pt.model.g, beta2=Pt.model.beta2, tol=tol)
+            fns["C"] = lambda: clib.strides(XF, **kw)
+        t = interleaved(fns, repeats=3)
+        wp["hopperlab"].append({"tol": tol, "error": max_error(Pt, X), "s": t["hopperlab"][0] / len(XB)})
+        if clib is not None:
+            xn = clib.strides(XF[:len(X)], **kw)[0][:, 1:]
+            err = float(np.max(np.abs(xn - np.array([appendix_map(x, K) for x in X]))))
+            wp["C"].append({"tol": tol, "error": err, "s": t["C"][0] / len(XB)})
     for method, tols in (("RK45", [1e-5, 1e-6, 1e-7, 1e-8, 1e-9, 1e-10]),
                          ("DOP853", [1e-6, 1e-8, 1e-9, 1e-10, 1e-11, 1e-12, 1e-13]),
                          ("LSODA", [1e-6, 1e-7, 1e-8, 1e-9, 1e-10, 1e-11, 1e-12])):
@@ -241,6 +374,7 @@ def main(argv=None):
     results = {"machine": {"python": platform.python_version(), "numba": numba.__version__,
                            "cpu_count": os.cpu_count(), "processor": platform.processor()},
                "target_error": TARGET_ERROR, "tolerances": tolerances, "cases": rows,
+               "c_reference": c_section,
                "two_cores": scaling, "legs": legs, "work_precision": wp, "atlas": atlas_results}
     (out / "results.json").write_text(json.dumps(results, indent=2) + "\n")
     figure(wp, legs, out / "work_precision.png")
@@ -289,12 +423,15 @@ def figure(wp, legs, path, dpi=130):
     import matplotlib.pyplot as plt
 
     fig, (a, b) = plt.subplots(1, 2, figsize=(11, 4.3))
-    style = {"hopperlab": ("k", "o"), "DOP853": ("#c0392b", "s"), "RK45": ("#1f5fa8", "^"),
-             "LSODA": ("#2e8b57", "D")}
+    style = {"hopperlab": ("k", "o"), "C": ("#7f7f7f", "x"), "DOP853": ("#c0392b", "s"),
+             "RK45": ("#1f5fa8", "^"), "LSODA": ("#2e8b57", "D")}
+    labels = {"hopperlab": "hopperlab (compiled DOP853)", "C": "the same DOP853 hand-written in C"}
     for name, pts in wp.items():
+        if not pts:
+            continue
         c, mk = style[name]
         err = np.maximum([p["error"] for p in pts], 1e-16)
-        lab = "hopperlab (compiled DOP853)" if name == "hopperlab" else f"scipy solve_ivp {name}"
+        lab = labels.get(name, f"scipy solve_ivp {name}")
         a.loglog([p["s"] * 1e6 for p in pts], err, marker=mk, color=c, label=lab)
     a.axhline(TARGET_ERROR, color="0.5", ls=":", lw=1)
     a.set_xlabel("time per stride (µs)")
@@ -316,13 +453,25 @@ def report(r):
     print(f"\nTolerances reaching ≤ {r['target_error']:g} rad: hopperlab rtol = atol = "
           f"{t['hopperlab_rtol_atol']:g} (error {t['hopperlab_error']:.1e}); scipy DOP853 "
           f"rtol = atol = {t['scipy_DOP853_rtol_atol']:g} (error {t['scipy_error']:.1e})\n")
-    print(f"{'case':<62} {'hopperlab (median, min–max)':>34} {'baseline':>13} {'ratio':>8}")
+    cr = r.get("c_reference", {})
+    if "skipped" in cr:
+        print(f"C reference: {cr['skipped']}\n")
+    elif cr:
+        k = cr["check"]
+        print(f"C reference ({cr['compiler']}): agrees with hopperlab to "
+              f"{k['max_difference_rad']:.1e} rad, {k['mean_steps']:.2f} steps per stride in "
+              f"both; C {cr['c_s'] * 1e6:.2f} µs per stride, {cr['c_jac_s'] * 1e6:.2f} µs with "
+              "the 6×3 sensitivity\n")
+    print(f"{'case':<62} {'hopperlab (median, min–max)':>34} {'baseline':>13} {'ratio':>8} "
+          f"{'C':>10} {'×C':>6}")
     for c in r["cases"]:
         ours = f"{fmt_time(c['hopperlab_s'])} ({c['hopperlab_min_s'] * 1e6:.1f}–{c['hopperlab_max_s'] * 1e6:.1f} µs)" \
             if c["hopperlab_s"] < 1e-3 else f"{fmt_time(c['hopperlab_s'])} ({c['hopperlab_min_s']:.2f}–{c['hopperlab_max_s']:.2f} s)"
         base = fmt_time(c["baseline_s"]) if "baseline_s" in c else ""
         ratio = f"{c['ratio']:7.0f}×" if "ratio" in c else ""
-        print(f"{c['case']:<62} {ours:>34} {base:>13} {ratio:>8}")
+        cs = fmt_time(c["c_s"]) if "c_s" in c else ""
+        cr_ = f"{c['c_ratio']:5.2f}×" if "c_ratio" in c else ""
+        print(f"{c['case']:<62} {ours:>34} {base:>13} {ratio:>8} {cs:>10} {cr_:>6}")
         if c["note"]:
             print(f"{'':<4}{c['note']}")
     s = r["two_cores"]

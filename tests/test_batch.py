@@ -111,4 +111,4 @@ def test_kernel_sources_cover_every_module_a_kernel_reads():
         mods = re.findall(r"^from \.(\w+) import", text, flags=re.M) + re.findall(
             r"^from \. import (\w+)", text, flags=re.M)
         for mod in mods:
-            assert f"{mod}.py" in _cache.KERNEL_SOURCES or mod == "_model", (f, mod)
+            assert f"{mod}.py" in _cache.KERNEL_SOURCES or mod in ("_model", "_jit"), (f, mod)

@@ -18,29 +18,39 @@ The public surface, all in one place::
     load_model(path), model_toml(model)         hoppers as TOML files
 """
 
-from ._cache import install as _install_kernel_cache
+import importlib
 
-_install_kernel_cache()  # before any kernel is decorated: see _cache.py
+# where each public name lives: imported on first use (PEP 562), so that ``import hopperlab``
+# costs a tenth of a second and numba, scipy, xarray and Dask load only when a part needs them
+_WHERE = {
+    "atlas": "_atlas_run", "open_atlas": "_atlas_run",
+    "BATCH_REASONS": "_batch", "BatchResult": "_batch",
+    "gait_batch": ("_batch", "gaits"), "stride_batch": ("_batch", "strides"),
+    "Branch": "_continuation", "SpecialPoint": "_continuation", "follow": "_continuation",
+    "Family": "_family", "family": "_family",
+    "Gait": "_gait", "GaitNotFound": "_gait", "PieceStability": "_gait", "find_gait": "_gait",
+    "find_gaits": "_gait",
+    "Leg": "_model", "Model": "_model", "Passive": "_model", "Prescribed": "_model",
+    "PRESETS": "_presets", "preset": "_presets",
+    "Basin": "_perturb", "Response": "_perturb", "basin": "_perturb",
+    "perturbation_response": "_perturb",
+    "Simulation": "_simulate", "simulate": "_simulate",
+    "Piece": "_stride", "Stride": "_stride", "StrideFailure": "_stride", "StrideMap": "_stride",
+    "ModelFileError": "_toml", "load_model": "_toml", "model_toml": "_toml",
+}
 
-from ._atlas_run import atlas, open_atlas  # noqa: E402
-from ._batch import BATCH_REASONS, BatchResult  # noqa: E402
-from ._batch import gaits as gait_batch  # noqa: E402
-from ._batch import strides as stride_batch  # noqa: E402
-from ._continuation import Branch, SpecialPoint, follow  # noqa: E402
-from ._family import Family, family  # noqa: E402
-from ._gait import Gait, GaitNotFound, PieceStability, find_gait, find_gaits  # noqa: E402
-from ._model import Leg, Model, Passive, Prescribed  # noqa: E402
-from ._presets import PRESETS, preset  # noqa: E402
-from ._perturb import Basin, Response, basin, perturbation_response  # noqa: E402
-from ._simulate import Simulation, simulate  # noqa: E402
-from ._stride import Piece, Stride, StrideFailure, StrideMap  # noqa: E402
-from ._toml import ModelFileError, load_model, model_toml  # noqa: E402
+__all__ = sorted(_WHERE)
 
-__all__ = [
-    "atlas", "open_atlas", "Family", "family",
-    "BATCH_REASONS", "BatchResult", "gait_batch", "stride_batch",
-    "Branch", "SpecialPoint", "follow", "Basin", "Response", "basin", "perturbation_response",
-    "Simulation", "simulate", "ModelFileError", "load_model", "model_toml",
-    "Gait", "GaitNotFound", "Leg", "Model", "PRESETS", "Passive", "Piece", "PieceStability",
-    "Prescribed", "Stride", "StrideFailure", "StrideMap", "find_gait", "find_gaits", "preset",
-]
+
+def __getattr__(name):
+    where = _WHERE.get(name)
+    if where is None:
+        raise AttributeError(f"module 'hopperlab' has no attribute {name!r}")
+    module, attr = where if isinstance(where, tuple) else (where, name)
+    value = getattr(importlib.import_module(f"{__name__}.{module}"), attr)
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_WHERE))

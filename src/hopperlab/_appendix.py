@@ -12,8 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 from numpy.polynomial import legendre
-from numba import njit
-from scipy.optimize import brentq
+from ._jit import njit
 
 _GAUSS_NODES, _GAUSS_WEIGHTS = legendre.leggauss(48)
 _T = 0.5 * (_GAUSS_NODES + 1.0)  # nodes on [0, 1]
@@ -149,6 +148,8 @@ def sagittal_fixed_points(k, beta2=2 * np.pi / 5, n_scan=400):
     Gravity enters only the flight, which is symmetric at a sagittal fixed point, so the
     condition is independent of g. Returns an empty tuple above the fold.
     """
+    from scipy.optimize import brentq  # here, not at import: scipy.optimize takes 0.2 s
+
     target = np.pi - 2.0 * beta2
 
     def residual(d):

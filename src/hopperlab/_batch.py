@@ -11,7 +11,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit, prange
+from ._jit import njit, prange
 
 from ._model import Model
 from ._newton import ACCEPT_TOL, BACKTRACKS, MAX_ITER, NEWTON_TOL
@@ -83,17 +83,22 @@ def _solve(A, b, n, out):
     return True
 
 
+# why a compiled Newton stopped without a gait (``newton``'s ``why``)
+FIRST_FAILS, SINGULAR, NO_DECREASE, MAX_ITERATIONS = 1, 2, 3, 4
+
+
 @njit(cache=True)
-def newton(x0, reduced, shares, feet, law_T, cheb, chebd, breaks, par, stance_gravity, rule,
-           rtol, atol, t_cap, tol, max_iter, x, jac, legs, sides):
-    """Newton on P(x) − x with the exact Jacobian from ``x0``, backtracking on failed or worse
-    strides. Fills ``x`` and ``jac`` (every piece at the fixed point); returns (status,
-    residual, iterations, pieces)."""
-    off = 1 if reduced else 0
-    d = 3 - off
+def newton(x0, free, shares, feet, law_T, cheb, chebd, breaks, par, stance_gravity, rule,
+           rtol, atol, t_cap, tol, max_iter, x, xn, y_lo, jac, legs, sides):
+    """Newton on P(x) − x over the coordinates ``free`` of x = (v, δ1, δ2) from ``x0``, with
+    the Jacobian of the piece each stride takes, backtracking on failed or worse strides.
+
+    Fills ``x`` and, from the stride at x: ``xn`` = P(x), ``y_lo`` and every piece's
+    Jacobian. Returns (status, residual, iterations, pieces, stance time, flight time, leg
+    that ended stance, why it stopped (0, or FIRST_FAILS ...), the last failed stride's
+    status)."""
+    d = free.shape[0]
     kleg = np.empty(shares.shape[0])
-    y_lo = np.empty(6)
-    xn = np.empty(3)
     x_try = np.empty(3)
     A = np.empty((3, 3))
     r = np.empty(3)
@@ -103,20 +108,29 @@ def newton(x0, reduced, shares, feet, law_T, cheb, chebd, breaks, par, stance_gr
     res = _one(x, True, shares, feet, law_T, cheb, chebd, breaks, par, stance_gravity, rule,
                rtol, atol, t_cap, xn, y_lo, jac, legs, sides, kleg)
     code = res[0]
+    if code != OK:
+        return code, np.inf, 0, 0, 0.0, 0.0, -1, FIRST_FAILS, code
     norm = np.inf
     it = 0
-    while code == OK and it < max_iter:
+    why = 0
+    failed = OK
+    while it < max_iter:
         norm = 0.0
         for i in range(d):
-            r[i] = -(xn[off + i] - x[off + i])
+            r[i] = -(xn[free[i]] - x[free[i]])
             norm = max(norm, abs(r[i]))
         if norm <= tol:
             break
+        taken = 0  # the piece of the leg that ended stance
+        for p in range(res[4]):
+            if legs[p] == res[3]:
+                taken = p
+                break
         for i in range(d):
             for j in range(d):
-                A[i, j] = jac[0, off + i, off + j] - (1.0 if i == j else 0.0)
+                A[i, j] = jac[taken, free[i], free[j]] - (1.0 if i == j else 0.0)
         if not _solve(A, r, d, dx):
-            code = NEWTON_FAILED
+            why = SINGULAR
             break
         lam = 1.0
         accepted = False
@@ -124,40 +138,49 @@ def newton(x0, reduced, shares, feet, law_T, cheb, chebd, breaks, par, stance_gr
             for i in range(3):
                 x_try[i] = x[i]
             for i in range(d):
-                x_try[off + i] = x[off + i] + lam * dx[i]
+                x_try[free[i]] = x[free[i]] + lam * dx[i]
             res = _one(x_try, True, shares, feet, law_T, cheb, chebd, breaks, par, stance_gravity,
                        rule, rtol, atol, t_cap, xn, y_lo, jac, legs, sides, kleg)
             if res[0] == OK:
                 n_try = 0.0
                 for i in range(d):
-                    n_try = max(n_try, abs(xn[off + i] - x_try[off + i]))
+                    n_try = max(n_try, abs(xn[free[i]] - x_try[free[i]]))
                 if n_try < norm or n_try <= tol:
                     accepted = True
                     break
+            else:
+                failed = res[0]
             lam *= 0.5
         it += 1
         if not accepted:  # no step reduces the residual: at rounding, or lost
-            if norm > ACCEPT_TOL:
-                code = NEWTON_FAILED
+            why = NO_DECREASE
             break
         for i in range(3):
             x[i] = x_try[i]
-    if code == OK and norm > tol:
+    if why == 0 and not norm <= tol:  # iterations ran out
+        why = MAX_ITERATIONS
+    if why != 0:  # the buffers hold a trial's stride: the outputs are x's
+        res = _one(x, True, shares, feet, law_T, cheb, chebd, breaks, par, stance_gravity, rule,
+                   rtol, atol, t_cap, xn, y_lo, jac, legs, sides, kleg)
         norm = 0.0
         for i in range(d):
-            norm = max(norm, abs(xn[off + i] - x[off + i]))
-        if norm > ACCEPT_TOL:
-            code = NEWTON_FAILED
-    return code, norm, it, (res[4] if code == OK else 0)
+            norm = max(norm, abs(xn[free[i]] - x[free[i]]))
+        code = NEWTON_FAILED if norm > ACCEPT_TOL else OK
+        if code == OK:
+            why = 0
+    return code, norm, it, (res[4] if code == OK else 0), res[1], res[2], res[3], why, failed
 
 
 @njit(cache=True, parallel=True)
-def _gaits(X0, reduced, shares, feet, law_T, cheb, chebd, breaks, PAR, stance_gravity, rule,
+def _gaits(X0, free, shares, feet, law_T, cheb, chebd, breaks, PAR, stance_gravity, rule,
            rtol, atol, t_cap, tol, max_iter, X_out, status, RES, JAC, NP, LEGS, SIDES, ITERS):
     for e in prange(X0.shape[0]):
-        code, norm, it, npc = newton(X0[e], reduced, shares, feet, law_T, cheb, chebd, breaks,
-                                     PAR[e], stance_gravity, rule, rtol, atol, t_cap, tol,
-                                     max_iter, X_out[e], JAC[e], LEGS[e], SIDES[e])
+        xn = np.empty(3)
+        y_lo = np.empty(6)
+        res = newton(X0[e], free, shares, feet, law_T, cheb, chebd, breaks, PAR[e],
+                     stance_gravity, rule, rtol, atol, t_cap, tol, max_iter, X_out[e], xn, y_lo,
+                     JAC[e], LEGS[e], SIDES[e])
+        code, norm, it, npc = res[0], res[1], res[2], res[3]
         status[e] = code
         RES[e] = norm
         NP[e] = npc
@@ -292,16 +315,18 @@ def gaits(model: Model, X0, *, params: dict | None = None, tol: float = NEWTON_T
     LEGS = np.empty((n, P), dtype=np.int64)
     SIDES = np.empty((n, P), dtype=np.int64)
     ITERS = np.empty(n, dtype=np.int64)
+    free = np.arange(1 if reduced else 0, 3)
     if parallel:
-        _gaits(full, reduced, shares, c.feet, c.law_T, c.cheb, c.chebd, c.breaks, PAR,
+        _gaits(full, free, shares, c.feet, c.law_T, c.cheb, c.chebd, c.breaks, PAR,
                model.stance_gravity, c.rule, rtol, atol, time_cap, tol, max_iter, X_out, status,
                RES, JAC, NP, LEGS, SIDES, ITERS)
     else:
+        xn, y_lo = np.empty(3), np.empty(6)
         for e in range(n):
             status[e], RES[e], ITERS[e], NP[e] = newton(
-                full[e], reduced, shares, c.feet, c.law_T, c.cheb, c.chebd, c.breaks, PAR[e],
+                full[e], free, shares, c.feet, c.law_T, c.cheb, c.chebd, c.breaks, PAR[e],
                 model.stance_gravity, c.rule, rtol, atol, time_cap, tol, max_iter, X_out[e],
-                JAC[e], LEGS[e], SIDES[e])
+                xn, y_lo, JAC[e], LEGS[e], SIDES[e])[:4]
             if status[e] != OK:
                 X_out[e] = np.nan
     sl = slice(1, 3) if reduced else slice(0, 3)
@@ -313,7 +338,7 @@ def gaits(model: Model, X0, *, params: dict | None = None, tol: float = NEWTON_T
 class Solver:
     """Gait solves of one model by the compiled Newton, at per-call parameters, with no
     per-call checks: for loops that checked their model and parameter values once (atlas
-    rows, the boundaries between their points). States are full (v, δ1, δ2)."""
+    rows, the boundaries between their points, ``find_gait``). States are full (v, δ1, δ2)."""
 
     def __init__(self, model: Model, rtol: float = DEFAULT_RTOL, atol: float = DEFAULT_ATOL,
                  time_cap: float = DEFAULT_TIME_CAP):
@@ -321,11 +346,14 @@ class Solver:
         self.c = compile_model(model)
         self.shares = np.array([leg.stiffness for leg in model.legs])
         self.reduced = model.conservative
+        self.free = np.arange(1 if self.reduced else 0, 3)
         self.par = np.array([float(getattr(model, name)) for name in PARAMS])
         self.rtol, self.atol, self.time_cap = rtol, atol, time_cap
         P = 2 * len(model.legs)
         self.P = P
         self._x = np.empty(3)
+        self._xn = np.empty(3)
+        self._y_lo = np.empty(6)
         self._jac = np.empty((P, 3, 3))
         self._legs = np.empty(P, dtype=np.int64)
         self._sides = np.empty(P, dtype=np.int64)
@@ -337,14 +365,19 @@ class Solver:
             par[PARAMS.index(name)] = v
         return par
 
-    def solve(self, x0, par=None):
-        """(status, x (3,), residual, pieces: list of (leg, side, J (3, 3)))."""
+    def run(self, x0, par=None, free=None):
+        """The compiled Newton from x0 over ``free`` (default: every coordinate the model's
+        map has); its result tuple (see ``newton``), the buffers holding the stride at x."""
         c = self.c
-        code, norm, _, npc = newton(
-            np.asarray(x0, dtype=float), self.reduced, self.shares, c.feet, c.law_T, c.cheb,
+        return newton(
+            x0, self.free if free is None else free, self.shares, c.feet, c.law_T, c.cheb,
             c.chebd, c.breaks, self.par if par is None else par, self.model.stance_gravity,
             c.rule, self.rtol, self.atol, self.time_cap, NEWTON_TOL, MAX_ITER, self._x,
-            self._jac, self._legs, self._sides)
+            self._xn, self._y_lo, self._jac, self._legs, self._sides)
+
+    def solve(self, x0, par=None):
+        """(status, x (3,), residual, pieces: list of (leg, side, J (3, 3)))."""
+        code, norm, _, npc = self.run(np.asarray(x0, dtype=float), par)[:4]
         if code != OK:
             return code, None, norm, []
         pieces = [(int(self._legs[i]), int(self._sides[i]), self._jac[i].copy())

@@ -32,7 +32,7 @@ import tempfile
 from pathlib import Path
 
 # every module a kernel reads code or constants from (tests/test_batch.py checks the imports)
-KERNEL_SOURCES = ("_appendix.py", "_batch.py", "_flight.py", "_newton.py", "_stance.py",
+KERNEL_SOURCES = ("_appendix.py", "_batch.py", "_dop853.py", "_flight.py", "_newton.py", "_stance.py",
                   "_status.py", "_stride.py")
 HERE = Path(__file__).parent
 SUBDIR = "hopperlab-kernels"

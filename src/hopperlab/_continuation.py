@@ -18,7 +18,6 @@ from dataclasses import dataclass, field
 from typing import Callable
 
 import numpy as np
-from scipy.optimize import brentq
 
 from . import _eigen
 from ._gait import PieceStability
@@ -449,6 +448,8 @@ def _chord(problem, ua, ub):
 def _root_on_chord(problem, ua, ub, f):
     """The point between two rows where ``f`` (of a branch point) changes sign: Brent's method
     along the chord, every evaluation corrected onto the branch. None if that fails."""
+    from scipy.optimize import brentq  # here, not at import: scipy.optimize takes 0.2 s
+
     at = _chord(problem, ua, ub)
     try:
         tau = brentq(lambda tau: f(at(tau)), 0.0, 1.0, xtol=1e-13, rtol=4 * np.finfo(float).eps)

@@ -18,7 +18,6 @@ from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
-from scipy.optimize import brentq, minimize_scalar
 
 from ._stride import StrideFailure
 
@@ -61,6 +60,8 @@ def scan(residual: Callable[[float], float], lo: float, hi: float, *,
     the stride fails. ``many(d2s)``, when given, evaluates the uniform grid and the end cells
     at once (a residual value or a failure reason for each; the same values ``residual``
     gives, in one compiled call)."""
+    from scipy.optimize import brentq, minimize_scalar  # not at import: 0.2 s
+
     samples: dict[float, float | str] = {}
 
     def ev(d):

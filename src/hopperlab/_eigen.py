@@ -21,6 +21,11 @@ DECOUPLED_TOL = 1e-8  # |J[δ1, j≠δ1]| ≤ this × max(1, max |J|): the block
 
 def decoupled(J: np.ndarray, i_delta1: int) -> np.ndarray:
     """(...,) bool: row δ1 of J vanishes off the diagonal."""
+    if J.ndim == 2:  # one matrix: the same test on Python floats, without numpy's overhead
+        rows = J.tolist()
+        scale = max(1.0, max(abs(v) for r in rows for v in r))
+        return all(abs(v) <= DECOUPLED_TOL * scale for j, v in enumerate(rows[i_delta1])
+                   if j != i_delta1)
     others = [j for j in range(J.shape[-1]) if j != i_delta1]
     scale = np.maximum(1.0, np.max(np.abs(J), axis=(-2, -1)))
     return np.max(np.abs(J[..., i_delta1, others]), axis=-1) <= DECOUPLED_TOL * scale

@@ -2,7 +2,7 @@
 their derivatives. Compiled so that a whole stride runs without Python in the loop."""
 
 import numpy as np
-from numba import njit
+from ._jit import njit
 
 
 @njit(cache=True)

@@ -9,10 +9,9 @@ import math
 import numpy as np
 
 from ._discovery import Scan, scan
-from ._eigen import spectrum
+from ._eigen import by_modulus, decoupled
 from ._model import Model
-from ._newton import newton
-from ._stride import DEFAULT_ATOL, DEFAULT_RTOL, Stride, StrideMap
+from ._stride import DEFAULT_ATOL, DEFAULT_RTOL, Piece, Stride, StrideMap
 
 BRANCHES = ("lower", "upper")
 LABELS = ("lower", "upper", "middle", "askew", "design")
@@ -46,15 +45,18 @@ class PieceStability:
 
     @classmethod
     def of(cls, leg, side, jacobian, i_delta1):
+        """The decomposition of one Jacobian: ``_eigen.spectrum``'s split, for one matrix
+        (the in-plane block's eigenvalues from the block itself, where it decouples)."""
         w, vec = np.linalg.eig(jacobian)
         order = np.argsort(-np.abs(w), kind="stable")
         w, vec = w[order], vec[:, order]
-        _, in_plane, out_of_plane, split = spectrum(jacobian, i_delta1)
-        if not split:
-            in_plane = out_of_plane = None
-        else:
-            in_plane = in_plane.real if not np.any(in_plane.imag) else in_plane
-            out_of_plane = complex(out_of_plane)
+        in_plane = out_of_plane = None
+        if decoupled(jacobian, i_delta1):
+            others = [j for j in range(jacobian.shape[0]) if j != i_delta1]
+            block = jacobian[np.ix_(others, others)]
+            inp = block[0] if len(others) == 1 else by_modulus(np.linalg.eigvals(block))
+            in_plane = inp.real if not np.any(np.imag(inp)) else inp.astype(complex)
+            out_of_plane = complex(jacobian[i_delta1, i_delta1])
         return cls(leg, side, jacobian, w, vec, float(np.max(np.abs(w))), in_plane, out_of_plane)
 
 
@@ -134,28 +136,40 @@ def _free(model: Model, dim: int, x0: np.ndarray) -> list[int]:
 
 
 def _solve(P: StrideMap, x0: np.ndarray):
-    """Newton on P(x) − x from x0 over the free coordinates. Returns (x, stride with every
-    piece's Jacobian, full residual) or raises GaitNotFound."""
-    free = np.array(_free(P.model, P.dim, x0))
-    eye = np.eye(len(free))
-    x = x0.copy()
+    """Newton on P(x) − x from x0 over the free coordinates (the compiled Newton of
+    ``_batch``, one call). Returns (x, stride with every piece's Jacobian, full residual) or
+    raises GaitNotFound."""
+    from ._batch import FIRST_FAILS, MAX_ITER, NO_DECREASE, SINGULAR
+    from ._status import MESSAGES, OK, REASONS
 
-    def fun(xf):
-        x[free] = xf
-        x_next, jac = P.step(x)
-        return x_next[free] - xf, jac[free][:, free] - eye
-
-    r = newton(fun, x0[free])
-    if not r.converged:
-        raise GaitNotFound(f"Newton from {x0.tolist()} did not reach a gait: {r.reason} "
-                           f"(last residual {r.residual:.3g})", r.residual)
-    x = x0.copy()
-    x[free] = r.x
+    try:
+        full, _ = P._full_state(x0)
+    except ValueError as e:
+        raise GaitNotFound(f"Newton from {x0.tolist()} did not reach a gait: the first "
+                           f"evaluation fails ({e})", math.inf) from None
+    off = 3 - P.dim
+    free = np.array(_free(P.model, P.dim, x0)) + off
+    sv = P.solver
+    code, norm, _, n_pieces, t_lo, t_f, leg, why, failed = sv.run(full, None, free)
+    if code != OK:
+        reason = {FIRST_FAILS: f"the first evaluation fails ({MESSAGES.get(failed, '')})",
+                  SINGULAR: "the Jacobian is singular",
+                  NO_DECREASE: "no step reduces the residual" + (
+                      f" (trial strides fail: {REASONS[failed]})" if failed else ""),
+                  }.get(why, f"no convergence in {MAX_ITER} iterations")
+        raise GaitNotFound(f"Newton from {x0.tolist()} did not reach a gait: {reason} "
+                           f"(last residual {norm:.3g})", norm)
+    x = sv._x[off:].copy()
     if x[-1] <= DELTA2_MIN:
         raise GaitNotFound(f"Newton from {x0.tolist()} ended at δ2 = {x[-1]:.3g}, a touchdown "
                            "that does not descend (the apex of the flight at touchdown height), "
-                           "not a gait", r.residual)
-    s = P.evaluate(x, jacobian=True)
+                           "not a gait", norm)
+    sl = slice(off, 3)
+    pieces = tuple(Piece(int(sv._legs[p]), int(sv._sides[p]), sv._jac[p][sl, sl].copy())
+                   for p in range(n_pieces))
+    s = Stride(x=x, x_next=sv._xn[sl].copy(), v_next=float(sv._xn[0]), stance_time=float(t_lo),
+               flight_time=float(t_f), liftoff_state=sv._y_lo.copy(), leg=int(leg),
+               pieces=pieces)
     residual = float(np.max(np.abs(s.x_next - x)))
     if not all(np.all(np.isfinite(p.jacobian)) for p in s.pieces):
         raise GaitNotFound(f"the stride map's Jacobian at the gait {x.tolist()} is not finite: "

@@ -4,7 +4,8 @@ One thing only: integrate the stance equations (eqs. 2 and 13) from touchdown to
 liftoff surface (eq. 5), optionally with their variational equations for the sensitivity
 Φ(t)·S0 of the state to the three touchdown coordinates (Φ the fundamental matrix).
 Step size control looks at the state y alone, so the trajectory is the same with or
-without the sensitivity. Liftoff is located on the 7th-order dense output, not by re-integration.
+without the sensitivity. Liftoff is located on the 7th-order dense output, not by
+re-integration. The integrator's parts (tableau, controller, dense output) are ``_dop853``.
 
 The model reaches this module as arrays (see ``_stride.compile_model``):
 
@@ -13,24 +14,24 @@ The model reaches this module as arrays (see ``_stride.compile_model``):
 ``law_T[i] < 0`` marks a passive leg (rest length = leg length at touchdown); otherwise
 leg i's rest length is the Chebyshev series ``cheb[i]`` on [0, law_T[i]] and keeps its
 last value after that (SPEC §2).
+
+Speed: the vector field reads every leg's rest length from a table ``L`` (a row per stage,
+filled once per step attempt where a law is prescribed) and writes its result into a row of
+the stage array. A helper inlined into the step loop that used an array only on some paths
+(a law's coefficients, say) would cost two reference-count updates per call, more than the
+field itself.
 """
 
 import numpy as np
-from numba import njit
-from scipy.integrate._ivp import dop853_coefficients as _dop
+from ._jit import njit
 
+from ._dop853 import (C, N_STAGES, N_STAGES_EXTENDED, dense, error_norm, initial_step,
+                      initial_step_trial, interpolant, stage_state, step_factor, too_small)
 from ._status import GROUND, NO_LOAD, NONFINITE, OK, STEP_UNDERFLOW, TIME_CAP
 
-_A = np.ascontiguousarray(_dop.A)
-_C = np.ascontiguousarray(_dop.C)
-_E3 = np.ascontiguousarray(_dop.E3)
-_E5 = np.ascontiguousarray(_dop.E5)
-_D = np.ascontiguousarray(_dop.D)
-_NS = _dop.N_STAGES  # 12
-_NSE = _dop.N_STAGES_EXTENDED  # 16
-
-SAFETY, MIN_FACTOR, MAX_FACTOR = 0.9, 0.2, 10.0
-ERROR_EXPONENT = -1.0 / 8.0
+_NS = N_STAGES  # 12
+_NSE = N_STAGES_EXTENDED  # 16
+SCRATCH = _NSE  # the row of K and L for a field at a time off the step's stages
 MAX_STEPS = 100_000
 
 SIMULTANEOUS = 1e-9  # legs within this (time, or length) of their rest length lift "at once"
@@ -43,11 +44,9 @@ RULE_EACH = 1  # each leg leaves on its own; flight starts when the last has lef
 
 @njit(cache=True, inline="always")
 def rest_length(i, t, side, law_T, cheb, chebd):
-    """(l_i, dl_i/dt) at time t since touchdown; ``side`` = −1 or +1 picks the one-sided
-    derivative exactly at the end of a prescribed law."""
+    """(l_i, dl_i/dt) of a prescribed leg at time t since touchdown; ``side`` = −1 or +1
+    picks the one-sided derivative exactly at the end of the law."""
     T = law_T[i]
-    if T < 0.0:
-        return np.nan, 0.0
     after = t > T or (t == T and side > 0)
     s = 1.0 if t >= T else 2.0 * t / T - 1.0
     # Clenshaw recurrences for the series and its derivative
@@ -67,6 +66,21 @@ def rest_length(i, t, side, law_T, cheb, chebd):
 
 
 @njit(cache=True, inline="always")
+def lengths_at(t, row, law_T, cheb, chebd, L):
+    """L[row, i] = l_i(t) for every prescribed leg (the left limit at a law's end)."""
+    for i in range(law_T.shape[0]):
+        if law_T[i] >= 0.0:
+            L[row, i], _ = rest_length(i, t, -1, law_T, cheb, chebd)
+
+
+@njit(cache=True, inline="always")
+def stage_lengths(t, h, t_new, law_T, cheb, chebd, L):
+    """The prescribed rest lengths at every stage time of the step from t to t_new = t + h."""
+    for s in range(1, _NSE):
+        lengths_at(t_new if s == _NS else t + C[s] * h, s, law_T, cheb, chebd, L)
+
+
+@njit(cache=True, inline="always")
 def _event_value(i, t, r, side, rest, feet, law_T, cheb, chebd):
     """h_i = ζ_i − l_i(t): leg i is at its rest length where h_i = 0 (eq. 5)."""
     q0 = r[0] - feet[i, 0]
@@ -80,8 +94,9 @@ def _event_value(i, t, r, side, rest, feet, law_T, cheb, chebd):
 
 
 @njit(cache=True, inline="always")
-def accel(t, y, dy, active, rest, feet, kleg, law_T, cheb, chebd, kappa_h, g_stance):
-    """Stance vector field d(r, ṙ)/dt, eqs. (2) and (13)."""
+def field(y, row, K, L, active, feet, kleg, kappa_h, g_stance):
+    """K[row] = the stance vector field d(r, ṙ)/dt at y, eqs. (2) and (13), with the legs'
+    rest lengths L[row]."""
     rx, ry, rz = y[0], y[1], y[2]
     ax = -kappa_h * rx
     ay = 0.0
@@ -93,31 +108,29 @@ def accel(t, y, dy, active, rest, feet, kleg, law_T, cheb, chebd, kappa_h, g_sta
         q1 = ry - feet[i, 1]
         q2 = rz - feet[i, 2]
         zeta = np.sqrt(q0 * q0 + q1 * q1 + q2 * q2)
-        if law_T[i] < 0.0:
-            li = rest[i]
-        else:
-            li, _ = rest_length(i, t, -1, law_T, cheb, chebd)
-        c = kleg[i] * (li / zeta - 1.0)
+        c = kleg[i] * (L[row, i] / zeta - 1.0)
         ax += c * q0
         ay += c * q1
         az += c * q2
-    dy[0] = y[3]
-    dy[1] = y[4]
-    dy[2] = y[5]
-    dy[3] = ax
-    dy[4] = ay
-    dy[5] = az
+    K[row, 0] = y[3]
+    K[row, 1] = y[4]
+    K[row, 2] = y[5]
+    K[row, 3] = ax
+    K[row, 4] = ay
+    K[row, 5] = az
 
 
 @njit(cache=True, inline="always")
-def variational(t, y, P, dP, active, rest, feet, kleg, law_T, cheb, chebd, kappa_h, dl):
-    """dS/dt = [[0, I], [∂a/∂r, 0]] S + [0; Σ_i k_i q̂_i ∂l_i/∂x] along y, for the sensitivity
-    S (6×3, row-major in P) of the state to the three touchdown coordinates; ``dl`` (N×3) is
-    ∂l_i/∂x of the passive rest lengths (non-zero when foot placement depends on the state).
-
-    The leg geometry is written out again rather than shared with ``accel``: a shared inline
-    helper returning a tuple made the whole stride 55% slower (numba/LLVM)."""
+def field_and_sensitivity(y, P, row, K, Kp, L, dl, active, feet, kleg, kappa_h, g_stance):
+    """K[row] as :func:`field`, and Kp[row] = dS/dt = [[0, I], [∂a/∂r, 0]] S + [0; Σ_i k_i
+    q̂_i ∂l_i/∂x] for the sensitivity S (6×3, row-major in P) of the state to the three
+    touchdown coordinates, sharing each leg's geometry. ``dl`` (N×3) is ∂l_i/∂x of the passive
+    rest lengths (non-zero when foot placement depends on the state; zero rows for
+    prescribed legs, whose rest lengths depend on time alone)."""
     rx, ry, rz = y[0], y[1], y[2]
+    ax = -kappa_h * rx
+    ay = 0.0
+    az = -g_stance
     fx0 = fx1 = fx2 = fy0 = fy1 = fy2 = fz0 = fz1 = fz2 = 0.0  # the rest-length forcing
     jxx = -kappa_h  # ∂a/∂r, symmetric
     jxy = 0.0
@@ -132,30 +145,35 @@ def variational(t, y, P, dP, active, rest, feet, kleg, law_T, cheb, chebd, kappa
         q1 = ry - feet[i, 1]
         q2 = rz - feet[i, 2]
         zeta = np.sqrt(q0 * q0 + q1 * q1 + q2 * q2)
-        if law_T[i] < 0.0:
-            li = rest[i]
-        else:
-            li, _ = rest_length(i, t, -1, law_T, cheb, chebd)
+        li = L[row, i]
         c = kleg[i] * (li / zeta - 1.0)
+        ax += c * q0
+        ay += c * q1
+        az += c * q2
         e = kleg[i] * li / (zeta * zeta * zeta)
-        if law_T[i] < 0.0:  # ∂a/∂l_i = k_i q_i / ζ_i
-            f = kleg[i] / zeta
-            d0, d1, d2 = f * dl[i, 0], f * dl[i, 1], f * dl[i, 2]
-            fx0 += q0 * d0
-            fx1 += q0 * d1
-            fx2 += q0 * d2
-            fy0 += q1 * d0
-            fy1 += q1 * d1
-            fy2 += q1 * d2
-            fz0 += q2 * d0
-            fz1 += q2 * d1
-            fz2 += q2 * d2
+        f = kleg[i] / zeta  # ∂a/∂l_i = k_i q_i / ζ_i
+        d0, d1, d2 = f * dl[i, 0], f * dl[i, 1], f * dl[i, 2]
+        fx0 += q0 * d0
+        fx1 += q0 * d1
+        fx2 += q0 * d2
+        fy0 += q1 * d0
+        fy1 += q1 * d1
+        fy2 += q1 * d2
+        fz0 += q2 * d0
+        fz1 += q2 * d1
+        fz2 += q2 * d2
         jxx += c - e * q0 * q0
         jyy += c - e * q1 * q1
         jzz += c - e * q2 * q2
         jxy -= e * q0 * q1
         jxz -= e * q0 * q2
         jyz -= e * q1 * q2
+    K[row, 0] = y[3]
+    K[row, 1] = y[4]
+    K[row, 2] = y[5]
+    K[row, 3] = ax
+    K[row, 4] = ay
+    K[row, 5] = az
     fx = (fx0, fx1, fx2)
     fy = (fy0, fy1, fy2)
     fz = (fz0, fz1, fz2)
@@ -163,53 +181,12 @@ def variational(t, y, P, dP, active, rest, feet, kleg, law_T, cheb, chebd, kappa
         p0 = P[col]
         p1 = P[3 + col]
         p2 = P[6 + col]
-        dP[col] = P[9 + col]
-        dP[3 + col] = P[12 + col]
-        dP[6 + col] = P[15 + col]
-        dP[9 + col] = jxx * p0 + jxy * p1 + jxz * p2 + fx[col]
-        dP[12 + col] = jxy * p0 + jyy * p1 + jyz * p2 + fy[col]
-        dP[15 + col] = jxz * p0 + jyz * p1 + jzz * p2 + fz[col]
-
-
-@njit(cache=True, inline="always")
-def _combine(K, s, x, h, out, n):
-    """out = x + h Σ_{m<s} A[s, m] K[m] (first n components): the state at stage s."""
-    for j in range(n):
-        out[j] = x[j]
-    for m in range(s):
-        a = h * _A[s, m]
-        if a != 0.0:
-            for j in range(n):
-                out[j] += a * K[m, j]
-
-
-@njit(cache=True, inline="always")
-def _interpolant(F, K, x_old, x_new, h, n):
-    """Coefficients of the DOP853 dense output of the last step (rows 0..6)."""
-    for j in range(n):
-        dy = x_new[j] - x_old[j]
-        F[0, j] = dy
-        F[1, j] = h * K[0, j] - dy
-        F[2, j] = 2.0 * dy - h * (K[_NS, j] + K[0, j])
-        for p in range(4):
-            acc = 0.0
-            for m in range(_NSE):
-                acc += _D[p, m] * K[m, j]
-            F[3 + p, j] = h * acc
-
-
-@njit(cache=True, inline="always")
-def _dense_eval(F, x_old, x, n, out):
-    """The DOP853 interpolant at fraction x of the last step, first n components."""
-    for j in range(n):
-        y = 0.0
-        for i in range(7):
-            y += F[6 - i, j]
-            if i % 2 == 0:
-                y *= x
-            else:
-                y *= 1.0 - x
-        out[j] = y + x_old[j]
+        Kp[row, col] = P[9 + col]
+        Kp[row, 3 + col] = P[12 + col]
+        Kp[row, 6 + col] = P[15 + col]
+        Kp[row, 9 + col] = jxx * p0 + jxy * p1 + jxz * p2 + fx[col]
+        Kp[row, 12 + col] = jxy * p0 + jyy * p1 + jyz * p2 + fy[col]
+        Kp[row, 15 + col] = jxz * p0 + jyz * p1 + jzz * p2 + fz[col]
 
 
 @njit(cache=True)
@@ -229,7 +206,7 @@ def _locate(i, F, y_old, t_old, h, ha, hb, rest, feet, law_T, cheb, chebd, buf):
         if abs(x - x_prev) <= 2e-16:
             break
         x_prev = x
-        _dense_eval(F, y_old, x, 3, buf)
+        dense(F, y_old, x, 3, buf)
         fx = _event_value(i, t_old + x * h, buf, -1, rest, feet, law_T, cheb, chebd)
         if fx >= 0.0:
             b, fb = x, fx
@@ -244,9 +221,38 @@ def _locate(i, F, y_old, t_old, h, ha, hb, rest, feet, law_T, cheb, chebd, buf):
     return b
 
 
+
+
+@njit(cache=True, inline="always")
+def _loading(y0, feet, law_T, cheb, chebd, rule, active):
+    """Which legs load at touchdown (dh_i/dt(0) = q̂_i·ṙ − l̇_i(0) < 0) into ``active``.
+    Returns (the number that load, the first that does not); under eq. (5) a leg that does
+    not load ends the stride before it starts."""
+    n_active = 0
+    first_out = -1
+    for i in range(feet.shape[0]):
+        q0 = y0[0] - feet[i, 0]
+        q1 = y0[1] - feet[i, 1]
+        q2 = y0[2] - feet[i, 2]
+        zeta = np.sqrt(q0 * q0 + q1 * q1 + q2 * q2)
+        l0, ldot = zeta, 0.0  # a passive leg starts at its rest length
+        if law_T[i] >= 0.0:
+            l0, ldot = rest_length(i, 0.0, 1, law_T, cheb, chebd)
+        hdot = (q0 * y0[3] + q1 * y0[4] + q2 * y0[5]) / zeta - ldot
+        # a leg extending, or longer than its rest length (it would pull), does not load
+        active[i] = not (hdot >= 0.0 or zeta - l0 > SIMULTANEOUS)
+        if active[i]:
+            n_active += 1
+        elif first_out < 0:
+            first_out = i
+        if rule == RULE_FIRST and first_out >= 0:
+            return 0, first_out
+    return n_active, first_out
+
+
 @njit(cache=True)
-def integrate_stance(y0, s0, dl, nvar, rest, feet, kleg, law_T, cheb, chebd, kappa_h, g_stance, rule,
-                     rtol, atol, t_cap, breaks, t_eval, y_eval, y_out, s_out, f_out, roots,
+def integrate_stance(y0, s0, dl, nvar, rest, feet, kleg, law_T, cheb, chebd, kappa_h, g_stance,
+                     rule, rtol, atol, t_cap, breaks, t_eval, y_eval, y_out, s_out, f_out, roots,
                      active):
     """Integrate one stance from touchdown state ``y0`` = (r, ṙ).
 
@@ -257,76 +263,56 @@ def integrate_stance(y0, s0, dl, nvar, rest, feet, kleg, law_T, cheb, chebd, kap
     (inf if it did not) and ``active`` the legs in stance just before liftoff. ``t_eval``
     (sorted) are extra output times, filling ``y_eval`` rows as the integration passes them.
     ``breaks`` (sorted) are times a step must land on (ends of prescribed rest-length laws).
+    ``dl`` (N×3) is ∂l_i/∂x of the passive rest lengths ``rest``.
     """
     n = feet.shape[0]
     npv = 18 if nvar else 0
-    # one allocation for every work array (small allocations dominate a short stance)
-    w = np.empty(24 + 23 * 6 + npv * (3 + 23) + 2 * n)
-    y, y_new, tmp, buf = w[0:6], w[6:12], w[12:18], w[18:24]
-    Ky = w[24:120].reshape((_NSE, 6))
-    Fy = w[120:162].reshape((7, 6))
-    o = 162
-    P, P_new, ptmp = w[o:o + npv], w[o + npv:o + 2 * npv], w[o + 2 * npv:o + 3 * npv]
-    o += 3 * npv
-    Kp = w[o:o + _NSE * npv].reshape((_NSE, npv))
-    o += _NSE * npv
-    Fp = w[o:o + 7 * npv].reshape((7, npv))
-    o += 7 * npv
-    h_old, h_new = w[o:o + n], w[o + n:o + 2 * n]
+    laws = breaks.shape[0] > 0  # some leg has a prescribed rest length
+    y = np.empty(6)
+    y_new = np.empty(6)
+    tmp = np.empty(6)
+    buf = np.empty(6)
+    Ky = np.empty((_NSE + 1, 6))  # the stages, then the scratch row
+    Fy = np.empty((7, 6))
+    P = np.empty(npv)
+    P_new = np.empty(npv)
+    ptmp = np.empty(npv)
+    Kp = np.empty((_NSE + 1, npv))
+    Fp = np.empty((7, npv))
+    h_old = np.empty(n)
+    h_new = np.empty(n)
+    L = np.empty((_NSE + 1, n))  # rest lengths at each stage time (passive legs: constant)
+    D = np.zeros((n, 3))  # ∂l_i/∂x where the rest length is passive
+    for i in range(n):
+        roots[i] = np.inf
+        h_old[i] = -np.inf  # armed: a crossing to h ≥ 0 is a liftoff
+        for r in range(_NSE + 1):
+            L[r, i] = rest[i]
+        if law_T[i] < 0.0:
+            for j in range(3):
+                D[i, j] = dl[i, j]
     for j in range(6):
         y[j] = y0[j]
         if nvar:
             for c in range(3):
                 P[3 * j + c] = s0[j, c]
-    for i in range(n):
-        roots[i] = np.inf
-        active[i] = True
-
-    # which legs load at touchdown: dh_i/dt(0) = q̂_i·ṙ − l̇_i(0) < 0
-    n_active = 0
-    for i in range(n):
-        q0 = y0[0] - feet[i, 0]
-        q1 = y0[1] - feet[i, 1]
-        q2 = y0[2] - feet[i, 2]
-        zeta = np.sqrt(q0 * q0 + q1 * q1 + q2 * q2)
-        l0, ldot = zeta, 0.0  # a passive leg starts at its rest length
-        if law_T[i] >= 0.0:
-            l0, ldot = rest_length(i, 0.0, 1, law_T, cheb, chebd)
-        hdot = (q0 * y0[3] + q1 * y0[4] + q2 * y0[5]) / zeta - ldot
-        # a leg extending, or longer than its rest length (it would pull), does not load
-        if hdot >= 0.0 or zeta - l0 > SIMULTANEOUS:
-            if rule == RULE_FIRST:
-                return NO_LOAD, 0.0, i, 0, 0
-            active[i] = False
-        else:
-            n_active += 1
-        h_old[i] = -np.inf  # armed: a crossing to h ≥ 0 is a liftoff
+    n_active, first_out = _loading(y0, feet, law_T, cheb, chebd, rule, active)
     if n_active == 0:
-        return NO_LOAD, 0.0, -1, 0, 0
+        return NO_LOAD, 0.0, first_out if rule == RULE_FIRST else -1, 0, 0
 
     t = 0.0
-    accel(t, y, Ky[0], active, rest, feet, kleg, law_T, cheb, chebd, kappa_h, g_stance)
-    # initial step, as scipy's select_initial_step (order 8)
-    d0 = 0.0
-    d1 = 0.0
-    for j in range(6):
-        sc = atol + abs(y[j]) * rtol
-        d0 += (y[j] / sc) ** 2
-        d1 += (Ky[0, j] / sc) ** 2
-    d0 = np.sqrt(d0 / 6.0)
-    d1 = np.sqrt(d1 / 6.0)
-    h0 = 1e-6 if (d0 < 1e-5 or d1 < 1e-5) else 0.01 * d0 / d1
+    if laws:
+        lengths_at(t, 0, law_T, cheb, chebd, L)
+    field(y, 0, Ky, L, active, feet, kleg, kappa_h, g_stance)
+    h0, d1 = initial_step_trial(y, Ky[0], rtol, atol)
     for j in range(6):
         tmp[j] = y[j] + h0 * Ky[0, j]
-    accel(t + h0, tmp, buf, active, rest, feet, kleg, law_T, cheb, chebd, kappa_h, g_stance)
-    d2 = 0.0
-    for j in range(6):
-        d2 += ((buf[j] - Ky[0, j]) / (atol + abs(y[j]) * rtol)) ** 2
-    d2 = np.sqrt(d2 / 6.0) / h0
-    h1 = max(1e-6, h0 * 1e-3) if (d1 <= 1e-15 and d2 <= 1e-15) else (0.01 / max(d1, d2)) ** 0.125
-    h_abs = min(100.0 * h0, h1)
+    if laws:
+        lengths_at(t + h0, SCRATCH, law_T, cheb, chebd, L)
+    field(tmp, SCRATCH, Ky, L, active, feet, kleg, kappa_h, g_stance)
+    h_abs = initial_step(y, Ky[0], Ky[SCRATCH], h0, d1, rtol, atol)
     if nvar:
-        variational(t, y, P, Kp[0], active, rest, feet, kleg, law_T, cheb, chebd, kappa_h, dl)
+        field_and_sensitivity(y, P, 0, Ky, Kp, L, D, active, feet, kleg, kappa_h, g_stance)
 
     i_eval = 0
     i_break = 0
@@ -335,71 +321,63 @@ def integrate_stance(y0, s0, dl, nvar, rest, feet, kleg, law_T, cheb, chebd, kap
     for step in range(MAX_STEPS):
         rejected = False
         while True:  # one accepted step of DOP853 (error control on y alone)
-            if h_abs < 10.0 * (np.nextafter(t, np.inf) - t):
+            if too_small(h_abs, t):
                 return STEP_UNDERFLOW, t, -1, step, i_eval
             t_new = t + h_abs
             landing = i_break < breaks.shape[0] and t_new >= breaks[i_break]
             if landing:
                 t_new = breaks[i_break]
             h = t_new - t
-            for s in range(1, _NS):
-                _combine(Ky, s, y, h, tmp, 6)
-                accel(t + _C[s] * h, tmp, Ky[s], active, rest, feet, kleg, law_T, cheb, chebd,
-                      kappa_h, g_stance)
-            _combine(Ky, _NS, y, h, y_new, 6)  # row _NS of A holds the weights B
-            accel(t_new, y_new, Ky[_NS], active, rest, feet, kleg, law_T, cheb, chebd,
-                  kappa_h, g_stance)
-            e5 = 0.0
-            e3 = 0.0
+            if laws:
+                stage_lengths(t, h, t_new, law_T, cheb, chebd, L)
+            # the stages; the 12th is the new state. One loop each way: a branch on nvar
+            # inside the loop would cost reference counting at every stage
+            if nvar:
+                for s in range(1, _NS + 1):
+                    stage_state(Ky, s, y, h, tmp, 6)
+                    stage_state(Kp, s, P, h, ptmp, 18)
+                    field_and_sensitivity(tmp, ptmp, s, Ky, Kp, L, D, active, feet, kleg,
+                                          kappa_h, g_stance)
+            else:
+                for s in range(1, _NS + 1):
+                    stage_state(Ky, s, y, h, tmp, 6)
+                    field(tmp, s, Ky, L, active, feet, kleg, kappa_h, g_stance)
             for j in range(6):
-                sc = atol + max(abs(y[j]), abs(y_new[j])) * rtol
-                a5 = 0.0
-                a3 = 0.0
-                for m in range(_NS + 1):
-                    a5 += Ky[m, j] * _E5[m]
-                    a3 += Ky[m, j] * _E3[m]
-                e5 += (a5 / sc) ** 2
-                e3 += (a3 / sc) ** 2
-            err = 0.0 if e5 == 0.0 and e3 == 0.0 else h * e5 / np.sqrt((e5 + 0.01 * e3) * 6.0)
+                y_new[j] = tmp[j]
+            for j in range(npv):
+                P_new[j] = ptmp[j]
+            err = error_norm(Ky, y, y_new, h, rtol, atol)
             if not np.isfinite(err):
                 return NONFINITE, t, -1, step, i_eval
+            h_abs *= step_factor(err, rejected)
             if err < 1.0:
-                factor = MAX_FACTOR if err == 0.0 else min(MAX_FACTOR, SAFETY * err ** ERROR_EXPONENT)
-                if rejected:
-                    factor = min(1.0, factor)
-                h_abs *= factor
                 break
-            h_abs *= max(MIN_FACTOR, SAFETY * err ** ERROR_EXPONENT)
             rejected = True
-        if nvar:  # Φ through the accepted step, on the same stages
-            for s in range(1, _NS + 1):
-                _combine(Ky, s, y, h, tmp, 6)
-                _combine(Kp, s, P, h, ptmp, 18)
-                variational(t + _C[s] * h, tmp, ptmp, Kp[s], active, rest, feet, kleg, law_T,
-                            cheb, chebd, kappa_h, dl)
-                if s == _NS:
-                    for j in range(18):
-                        P_new[j] = ptmp[j]
 
         # liftoff surfaces crossed in this step?
         crossed = False
         for i in range(n):
             if active[i]:
-                h_new[i] = _event_value(i, t_new, y_new, -1, rest, feet, law_T, cheb, chebd)
+                q0 = y_new[0] - feet[i, 0]
+                q1 = y_new[1] - feet[i, 1]
+                q2 = y_new[2] - feet[i, 2]
+                h_new[i] = np.sqrt(q0 * q0 + q1 * q1 + q2 * q2) - L[_NS, i]
                 if h_new[i] >= 0.0 and h_old[i] < 0.0:
                     crossed = True
         wanted = i_eval < t_eval.shape[0] and t_eval[i_eval] <= t_new
         near = min(y[2], y_new[2]) < GROUND_WATCH  # the step may dip through the ground
         if crossed or wanted or near:
-            for s in range(_NS + 1, _NSE):  # the three extra stages of the interpolant
-                _combine(Ky, s, y, h, tmp, 6)
-                accel(t + _C[s] * h, tmp, Ky[s], active, rest, feet, kleg, law_T, cheb, chebd,
-                      kappa_h, g_stance)
-                if crossed and nvar:
-                    _combine(Kp, s, P, h, ptmp, 18)
-                    variational(t + _C[s] * h, tmp, ptmp, Kp[s], active, rest, feet, kleg,
-                                law_T, cheb, chebd, kappa_h, dl)
-            _interpolant(Fy, Ky, y, y_new, h, 6)
+            if crossed and nvar:  # the three extra stages of the interpolant
+                for s in range(_NS + 1, _NSE):
+                    stage_state(Ky, s, y, h, tmp, 6)
+                    stage_state(Kp, s, P, h, ptmp, 18)
+                    field_and_sensitivity(tmp, ptmp, s, Ky, Kp, L, D, active, feet, kleg,
+                                          kappa_h, g_stance)
+            else:
+                for s in range(_NS + 1, _NSE):
+                    stage_state(Ky, s, y, h, tmp, 6)
+                    field(tmp, s, Ky, L, active, feet, kleg, kappa_h, g_stance)
+            interpolant(Fy, Ky, y, y_new, h, 6)
         t_stop = t_new
         if crossed:
             x_first = 2.0
@@ -416,19 +394,19 @@ def integrate_stance(y0, s0, dl, nvar, rest, feet, kleg, law_T, cheb, chebd, kap
         if near:  # the ground on the interpolant, up to the liftoff if there is one
             x_stop = (t_stop - t) / h
             for j in range(1, GROUND_SAMPLES + 1):
-                _dense_eval(Fy, y, x_stop * j / GROUND_SAMPLES, 6, buf)
+                dense(Fy, y, x_stop * j / GROUND_SAMPLES, 6, buf)
                 if buf[2] <= 0.0:
                     return GROUND, t + x_stop * j / GROUND_SAMPLES * h, -1, step + 1, i_eval
         while i_eval < t_eval.shape[0] and t_eval[i_eval] <= t_stop:
-            _dense_eval(Fy, y, (t_eval[i_eval] - t) / h, 6, buf)
+            dense(Fy, y, (t_eval[i_eval] - t) / h, 6, buf)
             for j in range(6):
                 y_eval[i_eval, j] = buf[j]
             i_eval += 1
         if crossed:
-            _dense_eval(Fy, y, x_first, 6, y_out)
+            dense(Fy, y, x_first, 6, y_out)
             if nvar:
-                _interpolant(Fp, Kp, P, P_new, h, 18)
-                _dense_eval(Fp, P, x_first, 18, ptmp)
+                interpolant(Fp, Kp, P, P_new, h, 18)
+                dense(Fp, P, x_first, 18, ptmp)
             leg = -1
             remaining = 0
             for i in range(n):
@@ -437,8 +415,11 @@ def integrate_stance(y0, s0, dl, nvar, rest, feet, kleg, law_T, cheb, chebd, kap
                 if active[i] and not (roots[i] - t_stop <= SIMULTANEOUS):
                     remaining += 1
             if rule == RULE_FIRST or remaining == 0:
-                accel(t_stop, y_out, f_out, active, rest, feet, kleg, law_T, cheb, chebd,
-                      kappa_h, g_stance)
+                if laws:
+                    lengths_at(t_stop, SCRATCH, law_T, cheb, chebd, L)
+                field(y_out, SCRATCH, Ky, L, active, feet, kleg, kappa_h, g_stance)
+                for j in range(6):
+                    f_out[j] = Ky[SCRATCH, j]
                 if nvar:
                     for a in range(6):
                         for b in range(3):
@@ -473,10 +454,16 @@ def integrate_stance(y0, s0, dl, nvar, rest, feet, kleg, law_T, cheb, chebd, kap
                 return TIME_CAP, t, -1, step + 1, i_eval
         # the first stage of the next step (FSAL, unless the field changed)
         if crossed or landing:
-            accel(t, y, Ky[0], active, rest, feet, kleg, law_T, cheb, chebd, kappa_h, g_stance)
+            if laws:
+                lengths_at(t, 0, law_T, cheb, chebd, L)
+            if nvar:
+                field_and_sensitivity(y, P, 0, Ky, Kp, L, D, active, feet, kleg, kappa_h,
+                                      g_stance)
+            else:
+                field(y, 0, Ky, L, active, feet, kleg, kappa_h, g_stance)
         else:
             for j in range(6):
                 Ky[0, j] = Ky[_NS, j]
-        if nvar:
-            variational(t, y, P, Kp[0], active, rest, feet, kleg, law_T, cheb, chebd, kappa_h, dl)
+            for j in range(npv):
+                Kp[0, j] = Kp[_NS, j]
     return TIME_CAP, t, -1, MAX_STEPS, i_eval

@@ -13,7 +13,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
+from ._jit import njit
 
 from . import _stance as st
 from ._status import GRAZING, MESSAGES, NO_LOAD, NO_TOUCHDOWN, NONFINITE, OK, REASONS, REVERSAL
@@ -286,7 +286,17 @@ class StrideMap:
         self.rtol, self.atol, self.time_cap = float(rtol), float(atol), float(time_cap)
         self._c = compile_model(model)
         self._buf = _Buffers.for_legs(len(model.legs))
+        self._solver = None
         self.dim = 2 if model.conservative else 3
+
+    @property
+    def solver(self):
+        """The compiled Newton on this map (``_batch.Solver``), made on first use."""
+        if self._solver is None:
+            from ._batch import Solver
+
+            self._solver = Solver(self.model, self.rtol, self.atol, self.time_cap)
+        return self._solver
 
     def _full_state(self, x) -> tuple[np.ndarray, bool]:
         """(v, δ1, δ2) from a reduced or full touchdown state, validated."""
