@@ -94,6 +94,17 @@ def _event_value(i, t, r, side, rest, feet, law_T, cheb, chebd):
 
 
 @njit(cache=True, inline="always")
+def _store(K, row, y, ax, ay, az):
+    """K[row] = (ṙ, r̈)."""
+    K[row, 0] = y[3]
+    K[row, 1] = y[4]
+    K[row, 2] = y[5]
+    K[row, 3] = ax
+    K[row, 4] = ay
+    K[row, 5] = az
+
+
+@njit(cache=True, inline="always")
 def field(y, row, K, L, active, feet, kleg, kappa_h, g_stance):
     """K[row] = the stance vector field d(r, ṙ)/dt at y, eqs. (2) and (13), with the legs'
     rest lengths L[row]."""
@@ -112,12 +123,7 @@ def field(y, row, K, L, active, feet, kleg, kappa_h, g_stance):
         ax += c * q0
         ay += c * q1
         az += c * q2
-    K[row, 0] = y[3]
-    K[row, 1] = y[4]
-    K[row, 2] = y[5]
-    K[row, 3] = ax
-    K[row, 4] = ay
-    K[row, 5] = az
+    _store(K, row, y, ax, ay, az)
 
 
 @njit(cache=True, inline="always")
@@ -168,12 +174,7 @@ def field_and_sensitivity(y, P, row, K, Kp, L, dl, active, feet, kleg, kappa_h, 
         jxy -= e * q0 * q1
         jxz -= e * q0 * q2
         jyz -= e * q1 * q2
-    K[row, 0] = y[3]
-    K[row, 1] = y[4]
-    K[row, 2] = y[5]
-    K[row, 3] = ax
-    K[row, 4] = ay
-    K[row, 5] = az
+    _store(K, row, y, ax, ay, az)
     fx = (fx0, fx1, fx2)
     fy = (fy0, fy1, fy2)
     fz = (fz0, fz1, fz2)
@@ -250,7 +251,8 @@ def _loading(y0, feet, law_T, cheb, chebd, rule, active):
     return n_active, first_out
 
 
-@njit(cache=True)
+# FMA contraction (and nothing else of fastmath): 16 % off a stride with its sensitivity
+@njit(cache=True, fastmath={"contract"})
 def integrate_stance(y0, s0, dl, nvar, rest, feet, kleg, law_T, cheb, chebd, kappa_h, g_stance,
                      rule, rtol, atol, t_cap, breaks, t_eval, y_eval, y_out, s_out, f_out, roots,
                      active):
