@@ -329,13 +329,35 @@ def main(argv=None):
         walls.append(time.perf_counter() - t0)
     rows.append(row("hopperlab paper, wall", (float(np.median(walls)), min(walls), max(walls))))
 
+    say("start-up: import hopperlab, and a warm hopperlab gait (wall, 5 runs each)")
+    startup = {}
+    for name, cmd in (("import_s", [sys.executable, "-c", "import hopperlab"]),
+                      ("gait_command_s", [sys.executable, "-m", "hopperlab", "gait", "slip3d",
+                                          "--k", "10"])):
+        walls = []
+        for _ in range(5):
+            t0 = time.perf_counter()
+            subprocess.run(cmd, check=True, capture_output=True)
+            walls.append(time.perf_counter() - t0)
+        startup[name] = float(np.median(walls))
+        startup[name.replace("_s", "_min_s")] = float(min(walls))
+    python = []
+    for _ in range(5):
+        t0 = time.perf_counter()
+        subprocess.run([sys.executable, "-c", "pass"], check=True)
+        python.append(time.perf_counter() - t0)
+    startup["bare_python_s"] = float(np.median(python))
+
     say("cost against the number of legs")
     legs = []
     for n in range(1, 13):
         m = ring(n)
         xs = np.array([[0.0, 0.3]] * 400)
         t = timeit(lambda: hl.stride_batch(m, xs, rtol=tol_h, atol=tol_h), repeats=3)
-        legs.append({"legs": n, "s_per_stride": t[0] / len(xs)})
+        steps = float(np.mean(hopperlab_steps(m, np.column_stack([np.ones(1), xs[:1]]), tol_h)))
+        legs.append({"legs": n, "s_per_stride": t[0] / len(xs), "steps": steps,
+                     "s_per_step": t[0] / len(xs) / steps})
+    slope = np.polyfit([p["legs"] for p in legs], [p["s_per_step"] for p in legs], 1)[0]
 
     say("work–precision: error against time per stride")
     wp = {"hopperlab": [], "C": [], "RK45": [], "DOP853": [], "LSODA": []}
@@ -375,7 +397,8 @@ def main(argv=None):
                            "cpu_count": os.cpu_count(), "processor": platform.processor()},
                "target_error": TARGET_ERROR, "tolerances": tolerances, "cases": rows,
                "c_reference": c_section,
-               "two_cores": scaling, "legs": legs, "work_precision": wp, "atlas": atlas_results}
+               "two_cores": scaling, "legs": legs, "s_per_step_per_leg": float(slope),
+               "startup": startup, "work_precision": wp, "atlas": atlas_results}
     (out / "results.json").write_text(json.dumps(results, indent=2) + "\n")
     figure(wp, legs, out / "work_precision.png")
     if args.docs:
@@ -438,9 +461,9 @@ def figure(wp, legs, path, dpi=130):
     a.set_ylabel("max error against the Appendix map (rad)")
     a.set_title("work–precision, gravity-free 3D-SLIP, k = 10")
     a.legend(fontsize=8)
-    b.plot([p["legs"] for p in legs], [p["s_per_stride"] * 1e6 for p in legs], "ko-")
+    b.plot([p["legs"] for p in legs], [p["s_per_step"] * 1e6 for p in legs], "ko-")
     b.set_xlabel("legs (feet on a ring)")
-    b.set_ylabel("time per stride (µs), batch, 1 core")
+    b.set_ylabel("time per DOP853 step (µs), batch, 1 core")
     b.set_title("cost against the number of legs")
     b.set_ylim(bottom=0)
     fig.tight_layout()
@@ -479,6 +502,13 @@ def report(r):
           f"{s['speedup_min']:.2f}–{s['speedup_max']:.2f}, {s['states']} states per call)")
     print("time per stride against legs: " + ", ".join(
         f"{p['legs']}: {p['s_per_stride'] * 1e6:.1f} µs" for p in r["legs"]))
+    print("time per step against legs: " + ", ".join(
+        f"{p['legs']}: {p['s_per_step'] * 1e6:.3f} µs" for p in r["legs"])
+          + f"; fitted {r['s_per_step_per_leg'] * 1e6:.3f} µs per step per extra leg")
+    st = r["startup"]
+    print(f"start-up (wall, median of 5): python alone {st['bare_python_s']:.2f} s, import "
+          f"hopperlab {st['import_s']:.2f} s, warm `hopperlab gait slip3d --k 10` "
+          f"{st['gait_command_s']:.2f} s")
     print("work–precision (error @ µs per stride):")
     for name, pts in r["work_precision"].items():
         print(f"  {name:<9} " + "  ".join(f"{p['error']:.0e}@{p['s'] * 1e6:.0f}" for p in pts))

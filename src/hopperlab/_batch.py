@@ -230,24 +230,29 @@ def _prepare(model: Model, X, params: dict | None, compiled=None):
     X = np.atleast_2d(given)
     if X.ndim != 2 or X.shape[1] not in (2, 3) or X.shape[0] == 0:
         raise ValueError(f"states must have shape (n, 2) or (n, 3) with n ≥ 1, got {given.shape}")
-    if X.shape[1] == 2 and not model.conservative:
+    c = compiled or compile_model(model)
+    reduced = X.shape[1] == 2
+    if reduced and (c.law_T >= 0).any():
         raise ValueError(f"{model.name} does not conserve energy (prescribed rest lengths): "
                          "its states are (v, δ1, δ2), shape (n, 3), not (n, 2)")
-    if not np.all(np.isfinite(X)):
-        bad = int(np.argmax(~np.all(np.isfinite(X), axis=1)))
-        raise ValueError(f"state {bad} = {X[bad].tolist()} is not finite")
-    reduced = X.shape[1] == 2
-    full = np.column_stack([np.ones(len(X)), X]) if reduced else X.copy()
-    params = dict(params or {})
-    unknown = set(params) - set(PARAMS)
-    if unknown:
-        raise ValueError(f"unknown batch parameter(s) {sorted(unknown)}: allowed are {PARAMS}")
-    n = max([len(full)] + [np.size(v) for v in params.values()])
-    if len(full) == 1 and n > 1:
-        full = np.repeat(full, n, axis=0)
+    if reduced:
+        full = np.empty((len(X), 3))
+        full[:, 0] = 1.0
+        full[:, 1:] = X
+    else:
+        full = X.copy()
+    n = len(full)
+    if params:
+        unknown = set(params) - set(PARAMS)
+        if unknown:
+            raise ValueError(f"unknown batch parameter(s) {sorted(unknown)}: allowed are "
+                             f"{PARAMS}")
+        n = max([n] + [np.size(v) for v in params.values()])
+        if len(full) == 1 and n > 1:
+            full = np.repeat(full, n, axis=0)
     PAR = np.empty((n, len(PARAMS)))
-    PAR[:] = [getattr(model, name) for name in PARAMS]
-    for name, values in params.items():
+    PAR[:] = c.par
+    for name, values in (params or {}).items():
         col = np.broadcast_to(np.asarray(values, dtype=float), (n,))
         PAR[:, PARAMS.index(name)] = col
         for v in np.unique(col):  # the Model's own checks, on the first offending value
@@ -257,14 +262,17 @@ def _prepare(model: Model, X, params: dict | None, compiled=None):
                 raise ValueError(f"batch parameter {e}") from None
     if len(full) != n:
         raise ValueError(f"{len(full)} states but {n} parameter values")
-    bad = (full[:, 0] <= 0) | (full[:, 0] > MAX_SPEED) | (np.abs(full[:, 2]) >= np.pi / 2)
-    if bad.any():
-        i = int(np.argmax(bad))
+    # one pass for every state's range (NaN fails every comparison); the messages only on failure
+    ok = (full[:, 0] > 0) & (full[:, 0] <= MAX_SPEED) & (np.abs(full[:, 2]) < np.pi / 2)
+    ok &= np.abs(full[:, 1]) < np.inf
+    if not ok.all():
+        i = int(np.argmin(ok))
+        if not np.all(np.isfinite(full[i])):
+            raise ValueError(f"state {i} = {(X[i] if len(X) == n else X[0]).tolist()} is not "
+                             "finite")
         raise ValueError(f"state {i} = {full[i].tolist()}: v must be in (0, {MAX_SPEED:g}] and "
                          "δ2 in (−π/2, π/2)")
-    c = compiled or compile_model(model)
-    shares = np.array([leg.stiffness for leg in model.legs])
-    return full, reduced, PAR, c, shares
+    return full, reduced, PAR, c, c.shares
 
 
 def strides(model: Model, X, *, params: dict | None = None, jacobian: bool = False,
@@ -280,17 +288,18 @@ def strides(model: Model, X, *, params: dict | None = None, jacobian: bool = Fal
     X_next = np.empty((n, 3))
     T = np.empty(n)
     status = np.empty(n, dtype=np.int64)
-    JAC = np.full((n, P, 3, 3), np.nan)
-    NP = np.zeros(n, dtype=np.int64)
+    JAC = np.full((n, P, 3, 3), np.nan) if jacobian else np.empty((n, P, 3, 3))
+    NP = np.empty(n, dtype=np.int64)
     LEGS = np.empty((n, P), dtype=np.int64)
     SIDES = np.empty((n, P), dtype=np.int64)
     _strides(full, jacobian, shares, c.feet, c.law_T, c.cheb, c.chebd, c.breaks, PAR,
              model.stance_gravity, c.rule, rtol, atol, time_cap, X_next, T, status, JAC, NP,
              LEGS, SIDES)
     sl = slice(1, 3) if reduced else slice(0, 3)
+    if not jacobian:
+        return BatchResult(full[:, sl], X_next[:, sl], status, None, None, stance_time=T)
     JAC[np.arange(P)[None, :] >= NP[:, None]] = np.nan
-    return BatchResult(full[:, sl], X_next[:, sl], status, JAC[:, :, sl, sl] if jacobian else None,
-                       NP if jacobian else None, stance_time=T)
+    return BatchResult(full[:, sl], X_next[:, sl], status, JAC[:, :, sl, sl], NP, stance_time=T)
 
 
 def gaits(model: Model, X0, *, params: dict | None = None, tol: float = NEWTON_TOL,
@@ -344,10 +353,10 @@ class Solver:
                  time_cap: float = DEFAULT_TIME_CAP):
         self.model = model
         self.c = compile_model(model)
-        self.shares = np.array([leg.stiffness for leg in model.legs])
+        self.shares = self.c.shares
         self.reduced = model.conservative
         self.free = np.arange(1 if self.reduced else 0, 3)
-        self.par = np.array([float(getattr(model, name)) for name in PARAMS])
+        self.par = self.c.par
         self.rtol, self.atol, self.time_cap = rtol, atol, time_cap
         P = 2 * len(model.legs)
         self.P = P

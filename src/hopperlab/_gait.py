@@ -53,8 +53,10 @@ class PieceStability:
         in_plane = out_of_plane = None
         if decoupled(jacobian, i_delta1):
             others = [j for j in range(jacobian.shape[0]) if j != i_delta1]
-            block = jacobian[np.ix_(others, others)]
-            inp = block[0] if len(others) == 1 else by_modulus(np.linalg.eigvals(block))
+            if len(others) == 1:
+                inp = jacobian[others[0], others]
+            else:
+                inp = by_modulus(np.linalg.eigvals(jacobian[np.ix_(others, others)]))
             in_plane = inp.real if not np.any(np.imag(inp)) else inp.astype(complex)
             out_of_plane = complex(jacobian[i_delta1, i_delta1])
         return cls(leg, side, jacobian, w, vec, float(np.max(np.abs(w))), in_plane, out_of_plane)

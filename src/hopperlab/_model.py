@@ -7,6 +7,7 @@ gaits and everything else are functions of it.
 from __future__ import annotations
 
 import math
+from functools import cached_property
 from dataclasses import dataclass, field, replace
 from typing import Callable
 
@@ -231,12 +232,12 @@ class Model:
         cb2 = math.cos(self.beta2)
         return (cb2 * math.sin(b1), -cb2 * math.cos(b1), math.sin(self.beta2))
 
-    @property
+    @cached_property  # a frozen model's derived facts: computed once
     def conservative(self) -> bool:
         """All legs passive: the reduced map (eq. 9) on (δ1, δ2) at v = 1 applies."""
         return all(isinstance(leg.rest_length, Passive) for leg in self.legs)
 
-    @property
+    @cached_property
     def mirror_symmetric(self) -> bool:
         """Invariant under x → −x (β1 = 0 and the feet map onto each other with their laws,
         to ``MIRROR_TOL``), so sagittal gaits exist and their eigenvalues split into in-plane

@@ -55,9 +55,28 @@ class CompiledModel:
     beta2: float
     gain: float
     rule: int
+    shares: np.ndarray  # each leg's share of k (the batches scale them by each element's k)
+    par: np.ndarray  # (k, g, beta1, beta2, kappa_h, placement_gain): a batch's defaults
+
+
+_COMPILED: dict[int, tuple[Model, CompiledModel]] = {}  # by id, with the model kept alive
+_COMPILED_MAX = 64
 
 
 def compile_model(model: Model) -> CompiledModel:
+    """The kernels' arrays for ``model``, made once per model object (a batch call or a
+    solver reuses them; the arrays are never written)."""
+    hit = _COMPILED.get(id(model))
+    if hit is not None and hit[0] is model:
+        return hit[1]
+    if len(_COMPILED) >= _COMPILED_MAX:
+        _COMPILED.pop(next(iter(_COMPILED)))
+    c = _compile(model)
+    _COMPILED[id(model)] = (model, c)
+    return c
+
+
+def _compile(model: Model) -> CompiledModel:
     from numpy.polynomial import chebyshev
 
     n = len(model.legs)
@@ -83,6 +102,9 @@ def compile_model(model: Model) -> CompiledModel:
         g_stance=model.g if model.stance_gravity else 0.0,
         g=model.g, beta1=model.beta1, beta2=model.beta2, gain=model.placement_gain,
         rule=st.RULE_FIRST if model.liftoff == "first" else st.RULE_EACH,
+        shares=np.array([leg.stiffness for leg in model.legs]),
+        par=np.array([model.k, model.g, model.beta1, model.beta2, model.kappa_h,
+                      model.placement_gain], dtype=float),
     )
 
 
@@ -302,12 +324,16 @@ class StrideMap:
         """(v, δ1, δ2) from a reduced or full touchdown state, validated."""
         x = np.asarray(x, dtype=float)
         if x.shape == (2,):
-            full = np.array((1.0, x[0], x[1]))
+            d1, d2 = x.tolist()
+            v = 1.0
+            full = np.array((1.0, d1, d2))
         elif x.shape == (3,):
+            v, d1, d2 = x.tolist()
             full = x.copy()
         else:
             raise ValueError(f"touchdown state must be (δ1, δ2) or (v, δ1, δ2), got shape {x.shape}")
-        v, d1, d2 = (float(c) for c in full)
+        if 0.0 < v <= MAX_SPEED and -HALF_PI < d2 < HALF_PI and -math.inf < d1 < math.inf:
+            return full, x.shape == (2,)  # the usual case, in three comparisons
         if not (math.isfinite(v) and math.isfinite(d1) and math.isfinite(d2)):
             raise ValueError(f"touchdown state {x.tolist()} is not finite")
         if not 0.0 < v <= MAX_SPEED:
@@ -366,7 +392,7 @@ class StrideMap:
 
     def jacobian(self, x) -> np.ndarray:
         """∂P/∂x of the piece the stride takes; :meth:`pieces` gives every piece."""
-        return self._run(x, True)[0].jacobian
+        return self.step(x)[1]
 
     def pieces(self, x) -> tuple[Piece, ...]:
         return self._run(x, True)[0].pieces
