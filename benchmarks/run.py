@@ -163,7 +163,7 @@ def hopperlab_steps(model, X, tol):
     return np.array(out)
 
 
-def c_reference(out, say, P, X, tol, reps):
+def against_c(out, say, P, X, tol, reps):
     """Build the C stride, check it against hopperlab, time both interleaved. Returns the
     C section of the results (or why it was skipped) and the C timings for the table."""
     import c_reference
@@ -241,7 +241,7 @@ def main(argv=None):
 
     say("reduced 3D-SLIP stride map, against scipy and against C")
     baseline = timeit(lambda: base(X[3]), repeats=reps, min_time=1.0)
-    c_section, ct = c_reference(out, say, P, X, tol_h, reps)
+    c_section, ct = against_c(out, say, P, X, tol_h, reps)
     if ct is None:  # no C compiler: hopperlab alone
         XB = np.tile(X, (100, 1))
         batch = timeit(lambda: hl.stride_batch(P.model, XB, rtol=tol_h, atol=tol_h), repeats=reps)

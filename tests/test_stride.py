@@ -165,6 +165,23 @@ def test_mirror_symmetry(name, stance_gravity):
         assert np.max(np.abs(b - _mirror(a))) <= 1e-13
 
 
+@pytest.mark.parametrize("name", list(MIRROR_MODELS))
+def test_sagittal_strides_stay_exactly_sagittal(name):
+    """A mirror-symmetric hopper started on the sagittal plane stays on it exactly (SPEC:
+    sagittal gaits, and the continuation through out-of-plane crossings, rest on it): the
+    mirror legs' forces cancel to the bit in every stage, and the δ1 row of the Jacobian
+    vanishes off the diagonal to the bit. Route: symmetry (M x = x on the plane)."""
+    m = MIRROR_MODELS[name](False)
+    P = hl.StrideMap(m)
+    for x in ([0.0, 0.6], [0.0, 0.7], [1.05, 0.0, 0.75]):
+        s = P.evaluate(np.array(x), jacobian=True)
+        i1 = len(x) - 2
+        assert s.x_next[i1] == 0.0 and s.liftoff_state[0] == 0.0 and s.liftoff_state[3] == 0.0
+        for piece in s.pieces:
+            row = np.delete(piece.jacobian[i1], i1)
+            assert np.all(np.abs(row) <= 1e-14 * np.max(np.abs(piece.jacobian)))
+
+
 def test_mirror_image_of_the_roach():
     """The roach's tripod is not mirror symmetric, but its mirror image (feet x → −x, the same
     rest-length laws: they retrace a sagittal gait) is a hopper too, and

@@ -251,8 +251,10 @@ def _loading(y0, feet, law_T, cheb, chebd, rule, active):
     return n_active, first_out
 
 
-# FMA contraction (and nothing else of fastmath): 16 % off a stride with its sensitivity
-@njit(cache=True, fastmath={"contract"})
+# Not fastmath, not even FMA contraction ({"contract"}, 16 % off a stride with its
+# sensitivity): a·b + c·d with a·b = −c·d is exactly 0 only when both products are rounded,
+# and the mirror symmetry of the kangaroo's and RHex's stance (δ1 = 0 kept exactly) rests on it
+@njit(cache=True)
 def integrate_stance(y0, s0, dl, nvar, rest, feet, kleg, law_T, cheb, chebd, kappa_h, g_stance,
                      rule, rtol, atol, t_cap, breaks, t_eval, y_eval, y_out, s_out, f_out, roots,
                      active):
