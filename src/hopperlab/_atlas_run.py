@@ -68,7 +68,7 @@ def atlas(model, axes: dict, branches: Sequence[str] = BRANCH_NAMES, *, fixed: d
                          "workers can reach)")
     if workers and out is None:
         raise ValueError("worker processes write into a store: give out= (a directory)")
-    warm_up(atlas=True)
+    warm_up()
     bl = store.blocks(grid, rpb)
     if out is None:
         return _in_memory(grid, bl, rpb, _reporter(progress, grid.size))

@@ -507,8 +507,7 @@ def main(argv=None) -> int:
         _check(args)
         from ._warmup import warm_up
 
-        warm_up(lambda msg: print(f"hopperlab: {msg}", file=sys.stderr, flush=True),
-                atlas=args.command == "atlas")
+        warm_up(lambda msg: print(f"hopperlab: {msg}", file=sys.stderr, flush=True))
         return args.run(args)
     except UsageError as e:
         print(f"hopperlab: error: {e}", file=sys.stderr)

@@ -307,7 +307,13 @@ class StrideMap:
         self.model = model
         self.rtol, self.atol, self.time_cap = float(rtol), float(atol), float(time_cap)
         self._c = compile_model(model)
-        self._buf = _Buffers.for_legs(len(model.legs))
+        self._buf = b = _Buffers.for_legs(len(model.legs))
+        c = self._c
+        # the kernel's arguments, gathered once (a call then costs what numba's dispatch does)
+        self._model_args = (c.feet, c.kleg, c.law_T, c.cheb, c.chebd, c.breaks, c.kappa_h,
+                            c.g_stance, c.g, c.beta1, c.beta2, c.gain, c.rule, self.rtol,
+                            self.atol, self.time_cap)
+        self._out_args = (b.x_next, b.y_lo, b.jac, b.piece_leg, b.piece_side)
         self._solver = None
         self.dim = 2 if model.conservative else 3
 
@@ -344,11 +350,8 @@ class StrideMap:
         return full, x.shape == (2,)
 
     def _kernel(self, full, want_jac, t_eval=_NO_TIMES, y_eval=_NO_STATES):
-        c, b = self._c, self._buf
         status, t_lo, t_f, leg, n_pieces, n_eval = stride_kernel(
-            full, want_jac, c.feet, c.kleg, c.law_T, c.cheb, c.chebd, c.breaks, c.kappa_h,
-            c.g_stance, c.g, c.beta1, c.beta2, c.gain, c.rule, self.rtol, self.atol, self.time_cap,
-            t_eval, y_eval, b.x_next, b.y_lo, b.jac, b.piece_leg, b.piece_side)
+            full, want_jac, *self._model_args, t_eval, y_eval, *self._out_args)
         if status != OK:
             where = f" (leg {leg})" if status == NO_LOAD and leg >= 0 else ""
             x = full.tolist()
