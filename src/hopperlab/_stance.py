@@ -43,41 +43,42 @@ RULE_EACH = 1  # each leg leaves on its own; flight starts when the last has lef
 
 
 @njit(cache=True, inline="always")
+def _series(i, t, law_T, coefficients):
+    """Leg i's Chebyshev series ``coefficients[i]`` on [0, law_T[i]] at time t (its last
+    value after the end), by Clenshaw's recurrence."""
+    T = law_T[i]
+    s = 1.0 if t >= T else 2.0 * t / T - 1.0
+    b1 = 0.0
+    b2 = 0.0
+    for j in range(coefficients.shape[1] - 1, 0, -1):
+        b1, b2 = 2.0 * s * b1 - b2 + coefficients[i, j], b1
+    return s * b1 - b2 + coefficients[i, 0]
+
+
+@njit(cache=True, inline="always")
 def rest_length(i, t, side, law_T, cheb, chebd):
     """(l_i, dl_i/dt) of a prescribed leg at time t since touchdown; ``side`` = −1 or +1
     picks the one-sided derivative exactly at the end of the law."""
     T = law_T[i]
-    after = t > T or (t == T and side > 0)
-    s = 1.0 if t >= T else 2.0 * t / T - 1.0
-    # Clenshaw recurrences for the series and its derivative
-    b1 = 0.0
-    b2 = 0.0
-    d1 = 0.0
-    d2 = 0.0
-    m = cheb.shape[1]
-    for j in range(m - 1, 0, -1):
-        b1, b2 = 2.0 * s * b1 - b2 + cheb[i, j], b1
-        d1, d2 = 2.0 * s * d1 - d2 + chebd[i, j], d1
-    val = s * b1 - b2 + cheb[i, 0]
-    der = s * d1 - d2 + chebd[i, 0]
-    if after:
+    val = _series(i, t, law_T, cheb)
+    if t > T or (t == T and side > 0):
         return val, 0.0
-    return val, der * 2.0 / T
+    return val, _series(i, t, law_T, chebd) * 2.0 / T
 
 
 @njit(cache=True, inline="always")
-def lengths_at(t, row, law_T, cheb, chebd, L):
-    """L[row, i] = l_i(t) for every prescribed leg (the left limit at a law's end)."""
+def lengths_at(t, row, law_T, cheb, L):
+    """L[row, i] = l_i(t) for every prescribed leg (its value alone: the field needs no rate)."""
     for i in range(law_T.shape[0]):
         if law_T[i] >= 0.0:
-            L[row, i], _ = rest_length(i, t, -1, law_T, cheb, chebd)
+            L[row, i] = _series(i, t, law_T, cheb)
 
 
 @njit(cache=True, inline="always")
-def stage_lengths(t, h, t_new, law_T, cheb, chebd, L):
+def stage_lengths(t, h, t_new, law_T, cheb, L):
     """The prescribed rest lengths at every stage time of the step from t to t_new = t + h."""
     for s in range(1, _NSE):
-        lengths_at(t_new if s == _NS else t + C[s] * h, s, law_T, cheb, chebd, L)
+        lengths_at(t_new if s == _NS else t + C[s] * h, s, law_T, cheb, L)
 
 
 @njit(cache=True, inline="always")
@@ -306,13 +307,13 @@ def integrate_stance(y0, s0, dl, nvar, rest, feet, kleg, law_T, cheb, chebd, kap
 
     t = 0.0
     if laws:
-        lengths_at(t, 0, law_T, cheb, chebd, L)
+        lengths_at(t, 0, law_T, cheb, L)
     field(y, 0, Ky, L, active, feet, kleg, kappa_h, g_stance)
     h0, d1 = initial_step_trial(y, Ky[0], rtol, atol)
     for j in range(6):
         tmp[j] = y[j] + h0 * Ky[0, j]
     if laws:
-        lengths_at(t + h0, SCRATCH, law_T, cheb, chebd, L)
+        lengths_at(t + h0, SCRATCH, law_T, cheb, L)
     field(tmp, SCRATCH, Ky, L, active, feet, kleg, kappa_h, g_stance)
     h_abs = initial_step(y, Ky[0], Ky[SCRATCH], h0, d1, rtol, atol)
     if nvar:
@@ -333,7 +334,7 @@ def integrate_stance(y0, s0, dl, nvar, rest, feet, kleg, law_T, cheb, chebd, kap
                 t_new = breaks[i_break]
             h = t_new - t
             if laws:
-                stage_lengths(t, h, t_new, law_T, cheb, chebd, L)
+                stage_lengths(t, h, t_new, law_T, cheb, L)
             # the stages; the 12th is the new state. One loop each way: a branch on nvar
             # inside the loop would cost reference counting at every stage
             if nvar:
@@ -420,7 +421,7 @@ def integrate_stance(y0, s0, dl, nvar, rest, feet, kleg, law_T, cheb, chebd, kap
                     remaining += 1
             if rule == RULE_FIRST or remaining == 0:
                 if laws:
-                    lengths_at(t_stop, SCRATCH, law_T, cheb, chebd, L)
+                    lengths_at(t_stop, SCRATCH, law_T, cheb, L)
                 field(y_out, SCRATCH, Ky, L, active, feet, kleg, kappa_h, g_stance)
                 for j in range(6):
                     f_out[j] = Ky[SCRATCH, j]
@@ -459,7 +460,7 @@ def integrate_stance(y0, s0, dl, nvar, rest, feet, kleg, law_T, cheb, chebd, kap
         # the first stage of the next step (FSAL, unless the field changed)
         if crossed or landing:
             if laws:
-                lengths_at(t, 0, law_T, cheb, chebd, L)
+                lengths_at(t, 0, law_T, cheb, L)
             if nvar:
                 field_and_sensitivity(y, P, 0, Ky, Kp, L, D, active, feet, kleg, kappa_h,
                                       g_stance)
