@@ -112,3 +112,68 @@ def test_kernel_sources_cover_every_module_a_kernel_reads():
             r"^from \. import (\w+)", text, flags=re.M)
         for mod in mods:
             assert f"{mod}.py" in _cache.KERNEL_SOURCES or mod in ("_model", "_jit"), (f, mod)
+
+
+def test_compiled_models_are_shared_safely_between_threads():
+    """A Dask worker runs tasks in threads: the per-model cache of kernel arrays must neither
+    raise nor hand one model another's arrays (route: a fresh compile of each model)."""
+    import threading
+
+    from hopperlab import _stride
+
+    base = hl.preset("slip3d")
+    models = [base.with_(k=5 + 0.05 * i) for i in range(150)]  # more than the cache holds
+    errors = []
+
+    def work(offset):
+        for i in range(300):
+            m = models[(i * 7 + offset) % len(models)]
+            try:
+                c = _stride.compile_model(m)
+                assert c.kleg[0] == m.k * m.legs[0].stiffness
+            except Exception as e:  # noqa: BLE001 - any failure is the defect
+                errors.append(repr(e))
+
+    threads = [threading.Thread(target=work, args=(t,)) for t in range(6)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert errors == []
+    assert len(_stride._COMPILED) <= _stride._COMPILED_MAX
+
+
+@pytest.mark.parametrize("params, says", [
+    ({"k": [10.0, 11.0]}, "k has 2 values where 3 are needed"),
+    ({"k": []}, r"k = \[\] must be a number or a 1-D array"),
+    ({"k": [[10.0, 11.0], [12.0, 13.0]]}, "must be a number or a 1-D array"),
+    ({"k": None}, "k = None must be a number"),
+    ({"k": [10.0, 11.0], "g": [0.3, 0.4, 0.5]}, "where 3 are needed"),
+])
+def test_bad_batch_parameters_get_one_clear_line(params, says):
+    with pytest.raises(ValueError, match=says) as e:
+        hl.stride_batch(hl.preset("slip3d"), [[0.0, 0.3]] * 3, params=params)
+    assert str(e.value).startswith("batch parameter")
+    assert "\n" not in str(e.value)
+
+
+def test_bad_states_name_the_value_as_given():
+    m = hl.preset("slip3d")
+    with pytest.raises(ValueError, match=r"state 2 = \[0.0, 2.0\]: δ2 = 2.0 must lie"):
+        hl.stride_batch(m, [[0, 0.3], [0, 0.2], [0, 2.0]])
+    with pytest.raises(ValueError, match=r"v = -1.0 must be in"):
+        hl.stride_batch(m, [[1.0, 0.0, 0.3], [-1.0, 0.0, 0.3]])
+    for bad in ([[0, 0.3 + 1j]], [[0, 0.3], [0]]):
+        with pytest.raises(ValueError, match="real numbers in an array of shape"):
+            hl.stride_batch(m, bad)
+
+
+def test_gait_batch_refuses_the_flights_apex_as_find_gait_does():
+    # route: a touchdown with δ2 ≈ 0 does not descend (the apex of the flight), so it is no
+    # gait; find_gait has always said so, and the compiled Newton now agrees
+    m = hl.preset("slip3d", k=10)
+    x0 = [-0.40497820947432306, -0.16513181009765043]
+    b = hl.gait_batch(m, [x0])
+    with pytest.raises(hl.GaitNotFound, match="does not descend"):
+        hl.find_gait(m, guess=x0)
+    assert b.status[0] != 0 and np.all(np.isnan(b.x[0]))

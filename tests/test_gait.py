@@ -139,3 +139,16 @@ def test_gait_command_lists_every_gait_and_refuses_branches_of_a_design_model(ca
     assert main(["gait", "examples/models/roach.toml", "--branch", "lower"]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "design gait" in err
+
+
+def test_newton_failure_names_only_this_iterations_trials():
+    """The reason a compiled Newton stopped is that of its last iteration: here every trial
+    stride of the last backtracking succeeds (none is below the residual), so no failed trial
+    is blamed; a roach guess whose trial steps leave the map's domain says so."""
+    m = hl.preset("slip3d", k=10)
+    with pytest.raises(hl.GaitNotFound) as e:
+        hl.find_gait(m, guess=[1.1296112892497416, -0.08988889805187128])
+    assert "trial strides fail" not in str(e.value)
+    with pytest.raises(hl.GaitNotFound) as e:
+        hl.find_gait(hl.preset("roach"), guess=[0.36907064847534304, 0.0, -0.6862875683334363])
+    assert "no_load" not in str(e.value) and "reversal" not in str(e.value)

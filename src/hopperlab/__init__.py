@@ -18,7 +18,7 @@ The public surface, all in one place::
     load_model(path), model_toml(model)         hoppers as TOML files
 """
 
-import importlib
+import importlib as _importlib
 
 # where each public name lives: imported on first use (PEP 562), so that ``import hopperlab``
 # costs a tenth of a second and numba, scipy, xarray and Dask load only when a part needs them
@@ -47,7 +47,7 @@ def __getattr__(name):
     if where is None:
         raise AttributeError(f"module 'hopperlab' has no attribute {name!r}")
     module, attr = where if isinstance(where, tuple) else (where, name)
-    value = getattr(importlib.import_module(f"{__name__}.{module}"), attr)
+    value = getattr(_importlib.import_module(f"{__name__}.{module}"), attr)
     globals()[name] = value
     return value
 

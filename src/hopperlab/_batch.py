@@ -14,7 +14,7 @@ import numpy as np
 from ._jit import njit, prange
 
 from ._model import Model
-from ._newton import ACCEPT_TOL, BACKTRACKS, MAX_ITER, NEWTON_TOL
+from ._newton import ACCEPT_TOL, BACKTRACKS, DELTA2_MIN, MAX_ITER, NEWTON_TOL
 from ._status import NEWTON as NEWTON_FAILED
 from ._status import OK, REASONS
 from ._stride import (DEFAULT_ATOL, DEFAULT_RTOL, DEFAULT_TIME_CAP, MAX_SPEED, check_tolerances,
@@ -84,7 +84,8 @@ def _solve(A, b, n, out):
 
 
 # why a compiled Newton stopped without a gait (``newton``'s ``why``)
-FIRST_FAILS, SINGULAR, NO_DECREASE, MAX_ITERATIONS = 1, 2, 3, 4
+FIRST_FAILS, SINGULAR, NO_DECREASE, MAX_ITERATIONS, APEX = 1, 2, 3, 4, 5
+OUTSIDE = -1  # ``failed`` for trial states outside the map's domain (v, δ2 out of range)
 
 
 @njit(cache=True)
@@ -134,11 +135,16 @@ def newton(x0, free, shares, feet, law_T, cheb, chebd, breaks, par, stance_gravi
             break
         lam = 1.0
         accepted = False
+        failed = OK  # why this iteration's trials failed, if they did
         for _ in range(BACKTRACKS):
             for i in range(3):
                 x_try[i] = x[i]
             for i in range(d):
                 x_try[free[i]] = x[free[i]] + lam * dx[i]
+            if not (0.0 < x_try[0] <= MAX_SPEED and abs(x_try[2]) < 0.5 * np.pi):
+                failed = OUTSIDE  # not a touchdown state: not evaluated
+                lam *= 0.5
+                continue
             res = _one(x_try, True, shares, feet, law_T, cheb, chebd, breaks, par, stance_gravity,
                        rule, rtol, atol, t_cap, xn, y_lo, jac, legs, sides, kleg)
             if res[0] == OK:
@@ -168,6 +174,8 @@ def newton(x0, free, shares, feet, law_T, cheb, chebd, breaks, par, stance_gravi
         code = NEWTON_FAILED if norm > ACCEPT_TOL else OK
         if code == OK:
             why = 0
+    if code == OK and x[2] <= DELTA2_MIN:  # the flight's apex at touchdown height: no gait
+        code, why = NEWTON_FAILED, APEX
     return code, norm, it, (res[4] if code == OK else 0), res[1], res[2], res[3], why, failed
 
 
@@ -226,7 +234,11 @@ class BatchResult:
 def _prepare(model: Model, X, params: dict | None, compiled=None):
     if not isinstance(model, Model):
         raise ValueError(f"model = {model!r} must be a hopperlab Model")
-    given = np.asarray(X, dtype=float)
+    try:
+        given = np.asarray(X, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError("states must be real numbers in an array of shape (n, 2) or (n, 3)"
+                         ) from None
     X = np.atleast_2d(given)
     if X.ndim != 2 or X.shape[1] not in (2, 3) or X.shape[0] == 0:
         raise ValueError(f"states must have shape (n, 2) or (n, 3) with n ≥ 1, got {given.shape}")
@@ -242,18 +254,32 @@ def _prepare(model: Model, X, params: dict | None, compiled=None):
     else:
         full = X.copy()
     n = len(full)
+    columns = {}
     if params:
         unknown = set(params) - set(PARAMS)
         if unknown:
             raise ValueError(f"unknown batch parameter(s) {sorted(unknown)}: allowed are "
                              f"{PARAMS}")
-        n = max([n] + [np.size(v) for v in params.values()])
+        for name, values in params.items():
+            try:
+                col = np.asarray(values, dtype=float) if values is not None else np.empty(0)
+            except (TypeError, ValueError):
+                col = np.empty((0, 0))
+            if col.ndim > 1 or col.size == 0:
+                raise ValueError(f"batch parameter {name} = {values!r} must be a number or a "
+                                 "1-D array of numbers")
+            columns[name] = col.ravel()
+        n = max([n] + [col.size for col in columns.values()])
+        for name, col in columns.items():
+            if col.size not in (1, n):
+                raise ValueError(f"batch parameter {name} has {col.size} values where {n} are "
+                                 "needed (one per state, or one for all)")
         if len(full) == 1 and n > 1:
             full = np.repeat(full, n, axis=0)
     PAR = np.empty((n, len(PARAMS)))
     PAR[:] = c.par
-    for name, values in (params or {}).items():
-        col = np.broadcast_to(np.asarray(values, dtype=float), (n,))
+    for name, col in columns.items():
+        col = np.broadcast_to(col, (n,))
         PAR[:, PARAMS.index(name)] = col
         for v in np.unique(col):  # the Model's own checks, on the first offending value
             try:
@@ -267,11 +293,13 @@ def _prepare(model: Model, X, params: dict | None, compiled=None):
     ok &= np.abs(full[:, 1]) < np.inf
     if not ok.all():
         i = int(np.argmin(ok))
+        given = (X[i] if len(X) == n else X[0]).tolist()  # the state as the caller gave it
+        v, _, d2 = full[i].tolist()
         if not np.all(np.isfinite(full[i])):
-            raise ValueError(f"state {i} = {(X[i] if len(X) == n else X[0]).tolist()} is not "
-                             "finite")
-        raise ValueError(f"state {i} = {full[i].tolist()}: v must be in (0, {MAX_SPEED:g}] and "
-                         "δ2 in (−π/2, π/2)")
+            raise ValueError(f"state {i} = {given} is not finite")
+        if not 0.0 < v <= MAX_SPEED:
+            raise ValueError(f"state {i} = {given}: v = {v!r} must be in (0, {MAX_SPEED:g}]")
+        raise ValueError(f"state {i} = {given}: δ2 = {d2!r} must lie in (−π/2, π/2)")
     return full, reduced, PAR, c, c.shares
 
 

@@ -19,7 +19,6 @@ SAME_GAIT = 1e-8  # gaits closer than this (max norm, rad) are one gait
 ASKEW_MIN = 1e-6  # |δ1| above this is not a sagittal gait
 # δ2 of the Newton starts off the sagittal plane, geometric towards grazing touchdowns
 START_DELTA2 = np.concatenate([np.geomspace(1e-4, 1e-2, 4), np.linspace(0.03, 1.5, 14)])
-DELTA2_MIN = 1e-10  # a touchdown must descend: δ2 at or below this is the flight's apex
 
 
 class GaitNotFound(ValueError):
@@ -141,7 +140,7 @@ def _solve(P: StrideMap, x0: np.ndarray):
     """Newton on P(x) − x from x0 over the free coordinates (the compiled Newton of
     ``_batch``, one call). Returns (x, stride with every piece's Jacobian, full residual) or
     raises GaitNotFound."""
-    from ._batch import FIRST_FAILS, MAX_ITER, NO_DECREASE, SINGULAR
+    from ._batch import APEX, FIRST_FAILS, MAX_ITER, NO_DECREASE, OUTSIDE, SINGULAR
     from ._status import MESSAGES, OK, REASONS
 
     try:
@@ -153,19 +152,21 @@ def _solve(P: StrideMap, x0: np.ndarray):
     free = np.array(_free(P.model, P.dim, x0)) + off
     sv = P.solver
     code, norm, _, n_pieces, t_lo, t_f, leg, why, failed = sv.run(full, None, free)
+    if why == APEX:
+        raise GaitNotFound(f"Newton from {x0.tolist()} ended at δ2 = {sv._x[2]:.3g}, a touchdown "
+                           "that does not descend (the apex of the flight at touchdown height), "
+                           "not a gait", norm)
     if code != OK:
+        trials = ("trial states leave the map's domain (v in (0, 1000], δ2 in (−π/2, π/2))"
+                  if failed == OUTSIDE else f"trial strides fail: {REASONS.get(failed, '')}")
         reason = {FIRST_FAILS: f"the first evaluation fails ({MESSAGES.get(failed, '')})",
                   SINGULAR: "the Jacobian is singular",
                   NO_DECREASE: "no step reduces the residual" + (
-                      f" (trial strides fail: {REASONS[failed]})" if failed else ""),
+                      f" ({trials})" if failed != OK else ""),
                   }.get(why, f"no convergence in {MAX_ITER} iterations")
         raise GaitNotFound(f"Newton from {x0.tolist()} did not reach a gait: {reason} "
                            f"(last residual {norm:.3g})", norm)
     x = sv._x[off:].copy()
-    if x[-1] <= DELTA2_MIN:
-        raise GaitNotFound(f"Newton from {x0.tolist()} ended at δ2 = {x[-1]:.3g}, a touchdown "
-                           "that does not descend (the apex of the flight at touchdown height), "
-                           "not a gait", norm)
     sl = slice(off, 3)
     pieces = tuple(Piece(int(sv._legs[p]), int(sv._sides[p]), sv._jac[p][sl, sl].copy())
                    for p in range(n_pieces))

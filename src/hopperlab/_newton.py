@@ -1,6 +1,8 @@
-"""Newton's method with backtracking: the one solver behind gaits, batches and continuation.
+"""Newton's method with backtracking: the one iteration behind gaits, batches and continuation.
 
-The compiled batch Newton (``_batch.newton``) runs the same iteration with the same constants.
+This is its Python form, for continuation's augmented systems; its compiled form
+(``_batch.newton``: the same iteration with the same constants, on the stride map itself) serves
+``find_gait``, the batches and the atlases.
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ NEWTON_TOL = 1e-12  # max-norm residual at which an iteration has converged
 ACCEPT_TOL = 1e-9  # the largest residual still called a solution when iterations run out
 MAX_ITER = 40
 BACKTRACKS = 12  # step halvings tried when a full step fails or does not reduce the residual
+DELTA2_MIN = 1e-10  # a touchdown must descend: δ2 at or below this is the flight's apex
 
 
 @dataclass(frozen=True)

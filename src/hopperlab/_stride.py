@@ -10,6 +10,7 @@ Jacobian is returned.
 from __future__ import annotations
 
 import math
+import threading
 from dataclasses import dataclass
 
 import numpy as np
@@ -61,6 +62,7 @@ class CompiledModel:
 
 _COMPILED: dict[int, tuple[Model, CompiledModel]] = {}  # by id, with the model kept alive
 _COMPILED_MAX = 64
+_COMPILED_LOCK = threading.Lock()  # a Dask worker runs tasks in several threads
 
 
 def compile_model(model: Model) -> CompiledModel:
@@ -69,10 +71,11 @@ def compile_model(model: Model) -> CompiledModel:
     hit = _COMPILED.get(id(model))
     if hit is not None and hit[0] is model:
         return hit[1]
-    if len(_COMPILED) >= _COMPILED_MAX:
-        _COMPILED.pop(next(iter(_COMPILED)))
     c = _compile(model)
-    _COMPILED[id(model)] = (model, c)
+    with _COMPILED_LOCK:
+        while len(_COMPILED) >= _COMPILED_MAX:
+            _COMPILED.pop(next(iter(_COMPILED)))
+        _COMPILED[id(model)] = (model, c)
     return c
 
 
