@@ -116,7 +116,8 @@ def test_kernel_sources_cover_every_module_a_kernel_reads():
 
 def test_compiled_models_are_shared_safely_between_threads():
     """A Dask worker runs tasks in threads: the per-model cache of kernel arrays must neither
-    raise nor hand one model another's arrays (route: a fresh compile of each model)."""
+    raise nor hand one model another's arrays (route: each model's own fields, k times the
+    leg's share, against the cached leg stiffness)."""
     import threading
 
     from hopperlab import _stride

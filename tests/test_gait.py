@@ -144,7 +144,11 @@ def test_gait_command_lists_every_gait_and_refuses_branches_of_a_design_model(ca
 def test_newton_failure_names_only_this_iterations_trials():
     """The reason a compiled Newton stopped is that of its last iteration: here every trial
     stride of the last backtracking succeeds (none is below the residual), so no failed trial
-    is blamed; a roach guess whose trial steps leave the map's domain says so."""
+    is blamed; a roach guess whose trial steps leave the map's domain says so. Route: the
+    twelve halvings from the final point re-run one by one through StrideMap (all succeed, with
+    residuals 1.333e-8 down to 9.4206e-9), and the Python Newton of ``_newton.py`` on the same
+    guesses, which names no failed trial for the first and a v out of (0, 1000] for the
+    second."""
     m = hl.preset("slip3d", k=10)
     with pytest.raises(hl.GaitNotFound) as e:
         hl.find_gait(m, guess=[1.1296112892497416, -0.08988889805187128])

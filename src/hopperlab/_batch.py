@@ -244,7 +244,7 @@ def _prepare(model: Model, X, params: dict | None, compiled=None):
         raise ValueError(f"states must have shape (n, 2) or (n, 3) with n ≥ 1, got {given.shape}")
     c = compiled or compile_model(model)
     reduced = X.shape[1] == 2
-    if reduced and (c.law_T >= 0).any():
+    if reduced and not model.conservative:
         raise ValueError(f"{model.name} does not conserve energy (prescribed rest lengths): "
                          "its states are (v, δ1, δ2), shape (n, 3), not (n, 2)")
     if reduced:

@@ -82,7 +82,7 @@ def stage_lengths(t, h, t_new, law_T, cheb, L):
 
 
 @njit(cache=True, inline="always")
-def _event_value(i, t, r, side, rest, feet, law_T, cheb, chebd):
+def _event_value(i, t, r, rest, feet, law_T, cheb):
     """h_i = ζ_i − l_i(t): leg i is at its rest length where h_i = 0 (eq. 5)."""
     q0 = r[0] - feet[i, 0]
     q1 = r[1] - feet[i, 1]
@@ -90,8 +90,7 @@ def _event_value(i, t, r, side, rest, feet, law_T, cheb, chebd):
     zeta = np.sqrt(q0 * q0 + q1 * q1 + q2 * q2)
     if law_T[i] < 0.0:
         return zeta - rest[i]
-    li, _ = rest_length(i, t, side, law_T, cheb, chebd)
-    return zeta - li
+    return zeta - _series(i, t, law_T, cheb)
 
 
 @njit(cache=True, inline="always")
@@ -192,7 +191,7 @@ def field_and_sensitivity(y, P, row, K, Kp, L, dl, active, feet, kleg, kappa_h, 
 
 
 @njit(cache=True)
-def _locate(i, F, y_old, t_old, h, ha, hb, rest, feet, law_T, cheb, chebd, buf):
+def _locate(i, F, y_old, t_old, h, ha, hb, rest, feet, law_T, cheb, buf):
     """Root of h_i on the interpolant of the last step, bracketed by (0, ha < 0), (1, hb ≥ 0):
     Illinois regula falsi on the step fraction, to rounding."""
     a, b = 0.0, 1.0
@@ -209,7 +208,7 @@ def _locate(i, F, y_old, t_old, h, ha, hb, rest, feet, law_T, cheb, chebd, buf):
             break
         x_prev = x
         dense(F, y_old, x, 3, buf)
-        fx = _event_value(i, t_old + x * h, buf, -1, rest, feet, law_T, cheb, chebd)
+        fx = _event_value(i, t_old + x * h, buf, rest, feet, law_T, cheb)
         if fx >= 0.0:
             b, fb = x, fx
             if side == 1:
@@ -268,7 +267,8 @@ def integrate_stance(y0, s0, dl, nvar, rest, feet, kleg, law_T, cheb, chebd, kap
     (inf if it did not) and ``active`` the legs in stance just before liftoff. ``t_eval``
     (sorted) are extra output times, filling ``y_eval`` rows as the integration passes them.
     ``breaks`` (sorted) are times a step must land on (ends of prescribed rest-length laws).
-    ``dl`` (N×3) is ∂l_i/∂x of the passive rest lengths ``rest``.
+    ``dl`` (N×3) is ∂l_i/∂x of the passive rest lengths ``rest`` (zero rows for prescribed
+    legs, whose rest lengths depend on time alone).
     """
     n = feet.shape[0]
     npv = 18 if nvar else 0
@@ -287,15 +287,11 @@ def integrate_stance(y0, s0, dl, nvar, rest, feet, kleg, law_T, cheb, chebd, kap
     h_old = np.empty(n)
     h_new = np.empty(n)
     L = np.empty((_NSE + 1, n))  # rest lengths at each stage time (passive legs: constant)
-    D = np.zeros((n, 3))  # ∂l_i/∂x where the rest length is passive
     for i in range(n):
         roots[i] = np.inf
         h_old[i] = -np.inf  # armed: a crossing to h ≥ 0 is a liftoff
         for r in range(_NSE + 1):
             L[r, i] = rest[i]
-        if law_T[i] < 0.0:
-            for j in range(3):
-                D[i, j] = dl[i, j]
     for j in range(6):
         y[j] = y0[j]
         if nvar:
@@ -317,7 +313,7 @@ def integrate_stance(y0, s0, dl, nvar, rest, feet, kleg, law_T, cheb, chebd, kap
     field(tmp, SCRATCH, Ky, L, active, feet, kleg, kappa_h, g_stance)
     h_abs = initial_step(y, Ky[0], Ky[SCRATCH], h0, d1, rtol, atol)
     if nvar:
-        field_and_sensitivity(y, P, 0, Ky, Kp, L, D, active, feet, kleg, kappa_h, g_stance)
+        field_and_sensitivity(y, P, 0, Ky, Kp, L, dl, active, feet, kleg, kappa_h, g_stance)
 
     i_eval = 0
     i_break = 0
@@ -341,7 +337,7 @@ def integrate_stance(y0, s0, dl, nvar, rest, feet, kleg, law_T, cheb, chebd, kap
                 for s in range(1, _NS + 1):
                     stage_state(Ky, s, y, h, tmp, 6)
                     stage_state(Kp, s, P, h, ptmp, 18)
-                    field_and_sensitivity(tmp, ptmp, s, Ky, Kp, L, D, active, feet, kleg,
+                    field_and_sensitivity(tmp, ptmp, s, Ky, Kp, L, dl, active, feet, kleg,
                                           kappa_h, g_stance)
             else:
                 for s in range(1, _NS + 1):
@@ -366,6 +362,7 @@ def integrate_stance(y0, s0, dl, nvar, rest, feet, kleg, law_T, cheb, chebd, kap
                 q0 = y_new[0] - feet[i, 0]
                 q1 = y_new[1] - feet[i, 1]
                 q2 = y_new[2] - feet[i, 2]
+                # _event_value at t_new, with the rest length from the stage table
                 h_new[i] = np.sqrt(q0 * q0 + q1 * q1 + q2 * q2) - L[_NS, i]
                 if h_new[i] >= 0.0 and h_old[i] < 0.0:
                     crossed = True
@@ -376,7 +373,7 @@ def integrate_stance(y0, s0, dl, nvar, rest, feet, kleg, law_T, cheb, chebd, kap
                 for s in range(_NS + 1, _NSE):
                     stage_state(Ky, s, y, h, tmp, 6)
                     stage_state(Kp, s, P, h, ptmp, 18)
-                    field_and_sensitivity(tmp, ptmp, s, Ky, Kp, L, D, active, feet, kleg,
+                    field_and_sensitivity(tmp, ptmp, s, Ky, Kp, L, dl, active, feet, kleg,
                                           kappa_h, g_stance)
             else:
                 for s in range(_NS + 1, _NSE):
@@ -389,10 +386,10 @@ def integrate_stance(y0, s0, dl, nvar, rest, feet, kleg, law_T, cheb, chebd, kap
             for i in range(n):
                 roots[i] = np.inf
                 if active[i] and h_new[i] >= 0.0 and h_old[i] < 0.0:
-                    ha = _event_value(i, t, y, -1, rest, feet, law_T, cheb, chebd)
+                    ha = _event_value(i, t, y, rest, feet, law_T, cheb)
                     if ha >= 0.0:  # armed leg still at rest length at the step start
                         ha = -1e-300
-                    x = _locate(i, Fy, y, t, h, ha, h_new[i], rest, feet, law_T, cheb, chebd, buf)
+                    x = _locate(i, Fy, y, t, h, ha, h_new[i], rest, feet, law_T, cheb, buf)
                     roots[i] = t + x * h
                     x_first = min(x_first, x)
             t_stop = t + x_first * h
@@ -462,7 +459,7 @@ def integrate_stance(y0, s0, dl, nvar, rest, feet, kleg, law_T, cheb, chebd, kap
             if laws:
                 lengths_at(t, 0, law_T, cheb, L)
             if nvar:
-                field_and_sensitivity(y, P, 0, Ky, Kp, L, D, active, feet, kleg, kappa_h,
+                field_and_sensitivity(y, P, 0, Ky, Kp, L, dl, active, feet, kleg, kappa_h,
                                       g_stance)
             else:
                 field(y, 0, Ky, L, active, feet, kleg, kappa_h, g_stance)

@@ -129,12 +129,15 @@ def stride_kernel(x, want_jac, feet, kleg, law_T, cheb, chebd, breaks, kappa_h, 
     if y0[4] <= 0.0:  # touching down while moving backwards (SPEC §7)
         return REVERSAL, 0.0, -1.0, -1, 0, 0
     rest = np.zeros(n)
-    dl = np.zeros((n, 3))  # ∂l_i/∂x of passive rest lengths (through the foot placement)
+    # ∂l_i/∂x of passive rest lengths (through the foot placement); a prescribed law depends
+    # on time alone, so its row stays zero
+    dl = np.zeros((n, 3))
     for i in range(n):
         q0, q1, q2 = y0[0] - feet[i, 0], y0[1] - feet[i, 1], y0[2] - feet[i, 2]
         rest[i] = np.sqrt(q0 * q0 + q1 * q1 + q2 * q2)
-        for j in range(3):
-            dl[i, j] = (q0 * dy0[0, j] + q1 * dy0[1, j] + q2 * dy0[2, j]) / rest[i]
+        if law_T[i] < 0.0:
+            for j in range(3):
+                dl[i, j] = (q0 * dy0[0, j] + q1 * dy0[1, j] + q2 * dy0[2, j]) / rest[i]
     sens = np.empty((6, 3))
     f_lo = np.empty(6)
     roots = np.empty(n)
@@ -170,7 +173,7 @@ def stride_kernel(x, want_jac, feet, kleg, law_T, cheb, chebd, breaks, kappa_h, 
         # legs at their rest length and extending at liftoff lift "at once" with it
         q = y_lo[:3] - feet[j]
         qn = q / np.sqrt(q[0] ** 2 + q[1] ** 2 + q[2] ** 2)
-        h_j = st._event_value(j, t_lo, y_lo, -1, rest, feet, law_T, cheb, chebd)
+        h_j = st._event_value(j, t_lo, y_lo, rest, feet, law_T, cheb)
         if j != leg and abs(h_j) > SIMULTANEOUS:
             continue
         for side in (-1, 1):
@@ -187,9 +190,7 @@ def stride_kernel(x, want_jac, feet, kleg, law_T, cheb, chebd, breaks, kappa_h, 
                 continue
             # ∂t_lo/∂x = −∂h_j/∂x / ḣ_j, h_j = ζ_j − l_j (the liftoff surface of leg j)
             for b in range(3):
-                dh = qn[0] * sens[0, b] + qn[1] * sens[1, b] + qn[2] * sens[2, b]
-                if law_T[j] < 0.0:
-                    dh -= dl[j, b]
+                dh = qn[0] * sens[0, b] + qn[1] * sens[1, b] + qn[2] * sens[2, b] - dl[j, b]
                 grad[b] = -dh / hdot
             # ∂y_lo/∂x = Φ ∂y0/∂x + f ∂t_lo/∂x; J = Dflight · ∂y_lo/∂x (by hand: too small for BLAS)
             for a in range(6):
