@@ -10,6 +10,9 @@ The public surface, all in one place::
     stride_batch(model, X, params=...)          many strides in one parallel compiled call
     gait_batch(model, X0, params=...)           many gait solves likewise
     follow(model, param, p_from, p_to)          a branch of gaits by continuation
+    boundary(model, kind, along, across, (A, B))
+                                                a curve of folds, flips, +1 or torus points
+                                                in two parameters, codim-2 points marked
     atlas(model, axes, branches=...)            stability over a grid of design parameters
                                                 (xarray Dataset; Zarr store, Dask cluster)
     family(model, **fixed)                      a hopper's design parameters, by name
@@ -26,6 +29,7 @@ _WHERE = {
     "atlas": "_atlas_run", "open_atlas": "_atlas_run",
     "BATCH_REASONS": "_batch", "BatchResult": "_batch",
     "gait_batch": ("_batch", "gaits"), "stride_batch": ("_batch", "strides"),
+    "Boundary": "_boundary", "CurvePoint": "_boundary", "boundary": "_boundary",
     "Branch": "_continuation", "SpecialPoint": "_continuation", "follow": "_continuation",
     "Family": "_family", "family": "_family",
     "Gait": "_gait", "GaitNotFound": "_gait", "PieceStability": "_gait", "find_gait": "_gait",

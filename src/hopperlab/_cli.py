@@ -84,6 +84,22 @@ def _check(args) -> None:
                              f"parameters are {', '.join(fam.parameters)}")
         for end in (args.p_from, args.p_to):  # both ends of the range are valid hoppers
             fam.check(args.param, end)
+    if args.command == "boundary":
+        if args.out is not None:
+            output_file(args.out, "boundary.csv")
+        fam = _family(args, ignore=(args.along,))
+        for label, name in (("--along", args.along), ("--across", args.across)):
+            if name not in fam.parameters:
+                raise UsageError(f"{label} {name}: {fam.name} has no such parameter; its "
+                                 f"parameters are {', '.join(fam.parameters)}")
+        if args.along == args.across:
+            raise UsageError(f"--along and --across are both {args.along}: give two parameters")
+        if not args.p_from < args.p_to:
+            raise UsageError(f"--from {args.p_from:g} --to {args.p_to:g}: need A < B")
+        for end in (args.p_from, args.p_to):
+            fam.check(args.across, end)
+        if args.search is not None:
+            _search(args.search)
     if args.command == "atlas":
         if not args.out:
             raise UsageError("--out is empty: give a directory")
@@ -191,6 +207,56 @@ def _branch(args) -> int:
                        f"{sp.eigenvalue.real:+.6f}{sp.eigenvalue.imag:+.6f}i")
                 print(f"  {sp.kind:<5} {sp.block:<13} {args.param} = {sp.p:.10f}  "
                       f"delta2 = {sp.x[-1]:.6f}  lambda = {lam}")
+    return 0
+
+
+def _search(text):
+    lo, sep, hi = (text or "").partition(":")
+    try:
+        values = (_finite_float(lo), _finite_float(hi))
+    except argparse.ArgumentTypeError:
+        values = None
+    if not sep or values is None or not values[0] < values[1]:
+        raise UsageError(f"--search {text!r}: give LO:HI, two finite numbers with LO < HI")
+    return values
+
+
+def _boundary(args) -> int:
+    from ._boundary import boundary, boundary_csv
+
+    fam = _family(args, ignore=(args.along,))  # --k with --along k: where the search centres
+    start = {} if getattr(args, args.along, None) is None else {args.along: getattr(args, args.along)}
+    name = fam.name
+    out = None if args.out is None else output_file(
+        args.out, f"boundary_{name}_{args.kind}_{args.along}_{args.across}.csv")
+    bd = boundary(fam, args.kind, args.along, args.across, (args.p_from, args.p_to),
+                  branch=args.branch or "lower", piece=args.piece,
+                  search=None if args.search is None else _search(args.search), fixed=start,
+                  at=args.at or (), progress=None if args.json else _progress)
+    text = boundary_csv(bd)
+    if out is not None:
+        write_atomic(out, text)
+    if args.json:
+        print(json.dumps({
+            "model": bd.model, "kind": bd.kind, "block": bd.block, "piece": list(bd.piece),
+            "along": bd.along, "across": bd.across, "points": len(bd),
+            "ends": [dict(zip((bd.along, bd.across), map(float, bd.p[i]))) for i in (0, -1)],
+            "stops": list(bd.stops), "max_test": float(np.max(np.abs(bd.test))),
+            "max_residual": float(np.max(bd.residual)),
+            "special": [{"kind": c.kind, bd.along: c.p[0], bd.across: c.p[1], "note": c.note}
+                        for c in bd.special],
+            "out": None if out is None else str(out)}))
+    elif out is None:
+        print(text, end="")
+    else:
+        print(f"{len(bd)} points of the {bd.kind} ({bd.block}) curve of {name}, piece "
+              f"{bd.piece[0]}:{bd.piece[1]} -> {out}")
+        for i, end in zip((0, -1), bd.stops if len(bd.stops) == 2 else ("", bd.stops[0])):
+            print(f"  end: {bd.along} = {bd.p[i, 0]:.10f}, {bd.across} = {bd.p[i, 1]:.10f}"
+                  + ("" if end in ("", "range") else f" ({' '.join(end.split())})"))
+        for c in bd.special:
+            print(f"  {c.kind:<14} {bd.along} = {c.p[0]:.10f}, {bd.across} = {c.p[1]:.10f}"
+                  + (f"  ({c.note})" if c.note and c.kind not in ("edge", "stop") else ""))
     return 0
 
 
@@ -461,6 +527,41 @@ def make_parser() -> argparse.ArgumentParser:
     b.add_argument("--out", help="write the branch as CSV here")
     b.add_argument("--json", action="store_true", help="one JSON summary object on stdout")
     b.set_defaults(run=_branch)
+    bd = sub.add_parser("boundary", help="a curve of folds, flips, +1 or torus points in two "
+                        "parameters")
+    bd.add_argument("model", metavar="MODEL",
+                    help=f"a preset ({', '.join(PRESETS)}) or a model file FILE.toml")
+    bd.add_argument("--kind", required=True, choices=("fold", "flip", "plus1", "torus"),
+                    help="fold, flip (any -1), plus1 (out-of-plane +1: symmetry breaking) or "
+                    "torus (a complex pair on the unit circle)")
+    bd.add_argument("--along", required=True, metavar="P1",
+                    help="the parameter the first point is located along (k, beta2, D, ...)")
+    bd.add_argument("--across", required=True, metavar="P2",
+                    help="the parameter the curve is followed across")
+    bd.add_argument("--from", dest="p_from", type=_finite_float, required=True,
+                    help="P2's lower bound A")
+    bd.add_argument("--to", dest="p_to", type=_finite_float, required=True,
+                    help="P2's upper bound B")
+    bd.add_argument("--branch", choices=BRANCHES, help="the gait's branch (default lower)")
+    bd.add_argument("--piece", type=int, help="the smooth piece's index on the branch "
+                    "(Branch.keys; default: the special point's own)")
+    bd.add_argument("--search", metavar="LO:HI",
+                    help="where along P1 to look for the first point (default P1/4 to 4 P1)")
+    bd.add_argument("--at", action="append", type=_finite_float, metavar="VALUE",
+                    help="add a point located exactly at P2 = VALUE (repeatable)")
+    bd.add_argument("--k", type=_finite_float, help="leg stiffness (the search's centre "
+                    "when it is P1)")
+    bd.add_argument("--g", type=_finite_float, help="gravity")
+    bd.add_argument("--beta2", type=_finite_float, help="touchdown angle in rad")
+    bd.add_argument("--beta1", type=_finite_float, help="lateral touchdown angle")
+    bd.add_argument("--kappa-h", dest="kappa_h", type=_finite_float, help="hip stiffness")
+    bd.add_argument("--placement-gain", type=_finite_float, help="foot placement gain")
+    bd.add_argument("--stance-gravity", action="store_true", help="gravity during stance too")
+    bd.add_argument("--set", action="append", metavar="NAME=VALUE",
+                    help="any other design parameter, e.g. D=0.3 (repeatable)")
+    bd.add_argument("--out", help="write the curve as CSV here")
+    bd.add_argument("--json", action="store_true", help="one JSON summary object on stdout")
+    bd.set_defaults(run=_boundary)
     a = sub.add_parser("atlas", help="stability over a grid of design parameters (Dask, Zarr)")
     a.add_argument("model", metavar="MODEL",
                    help=f"a preset ({', '.join(PRESETS)}) or a model file FILE.toml")

@@ -47,9 +47,14 @@ class Problem:
     rtol: float = DEFAULT_RTOL
     atol: float = DEFAULT_ATOL
     _maps: dict = field(default_factory=dict, compare=False, repr=False)
+    noun = "branch"
 
     def p_of(self, s) -> float:
         return self.p_min + float(s) * self.span
+
+    def where(self, u) -> str:
+        """The point u in words, for messages."""
+        return f"{self.p_of(u[-1]):.8g}"
 
     def stride_map(self, s: float) -> StrideMap:
         """The stride map at s (the last few kept: locators come back to the same s)."""
@@ -217,8 +222,7 @@ def trace(problem: Problem, s0: float, x0, *, direction: int = 1, stability=None
     last_failure = ""
     while len(points) < max_points:
         if h < h_min:
-            p = problem.p_of(u[-1])
-            return points, rows, (f"the branch ends near {p:.8g}: no gait can be continued "
+            return points, rows, (f"the {problem.noun} ends near {problem.where(u)}: no gait can be continued "
                                   f"beyond it ({last_failure or 'the corrector fails'})")
         u_pred = u + h * t
         if not 0.0 <= u_pred[-1] <= 1.0:  # the step leaves the range: end on its bound
@@ -273,14 +277,14 @@ def trace(problem: Problem, s0: float, x0, *, direction: int = 1, stability=None
         if turned:
             return points, rows, "turn"
         if problem.embed(u[:-1])[-1] < GRAZING_DELTA2:
-            return points, rows, (f"the branch ends near {problem.p_of(u[-1]):.8g}, where its "
+            return points, rows, (f"the {problem.noun} ends near {problem.where(u)}, where its "
                                   f"touchdowns graze (δ2 < {GRAZING_DELTA2:g} rad: the flight's "
                                   "apex at touchdown height, beside strides that never come "
                                   "back down)")
         h = min(1.3 * h if err < 0.25 * PREDICTOR_ERROR * h else h, h_max)
         if progress and len(points) % 20 == 0:
-            progress(f"{len(points)} points, at {problem.p_of(u[-1]):.6g}")
-    where = f"stopped after {max_points} points, at {problem.p_of(u[-1]):.8g}"
+            progress(f"{len(points)} points, at {problem.where(u)}")
+    where = f"stopped after {max_points} points, at {problem.where(u)}"
     return points, rows, where + (f" (steps refused beside failing strides: {last_failure})"
                                   if last_failure else "")
 
@@ -577,20 +581,21 @@ def retracing_stability(problem: Problem, fam, param: str, fixed: dict, rtol: fl
     return pieces
 
 
-def _builder(model, param: str, fixed: dict):
-    """p ↦ Model: the family of ``model`` (a preset name, a model file, a Model or a Family)
-    with ``fixed`` and ``param`` set; for a family that retraces another one's gait (the
-    roach), the traced family, which ignores the parameters it does not have."""
+def _builder(model, params: tuple[str, ...], fixed: dict):
+    """(p, ...) ↦ Model: the family of ``model`` (a preset name, a model file, a Model or a
+    Family) with ``fixed`` set and ``params`` at the values given; for a family that retraces
+    another one's gait (the roach), the traced family, which ignores the parameters it does
+    not have."""
     from ._family import family
 
     fam = family(model)
-    fam.check_names({**fixed, param: 0.0})
+    fam.check_names({**fixed, **{name: 0.0 for name in params}})
     traced = family(fam.retraces) if fam.retraces else fam
     keep = set(traced.defaults) | {"stance_gravity", "liftoff"}
     base = {k: v for k, v in fixed.items() if k in keep}
-    if param not in traced.defaults:
-        return lambda p: traced.model(**base)
-    return lambda p: traced.model(**{**base, param: p})
+    own = [name in traced.defaults for name in params]
+    return lambda *values: traced.model(**base, **{name: v for name, v, mine
+                                                   in zip(params, values, own) if mine})
 
 
 def follow(model, param: str, p_from: float, p_to: float, *, branch: str = "lower",
@@ -634,7 +639,7 @@ def follow(model, param: str, p_from: float, p_to: float, *, branch: str = "lowe
         raise ValueError(f"follow: start {start!r} lies outside [{p_min!r}, {p_max!r}]")
     if not (isinstance(max_points, int) and max_points >= 2):
         raise ValueError(f"follow: max_points = {max_points!r} must be an integer ≥ 2")
-    build = _builder(model, param, fixed)
+    build = _builder(model, (param,), fixed)
     fam = family(model)
     for end in (p_min, p_max):  # both ends are valid hoppers (the Model's own checks)
         fam.check(param, end)

@@ -1,0 +1,486 @@
+"""Boundaries in two parameters: curves of folds, flips, +1 and torus points.
+
+A special point of one kind on one smooth piece, located on a branch in P1 by
+``_continuation.follow``, lies on a curve in (P1, P2). The curve is the solution set of the
+augmented system
+
+    G(x, s1, s2) = {P(x; p) − x = 0 (the branch's free coordinates), ψ(x; p) = 0},
+
+ψ the piece's test function of that kind (``_eigen.test_functions``: det(B ∓ I), a ∓ 1 on the
+out-of-plane eigenvalue, det(B ⊙ B − I)), with s = (p − lo) / span the scaled parameters. It
+is traced by the branches' own pseudo-arclength continuation (``_continuation.trace``): the
+unknowns (x, s1) play a branch's state and s2 its parameter, so the curve's ends land exactly
+on P2's bounds. ∂F/∂x is the piece's exact Jacobian; ∂F/∂p and ψ's gradient are central
+differences of exact Jacobians (a Newton on them converges to G = 0 itself, to rounding).
+
+Along the curve the piece's other test functions are watched; a sign change is located on
+the curve and named by the eigenvalues there (codimension two):
+
+- ``fold-flip``: eigenvalues +1 and −1;
+- ``1:1 resonance`` / ``1:2 resonance``: a double +1 / −1 in one block (where a torus curve
+  meets a fold / flip curve);
+- ``double +1``, ``double flip``, ``fold-torus``, ``flip-torus``: two crossings in different
+  blocks (in-plane and out-of-plane) at once;
+- ``cusp``: the curve's tangent has no parameter component (its projection on (P1, P2) turns
+  back); ``turn``: P2 alone turns back (an extremum of P2 along the curve).
+
+Where the curve cannot be continued (the gait ceases to exist, a stride fails, the piece ends)
+its last point is an ``edge`` row with the reason; where its points run out, a ``stop`` row.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+
+from . import _eigen
+from ._continuation import _correct, _correct_at, _root_on_chord, follow, trace
+from ._gait import PieceStability
+from ._model import Model
+from ._stride import DEFAULT_ATOL, DEFAULT_RTOL, StrideFailure, StrideMap
+
+KINDS = ("fold", "flip", "plus1", "torus")
+_TEST = {"fold": "+1", "plus1": "+1", "flip": "flip", "torus": "torus"}
+_SPECIAL = {"fold": "fold", "plus1": "+1", "flip": "flip", "torus": "torus"}
+FD_STEP = 1e-6  # central-difference step in x (rad, speed) and in each scaled parameter
+CUSP_TANGENT = 1e-4  # at a turn of P2, |ds1/ds| below this (unit tangent): a cusp
+
+
+@dataclass(frozen=True)
+class Curve:
+    """The augmented system G(x, s1; s2) as a continuation problem in s2 (see the module's
+    docstring): ``trace`` sees its unknowns (x_free, s1) as a branch's state."""
+
+    build: Callable[[float, float], Model]
+    names: tuple[str, str]
+    x_fixed: np.ndarray
+    free_x: tuple[int, ...]
+    key: tuple[int, int]  # the piece (leg, side)
+    test: str  # its test function, e.g. "+1 in-plane"
+    lo: tuple[float, float]
+    span: tuple[float, float]
+    rtol: float = DEFAULT_RTOL
+    atol: float = DEFAULT_ATOL
+    _maps: dict = field(default_factory=dict, compare=False, repr=False)
+    noun = "curve"
+
+    @property
+    def free(self) -> tuple[int, ...]:
+        return tuple(range(len(self.free_x) + 1))
+
+    def p_of(self, s) -> float:
+        return self.lo[1] + float(s) * self.span[1]
+
+    def params(self, u) -> tuple[float, float]:
+        return self.lo[0] + float(u[-2]) * self.span[0], self.p_of(u[-1])
+
+    def where(self, u) -> str:
+        p1, p2 = self.params(u)
+        return f"{self.names[0]} = {p1:.8g}, {self.names[1]} = {p2:.8g}"
+
+    def embed(self, xc) -> np.ndarray:
+        x = self.x_fixed.copy()
+        x[list(self.free_x)] = xc[:-1]
+        return x
+
+    def stride_map(self, s1: float, s2: float) -> StrideMap:
+        key = (float(s1), float(s2))
+        if key not in self._maps:
+            if len(self._maps) >= 64:
+                self._maps.clear()
+            p1, p2 = self.lo[0] + key[0] * self.span[0], self.p_of(key[1])
+            self._maps[key] = StrideMap(self.build(p1, p2), rtol=self.rtol, atol=self.atol)
+        return self._maps[key]
+
+    def evaluate(self, u):
+        """(x, the stride with every piece's Jacobian) at u."""
+        x = self.embed(u[:-1])
+        return x, self.stride_map(u[-2], u[-1]).evaluate(x, jacobian=True)
+
+    def piece_jacobian(self, stride) -> np.ndarray:
+        for q in stride.pieces:
+            if (q.leg, q.side) == self.key:
+                return q.jacobian
+        raise ValueError(f"the stride has no piece {self.key} here: that piece ends")
+
+    def tests(self, u) -> dict[str, float]:
+        """Every test function of the followed piece at u."""
+        _, st = self.evaluate(u)
+        J = self.piece_jacobian(st)
+        i1 = J.shape[0] - 2
+        return {k: float(v) for k, v in
+                _eigen.test_functions(J, i1, not self.test.endswith("mixed")).items()}
+
+    def _g(self, u):
+        x, st = self.evaluate(u)
+        J = self.piece_jacobian(st)
+        i1 = J.shape[0] - 2
+        psi = float(_eigen.test_functions(J, i1, not self.test.endswith("mixed"))[self.test])
+        idx = list(self.free_x)
+        return np.append((st.x_next - x)[idx], psi), J, st
+
+    def residual(self, u, *, jacobian=True):
+        """(G, ∂G/∂(x, s1), ∂G/∂s2, stride) at u = (x_free, s1, s2)."""
+        u = np.asarray(u, dtype=float)
+        G, J, st = self._g(u)
+        if not jacobian:
+            return G, None, None, st
+        n = len(self.free_x)
+        D = np.empty((n + 1, n + 2))
+        for j in range(n + 2):
+            D[:, j] = self._difference(u, j, G)
+        idx = list(self.free_x)
+        D[:n, :n] = J[np.ix_(idx, idx)] - np.eye(n)  # exact
+        return G, D[:, :-1], D[:, -1], st
+
+    def _difference(self, u, j, here):
+        """∂G/∂u_j by a central difference; one-sided where one side fails (a piece that
+        ends, a stride that fails), with smaller steps if need be."""
+        h = FD_STEP * (max(1.0, abs(u[j])) if j < len(self.free_x) else 1.0)
+
+        def at(shift):
+            v = u.copy()
+            v[j] += shift
+            try:
+                return self._g(v)[0]
+            except (StrideFailure, ValueError):
+                return None
+
+        for _ in range(4):
+            up, down = at(h), at(-h)
+            if up is not None and down is not None:
+                return (up - down) / (2 * h)
+            if up is not None:
+                return (up - here) / h
+            if down is not None:
+                return (here - down) / h
+            h /= 10
+        raise StrideFailure("nonfinite", f"no stride near {self.where(u)} to take the curve's "
+                            "derivatives from")
+
+    def tangent(self, u, reference) -> np.ndarray:
+        """The unit tangent of the curve at u, oriented along ``reference``."""
+        _, Dx, Ds, _ = self.residual(u)
+        A = np.vstack([np.hstack([Dx, Ds[:, None]]), reference])
+        t = np.linalg.solve(A, np.eye(u.size)[-1])
+        return t / np.linalg.norm(t)
+
+
+@dataclass(frozen=True)
+class CurvePoint:
+    """A codimension-two point on a boundary curve, or where the curve ends (``edge``)."""
+
+    kind: str
+    p: tuple[float, float]
+    x: np.ndarray
+    eigenvalues: np.ndarray  # of the followed piece
+    after_row: int
+    residual: float
+    note: str = ""
+
+
+@dataclass(frozen=True)
+class Boundary:
+    """A curve of special points in (``along``, ``across``), one row per point in arclength
+    order."""
+
+    model: str
+    kind: str  # fold, flip, plus1 or torus
+    block: str  # in-plane, out-of-plane or mixed
+    piece: tuple[int, int]
+    along: str
+    across: str
+    p: np.ndarray  # (n, 2): (along, across)
+    x: np.ndarray  # (n, d) fixed points
+    test: np.ndarray  # (n,) the test function ψ
+    residual: np.ndarray  # (n,) max |P(x) − x| over every coordinate
+    eigenvalues: np.ndarray  # (n, d) complex, the followed piece's, by modulus
+    special: tuple[CurvePoint, ...] = ()
+    stops: tuple[str, ...] = ()
+
+    def __len__(self):
+        return self.p.shape[0]
+
+
+def _search_range(fam, name: str, value: float) -> tuple[float, float]:
+    """Where to look for the first special point: from value/4 to 4·value (value ∓ 1 about
+    zero), narrowed until both ends are valid hoppers."""
+    def ok(v):
+        try:
+            fam.check(name, v)
+            return True
+        except ValueError:
+            return False
+
+    if value > 0:
+        lows = [value / f for f in (4, 2, 1.5, 1.2, 1.1, 1.02)]
+        highs = [value * f for f in (4, 2, 1.5, 1.2, 1.1, 1.02)]
+    else:
+        lows = [value - d for d in (1.0, 0.5, 0.2, 0.1, 0.02)]
+        highs = [value + d for d in (1.0, 0.5, 0.2, 0.1, 0.02)]
+    lo = next((v for v in lows if ok(v)), value)
+    hi = next((v for v in highs if ok(v)), value)
+    return lo, hi
+
+
+def _classify(kind: str, test: str, tf: str, lam: np.ndarray) -> str:
+    """The name of the codimension-two point where ``tf`` vanishes on a ``kind`` curve."""
+    own_block, other_block = test.split(" ", 1)[1], tf.split(" ", 1)[1]
+    other = tf.split(" ", 1)[0]
+    mine = "+1" if kind in ("fold", "plus1") else kind
+    if own_block == other_block and "torus" in (mine, other):
+        crossing = other if mine == "torus" else mine
+        return "1:1 resonance" if crossing == "+1" else "1:2 resonance"
+    pair = tuple(sorted((mine, other)))
+    return {("+1", "+1"): "double +1", ("flip", "flip"): "double flip",
+            ("+1", "flip"): "fold-flip", ("+1", "torus"): "fold-torus",
+            ("flip", "torus"): "flip-torus", ("torus", "torus"): "double torus"}[pair]
+
+
+def _pieces_at(curve: Curve):
+    def stability(u):
+        x, st = curve.evaluate(u)
+        i1 = x.size - 2
+        return x, {(q.leg, q.side): PieceStability.of(q.leg, q.side, q.jacobian, i1)
+                   for q in st.pieces}
+    return stability
+
+
+def boundary(model, kind: str, along: str, across: str, interval, *, branch: str = "lower",
+             piece: int | None = None, search=None, fixed: dict | None = None, at=(),
+             rtol: float = DEFAULT_RTOL, atol: float = DEFAULT_ATOL, max_points: int = 300,
+             progress: Callable[[str], None] | None = None) -> Boundary:
+    """The curve of ``kind`` points (fold, flip, plus1, torus) in (``along``, ``across``).
+
+    The first point is the ``kind`` point on the ``branch`` gait's branch in ``along``
+    (searched over ``search`` = (lo, hi), default value/4 to 4·value, nearest the model's
+    value) at the model's value of ``across``; with ``piece`` = j, the one on the branch's
+    j-th piece (``Branch.keys``). The curve is then followed both ways while ``across`` stays
+    in ``interval`` = (A, B): its ends lie exactly on A and B, unless the curve ends first
+    (``Boundary.stops`` says why). ``at``: values of ``across`` at which to add points
+    located exactly there. ``plus1`` is the out-of-plane +1 (symmetry breaking) of a
+    mirror-symmetric hopper, ``flip`` any −1, ``torus`` a complex pair on the unit circle.
+    """
+    from ._family import family
+
+    if kind not in KINDS:
+        raise ValueError(f"boundary kind = {kind!r} must be one of {', '.join(KINDS)}")
+    fixed = dict(fixed or {})
+    fam = family(model, **fixed)
+    for name, label in ((along, "along"), (across, "across")):
+        if not isinstance(name, str) or name not in fam.parameters:
+            raise ValueError(f"boundary {label} = {name!r}: {fam.name} has no such parameter; "
+                             f"its parameters are {', '.join(fam.parameters)}")
+    if along == across:
+        raise ValueError(f"boundary: along and across are both {along!r}: give two parameters")
+    if fam.retraces:
+        raise ValueError(f"boundary: {fam.name} is rebuilt around {fam.retraces}'s gait at "
+                         "every parameter value; its boundaries are drawn from its atlas")
+    try:
+        a, b = (float(v) for v in interval)
+    except (TypeError, ValueError):
+        raise ValueError(f"boundary interval = {interval!r} must be two numbers (A, B)") from None
+    if not (math.isfinite(a) and math.isfinite(b) and a < b):
+        raise ValueError(f"boundary interval = {interval!r} must be finite with A < B")
+    for end in (a, b):
+        fam.check(across, end)
+    v1, v2 = float(fam.defaults[along]), float(fam.defaults[across])
+    if not a <= v2 <= b:
+        raise ValueError(f"boundary: the model's {across} = {v2:g} lies outside the interval "
+                         f"[{a:g}, {b:g}]: the curve starts there")
+    lo1, hi1 = _search_range(fam, along, v1) if search is None else map(float, search)
+    if not (math.isfinite(lo1) and math.isfinite(hi1) and lo1 < hi1):
+        raise ValueError(f"boundary search = {search!r} must be two finite numbers lo < hi")
+    at = tuple(float(v) for v in at)
+    for v in at:
+        if not a <= v <= b:
+            raise ValueError(f"boundary at = {v:g} lies outside the interval [{a:g}, {b:g}]")
+
+    if progress:
+        progress(f"the {branch} branch of {fam.name} in {along} from {lo1:g} to {hi1:g}")
+    br = follow(fam, along, lo1, hi1, branch=branch, start=min(max(v1, lo1), hi1), rtol=rtol,
+                atol=atol, progress=progress)
+    wanted = _SPECIAL[kind]
+    found = [sp for sp in br.special if sp.kind == wanted
+             and (kind != "plus1" or sp.block == "out-of-plane" or sp.block == "mixed")]
+    if piece is not None:
+        if not 0 <= piece < len(br.keys):
+            raise ValueError(f"boundary piece = {piece!r}: the branch has pieces 0 to "
+                             f"{len(br.keys) - 1}")
+        found = [sp for sp in found if br.keys[piece] in sp.pieces or not sp.pieces]
+    if not found:
+        listed = ", ".join(f"{sp.kind} ({sp.block}) at {sp.p:.6g}" for sp in br.special) or "none"
+        raise ValueError(f"boundary: no {kind} on the {branch} branch of {fam.name} in {along} "
+                         f"from {lo1:g} to {hi1:g} at {across} = {v2:g} (its special points: "
+                         f"{listed})")
+    sp = min(found, key=lambda s: abs(s.p - v1))
+    free = _free_of(br, sp)
+    build = _two(fam, along, across)
+    span = (hi1 - lo1, b - a)
+    x0 = np.asarray(sp.x, dtype=float)
+    if piece is not None:
+        key = br.keys[piece]
+    elif sp.pieces:
+        key = sp.pieces[0]
+    else:  # a fold of the branch itself: the piece the stride takes there
+        st = StrideMap(build(sp.p, v2), rtol=rtol, atol=atol).evaluate(x0, jacobian=True)
+        key = next(((q.leg, q.side) for q in st.pieces if q.leg == st.leg),
+                   (st.pieces[0].leg, st.pieces[0].side))
+    block = sp.block
+    test = f"{_TEST[kind]} {block}"
+    curve = Curve(build, (along, across), x0.copy(), free, key, test, (lo1, a), span, rtol, atol)
+    u0 = np.concatenate([x0[list(free)], [(sp.p - lo1) / span[0], (v2 - a) / span[1]]])
+    ok, u0 = _correct_at(curve, u0, u0[-1])
+    if not ok:
+        raise ValueError(f"boundary: the {kind} at {along} = {sp.p:.8g} does not solve the "
+                         "augmented system (a degenerate crossing)")
+    if progress:
+        progress(f"{kind} at {curve.where(u0)}: following it in {across} over [{a:g}, {b:g}]")
+    stability = _pieces_at(curve)
+    s0 = u0[-1]
+    budget = max_points if s0 in (0.0, 1.0) else max_points // 2
+    kwargs = dict(stability=stability, max_points=budget, progress=progress, h0=0.01, h_max=0.02)
+    points, rows, why = trace(curve, s0, u0[:-1], direction=1 if s0 < 1.0 else -1, **kwargs)
+    stops = (why,)
+    if 0.0 < s0 < 1.0:
+        back, back_rows, why_back = trace(curve, s0, u0[:-1], direction=-1, **kwargs)
+        points, rows, stops = back[:0:-1] + points, back_rows[:0:-1] + rows, (why_back, why)
+    points, rows = _add_at(curve, points, rows, stability, [(v - a) / span[1] for v in at])
+    return _analyse(fam.name, kind, block, curve, points, rows, stops, progress)
+
+
+def _free_of(br, sp) -> tuple[int, ...]:
+    """The branch's free coordinates: the sagittal ones where it stayed on the plane."""
+    d = br.x.shape[1]
+    sagittal = np.all(br.x[:, -2] == 0.0) and sp.x[-2] == 0.0
+    if sagittal:
+        return (d - 1,) if d == 2 else (0, d - 1)
+    return tuple(range(d))
+
+
+def _two(fam, along, across):
+    from ._continuation import _builder
+
+    return _builder(fam, (along, across), {})
+
+
+def _add_at(curve, points, rows, stability, values):
+    """Points located exactly at the scaled across values ``values``, between the rows that
+    bracket them, inserted in order."""
+    for s in values:
+        for i in range(len(points) - 1):
+            a, b = points[i][-1], points[i + 1][-1]
+            if (a - s) * (b - s) > 0 or a == b:
+                continue
+            if s in (a, b):
+                break
+            w = (s - a) / (b - a)
+            ok, u = _correct_at(curve, (1 - w) * points[i] + w * points[i + 1], s)
+            if ok:
+                points = points[:i + 1] + [u] + points[i + 1:]
+                rows = rows[:i + 1] + [stability(u)] + rows[i + 1:]
+            break
+    return points, rows
+
+
+def _analyse(name, kind, block, curve: Curve, points, rows, stops, progress) -> Boundary:
+    n = len(points)
+    key = curve.key
+    tests = [curve.tests(u) for u in points]
+    special: list[CurvePoint] = []
+
+    def point(kind_, u, row, note=""):
+        x, pieces = _pieces_at(curve)(u)
+        ps = pieces.get(key)
+        lam = ps.eigenvalues if ps is not None else np.full(x.size, np.nan + 0j)
+        res = float(np.max(np.abs(curve.evaluate(u)[1].x_next - x)))
+        return CurvePoint(kind_, curve.params(u), x, lam, row, res, note)
+
+    for i in range(n - 1):
+        for tf, va in tests[i].items():
+            vb = tests[i + 1].get(tf)
+            if tf == curve.test or vb is None or not va * vb < 0:
+                continue
+            if progress:
+                progress(f"locating where {tf} vanishes near {curve.where(points[i])}")
+
+            def psi(u, tf=tf):
+                return curve.tests(u)[tf]
+
+            u = _root_on_chord(curve, points[i], points[i + 1], psi)
+            if u is None:
+                continue
+            cp = point("", u, i)
+            special.append(CurvePoint(_classify(kind, curve.test, tf, cp.eigenvalues), cp.p,
+                                      cp.x, cp.eigenvalues, i, cp.residual, tf))
+    s2 = np.array([u[-1] for u in points])
+    ds = np.diff(s2)
+    for i in range(1, n - 1):
+        if not ds[i - 1] * ds[i] < 0:
+            continue
+        ref = points[i + 1] - points[i - 1]
+        ref /= np.linalg.norm(ref)
+        try:
+            f = [curve.tangent(points[j], ref)[-1] for j in (i - 1, i, i + 1)]
+        except (StrideFailure, ValueError, np.linalg.LinAlgError):
+            continue
+        j = i - 1 if f[0] * f[1] <= 0 else i
+        u = _root_on_chord(curve, points[j], points[j + 1],
+                           lambda v: curve.tangent(v, ref)[-1])
+        if u is None:
+            continue
+        t = curve.tangent(u, ref)
+        special.append(point("cusp" if abs(t[-2]) < CUSP_TANGENT else "turn", u, j))
+    for end, why in zip((0, n - 1) if len(stops) == 2 else (n - 1,), stops):
+        if why != "range":  # the curve ends (edge) or its points run out (stop)
+            special.append(point("stop" if why.startswith("stopped") else "edge",
+                                 points[end], end, " ".join(why.split())))
+    special.sort(key=lambda c: c.after_row)
+    xs = np.array([r[0] for r in rows])
+    eig = np.array([r[1][key].eigenvalues if key in r[1] else np.full(xs.shape[1], np.nan + 0j)
+                    for r in rows])
+    p = np.array([curve.params(u) for u in points])
+    test = np.array([t[curve.test] for t in tests])
+    residual = np.array([float(np.max(np.abs(curve.evaluate(u)[1].x_next - curve.embed(u[:-1]))))
+                         for u in points])
+    return Boundary(name, kind, block, key, *curve.names, p, xs, test, residual, eig,
+                    tuple(special), tuple(stops))
+
+
+def boundary_csv(bd: Boundary) -> str:
+    """One row per curve point, then the codimension-two points and edges as rows of their
+    own: ``point`` (regular or its kind), the two parameters by name, ``kind``, ``piece``,
+    ``v``, ``delta1``, ``delta2``, ``test`` (ψ), ``residual`` (max |P(x) − x|), the piece's
+    eigenvalues (_re/_im) and a ``note``; 17 significant digits."""
+    import csv
+    import io
+
+    d = bd.x.shape[1]
+    cols = (["point", bd.along, bd.across, "kind", "block", "piece", "v", "delta1", "delta2",
+             "test", "residual"] + [f"ev{i}_{c}" for i in range(d) for c in ("re", "im")]
+            + ["note"])
+    buf = io.StringIO()
+    buf.write(f"# model: {bd.model}\n# kind: {bd.kind} ({bd.block})\n"
+              f"# piece: {bd.piece[0]}:{bd.piece[1]}\n")
+    for s in bd.stops:
+        buf.write(f"# stop: {' '.join(s.split())}\n")
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(cols)
+
+    def num(z):
+        return "" if z is None or not math.isfinite(z) else repr(float(z))
+
+    def row(label, p, x, psi, res, lam, note):
+        v = x[0] if d == 3 else 1.0
+        w.writerow([label, num(p[0]), num(p[1]), bd.kind, bd.block, f"{bd.piece[0]}:{bd.piece[1]}",
+                    num(v), num(x[-2]), num(x[-1]), num(psi), num(res)]
+                   + [num(c) for z in lam for c in (z.real, z.imag)] + [note])
+
+    for i in range(len(bd)):
+        row("regular", bd.p[i], bd.x[i], bd.test[i], bd.residual[i], bd.eigenvalues[i], "")
+    for c in bd.special:
+        row(c.kind, c.p, c.x, None, c.residual, c.eigenvalues, c.note)
+    return buf.getvalue()

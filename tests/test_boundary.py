@@ -1,0 +1,183 @@
+"""Boundaries in two parameters: fold and flip curves against the Appendix map, every point on
+its augmented system, codimension-two points by their eigenvalues, the command line."""
+
+import csv
+import io
+import json
+
+import numpy as np
+import pytest
+from scipy.optimize import brentq, minimize_scalar
+
+import hopperlab as hl
+from hopperlab._appendix import eigenvalues_eq20, sagittal_fixed_points, sweep_angle
+from hopperlab._boundary import boundary, boundary_csv
+from hopperlab._cli import main
+
+BETAS = (1.15, 1.2, 1.25, 1.3, 1.35)
+
+
+def appendix_fold_k(beta2):
+    """The fold of 3D-SLIP (gravity-free stance) at β2: the largest k on the Appendix map's
+    fixed-point curve Δψ(θ, k) = π − 2β2, θ = β2 − δ2 (there ∂Δψ/∂θ = 0)."""
+    target = np.pi - 2 * beta2
+
+    def k_of(theta):
+        return brentq(lambda k: sweep_angle(theta, k) - target, 1.0, 200.0, xtol=1e-15,
+                      rtol=1e-15)
+
+    r = minimize_scalar(lambda th: -k_of(th), bounds=(0.3, beta2 - 0.02), method="bounded",
+                        options={"xatol": 1e-11})
+    return -r.fun
+
+
+def appendix_flip_k(beta2, g=0.4):
+    """The k where eq. (20)'s in-plane eigenvalue of the lower fixed point is −1."""
+    def lam_plus_1(k):
+        return eigenvalues_eq20(sagittal_fixed_points(k, beta2)[0], k, g, beta2)[1] + 1.0
+
+    ks = np.linspace(2.0, appendix_fold_k(beta2) - 0.05, 30)
+    v = [lam_plus_1(k) for k in ks]
+    i = [j for j in range(len(ks) - 1) if v[j] * v[j + 1] < 0]
+    assert len(i) == 1  # one flip on the lower branch
+    return brentq(lam_plus_1, ks[i[0]], ks[i[0] + 1], xtol=1e-14, rtol=1e-15)
+
+
+@pytest.fixture(scope="module")
+def slip_curves():
+    return {kind: boundary("slip3d", kind, "k", "beta2", (1.15, 1.35), fixed={"k": 6.0},
+                           at=BETAS)
+            for kind in ("fold", "flip")}
+
+
+@pytest.mark.parametrize("kind, reference", [("fold", appendix_fold_k),
+                                             ("flip", appendix_flip_k)])
+def test_slip_curves_match_the_appendix_map(slip_curves, kind, reference):
+    bd = slip_curves[kind]
+    assert bd.stops == ("range", "range")
+    assert (bd.p[0, 1], bd.p[-1, 1]) == (1.15, 1.35)  # the ends land on the bounds
+    for beta2 in BETAS:
+        rows = np.nonzero(bd.p[:, 1] == beta2)[0]
+        assert rows.size == 1
+        assert abs(bd.p[rows[0], 0] - reference(beta2)) <= 1e-8
+
+
+@pytest.fixture(scope="module")
+def kangaroo_plus1():
+    return boundary("kangaroo", "plus1", "k", "beta2", (0.9, 1.4), branch="upper",
+                    fixed={"k": 9.0})
+
+
+@pytest.fixture(scope="module")
+def rhex_flip():
+    return boundary("rhex", "flip", "k", "beta2", (0.95, 1.4), branch="upper",
+                    fixed={"k": 6.3})
+
+
+def test_every_curve_point_solves_its_augmented_system(slip_curves, kangaroo_plus1, rhex_flip):
+    for bd in (*slip_curves.values(), kangaroo_plus1, rhex_flip):
+        assert len(bd) >= 20
+        assert np.max(bd.residual) <= 1e-10
+        assert np.max(np.abs(bd.test)) <= 1e-9
+        # and the crossing eigenvalue is where the kind says, on the block it names
+        target = {"fold": 1.0, "plus1": 1.0, "flip": -1.0}[bd.kind]
+        gap = np.min(np.abs(bd.eigenvalues - target), axis=1)
+        assert np.max(gap) <= 1e-8
+
+
+def test_the_curve_starts_at_the_branch_crossing():
+    """The first point is the one-parameter crossing (the kangaroo's out-of-plane +1 at
+    k ≈ 9.0168 on its upper branch, SPEC §5): a branch in k at β2 = 72° locates it too."""
+    bd = boundary("kangaroo", "plus1", "k", "beta2", (1.2, 1.3), branch="upper",
+                  fixed={"k": 9.0}, at=(2 * np.pi / 5,))
+    br = hl.follow("kangaroo", "k", 8.5, 9.5, branch="upper")
+    sp = [s for s in br.special if s.kind == "+1" and s.block == "out-of-plane"]
+    assert len(sp) == 1 and abs(sp[0].p - 9.0168) < 1e-3
+    row = np.nonzero(bd.p[:, 1] == 2 * np.pi / 5)[0]
+    assert abs(bd.p[row[0], 0] - sp[0].p) <= 1e-8
+
+
+def test_codimension_two_points_have_their_eigenvalues(kangaroo_plus1):
+    """Where the kangaroo's out-of-plane +1 curve meets an in-plane −1 (fold-flip) and an
+    in-plane +1 (the fold curve: double +1), the gait found there by Newton has those
+    eigenvalues (the closed-form meaning of each point)."""
+    found = {c.kind: c for c in kangaroo_plus1.special}
+    assert {"fold-flip", "double +1"} <= set(found)
+    for kind, in_plane in (("fold-flip", -1.0), ("double +1", 1.0)):
+        c = found[kind]
+        m = hl.preset("kangaroo", k=c.p[0], beta2=c.p[1])
+        g = hl.find_gait(m, guess=c.x)
+        assert abs(g.delta2 - c.x[-1]) <= 1e-9
+        piece = g.stability[0]
+        assert abs(piece.out_of_plane - 1.0) <= 1e-7
+        assert np.min(np.abs(piece.in_plane - in_plane)) <= 1e-7
+
+
+def test_double_plus1_lies_on_the_fold_curve(kangaroo_plus1):
+    """The double +1 is also a fold: the fold curve, followed on its own, passes through it."""
+    c = next(c for c in kangaroo_plus1.special if c.kind == "double +1")
+    fold = boundary("kangaroo", "fold", "k", "beta2", (c.p[1] - 0.02, 1.3), branch="upper",
+                    fixed={"k": 9.0}, at=(c.p[1],))
+    row = np.nonzero(fold.p[:, 1] == c.p[1])[0]
+    assert abs(fold.p[row[0], 0] - c.p[0]) <= 1e-7
+
+
+def test_a_turn_of_the_flip_curve_is_where_two_flips_meet(rhex_flip):
+    """RHex's out-of-plane flip curve (started on the upper branch, it runs through the fold
+    onto the lower one) turns back in β2 at its lowest β2: just above it, the lower branch in
+    k has two flips beside the turn's k, just below it none."""
+    turns = [c for c in rhex_flip.special if c.kind in ("turn", "cusp")]
+    assert len(turns) == 1
+    k_t, b_t = turns[0].p
+    assert turns[0].kind == "turn"  # k keeps moving there: not a cusp
+    near = []
+    assert turns[0].x[-1] < 0.1  # the lower branch's δ2 there
+    for beta2 in (b_t + 1e-5, b_t - 1e-5):
+        br = hl.follow("rhex", "k", k_t - 0.3, k_t + 0.3, branch="lower", start=k_t,
+                       fixed={"beta2": beta2})
+        near.append([s.p for s in br.special if s.kind == "flip" and s.block == "out-of-plane"])
+    assert len(near[0]) == 2 and near[0][0] < k_t < near[0][1]
+    assert near[1] == []
+
+
+def test_csv_has_a_column_per_parameter_and_rows_for_special_points(kangaroo_plus1):
+    text = boundary_csv(kangaroo_plus1)
+    rows = list(csv.DictReader(io.StringIO("\n".join(
+        line for line in text.splitlines() if not line.startswith("#")))))
+    assert {"k", "beta2", "kind", "piece", "v", "delta1", "delta2", "test", "residual"} <= set(rows[0])
+    regular = [r for r in rows if r["point"] == "regular"]
+    assert len(regular) == len(kangaroo_plus1)
+    assert float(regular[0]["k"]) == kangaroo_plus1.p[0, 0]  # 17 digits: read back exactly
+    assert {r["point"] for r in rows} >= {"fold-flip", "double +1"}
+
+
+def test_cli_writes_the_curve(tmp_path, capsys):
+    out = tmp_path / "flip.csv"
+    assert main(["boundary", "slip3d", "--kind", "flip", "--along", "k", "--across", "beta2",
+                 "--from", "1.2", "--to", "1.3", "--k", "7", "--out", str(out), "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["stops"] == ["range", "range"] and summary["max_residual"] <= 1e-10
+    assert [e["beta2"] for e in summary["ends"]] == [1.2, 1.3]
+    assert out.read_text().startswith("# model: slip3d")
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["--kind", "flip", "--along", "k", "--across", "k", "--from", "1", "--to", "2"],
+     "both k"),
+    (["--kind", "flip", "--along", "k", "--across", "beta2", "--from", "1.3", "--to", "1.2"],
+     "A < B"),
+    (["--kind", "flip", "--along", "k", "--across", "D", "--from", "0", "--to", "1"],
+     "no such parameter"),
+    (["--kind", "flip", "--along", "k", "--across", "beta2", "--from", "1.3", "--to", "1.4"],
+     "outside the interval"),
+    (["--kind", "torus", "--along", "k", "--across", "beta2", "--from", "1.2", "--to", "1.3",
+      "--k", "7"], "no torus"),
+    (["--kind", "flip", "--along", "k", "--across", "beta2", "--from", "1.2", "--to", "1.3",
+      "--search", "9:3"], "LO < HI"),
+    (["--kind", "flip", "--along", "k", "--across", "beta2", "--from", "1.2", "--to", "1.7"],
+     "beta2"),
+])
+def test_cli_bad_input_is_one_line(argv, words, capsys):
+    assert main(["boundary", "slip3d", *argv]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err[-1].startswith("hopperlab: error:") and words in err[-1]
