@@ -21,7 +21,9 @@ from ._continuation import Branch, SpecialPoint
 
 
 def _key_text(keys) -> str:
-    return ";".join(f"{leg}:{side}" for leg, side in keys)
+    """Piece keys as text: ``leg:side`` (a period-2 gait's: ``leg:side:leg:side``, one pair
+    per stride), separated by ``;``."""
+    return ";".join(":".join(str(v) for v in key) for key in keys)
 
 
 def _keys(text: str) -> tuple[tuple[int, int], ...]:
@@ -34,14 +36,18 @@ def _num(x) -> str:
 
 def branch_csv(branch: Branch) -> str:
     P, m = branch.eigenvalues.shape[1:]
+    later = range(2, branch.period + 1)  # a period-2 gait's second touchdown
     cols = ["point", "block", "pieces", "after_row", "segment", "half", branch.param, "v", "delta1", "delta2",
             "rho", "stable", "crossing_re", "crossing_im", "residual"]
+    cols += [f"{c}_{q}" for q in later for c in ("v", "delta1", "delta2")]
     for j in range(P):
         cols += [f"pc{j}_ev{i}_{c}" for i in range(m) for c in ("re", "im")]
         cols += [f"pc{j}_in{i}_{c}" for i in range(m - 1) for c in ("re", "im")]
         cols += [f"pc{j}_out_{c}" for c in ("re", "im")]
     buf = io.StringIO()
     buf.write(f"# model: {branch.model}\n# param: {branch.param}\n# pieces: {_key_text(branch.keys)}\n")
+    if branch.period > 1:
+        buf.write(f"# period: {branch.period}\n# origin: {branch.origin}\n")
     for end in branch.stops:
         buf.write(f"# stop: {' '.join(end.split())}\n")
     w = csv.writer(buf, lineterminator="\n")
@@ -53,6 +59,9 @@ def branch_csv(branch: Branch) -> str:
                _num(branch.p[i]), _num(x[0] if full else 1.0), _num(x[-2]), _num(x[-1]),
                _num(branch.rho[i]), int(bool(branch.stable[i])), "", "",
                _num(branch.residual[i])]
+        for q in later:
+            y = branch.orbit[i, q - 1]
+            row += [_num(y[0] if full else 1.0), _num(y[-2]), _num(y[-1])]
         for j in range(P):
             for z in branch.eigenvalues[i, j]:
                 row += [_num(z.real), _num(z.imag)]
@@ -84,6 +93,7 @@ def read_branch_csv(path) -> Branch:
             meta[key.strip()] = value.strip()
     rows = list(csv.DictReader(lines))
     keys = _keys(meta.get("pieces", ""))
+    period = int(meta.get("period", 1))
     param = meta["param"]
     regular = [r for r in rows if r["point"] == "regular"]
     special = [r for r in rows if r["point"] != "regular"]
@@ -111,8 +121,17 @@ def read_branch_csv(path) -> Branch:
     sps = tuple(SpecialPoint(r["point"], r["block"], _keys(r["pieces"]), f(r, param), xs(r),
                              cplx(r, "crossing"), int(r["after_row"]), f(r, "residual"))
                 for r in special)
+    def orbit(r):
+        x = [xs(r)]
+        for q in range(2, period + 1):
+            x.append(np.array([f(r, f"v_{q}"), f(r, f"delta1_{q}"), f(r, f"delta2_{q}")] if full
+                              else [f(r, f"delta1_{q}"), f(r, f"delta2_{q}")]))
+        return x
+
     return Branch(meta["model"], param, np.array([f(r, param) for r in regular]),
                   np.array([xs(r) for r in regular]).reshape(n, m),
                   np.array([int(r["segment"]) for r in regular], dtype=int), keys, ev, inp, out, sps,
                   np.array([r["half"] for r in regular]),
-                  np.array([f(r, "residual") for r in regular]), tuple(stops))
+                  np.array([f(r, "residual") for r in regular]), tuple(stops), period,
+                  np.array([orbit(r) for r in regular]).reshape(n, period, m) if period > 1
+                  else None, meta.get("origin", ""))

@@ -76,6 +76,9 @@ def _check(args) -> None:
                              "or a directory")
         _perturb_values(args.perturb)
     if args.command == "branch":
+        if args.period == 2 and args.askew:
+            raise UsageError("give --period 2 (gaits from a flip) or --askew (gaits from an "
+                             "out-of-plane +1), not both")
         if args.out is not None:
             output_file(args.out, "branch.csv")
         fam = _family(args, ignore=(args.param,))
@@ -188,7 +191,8 @@ def _branch(args) -> int:
     name = fam.name
     out = None if args.out is None else output_file(args.out, f"branch_{name}_{args.param}.csv")
     branch = follow(fam, args.param, args.p_from, args.p_to, branch=args.branch or "lower",
-                    start=args.start, progress=None if args.json else _progress)
+                    start=args.start, period=args.period, askew=args.askew,
+                    progress=None if args.json else _progress)
     text = branch_csv(branch)
     if out is not None:
         write_atomic(out, text)
@@ -200,6 +204,8 @@ def _branch(args) -> int:
             print(text, end="")
         else:
             print(f"{len(branch)} points, {len(branch.special)} special points -> {out}")
+            if branch.origin:
+                print(f"  {branch.origin}")
             for end in branch.stops:
                 print(f"  end: {' '.join(end.split())}")
             for sp in branch.special:
@@ -524,6 +530,12 @@ def make_parser() -> argparse.ArgumentParser:
     b.add_argument("--stance-gravity", action="store_true", help="gravity during stance too")
     b.add_argument("--set", action="append", metavar="NAME=VALUE",
                    help="any other design parameter, e.g. D=0.3 (repeatable)")
+    b.add_argument("--period", type=int, choices=(1, 2), default=1,
+                   help="2: the period-2 gaits created at the branch's flip nearest --start "
+                   "(weaving ones at an out-of-plane flip)")
+    b.add_argument("--askew", action="store_true",
+                   help="the askew gaits (delta1 != 0) created at the branch's out-of-plane +1 "
+                   "nearest --start (a mirror-symmetric hopper's symmetry breaking)")
     b.add_argument("--out", help="write the branch as CSV here")
     b.add_argument("--json", action="store_true", help="one JSON summary object on stdout")
     b.set_defaults(run=_branch)

@@ -35,7 +35,7 @@ GRAZING_DELTA2 = 1e-3  # a branch whose touchdowns graze (δ2 below this, rad) e
 
 @dataclass(frozen=True)
 class Problem:
-    """F(x, s) = P_p(x) − x on the free coordinates ``free`` of x (the rest fixed at
+    """F(x, s) = P_p^period(x) − x on the free coordinates ``free`` of x (the rest fixed at
     ``x_fixed``), with the parameter scaled to s = (p − p_min) / span so that a step means the
     same in x and in p whatever the parameter's units."""
 
@@ -46,6 +46,7 @@ class Problem:
     span: float = 1.0
     rtol: float = DEFAULT_RTOL
     atol: float = DEFAULT_ATOL
+    period: int = 1  # F = P^period − x: a period-2 gait is a fixed point of P ∘ P
     _maps: dict = field(default_factory=dict, compare=False, repr=False)
     noun = "branch"
 
@@ -70,17 +71,41 @@ class Problem:
         x[list(self.free)] = xc
         return x
 
+    def apply(self, s: float, x) -> np.ndarray:
+        """P^period(x) at s."""
+        P = self.stride_map(s)
+        for _ in range(self.period):
+            x = P(x)
+        return x
+
+    def step(self, s: float, x) -> tuple[np.ndarray, np.ndarray]:
+        """(P^period(x), its Jacobian: the product of the pieces the strides take) at s."""
+        P = self.stride_map(s)
+        y, J = P.step(x)
+        for _ in range(self.period - 1):
+            y, J_next = P.step(y)
+            J = J_next @ J
+        return y, J
+
+    def orbit(self, u) -> np.ndarray:
+        """(period, d): the touchdown states of the gait at u, the first one x."""
+        x = self.embed(u[:-1])
+        P = self.stride_map(float(u[-1]))
+        out = [x]
+        for _ in range(self.period - 1):
+            out.append(P(out[-1]))
+        return np.array(out)
+
     def residual(self, u, *, jacobian=True):
-        """(F, ∂F/∂x, ∂F/∂s, stride) at u = (x_free, s); ∂F/∂s by central differences."""
+        """(F, ∂F/∂x, ∂F/∂s, None) at u = (x_free, s); ∂F/∂s by central differences."""
         xc, sv = u[:-1], float(u[-1])
         x = self.embed(xc)
         idx = list(self.free)
-        st = self.stride_map(sv).evaluate(x, jacobian=jacobian)
-        F = (st.x_next - x)[idx]
         if not jacobian:
-            return F, None, None, st
-        Fx = st.jacobian[np.ix_(idx, idx)] - np.eye(len(idx))
-        return F, Fx, self._dF_ds(x, sv, st.x_next[idx]), st
+            return (self.apply(sv, x) - x)[idx], None, None, None
+        y, J = self.step(sv, x)
+        Fx = J[np.ix_(idx, idx)] - np.eye(len(idx))
+        return (y - x)[idx], Fx, self._dF_ds(x, sv, y[idx]), None
 
     def _dF_ds(self, x, sv, here):
         """∂F/∂s by a central difference; one-sided where one side leaves the parameter's
@@ -90,7 +115,7 @@ class Problem:
 
         def at(s):
             try:
-                return self.stride_map(s)(x)[idx]
+                return self.apply(s, x)[idx]
             except (StrideFailure, ValueError):
                 return None
 
@@ -111,25 +136,33 @@ class Problem:
         """det ∂F/∂x on the free coordinates: it changes sign where the branch folds."""
         x = self.embed(u[:-1])
         idx = list(self.free)
-        J = self.stride_map(float(u[-1])).jacobian(x)
+        J = self.step(float(u[-1]), x)[1]
         return float(np.linalg.det(J[np.ix_(idx, idx)] - np.eye(len(idx))))
 
     def full_residual(self, u) -> float:
-        """max |P(x) − x| over every coordinate, the fixed ones included."""
+        """max |P^period(x) − x| over every coordinate, the fixed ones included."""
         x = self.embed(u[:-1])
-        return float(np.max(np.abs(self.stride_map(float(u[-1]))(x) - x)))
+        return float(np.max(np.abs(self.apply(float(u[-1]), x) - x)))
 
 
 def _stability_of(problem: Problem):
-    """The default stability evaluator: at u, the fixed point and the pieces of the stride
-    map there, keyed by (leg, side)."""
+    """The default stability evaluator: at u, the fixed point and the pieces of the map
+    there, keyed by (leg, side) (a period-q map: by the q strides' (leg, side), each
+    combination of their pieces one piece of the q-step map)."""
     i_delta1 = problem.x_fixed.size - 2
 
     def pieces(u):
         x = problem.embed(u[:-1])
-        s = problem.stride_map(float(u[-1])).evaluate(x, jacobian=True)
-        return x, {(q.leg, q.side): PieceStability.of(q.leg, q.side, q.jacobian, i_delta1)
-                   for q in s.pieces}
+        P = problem.stride_map(float(u[-1]))
+        combos = {(): np.eye(x.size)}
+        y = x
+        for _ in range(problem.period):
+            s = P.evaluate(y, jacobian=True)
+            combos = {key + (q.leg, q.side): q.jacobian @ J for key, J in combos.items()
+                      for q in s.pieces}
+            y = s.x_next
+        return x, {key: PieceStability.of(key[0], key[1], J, i_delta1)
+                   for key, J in combos.items()}
 
     return pieces
 
@@ -170,8 +203,11 @@ class Branch:
     out_of_plane: np.ndarray  # (n, P) complex, NaN where mixed
     special: tuple[SpecialPoint, ...] = field(default=())
     half: np.ndarray | None = None  # (n,) "lower" / "upper": the row's side of the folds
-    residual: np.ndarray | None = None  # (n,) max |P(x) − x| over every coordinate
+    residual: np.ndarray | None = None  # (n,) max |P^period(x) − x| over every coordinate
     stops: tuple[str, ...] = ()  # why each end of the branch is where it is
+    period: int = 1  # gaits of period 2 are fixed points of P ∘ P (``hopperlab._switch``)
+    orbit: np.ndarray | None = None  # (n, period, d) every touchdown of the gait, x first
+    origin: str = ""  # where a branch switched onto from another one began
 
     @property
     def piece_radius(self) -> np.ndarray:
@@ -200,7 +236,8 @@ def _moduli(pieces: dict) -> dict:
 
 def trace(problem: Problem, s0: float, x0, *, direction: int = 1, stability=None,
           h0: float = 0.01, h_max: float = 0.02, h_min: float = 1e-7, max_points: int = 400,
-          progress: Callable[[str], None] | None = None, until_turn: bool = False):
+          progress: Callable[[str], None] | None = None, until_turn: bool = False,
+          stop: Callable[[np.ndarray], str] | None = None):
     """Pseudo-arclength continuation from the solution (x0, s0) while s stays in [0, 1].
 
     A step is refused and halved when the corrector fails (a stride fails, the gait stops
@@ -208,7 +245,8 @@ def trace(problem: Problem, s0: float, x0, *, direction: int = 1, stability=None
     predictor, when the tangent turns by more than acos(``TURN``) or when an eigenvalue of a
     piece moves by more than ``EIGEN_STEP`` (so no pair of crossings hides in one step).
     Returns the points u = (x_free, s), the stability at each (when ``stability`` is given)
-    and why it stopped (``until_turn``: also at the first point past a fold, "turn")."""
+    and why it stopped (``until_turn``: also at the first point past a fold, "turn";
+    ``stop``: also at the first point where it returns a reason)."""
     stability = stability or _stability_of(problem)
     h = h0
     u = np.append(np.asarray(x0, dtype=float)[list(problem.free)], s0)
@@ -276,6 +314,9 @@ def trace(problem: Problem, s0: float, x0, *, direction: int = 1, stability=None
         rows.append(row)
         if turned:
             return points, rows, "turn"
+        why = stop(u) if stop is not None else ""
+        if why:
+            return points, rows, why
         if problem.embed(u[:-1])[-1] < GRAZING_DELTA2:
             return points, rows, (f"the {problem.noun} ends near {problem.where(u)}, where its "
                                   f"touchdowns graze (δ2 < {GRAZING_DELTA2:g} rad: the flight's "
@@ -558,7 +599,7 @@ def fold_at(problem, u, row, block) -> SpecialPoint:
     """The fold at the branch point u, with its eigenvalue nearest +1."""
     x = problem.embed(u[:-1])
     idx = list(problem.free)
-    J = problem.stride_map(float(u[-1])).jacobian(x)[np.ix_(idx, idx)]
+    J = problem.step(float(u[-1]), x)[1][np.ix_(idx, idx)]
     lam = np.linalg.eigvals(J)
     return SpecialPoint("fold", block, (), problem.p_of(u[-1]), x,
                         complex(min(lam, key=lambda z: abs(z - 1.0))), row, problem.full_residual(u))
@@ -600,10 +641,14 @@ def _builder(model, params: tuple[str, ...], fixed: dict):
 
 def follow(model, param: str, p_from: float, p_to: float, *, branch: str = "lower",
            start: float | None = None, fixed: dict | None = None, rtol: float = DEFAULT_RTOL,
-           atol: float = DEFAULT_ATOL, max_points: int = 400,
-           progress: Callable[[str], None] | None = None) -> Branch:
+           atol: float = DEFAULT_ATOL, max_points: int = 400, period: int = 1,
+           askew: bool = False, progress: Callable[[str], None] | None = None) -> Branch:
     """The branch of gaits through the gait on ``branch`` at ``start`` (default ``p_from``),
     continued in ``param`` both ways while it stays in [p_from, p_to], through folds.
+
+    With ``period=2``: the branch of period-2 gaits created at that branch's flip nearest
+    ``start`` (in-plane, or out-of-plane: weaving), instead; with ``askew=True``: the branch of
+    askew gaits (δ1 ≠ 0) created at its out-of-plane +1 nearest ``start`` (``_switch``).
 
     ``model`` is a preset name, a model file, a :class:`Model` or a Family; ``param`` any of
     its design parameters (the Model's fields, a preset's shape parameters such as the
@@ -639,8 +684,17 @@ def follow(model, param: str, p_from: float, p_to: float, *, branch: str = "lowe
         raise ValueError(f"follow: start {start!r} lies outside [{p_min!r}, {p_max!r}]")
     if not (isinstance(max_points, int) and max_points >= 2):
         raise ValueError(f"follow: max_points = {max_points!r} must be an integer ≥ 2")
+    if period not in (1, 2) or isinstance(period, bool):
+        raise ValueError(f"follow: period = {period!r} must be 1 or 2")
+    if period == 2 and askew:
+        raise ValueError("follow: give period=2 (gaits from a flip) or askew=True (gaits from "
+                         "an out-of-plane +1), not both")
     build = _builder(model, (param,), fixed)
     fam = family(model)
+    if (period == 2 or askew) and fam.retraces:
+        raise ValueError(f"follow: {fam.name} is rebuilt around {fam.retraces}'s gait at each "
+                         f"{param}, so it has no {'period-2' if period == 2 else 'askew'} "
+                         "gaits to switch onto")
     for end in (p_min, p_max):  # both ends are valid hoppers (the Model's own checks)
         fam.check(param, end)
         build(end)
@@ -678,5 +732,19 @@ def follow(model, param: str, p_from: float, p_to: float, *, branch: str = "lowe
     if len(points) < 2:
         raise ValueError(f"follow: the branch of {name} in {param} could not be continued from "
                          f"{start:g}: {'; '.join(stops)}")
-    return analyse(name, param, problem, points, rows, stability, start=start_row,
-                   start_half=start_half, stops=stops, progress=progress)
+    parent = analyse(name, param, problem, points, rows, stability, start=start_row,
+                     start_half=start_half, stops=stops, progress=progress)
+    if period == 1 and not askew:
+        return parent
+    from ._switch import switch
+
+    kind = "flip" if period == 2 else "+1"
+    where = [sp for sp in parent.special if sp.kind == kind
+             and (period == 2 or sp.block == "out-of-plane")]
+    if not where:
+        listed = ", ".join(f"{sp.kind} ({sp.block}) at {sp.p:.6g}" for sp in parent.special)
+        raise ValueError(f"follow: no {'flip' if period == 2 else 'out-of-plane +1'} on the "
+                         f"{branch} branch of {name} in {param} from {p_min:g} to {p_max:g} to "
+                         f"switch at (its special points: {listed or 'none'})")
+    sp = min(where, key=lambda s: abs(s.p - start))
+    return switch(problem, sp, name=name, param=param, max_points=max_points, progress=progress)
