@@ -105,7 +105,7 @@ def make_grid(model, axes: dict, branches: Sequence[str] = BRANCH_NAMES, *,
     check_tolerances("atlas", rtol, atol, 50.0)
     base = family(model)
     for name, value in (fixed or {}).items():
-        if name in ("stance_gravity", "liftoff"):
+        if name in ("stance_gravity", "liftoff", "alternate"):
             continue
         try:
             base.check(name, value)

@@ -25,27 +25,27 @@ PARAMS = ("k", "g", "beta1", "beta2", "kappa_h", "placement_gain")
 
 
 @njit(cache=True, inline="always")
-def _one(x, want_jac, shares, feet, law_T, cheb, chebd, breaks, par, stance_gravity, rule, rtol,
+def _one(x, want_jac, shares, feet, law_T, cheb, chebd, breaks, par, stance_gravity, rule, alternate, rtol,
          atol, t_cap, x_next, y_lo, jac, legs, sides, kleg):
     """One stride with element parameters par = (k, g, beta1, beta2, kappa_h, placement_gain)."""
     for i in range(shares.shape[0]):
         kleg[i] = par[0] * shares[i]
     g_s = par[1] if stance_gravity else 0.0
     return stride_kernel(x, want_jac, feet, kleg, law_T, cheb, chebd, breaks, par[4], g_s, par[1],
-                         par[2], par[3], par[5], rule, rtol, atol, t_cap, np.empty(0),
+                         par[2], par[3], par[5], rule, alternate, rtol, atol, t_cap, np.empty(0),
                          np.empty((0, 6)),
                          x_next, y_lo, jac, legs, sides)
 
 
 @njit(cache=True, parallel=True)
-def _strides(X, want_jac, shares, feet, law_T, cheb, chebd, breaks, PAR, stance_gravity, rule,
+def _strides(X, want_jac, shares, feet, law_T, cheb, chebd, breaks, PAR, stance_gravity, rule, alternate,
              rtol, atol, t_cap, X_next, T, status, JAC, NP, LEGS, SIDES):
     n = X.shape[0]
     for e in prange(n):
         kleg = np.empty(shares.shape[0])
         y_lo = np.empty(6)
         res = _one(X[e], want_jac, shares, feet, law_T, cheb, chebd, breaks, PAR[e],
-                   stance_gravity, rule, rtol, atol, t_cap, X_next[e], y_lo, JAC[e], LEGS[e],
+                   stance_gravity, rule, alternate, rtol, atol, t_cap, X_next[e], y_lo, JAC[e], LEGS[e],
                    SIDES[e], kleg)
         status[e] = res[0]
         T[e] = res[1]
@@ -89,7 +89,7 @@ OUTSIDE = -1  # ``failed`` for trial states outside the map's domain (v, δ2 out
 
 
 @njit(cache=True)
-def newton(x0, free, shares, feet, law_T, cheb, chebd, breaks, par, stance_gravity, rule,
+def newton(x0, free, shares, feet, law_T, cheb, chebd, breaks, par, stance_gravity, rule, alternate,
            rtol, atol, t_cap, tol, max_iter, x, xn, y_lo, jac, legs, sides):
     """Newton on P(x) − x over the coordinates ``free`` of x = (v, δ1, δ2) from ``x0``, with
     the Jacobian of the piece each stride takes, backtracking on failed or worse strides.
@@ -106,7 +106,7 @@ def newton(x0, free, shares, feet, law_T, cheb, chebd, breaks, par, stance_gravi
     dx = np.zeros(3)
     for i in range(3):
         x[i] = x0[i]
-    res = _one(x, True, shares, feet, law_T, cheb, chebd, breaks, par, stance_gravity, rule,
+    res = _one(x, True, shares, feet, law_T, cheb, chebd, breaks, par, stance_gravity, rule, alternate,
                rtol, atol, t_cap, xn, y_lo, jac, legs, sides, kleg)
     code = res[0]
     if code != OK:
@@ -146,7 +146,7 @@ def newton(x0, free, shares, feet, law_T, cheb, chebd, breaks, par, stance_gravi
                 lam *= 0.5
                 continue
             res = _one(x_try, True, shares, feet, law_T, cheb, chebd, breaks, par, stance_gravity,
-                       rule, rtol, atol, t_cap, xn, y_lo, jac, legs, sides, kleg)
+                       rule, alternate, rtol, atol, t_cap, xn, y_lo, jac, legs, sides, kleg)
             if res[0] == OK:
                 n_try = 0.0
                 for i in range(d):
@@ -166,7 +166,7 @@ def newton(x0, free, shares, feet, law_T, cheb, chebd, breaks, par, stance_gravi
     if why == 0 and not norm <= tol:  # iterations ran out
         why = MAX_ITERATIONS
     if why != 0:  # the buffers hold a trial's stride: the outputs are x's
-        res = _one(x, True, shares, feet, law_T, cheb, chebd, breaks, par, stance_gravity, rule,
+        res = _one(x, True, shares, feet, law_T, cheb, chebd, breaks, par, stance_gravity, rule, alternate,
                    rtol, atol, t_cap, xn, y_lo, jac, legs, sides, kleg)
         norm = 0.0
         for i in range(d):
@@ -180,13 +180,13 @@ def newton(x0, free, shares, feet, law_T, cheb, chebd, breaks, par, stance_gravi
 
 
 @njit(cache=True, parallel=True)
-def _gaits(X0, free, shares, feet, law_T, cheb, chebd, breaks, PAR, stance_gravity, rule,
+def _gaits(X0, free, shares, feet, law_T, cheb, chebd, breaks, PAR, stance_gravity, rule, alternate,
            rtol, atol, t_cap, tol, max_iter, X_out, status, RES, JAC, NP, LEGS, SIDES, ITERS):
     for e in prange(X0.shape[0]):
         xn = np.empty(3)
         y_lo = np.empty(6)
         res = newton(X0[e], free, shares, feet, law_T, cheb, chebd, breaks, PAR[e],
-                     stance_gravity, rule, rtol, atol, t_cap, tol, max_iter, X_out[e], xn, y_lo,
+                     stance_gravity, rule, alternate, rtol, atol, t_cap, tol, max_iter, X_out[e], xn, y_lo,
                      JAC[e], LEGS[e], SIDES[e])
         code, norm, it, npc = res[0], res[1], res[2], res[3]
         status[e] = code
@@ -321,7 +321,7 @@ def strides(model: Model, X, *, params: dict | None = None, jacobian: bool = Fal
     LEGS = np.empty((n, P), dtype=np.int64)
     SIDES = np.empty((n, P), dtype=np.int64)
     _strides(full, jacobian, shares, c.feet, c.law_T, c.cheb, c.chebd, c.breaks, PAR,
-             model.stance_gravity, c.rule, rtol, atol, time_cap, X_next, T, status, JAC, NP,
+             model.stance_gravity, c.rule, c.alternate, rtol, atol, time_cap, X_next, T, status, JAC, NP,
              LEGS, SIDES)
     sl = slice(1, 3) if reduced else slice(0, 3)
     if not jacobian:
@@ -355,14 +355,14 @@ def gaits(model: Model, X0, *, params: dict | None = None, tol: float = NEWTON_T
     free = np.arange(1 if reduced else 0, 3)
     if parallel:
         _gaits(full, free, shares, c.feet, c.law_T, c.cheb, c.chebd, c.breaks, PAR,
-               model.stance_gravity, c.rule, rtol, atol, time_cap, tol, max_iter, X_out, status,
+               model.stance_gravity, c.rule, c.alternate, rtol, atol, time_cap, tol, max_iter, X_out, status,
                RES, JAC, NP, LEGS, SIDES, ITERS)
     else:
         xn, y_lo = np.empty(3), np.empty(6)
         for e in range(n):
             status[e], RES[e], ITERS[e], NP[e] = newton(
                 full[e], free, shares, c.feet, c.law_T, c.cheb, c.chebd, c.breaks, PAR[e],
-                model.stance_gravity, c.rule, rtol, atol, time_cap, tol, max_iter, X_out[e],
+                model.stance_gravity, c.rule, c.alternate, rtol, atol, time_cap, tol, max_iter, X_out[e],
                 xn, y_lo, JAC[e], LEGS[e], SIDES[e])[:4]
             if status[e] != OK:
                 X_out[e] = np.nan
@@ -409,7 +409,7 @@ class Solver:
         return newton(
             x0, self.free if free is None else free, self.shares, c.feet, c.law_T, c.cheb,
             c.chebd, c.breaks, self.par if par is None else par, self.model.stance_gravity,
-            c.rule, self.rtol, self.atol, self.time_cap, NEWTON_TOL, MAX_ITER, self._x,
+            c.rule, c.alternate, self.rtol, self.atol, self.time_cap, NEWTON_TOL, MAX_ITER, self._x,
             self._xn, self._y_lo, self._jac, self._legs, self._sides)
 
     def solve(self, x0, par=None):

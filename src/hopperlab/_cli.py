@@ -21,6 +21,8 @@ from ._stride import StrideFailure
 
 MAX_STRIDES = 10_000  # with 40 path samples per phase: within the library's sample limit
 PERTURB_LIMITS = {"v": 10.0, "delta1": 1.5, "delta2": 1.5}
+ALTERNATE = ("each stance on the mirror image of the last one's feet (alternating tripods): "
+             "the stride is the half-stride M o P")
 
 
 class UsageError(Exception):
@@ -49,7 +51,8 @@ def _model_params(args) -> dict:
     if args.k is None and not args.model.lower().endswith(".toml"):
         raise UsageError(f"--k is required for the preset {args.model!r} (a model file carries its own k)")
     return dict(k=args.k, g=args.g, beta1=args.beta1, beta2=args.beta2,
-                stance_gravity=args.stance_gravity, placement_gain=args.placement_gain)
+                stance_gravity=args.stance_gravity, placement_gain=args.placement_gain,
+                alternate=args.alternate)
 
 
 def _one_gait(args):
@@ -180,6 +183,8 @@ def _family(args, exclude=(), ignore=()):
         fam.check(name, value)
     if args.stance_gravity:
         fixed["stance_gravity"] = True
+    if args.alternate:
+        fixed["alternate"] = True
     return family(fam, **fixed)
 
 
@@ -491,6 +496,7 @@ def make_parser() -> argparse.ArgumentParser:
                        help="lateral touchdown angle beta1 in rad (default 0)")
         q.add_argument("--beta2", type=_finite_float, help="touchdown angle beta2 in rad (default 2pi/5)")
         q.add_argument("--stance-gravity", action="store_true", help="gravity during stance too")
+        q.add_argument("--alternate", action="store_true", help=ALTERNATE)
         q.add_argument("--placement-gain", type=_finite_float,
                        help="lateral foot placement: beta1 = -G * v_x at touchdown (default 0)")
         q.add_argument("--json", action="store_true", help="one JSON object on stdout")
@@ -528,6 +534,7 @@ def make_parser() -> argparse.ArgumentParser:
     b.add_argument("--placement-gain", type=_finite_float,
                    help="lateral foot placement gain when not the parameter")
     b.add_argument("--stance-gravity", action="store_true", help="gravity during stance too")
+    b.add_argument("--alternate", action="store_true", help=ALTERNATE)
     b.add_argument("--set", action="append", metavar="NAME=VALUE",
                    help="any other design parameter, e.g. D=0.3 (repeatable)")
     b.add_argument("--period", type=int, choices=(1, 2), default=1,
@@ -569,6 +576,7 @@ def make_parser() -> argparse.ArgumentParser:
     bd.add_argument("--kappa-h", dest="kappa_h", type=_finite_float, help="hip stiffness")
     bd.add_argument("--placement-gain", type=_finite_float, help="foot placement gain")
     bd.add_argument("--stance-gravity", action="store_true", help="gravity during stance too")
+    bd.add_argument("--alternate", action="store_true", help=ALTERNATE)
     bd.add_argument("--set", action="append", metavar="NAME=VALUE",
                     help="any other design parameter, e.g. D=0.3 (repeatable)")
     bd.add_argument("--out", help="write the curve as CSV here")
@@ -589,6 +597,7 @@ def make_parser() -> argparse.ArgumentParser:
     a.add_argument("--kappa-h", dest="kappa_h", type=_finite_float, help="hip stiffness")
     a.add_argument("--placement-gain", type=_finite_float, help="lateral foot placement gain")
     a.add_argument("--stance-gravity", action="store_true", help="gravity during stance too")
+    a.add_argument("--alternate", action="store_true", help=ALTERNATE)
     a.add_argument("--set", action="append", metavar="NAME=VALUE",
                    help="any other design parameter, e.g. D=0.3 (repeatable)")
     a.add_argument("--out", required=True, metavar="DIR",

@@ -632,7 +632,7 @@ def _builder(model, params: tuple[str, ...], fixed: dict):
     fam = family(model)
     fam.check_names({**fixed, **{name: 0.0 for name in params}})
     traced = family(fam.retraces) if fam.retraces else fam
-    keep = set(traced.defaults) | {"stance_gravity", "liftoff"}
+    keep = set(traced.defaults) | {"stance_gravity", "liftoff", "alternate"}
     base = {k: v for k, v in fixed.items() if k in keep}
     own = [name in traced.defaults for name in params]
     return lambda *values: traced.model(**base, **{name: v for name, v, mine

@@ -64,7 +64,7 @@ class Family:
         return self.build(**values)
 
     def check_names(self, values) -> None:
-        flags = {"stance_gravity", "liftoff"} | ({"target_delta2", "branch"} if self.retraces
+        flags = {"stance_gravity", "liftoff", "alternate"} | ({"target_delta2", "branch"} if self.retraces
                                                  else set())
         unknown = sorted(set(values) - set(self.defaults) - flags)
         if unknown:

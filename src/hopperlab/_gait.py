@@ -118,6 +118,14 @@ class Gait:
     def smooth(self) -> bool:
         return len(self.stability) == 1
 
+    @property
+    def full_stride(self) -> tuple[np.ndarray, ...]:
+        """For an alternating hopper (``Model.alternate``), whose stride map is the half-stride
+        M ∘ P: the eigenvalues of the full stride (M ∘ P)² at the gait, J_b J_a for every pair
+        (a, b) of the half-stride's pieces, largest modulus first (one piece: the squares)."""
+        return tuple(by_modulus(np.linalg.eigvals(b.jacobian @ a.jacobian).astype(complex))
+                     for a in self.stability for b in self.stability)
+
 
 def _state(model: Model, dim: int, d2: float, d1: float = 0.0) -> np.ndarray:
     return np.array([d1, d2]) if dim == 2 else np.array([1.0, d1, d2])

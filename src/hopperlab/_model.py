@@ -166,6 +166,10 @@ class Model:
     - ``stance_gravity``: include −g e_z in stance (the paper's figures leave it out).
     - ``liftoff``: ``"first"`` (eq. 5, stance ends when any leg reaches its rest length) or
       ``"each"`` (each leg leaves on its own; flight starts when the last has left).
+    - ``alternate``: each stance on the mirror image (x → −x) of the last one's feet, as
+      hexapods alternate tripods (the paper's half-stride remark, SPEC §7). The stride map is
+      then the half-stride M ∘ P, M: δ1 → −δ1, each touchdown state measured in the frame of
+      the feet it lands on.
     - Feet stand on the ground (z = 0) and the mass touches down at height sin β2 > 0, so no
       leg can start with zero length.
     - ``name``: a label; ``design_delta2``: the touchdown angle δ2 of the gait the model was
@@ -181,6 +185,7 @@ class Model:
     placement_gain: float = 0.0
     stance_gravity: bool = False
     liftoff: str = "first"
+    alternate: bool = False
     name: str = "custom"
     design_delta2: float | None = None
 
@@ -214,6 +219,8 @@ class Model:
             allowed=f"a gain in [-{MAX_GAIN:g}, {MAX_GAIN:g}]"))
         if not isinstance(self.stance_gravity, bool):
             raise ValueError(f"Model.stance_gravity = {self.stance_gravity!r} must be True or False")
+        if not isinstance(self.alternate, bool):
+            raise ValueError(f"Model.alternate = {self.alternate!r} must be True or False")
         if self.liftoff not in LIFTOFF_RULES:
             raise ValueError(f"Model.liftoff = {self.liftoff!r} must be one of {LIFTOFF_RULES}")
         if self.design_delta2 is not None:

@@ -57,7 +57,8 @@ def roach(branch: str = "upper", target_delta2: float | None = None, foot_radius
 
     from ._gait import GaitNotFound
 
-    slip = slip3d(**params)
+    # the target: the same hopper on one leg (a sagittal gait, the same with alternating feet)
+    slip = slip3d(**{k: v for k, v in params.items() if k != "alternate"})
     try:
         if target_delta2 is None:
             target = find_gait(slip, branch=branch)
@@ -105,13 +106,15 @@ def preset_parameters(name: str) -> tuple[str, ...]:
 
 
 def build_model(name: str, *, k=None, g=None, beta1=None, beta2=None, stance_gravity=False,
-                branch=None, placement_gain=None) -> Model:
+                branch=None, placement_gain=None, alternate=False) -> Model:
     """A preset by name, or a model file (*.toml), with command-line overrides; ``branch``
     picks the roach's target gait."""
     overrides = {key: val for key, val in (("k", k), ("g", g), ("beta1", beta1), ("beta2", beta2),
                                            ("placement_gain", placement_gain)) if val is not None}
     if stance_gravity:
         overrides["stance_gravity"] = True
+    if alternate:
+        overrides["alternate"] = True
     if name.lower().endswith(".toml"):
         from ._toml import load_model
 

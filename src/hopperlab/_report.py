@@ -28,7 +28,16 @@ def gait_record(gait: Gait) -> dict:
         "pieces": [{"leg": p.leg, "side": p.side,
                     "eigenvalues": [_pair(z) for z in p.eigenvalues],
                     "spectral_radius": p.spectral_radius} for p in gait.stability],
+        **({"alternate": True, "full_stride": _full_stride(gait)} if m.alternate else {}),
     }
+
+
+def _full_stride(gait: Gait) -> dict:
+    """The full stride of an alternating hopper (two half-strides): each pair of pieces'
+    eigenvalues and the largest modulus among them."""
+    ev = gait.full_stride
+    return {"eigenvalues": [[_pair(z) for z in w] for w in ev],
+            "spectral_radius": float(max(abs(z) for w in ev for z in w))}
 
 
 def _fmt(z) -> str:
@@ -54,6 +63,13 @@ def gait_text(gait: Gait) -> str:
         lines.append(f"  {label:<13} {'  '.join(_fmt(z) for z in p.eigenvalues)}"
                      f"   |lambda|max = {p.spectral_radius:.6f}")
     lines.append(f"  spectral radius {gait.spectral_radius:.6f}: {'STABLE' if gait.stable else 'unstable'}")
+    if m.alternate:
+        full = _full_stride(gait)
+        lines.insert(1, "  alternating feet: the stride is the half-stride M o P")
+        lines.append(f"  full stride   {'  '.join(_fmt(z) for z in gait.full_stride[0])}"
+                     + (f"  (and {len(gait.full_stride) - 1} more piece pairs)"
+                        if len(gait.full_stride) > 1 else "")
+                     + f"   |lambda|max = {full['spectral_radius']:.6f}")
     return "\n".join(lines)
 
 

@@ -71,7 +71,13 @@ def simulate(model: Model, x0, strides: int = 10, *, points: int = 40,
     T, R, V, S, K, F, feet, events = [], [], [], [], [], [], [], []
     touchdowns = [x.copy()]
     failure = None
+    feet_at = np.array([leg.foot for leg in model.legs])
+
+    def frame(n):  # stride n's feet: the mirror image (x → −x) every other step when alternating
+        return np.array([-1.0, 1.0, 1.0]) if model.alternate and n % 2 else np.ones(3)
+
     for n in range(strides):
+        m = frame(n)
         full = np.array([1.0, *x]) if reduced else x
         try:
             s = P.evaluate(x)
@@ -92,14 +98,14 @@ def simulate(model: Model, x0, strides: int = 10, *, points: int = 40,
         # a leg pushes only while compressed (it has left the ground once at rest length)
         force[(l - zeta) < -1e-12] = 0.0
         T.append(t0 + ts)
-        R.append(y[:, :3] + origin)
-        V.append(y[:, 3:])
+        R.append(m * y[:, :3] + origin)
+        V.append(m * y[:, 3:])
         S.append(np.ones(len(ts), bool))
         K.append(np.full(len(ts), n))
-        F.append(force)
-        feet.append(np.array([leg.foot for leg in model.legs]) + origin)
-        events.append(Event("touchdown", n, t0, y[0, :3] + origin, y[0, 3:]))
-        r_lo, u_lo = s.liftoff_state[:3] + origin, s.liftoff_state[3:]
+        F.append(m * force)
+        feet.append(m * feet_at + origin)
+        events.append(Event("touchdown", n, t0, m * y[0, :3] + origin, m * y[0, 3:]))
+        r_lo, u_lo = m * s.liftoff_state[:3] + origin, m * s.liftoff_state[3:]
         events.append(Event("liftoff", n, t0 + s.stance_time, r_lo, u_lo, s.leg))
         # flight, closed form (eq. 3)
         tf = np.linspace(0.0, s.flight_time, points)[1:]
@@ -118,7 +124,7 @@ def simulate(model: Model, x0, strides: int = 10, *, points: int = 40,
         touchdowns.append(x.copy())
         # the next virtual foot: the touchdown point less r_TD of the next touchdown
         nxt = np.array([1.0, *x]) if reduced else x
-        origin = pos[-1] - np.array(model.placed_touchdown_position(nxt))
+        origin = pos[-1] - frame(n + 1) * np.array(model.placed_touchdown_position(nxt))
     if not T:
         T, R, V, S, K, F = [np.zeros(0)], [np.zeros((0, 3))], [np.zeros((0, 3))], \
             [np.zeros(0, bool)], [np.zeros(0, int)], [np.zeros((0, n_legs, 3))]

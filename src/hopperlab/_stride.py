@@ -56,6 +56,7 @@ class CompiledModel:
     beta2: float
     gain: float
     rule: int
+    alternate: bool  # the next stance on the feet's mirror image (M ∘ P, SPEC §7)
     shares: np.ndarray  # each leg's share of k (the batches scale them by each element's k)
     par: np.ndarray  # (k, g, beta1, beta2, kappa_h, placement_gain): a batch's defaults
 
@@ -105,6 +106,7 @@ def _compile(model: Model) -> CompiledModel:
         g_stance=model.g if model.stance_gravity else 0.0,
         g=model.g, beta1=model.beta1, beta2=model.beta2, gain=model.placement_gain,
         rule=st.RULE_FIRST if model.liftoff == "first" else st.RULE_EACH,
+        alternate=model.alternate,
         shares=np.array([leg.stiffness for leg in model.legs]),
         par=np.array([model.k, model.g, model.beta1, model.beta2, model.kappa_h,
                       model.placement_gain], dtype=float),
@@ -113,7 +115,7 @@ def _compile(model: Model) -> CompiledModel:
 
 @njit(cache=True)
 def stride_kernel(x, want_jac, feet, kleg, law_T, cheb, chebd, breaks, kappa_h, g_stance, g,
-                  beta1, beta2, gain, rule, rtol, atol, t_cap, t_eval, y_eval,
+                  beta1, beta2, gain, rule, alternate, rtol, atol, t_cap, t_eval, y_eval,
                   x_next, y_lo, jac, piece_leg, piece_side):
     """One stride from x = (v, δ1, δ2). Returns (status, stance time, flight time, leg that
     ended stance, number of Jacobian pieces, number of t_eval outputs filled).
@@ -153,6 +155,10 @@ def stride_kernel(x, want_jac, feet, kleg, law_T, cheb, chebd, breaks, kappa_h, 
     t_f = flight(y_lo, g, beta2, x_next, dfl)
     if t_f < 0.0:
         return NO_TOUCHDOWN, t_lo, -1.0, leg, 0, n_eval
+    if alternate:  # the next stance on the feet's mirror image: δ1 → −δ1 (M ∘ P, SPEC §7)
+        x_next[1] = -x_next[1]
+        for c in range(6):
+            dfl[1, c] = -dfl[1, c]
     if not (np.isfinite(x_next[0]) and np.isfinite(x_next[1]) and np.isfinite(x_next[2])
             and x_next[2] < HALF_PI):
         return NONFINITE, t_lo, -1.0, leg, 0, n_eval
@@ -315,7 +321,7 @@ class StrideMap:
         c = self._c
         # the kernel's arguments, gathered once (a call then costs what numba's dispatch does)
         self._model_args = (c.feet, c.kleg, c.law_T, c.cheb, c.chebd, c.breaks, c.kappa_h,
-                            c.g_stance, c.g, c.beta1, c.beta2, c.gain, c.rule, self.rtol,
+                            c.g_stance, c.g, c.beta1, c.beta2, c.gain, c.rule, c.alternate, self.rtol,
                             self.atol, self.time_cap)
         self._out_args = (b.x_next, b.y_lo, b.jac, b.piece_leg, b.piece_side)
         self._solver = None

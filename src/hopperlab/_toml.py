@@ -9,6 +9,7 @@
     placement_gain = 0.0        # optional lateral foot placement gain, default 0
     stance_gravity = false      # optional, default false (the paper's figures)
     liftoff = "first"           # optional: "first" (eq. 5, default) or "each"
+    alternate = false           # optional: each stance on the mirror image of the last feet
     design_delta2 = 0.737       # optional: the gait prescribed rest lengths were made for
 
     [parameters]                # optional: named design parameters (atlas axes, branches)
@@ -37,7 +38,7 @@ from ._model import LIFTOFF_RULES, Leg, Model, Passive, Prescribed
 MAX_FILE_BYTES = 10_000_000
 REQUIRED = ("k", "g", "beta2", "legs")
 OPTIONAL = ("name", "beta1", "kappa_h", "placement_gain", "stance_gravity", "liftoff",
-            "design_delta2", "parameters")
+            "alternate", "design_delta2", "parameters")
 SCALARS = ("k", "g", "beta2", "beta1", "kappa_h", "placement_gain", "design_delta2")
 LEG_KEYS = ("foot", "stiffness", "rest_length")
 LAW_KEYS = ("duration", "chebyshev")
@@ -173,11 +174,11 @@ def model_from_dict(data: dict, where: str = "model", params: dict | None = None
         params = _parameters(data, where)
     legs = tuple(_leg(leg, f"{where}: legs[{i}]", params) for i, leg in enumerate(legs_data))
     fields = {key: _number(where, key, data[key]) for key in SCALARS if key in data}
-    if "stance_gravity" in data:
-        if not isinstance(data["stance_gravity"], bool):
-            raise ModelFileError(f"{where}: stance_gravity = {data['stance_gravity']!r} must be "
-                                 "true or false")
-        fields["stance_gravity"] = data["stance_gravity"]
+    for flag in ("stance_gravity", "alternate"):
+        if flag in data:
+            if not isinstance(data[flag], bool):
+                raise ModelFileError(f"{where}: {flag} = {data[flag]!r} must be true or false")
+            fields[flag] = data[flag]
     if "liftoff" in data:
         if data["liftoff"] not in LIFTOFF_RULES:
             raise ModelFileError(f"{where}: liftoff = {data['liftoff']!r} must be one of "
@@ -243,7 +244,7 @@ def model_toml(model: Model) -> str:
     data = {"name": model.name, "k": model.k, "g": model.g, "beta1": model.beta1,
             "beta2": model.beta2, "kappa_h": model.kappa_h,
             "placement_gain": model.placement_gain, "stance_gravity": model.stance_gravity,
-            "liftoff": model.liftoff}
+            "liftoff": model.liftoff, "alternate": model.alternate}
     if model.design_delta2 is not None:
         data["design_delta2"] = model.design_delta2
     legs = []
