@@ -10,6 +10,7 @@ import pytest
 from scipy.optimize import brentq, minimize_scalar
 
 import hopperlab as hl
+from hopperlab._atlas import KINDS as ATLAS_KINDS
 from hopperlab._appendix import eigenvalues_eq20, sagittal_fixed_points, sweep_angle
 from hopperlab._boundary import boundary, boundary_csv
 from hopperlab._cli import main
@@ -181,3 +182,44 @@ def test_cli_bad_input_is_one_line(argv, words, capsys):
     assert main(["boundary", "slip3d", *argv]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert err[-1].startswith("hopperlab: error:") and words in err[-1]
+
+
+def test_curves_pass_through_the_atlas_rows_crossings():
+    """Two routes to one boundary: the atlas brackets and locates each row's crossings along
+    k on its own; the curves, followed across β2 and located exactly on those rows, pass
+    through them."""
+    rows = (1.15, 1.25, 1.35)
+    ds = hl.atlas("kangaroo", {"k": np.linspace(5.0, 14.0, 25), "beta2": np.array(rows)},
+                  boundaries="all")
+    curves = [boundary("kangaroo", "flip", "k", "beta2", (1.15, 1.35), fixed={"k": 7.0}, at=rows),
+              boundary("kangaroo", "fold", "k", "beta2", (1.15, 1.35), fixed={"k": 12.0},
+                       at=rows),
+              boundary("kangaroo", "plus1", "k", "beta2", (1.15, 1.35), branch="upper",
+                       fixed={"k": 9.0}, at=rows)]
+    compared = 0
+    for bd in curves:
+        name = {"fold": "fold", "flip": "flip", "plus1": "+1"}[bd.kind]
+        for beta2 in rows:
+            i = np.nonzero(bd.p[:, 1] == beta2)[0][0]
+            k = bd.p[i, 0]
+            if not 5.0 < k < 14.0:
+                continue
+            row = ds.sel(beta2=beta2)
+            found = [float(p) for b in ("lower", "upper")
+                     for code, p in zip(row.boundary_kind.sel(branch=b).values,
+                                        row.boundary_p.sel(branch=b).values)
+                     if code >= 0 and ATLAS_KINDS[code] == name]
+            assert found and min(abs(p - k) for p in found) <= 1e-7, (bd.kind, beta2, k, found)
+            compared += 1
+    assert compared >= 6  # the fold at 77° lies beyond k = 14
+
+
+def test_codimension_two_points_agree_between_curves(rhex_flip):
+    """A fold-flip lies on two curves at once: RHex's fold curve, followed on its own, finds
+    it where the out-of-plane flip curve does."""
+    on_flip = [c for c in rhex_flip.special if c.kind == "fold-flip"]
+    assert on_flip
+    fold = boundary("rhex", "fold", "k", "beta2", (0.95, 1.4), fixed={"k": 12.0})
+    on_fold = [c for c in fold.special if c.kind == "fold-flip"]
+    for c in on_flip:
+        assert min(np.hypot(*(np.array(c.p) - np.array(d.p))) for d in on_fold) <= 1e-7

@@ -207,6 +207,7 @@ def test_paper_writes_figures_data_and_summary(tmp_path, capsys):
     rows = json.loads((tmp_path / "gaits.json").read_text())
     assert len(rows) == 8 and {r["model"] for r in rows} == {"slip3d", "kangaroo", "rhex", "roach"}
     for name in ("fig3.png", "fig3.svg", "fig4.png", "fig4.svg", "fig5.png", "fig5.svg",
+                 "fig6.png", "fig6.svg", "branch_slip3d_period2.csv", "boundary_slip3d_1_flip.csv",
                  "fig3a_paths.csv", "summary.md",
                  "branch_slip3d.csv", "branch_kangaroo.csv", "branch_rhex.csv", "branch_roach.csv"):
         assert (tmp_path / name).stat().st_size > 0, name
@@ -225,7 +226,7 @@ def test_paper_writes_figures_data_and_summary(tmp_path, capsys):
     # the paper's conclusions (SPEC §5): all reproduced but the roach's, which is partly
     assert status == ["reproduced"] * 3 + ["partly reproduced", "reproduced"]
     assert not list(tmp_path.glob(".*"))  # no temporary files left behind
-    assert "[7/7]" in capsys.readouterr().err
+    assert "[9/9]" in capsys.readouterr().err
     # fig5's findings: the kangaroo and RHex are stable at the design point on the lower
     # branch (route: follow's stable intervals above, which contain k = 10), 3D-SLIP nowhere
     atl = summary["atlas"]
@@ -235,7 +236,13 @@ def test_paper_writes_figures_data_and_summary(tmp_path, capsys):
         lo, hi = atl[name]["stable_beta2_deg_at_k_row_lower"]
         assert lo < 72.0 < hi
         assert atl[name]["stable_beta2_deg_at_k_row_upper"] is None
-    assert "fig5" in (tmp_path / "summary.md").read_text()
+    text = (tmp_path / "summary.md").read_text()
+    assert "fig5" in text and "fig6" in text and "alternating tripods" in text
+    # fig6's 3D-SLIP flip curve at β2 = 72° is the branch's flip (route: eq. (20) above)
+    curves = summary["boundaries"]["slip3d"]
+    assert {c["kind"] for c in curves} == {"fold", "flip"}
+    assert all(c["max_residual"] <= 1e-10 and c["max_test"] <= 1e-9 for c in curves)
+    assert summary["period2"]["flip_k"] == pytest.approx(flip, abs=1e-8)
 
 
 # ---------------------------------------------------------------- bad input

@@ -25,7 +25,8 @@ the curve and named by the eigenvalues there (codimension two):
   back); ``turn``: P2 alone turns back (an extremum of P2 along the curve).
 
 Where the curve cannot be continued (the gait ceases to exist, a stride fails, the piece ends)
-its last point is an ``edge`` row with the reason; where its points run out, a ``stop`` row.
+its last point is an ``edge`` row with the reason; where its points run out or it leaves the
+range asked for, a ``stop`` row.
 """
 
 from __future__ import annotations
@@ -64,6 +65,9 @@ class Curve:
     span: tuple[float, float]
     rtol: float = DEFAULT_RTOL
     atol: float = DEFAULT_ATOL
+    # (p1, p2, x) ↦ {(leg, side): Jacobian} of a hopper rebuilt around the traced one's gait x
+    # at each point (the roach, paper §III-C), at its own gait; None: the traced hopper's own
+    retrace: Callable | None = None
     _maps: dict = field(default_factory=dict, compare=False, repr=False)
     noun = "curve"
 
@@ -100,27 +104,35 @@ class Curve:
         x = self.embed(u[:-1])
         return x, self.stride_map(u[-2], u[-1]).evaluate(x, jacobian=True)
 
-    def piece_jacobian(self, stride) -> np.ndarray:
-        for q in stride.pieces:
-            if (q.leg, q.side) == self.key:
-                return q.jacobian
-        raise ValueError(f"the stride has no piece {self.key} here: that piece ends")
+    def pieces(self, u):
+        """(x, stride, {(leg, side): Jacobian}) at u: the pieces whose test functions are
+        watched (a retracing hopper's, at its own gait, when ``retrace`` is set)."""
+        x, st = self.evaluate(u)
+        if self.retrace is not None:
+            return x, st, self.retrace(*self.params(u), x)
+        return x, st, {(q.leg, q.side): q.jacobian for q in st.pieces}
+
+    def _followed(self, u):
+        x, st, pieces = self.pieces(u)
+        if self.key not in pieces:
+            raise ValueError(f"there is no piece {self.key} at {self.where(u)}: that piece ends")
+        return x, st, pieces[self.key]
+
+    def _psi(self, J) -> dict[str, float]:
+        return {k: float(v) for k, v in _eigen.test_functions(
+            J, J.shape[0] - 2, not self.test.endswith("mixed")).items()}
 
     def tests(self, u) -> dict[str, float]:
         """Every test function of the followed piece at u."""
-        _, st = self.evaluate(u)
-        J = self.piece_jacobian(st)
-        i1 = J.shape[0] - 2
-        return {k: float(v) for k, v in
-                _eigen.test_functions(J, i1, not self.test.endswith("mixed")).items()}
+        return self._psi(self._followed(u)[2])
 
     def _g(self, u):
-        x, st = self.evaluate(u)
-        J = self.piece_jacobian(st)
-        i1 = J.shape[0] - 2
-        psi = float(_eigen.test_functions(J, i1, not self.test.endswith("mixed"))[self.test])
+        """(G, ∂F/∂x, stride) at u: ∂F/∂x is the followed piece's Jacobian (a retracing
+        hopper's fixed points are those of the traced one: its stride's piece)."""
+        x, st, J = self._followed(u)
         idx = list(self.free_x)
-        return np.append((st.x_next - x)[idx], psi), J, st
+        G = np.append((st.x_next - x)[idx], self._psi(J)[self.test])
+        return G, (J if self.retrace is None else st.jacobian), st
 
     def residual(self, u, *, jacobian=True):
         """(G, ∂G/∂(x, s1), ∂G/∂s2, stride) at u = (x_free, s1, s2)."""
@@ -194,12 +206,13 @@ class Boundary:
     along: str
     across: str
     p: np.ndarray  # (n, 2): (along, across)
-    x: np.ndarray  # (n, d) fixed points
+    x: np.ndarray  # (n, d) fixed points (a retracing hopper's: the traced gaits)
     test: np.ndarray  # (n,) the test function ψ
     residual: np.ndarray  # (n,) max |P(x) − x| over every coordinate
-    eigenvalues: np.ndarray  # (n, d) complex, the followed piece's, by modulus
+    eigenvalues: np.ndarray  # (n, m) complex, the followed piece's, by modulus
     special: tuple[CurvePoint, ...] = ()
     stops: tuple[str, ...] = ()
+    half: np.ndarray | None = None  # (n,) "lower" / "upper": the side of the fold (SPEC §7)
 
     def __len__(self):
         return self.p.shape[0]
@@ -242,16 +255,14 @@ def _classify(kind: str, test: str, tf: str, lam: np.ndarray) -> str:
 
 def _pieces_at(curve: Curve):
     def stability(u):
-        x, st = curve.evaluate(u)
-        i1 = x.size - 2
-        return x, {(q.leg, q.side): PieceStability.of(q.leg, q.side, q.jacobian, i1)
-                   for q in st.pieces}
+        x, _, pieces = curve.pieces(u)
+        return x, {key: PieceStability.of(*key, J, J.shape[0] - 2) for key, J in pieces.items()}
     return stability
 
 
 def boundary(model, kind: str, along: str, across: str, interval, *, branch: str = "lower",
              piece: int | None = None, search=None, fixed: dict | None = None, at=(),
-             rtol: float = DEFAULT_RTOL, atol: float = DEFAULT_ATOL, max_points: int = 300,
+             within=None, rtol: float = DEFAULT_RTOL, atol: float = DEFAULT_ATOL, max_points: int = 300,
              progress: Callable[[str], None] | None = None) -> Boundary:
     """The curve of ``kind`` points (fold, flip, plus1, torus) in (``along``, ``across``).
 
@@ -261,7 +272,8 @@ def boundary(model, kind: str, along: str, across: str, interval, *, branch: str
     j-th piece (``Branch.keys``). The curve is then followed both ways while ``across`` stays
     in ``interval`` = (A, B): its ends lie exactly on A and B, unless the curve ends first
     (``Boundary.stops`` says why). ``at``: values of ``across`` at which to add points
-    located exactly there. ``plus1`` is the out-of-plane +1 (symmetry breaking) of a
+    located exactly there; ``within`` = (lo, hi): also stop where ``along`` leaves it.
+    ``plus1`` is the out-of-plane +1 (symmetry breaking) of a
     mirror-symmetric hopper, ``flip`` any −1, ``torus`` a complex pair on the unit circle.
     """
     from ._family import family
@@ -276,9 +288,6 @@ def boundary(model, kind: str, along: str, across: str, interval, *, branch: str
                              f"its parameters are {', '.join(fam.parameters)}")
     if along == across:
         raise ValueError(f"boundary: along and across are both {along!r}: give two parameters")
-    if fam.retraces:
-        raise ValueError(f"boundary: {fam.name} is rebuilt around {fam.retraces}'s gait at "
-                         "every parameter value; its boundaries are drawn from its atlas")
     try:
         a, b = (float(v) for v in interval)
     except (TypeError, ValueError):
@@ -294,6 +303,12 @@ def boundary(model, kind: str, along: str, across: str, interval, *, branch: str
     lo1, hi1 = _search_range(fam, along, v1) if search is None else map(float, search)
     if not (math.isfinite(lo1) and math.isfinite(hi1) and lo1 < hi1):
         raise ValueError(f"boundary search = {search!r} must be two finite numbers lo < hi")
+    if within is not None:
+        within = tuple(float(v) for v in within)
+        if not (len(within) == 2 and all(map(math.isfinite, within)) and within[0] < within[1]
+                and within[0] <= v1 <= within[1]):
+            raise ValueError(f"boundary within = {within!r} must be (lo, hi) around the "
+                             f"model's {along} = {v1:g}")
     at = tuple(float(v) for v in at)
     for v in at:
         if not a <= v <= b:
@@ -317,12 +332,42 @@ def boundary(model, kind: str, along: str, across: str, interval, *, branch: str
                          f"from {lo1:g} to {hi1:g} at {across} = {v2:g} (its special points: "
                          f"{listed})")
     sp = min(found, key=lambda s: abs(s.p - v1))
-    free = _free_of(br, sp)
+    key = br.keys[piece] if piece is not None else None
+    return boundary_through(fam, br, sp, across, (a, b), span=(lo1, hi1), piece=key, at=at,
+                            within=within, rtol=rtol, atol=atol, max_points=max_points,
+                            progress=progress)
+
+
+def boundary_through(fam, br, sp, across: str, interval, *, span, piece=None, at=(),
+                     within=None, rtol: float = DEFAULT_RTOL, atol: float = DEFAULT_ATOL,
+                     max_points: int = 300, progress=None) -> Boundary:
+    """The curve through the special point ``sp`` of the branch ``br`` (of the family
+    ``fam``, in ``br.param``), followed in ``across`` over ``interval``; ``span`` = (lo, hi)
+    scales the branch's parameter; ``within``: stop where it leaves (lo, hi) of it."""
+    along = br.param
+    a, b = interval
+    lo1, hi1 = span
+    v2 = float(fam.defaults[across])
+    kind = {"fold": "fold", "+1": "plus1", "flip": "flip", "torus": "torus"}[sp.kind]
     build = _two(fam, along, across)
     span = (hi1 - lo1, b - a)
-    x0 = np.asarray(sp.x, dtype=float)
+    retrace = None
+    if fam.retraces:  # the curve of the traced hopper's gaits; ψ from the one built on them
+        from ._gait import find_gait
+
+        x0 = find_gait(build(sp.p, v2), delta2=float(sp.x[-1]), rtol=rtol, atol=atol).x
+        free = (x0.size - 1,) if x0.size == 2 else (0, x0.size - 1)
+
+    if fam.retraces and kind != "fold":  # (a fold is the traced branch's own)
+        def retrace(p1, p2, x):
+            m = fam.model(**{along: p1, across: p2}, target_delta2=float(x[-1]))
+            g = find_gait(m, guess=[1.0, 0.0, float(x[-1])], rtol=rtol, atol=atol)
+            return {(q.leg, q.side): q.jacobian for q in g.stability}
+    elif not fam.retraces:
+        x0 = np.asarray(sp.x, dtype=float)
+        free = _free_of(br, sp)
     if piece is not None:
-        key = br.keys[piece]
+        key = piece
     elif sp.pieces:
         key = sp.pieces[0]
     else:  # a fold of the branch itself: the piece the stride takes there
@@ -331,7 +376,8 @@ def boundary(model, kind: str, along: str, across: str, interval, *, branch: str
                    (st.pieces[0].leg, st.pieces[0].side))
     block = sp.block
     test = f"{_TEST[kind]} {block}"
-    curve = Curve(build, (along, across), x0.copy(), free, key, test, (lo1, a), span, rtol, atol)
+    curve = Curve(build, (along, across), x0.copy(), free, key, test, (lo1, a), span, rtol, atol,
+                  retrace)
     u0 = np.concatenate([x0[list(free)], [(sp.p - lo1) / span[0], (v2 - a) / span[1]]])
     ok, u0 = _correct_at(curve, u0, u0[-1])
     if not ok:
@@ -342,7 +388,17 @@ def boundary(model, kind: str, along: str, across: str, interval, *, branch: str
     stability = _pieces_at(curve)
     s0 = u0[-1]
     budget = max_points if s0 in (0.0, 1.0) else max_points // 2
-    kwargs = dict(stability=stability, max_points=budget, progress=progress, h0=0.01, h_max=0.02)
+    stop = None
+    if within is not None:
+        w_lo, w_hi = ((w - lo1) / (hi1 - lo1) for w in within)
+
+        def stop(u):
+            if not w_lo <= u[-2] <= w_hi:
+                return (f"the curve leaves {along} in [{within[0]:g}, {within[1]:g}] at "
+                        f"{curve.where(u)}")
+            return ""
+    kwargs = dict(stability=stability, max_points=budget, progress=progress, h0=0.01, h_max=0.02,
+                  stop=stop)
     points, rows, why = trace(curve, s0, u0[:-1], direction=1 if s0 < 1.0 else -1, **kwargs)
     stops = (why,)
     if 0.0 < s0 < 1.0:
@@ -392,10 +448,12 @@ def _analyse(name, kind, block, curve: Curve, points, rows, stops, progress) -> 
     tests = [curve.tests(u) for u in points]
     special: list[CurvePoint] = []
 
+    m = next(r[1][key].eigenvalues.size for r in rows if key in r[1])
+
     def point(kind_, u, row, note=""):
         x, pieces = _pieces_at(curve)(u)
         ps = pieces.get(key)
-        lam = ps.eigenvalues if ps is not None else np.full(x.size, np.nan + 0j)
+        lam = ps.eigenvalues if ps is not None else np.full(m, np.nan + 0j)
         res = float(np.max(np.abs(curve.evaluate(u)[1].x_next - x)))
         return CurvePoint(kind_, curve.params(u), x, lam, row, res, note)
 
@@ -435,19 +493,31 @@ def _analyse(name, kind, block, curve: Curve, points, rows, stops, progress) -> 
         t = curve.tangent(u, ref)
         special.append(point("cusp" if abs(t[-2]) < CUSP_TANGENT else "turn", u, j))
     for end, why in zip((0, n - 1) if len(stops) == 2 else (n - 1,), stops):
-        if why != "range":  # the curve ends (edge) or its points run out (stop)
-            special.append(point("stop" if why.startswith("stopped") else "edge",
+        if why != "range":  # the curve ends (edge), or its points or its range run out (stop)
+            special.append(point("stop" if why.startswith(("stopped", "the curve leaves"))
+                                 else "edge",
                                  points[end], end, " ".join(why.split())))
     special.sort(key=lambda c: c.after_row)
     xs = np.array([r[0] for r in rows])
-    eig = np.array([r[1][key].eigenvalues if key in r[1] else np.full(xs.shape[1], np.nan + 0j)
+    eig = np.array([r[1][key].eigenvalues if key in r[1] else np.full(m, np.nan + 0j)
                     for r in rows])
     p = np.array([curve.params(u) for u in points])
     test = np.array([t[curve.test] for t in tests])
-    residual = np.array([float(np.max(np.abs(curve.evaluate(u)[1].x_next - curve.embed(u[:-1]))))
-                         for u in points])
-    return Boundary(name, kind, block, key, *curve.names, p, xs, test, residual, eig,
-                    tuple(special), tuple(stops))
+    residual, half = [], []
+    for u in points:
+        x, st = curve.evaluate(u)
+        residual.append(float(np.max(np.abs(st.x_next - x))))
+        half.append(_side(st.jacobian, curve.free_x))
+    return Boundary(name, kind, block, key, *curve.names, p, xs, test, np.array(residual), eig,
+                    tuple(special), tuple(stops), np.array(half))
+
+
+def _side(J, free) -> str:
+    """The side of the fold a gait lies on (SPEC §7): the real eigenvalue nearest +1 of the
+    traced map on the branch's coordinates is below 1 on the lower side, above on the upper."""
+    lam = np.linalg.eigvals(J[np.ix_(free, free)])
+    real = [z.real for z in lam if abs(z.imag) < 1e-9] or [0.0]
+    return "lower" if min(real, key=lambda z: abs(z - 1.0)) < 1.0 else "upper"
 
 
 def boundary_csv(bd: Boundary) -> str:
@@ -460,7 +530,8 @@ def boundary_csv(bd: Boundary) -> str:
 
     d = bd.x.shape[1]
     cols = (["point", bd.along, bd.across, "kind", "block", "piece", "v", "delta1", "delta2",
-             "test", "residual"] + [f"ev{i}_{c}" for i in range(d) for c in ("re", "im")]
+             "test", "residual"]
+            + [f"ev{i}_{c}" for i in range(bd.eigenvalues.shape[1]) for c in ("re", "im")]
             + ["note"])
     buf = io.StringIO()
     buf.write(f"# model: {bd.model}\n# kind: {bd.kind} ({bd.block})\n"

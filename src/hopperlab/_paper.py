@@ -4,6 +4,8 @@ written by hand."""
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from ._analysis import _eig, _interp, halves, hopper_summary, stable_intervals, stable_intervals_of_values
@@ -13,6 +15,7 @@ HOPPERS = ("slip3d", "kangaroo", "rhex", "roach")
 K_RANGE = (5.0, 14.0)
 FIG5_BETA2_DEG = (62.0, 82.0)  # around the paper's 72°
 FIG5_POINTS = 60  # per axis
+FIG6_K_WITHIN = (3.0, 16.0)  # a fig6 curve is followed until it leaves the picture's k by 2
 
 
 def paper_atlases(points: int = FIG5_POINTS, progress=None) -> dict:
@@ -24,6 +27,77 @@ def paper_atlases(points: int = FIG5_POINTS, progress=None) -> dict:
             "beta2": np.radians(np.linspace(*FIG5_BETA2_DEG, points))}
     return {name: atlas(name, axes, boundaries="stability") for name in HOPPERS
             if not progress or progress(f"fig5: atlas of {name}, {points} x {points}") or True}
+
+
+def paper_boundaries(branches: dict, progress=None) -> dict:
+    """fig6's curves: from each hopper's branch in k at β2 = 72°, every fold, flip and
+    out-of-plane +1 (the roach, whose six pieces cross the unit circle eighteen times: those
+    that bound its stable intervals) followed across fig5's β2 range."""
+    from ._boundary import boundary_through
+    from ._family import family
+
+    interval = tuple(np.radians(FIG5_BETA2_DEG))
+    curves = {}
+    for name in HOPPERS:
+        br, fam = branches[name], family(name)
+        ends = {round(v, 9) for h in ("lower", "upper") for iv in stable_intervals(br, h)
+                for v in iv}
+        chosen = [sp for sp in br.special if sp.kind in ("fold", "flip", "+1")
+                  and (sp.kind != "+1" or sp.block != "in-plane")
+                  and (not fam.retraces or round(sp.p, 9) in ends)]
+        curves[name] = []
+        for sp in chosen:
+            if progress:
+                progress(f"fig6: the {sp.kind} ({sp.block}) of {name} at k = {sp.p:.6g}")
+            curves[name].append(boundary_through(fam, br, sp, "beta2", interval, span=K_RANGE,
+                                                 within=FIG6_K_WITHIN, max_points=240))
+    return curves
+
+
+def boundary_findings(curves: dict) -> dict:
+    """Per curve: its kind, piece, where it crosses fig5's β2 bounds (or why it stops), and
+    its codimension-two points."""
+    out = {}
+    for name, bds in curves.items():
+        out[name] = [{"kind": bd.kind, "block": bd.block, "piece": list(bd.piece),
+                      "points": len(bd), "stops": list(bd.stops),
+                      "ends": [[float(bd.p[i, 0]), float(np.degrees(bd.p[i, 1]))] for i in (0, -1)],
+                      "max_residual": float(np.max(bd.residual)),
+                      "max_test": float(np.max(np.abs(bd.test))),
+                      "codim2": [{"kind": c.kind, "k": c.p[0], "beta2_deg": math.degrees(c.p[1])}
+                                 for c in bd.special if c.kind not in ("edge", "stop")]}
+                     for bd in bds]
+    return out
+
+
+def alternating_roach(plain: Branch, progress=None) -> dict:
+    """The roach with alternating tripods (half-stride M ∘ P) along the paper's branch, against
+    the paper's roach verdict (stable along the upper half)."""
+    from ._continuation import follow
+
+    if progress:
+        progress("the roach with alternating tripods")
+    alt = follow("roach", "k", *K_RANGE, branch="lower", fixed={"alternate": True})
+    res = {}
+    for label, br in (("same_tripod", plain), ("alternating", alt)):
+        up = halves(br) == "upper"
+        res[label] = {"stable_intervals_upper": stable_intervals(br, "upper"),
+                      "stable_intervals_lower": stable_intervals(br, "lower"),
+                      "stable_share_of_upper_rows": float(np.mean(br.stable[up])),
+                      "min_spectral_radius_upper": float(np.min(br.rho[up]))}
+    a, b = res["same_tripod"], res["alternating"]
+    res["verdict_changes"] = bool(a["stable_intervals_upper"]) != bool(b["stable_intervals_upper"])
+    return res
+
+
+def period2_findings(br: Branch, parent: Branch) -> dict:
+    """Where 3D-SLIP's period-2 branch runs and whether it is stable in the sagittal plane."""
+    inp = np.real(br.in_plane[:, 0, 0])
+    flip = next(sp.p for sp in parent.special if sp.kind == "flip")
+    return {"flip_k": float(flip),
+            "k_range": [float(np.min(br.p)), float(np.max(br.p))], "stop": br.stops[-1],
+            "in_plane": [float(inp[0]), float(inp[-1])],
+            "in_plane_stable": bool(np.all(np.abs(inp) < 1.0))}
 
 
 def atlas_findings(atlases: dict) -> dict:
@@ -201,9 +275,60 @@ def summary_markdown(summary: dict, seconds: float | None = None) -> str:
                   "folds and stability edges of every row marked. How far the stable bands "
                   "reach from the paper's β2 = 72°:", ""]
         lines += _atlas_sentences(summary["atlas"]) + [""]
+    if "boundaries" in summary:
+        lines += _boundary_sentences(summary["boundaries"], summary.get("period2"))
+    if "alternating_roach" in summary:
+        lines += _alternating_sentences(summary["alternating_roach"])
     if seconds is not None:
         lines.append(f"Run time of `hopperlab paper`: {seconds:.1f} s.")
     return "\n".join(lines) + "\n"
+
+
+def _boundary_sentences(found: dict, period2: dict | None) -> list[str]:
+    lines = ["## Beyond the paper: the boundaries in two parameters (fig6)", "",
+             "Each fold, flip and out-of-plane +1 of the branches above, followed in (k, β2) "
+             f"from {FIG5_BETA2_DEG[0]:g}° to {FIG5_BETA2_DEG[1]:g}° (k at the ends, or why "
+             "the curve stops first), and the codimension-two points on it:", ""]
+    for name, curves in found.items():
+        for c in curves:
+            ends = "; ".join(f"k = {k:.6f} at β2 = {b:.4f}°" for k, b in c["ends"])
+            stop = [s for s in c["stops"] if s != "range"]
+            extra = f" (stops: {'; '.join(stop)})" if stop else ""
+            cod = ", ".join(f"{d['kind']} at k = {d['k']:.6f}, β2 = {d['beta2_deg']:.4f}°"
+                            for d in c["codim2"]) or "none"
+            lines.append(f"- {name}, {c['kind']} ({c['block']}, piece {c['piece'][0]}:"
+                         f"{c['piece'][1]}): {ends}{extra}; codimension two: {cod}")
+    if period2:
+        lines += ["", f"3D-SLIP's period-2 gaits from its flip at k = {period2['flip_k']:.10f} "
+                  f"exist for k from {period2['k_range'][0]:.6f} to {period2['k_range'][1]:.6f} "
+                  f"({period2['stop']}); in the sagittal plane they are "
+                  f"{'stable' if period2['in_plane_stable'] else 'unstable'} "
+                  f"(in-plane eigenvalue of P∘P from {period2['in_plane'][0]:.6f} to "
+                  f"{period2['in_plane'][1]:.6f}): the flip is "
+                  f"{'supercritical' if period2['in_plane_stable'] else 'subcritical'}."]
+    return lines + [""]
+
+
+def _alternating_sentences(r: dict) -> list[str]:
+    a, b = r["same_tripod"], r["alternating"]
+
+    def iv(x):
+        return ", ".join(f"[{lo:.6f}, {hi:.6f}]" for lo, hi in x) or "none"
+
+    return ["## Beyond the paper: the roach with alternating tripods", "",
+            "The paper's stride map lands on the same tripod every step. A running roach "
+            "alternates tripods, each the mirror image of the other; the stride is then the "
+            "half-stride M ∘ P (M: δ1 → −δ1), whose eigenvalues are those of M J.", "",
+            f"- same tripod: stable for k in {iv(a['stable_intervals_upper'])} on the upper half "
+            f"({a['stable_share_of_upper_rows']:.0%} of its rows), {iv(a['stable_intervals_lower'])} "
+            "on the lower",
+            f"- alternating tripods: stable for k in {iv(b['stable_intervals_upper'])} on the "
+            f"upper half ({b['stable_share_of_upper_rows']:.0%} of its rows), "
+            f"{iv(b['stable_intervals_lower'])} on the lower",
+            "- the paper's roach verdict (stable along the upper half) "
+            + ("**changes** with alternating tripods." if r["verdict_changes"] else
+               "**holds** with alternating tripods: the eigenvalues change, the stable band "
+               "moves a little."), ""]
 
 
 def _fmt(v):
@@ -245,6 +370,7 @@ def run_paper(out, progress=None, atlas_points: int = FIG5_POINTS) -> dict:
     from pathlib import Path
 
     from ._atomic import Staging, write_atomic
+    from ._boundary import boundary_csv
     from ._branch_csv import branch_csv
     from ._continuation import follow
     from ._report import gait_record, gait_table
@@ -255,9 +381,9 @@ def run_paper(out, progress=None, atlas_points: int = FIG5_POINTS) -> dict:
     say = progress or (lambda msg: None)
     branches = {}
     for i, name in enumerate(HOPPERS, 1):
-        say(f"[{i}/7] branch of {name} in k from {K_RANGE[0]:g} to {K_RANGE[1]:g}")
+        say(f"[{i}/9] branch of {name} in k from {K_RANGE[0]:g} to {K_RANGE[1]:g}")
         branches[name] = follow(name, "k", *K_RANGE, branch="lower")
-    say("[5/7] gaits at k = 10 and their paths")
+    say("[5/9] gaits at k = 10 and their paths")
     gaits = paper_gaits(10.0)
     paths = {}
     rows = io.StringIO()
@@ -271,13 +397,21 @@ def run_paper(out, progress=None, atlas_points: int = FIG5_POINTS) -> dict:
                     for ph, p in zip(phase, xyz))
     summary = summarise(branches)
     summary["k10_gaits"] = [gait_record(g) for g in gaits]
-    say(f"[6/7] fig5: atlases of the four hoppers over (k, beta2), {atlas_points} x "
+    say(f"[6/9] fig5: atlases of the four hoppers over (k, beta2), {atlas_points} x "
         f"{atlas_points}")
     atlases = paper_atlases(atlas_points)
     summary["atlas"] = atlas_findings(atlases)
     summary["atlas_points"] = atlas_points
-    say("[7/7] figures and summary")
+    say("[7/9] fig6: boundaries in (k, beta2); 3D-SLIP's period-2 gaits")
+    curves = paper_boundaries(branches)
+    summary["boundaries"] = boundary_findings(curves)
+    period2 = follow("slip3d", "k", *K_RANGE, period=2)
+    summary["period2"] = period2_findings(period2, branches["slip3d"])
+    say("[8/9] the roach with alternating tripods")
+    summary["alternating_roach"] = alternating_roach(branches["roach"])
+    say("[9/9] figures and summary")
     from ._atlas_figure import figure5
+    from ._boundary_figure import figure6
     from ._figures import figure3, figure4
 
     with Staging(out) as st:
@@ -287,6 +421,11 @@ def run_paper(out, progress=None, atlas_points: int = FIG5_POINTS) -> dict:
         figure3(branches["slip3d"], paths, st.dir)
         figure4(branches, st.dir)
         figure5(atlases, st.dir)
+        figure6(atlases, curves, branches["slip3d"], period2, st.dir)
+        write_atomic(st / "branch_slip3d_period2.csv", branch_csv(period2))
+        for name, bds in curves.items():
+            for i, bd in enumerate(bds, 1):
+                write_atomic(st / f"boundary_{name}_{i}_{bd.kind}.csv", boundary_csv(bd))
         write_atomic(st / "gaits.json", json.dumps(summary["k10_gaits"], indent=2) + "\n")
         seconds = time.perf_counter() - t0
         summary["seconds"] = seconds
