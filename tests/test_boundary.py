@@ -223,3 +223,14 @@ def test_codimension_two_points_agree_between_curves(rhex_flip):
     on_fold = [c for c in fold.special if c.kind == "fold-flip"]
     for c in on_flip:
         assert min(np.hypot(*(np.array(c.p) - np.array(d.p))) for d in on_fold) <= 1e-7
+
+
+def test_a_curve_that_cannot_go_on_ends_with_an_edge_row():
+    """Below β2 ≈ 47° the kangaroo's out-of-plane +1 curve runs to k → 0 and touchdowns that
+    come to graze: it ends there, with an edge row and the reason, not at its point budget."""
+    bd = boundary("kangaroo", "plus1", "k", "beta2", (0.8, 1.4), branch="upper",
+                  fixed={"k": 9.0}, max_points=1200)
+    edge = [c for c in bd.special if c.kind == "edge"]
+    assert len(edge) == 1 and "ends near" in edge[0].note
+    assert bd.stops[1] == "range" and len(bd) < 400
+    assert edge[0].p[0] < 0.1 and edge[0].x[-1] < 0.01  # soft legs, grazing touchdowns

@@ -106,6 +106,8 @@ def _check(args) -> None:
             fam.check(args.across, end)
         if args.search is not None:
             _search(args.search)
+        if args.within is not None:
+            _search(args.within, "--within")
     if args.command == "atlas":
         if not args.out:
             raise UsageError("--out is empty: give a directory")
@@ -221,14 +223,14 @@ def _branch(args) -> int:
     return 0
 
 
-def _search(text):
+def _search(text, option="--search"):
     lo, sep, hi = (text or "").partition(":")
     try:
         values = (_finite_float(lo), _finite_float(hi))
     except argparse.ArgumentTypeError:
         values = None
     if not sep or values is None or not values[0] < values[1]:
-        raise UsageError(f"--search {text!r}: give LO:HI, two finite numbers with LO < HI")
+        raise UsageError(f"{option} {text!r}: give LO:HI, two finite numbers with LO < HI")
     return values
 
 
@@ -243,7 +245,8 @@ def _boundary(args) -> int:
     bd = boundary(fam, args.kind, args.along, args.across, (args.p_from, args.p_to),
                   branch=args.branch or "lower", piece=args.piece,
                   search=None if args.search is None else _search(args.search), fixed=start,
-                  at=args.at or (), progress=None if args.json else _progress)
+                  at=args.at or (), progress=None if args.json else _progress,
+                  within=None if args.within is None else _search(args.within, "--within"))
     text = boundary_csv(bd)
     if out is not None:
         write_atomic(out, text)
@@ -566,6 +569,8 @@ def make_parser() -> argparse.ArgumentParser:
                     "(Branch.keys; default: the special point's own)")
     bd.add_argument("--search", metavar="LO:HI",
                     help="where along P1 to look for the first point (default P1/4 to 4 P1)")
+    bd.add_argument("--within", metavar="LO:HI",
+                    help="also stop the curve where P1 leaves [LO, HI]")
     bd.add_argument("--at", action="append", type=_finite_float, metavar="VALUE",
                     help="add a point located exactly at P2 = VALUE (repeatable)")
     bd.add_argument("--k", type=_finite_float, help="leg stiffness (the search's centre "

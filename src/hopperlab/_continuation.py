@@ -31,6 +31,7 @@ PREDICTOR_ERROR = 0.1  # a step is refused when the corrector moves farther than
 TURN = 0.995  # ... or the tangent turns by more than acos(TURN)
 EIGEN_STEP = 0.1  # ... or |λ| of a piece moves by more than this × max(1, |λ|)
 GRAZING_DELTA2 = 1e-3  # a branch whose touchdowns graze (δ2 below this, rad) ends there
+CREEP_STEP, CREEP_POINTS = 1e-5, 25  # ... and one whose last 25 steps were all below 1e-5
 
 
 @dataclass(frozen=True)
@@ -258,6 +259,7 @@ def trace(problem: Problem, s0: float, x0, *, direction: int = 1, stability=None
     points = [u]
     rows = [stability(u)]
     last_failure = ""
+    creeping = 0  # accepted steps in a row shorter than CREEP_STEP
     while len(points) < max_points:
         if h < h_min:
             return points, rows, (f"the {problem.noun} ends near {problem.where(u)}: no gait can be continued "
@@ -322,6 +324,12 @@ def trace(problem: Problem, s0: float, x0, *, direction: int = 1, stability=None
                                   f"touchdowns graze (δ2 < {GRAZING_DELTA2:g} rad: the flight's "
                                   "apex at touchdown height, beside strides that never come "
                                   "back down)")
+        creeping = creeping + 1 if h < CREEP_STEP else 0
+        if creeping >= CREEP_POINTS:
+            return points, rows, (f"the {problem.noun} ends near {problem.where(u)}: its last "
+                                  f"{CREEP_POINTS} steps were all shorter than {CREEP_STEP:g}, "
+                                  "creeping towards an edge it cannot cross ("
+                                  f"{last_failure or 'steps refused: the eigenvalues or the tangent change too fast'})")
         h = min(1.3 * h if err < 0.25 * PREDICTOR_ERROR * h else h, h_max)
         if progress and len(points) % 20 == 0:
             progress(f"{len(points)} points, at {problem.where(u)}")
