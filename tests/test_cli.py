@@ -239,9 +239,9 @@ def test_paper_writes_figures_data_and_summary(tmp_path, capsys):
     text = (tmp_path / "summary.md").read_text()
     assert "fig5" in text and "fig6" in text and "alternating tripods" in text
     # fig6's 3D-SLIP flip curve at β2 = 72° is the branch's flip (route: eq. (20) above)
-    curves = summary["boundaries"]["slip3d"]
-    assert {c["kind"] for c in curves} == {"fold", "flip"}
-    assert all(c["max_residual"] <= 1e-10 and c["max_test"] <= 1e-9 for c in curves)
+    assert {c["kind"] for c in summary["boundaries"]["slip3d"]} == {"fold", "flip"}
+    assert all(c["max_residual"] <= 1e-10 and c["max_test"] <= 1e-9
+               for curves in summary["boundaries"].values() for c in curves)
     assert summary["period2"]["flip_k"] == pytest.approx(flip, abs=1e-8)
 
 
