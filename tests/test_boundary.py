@@ -4,6 +4,7 @@ its augmented system, codimension-two points by their eigenvalues, the command l
 import csv
 import io
 import json
+import re
 
 import numpy as np
 import pytest
@@ -174,9 +175,15 @@ def test_cli_writes_the_curve(tmp_path, capsys):
     (["--kind", "torus", "--along", "k", "--across", "beta2", "--from", "1.2", "--to", "1.3",
       "--k", "7"], "no torus"),
     (["--kind", "flip", "--along", "k", "--across", "beta2", "--from", "1.2", "--to", "1.3",
-      "--search", "9:3"], "LO < HI"),
+      "--search", "9", "3"], "LO < HI"),
+    (["--kind", "flip", "--along", "k", "--across", "beta2", "--from", "1.2", "--to", "1.3",
+      "--search", "-1", "9"], "--search -1: Model.k"),
+    (["--kind", "flip", "--along", "k", "--across", "beta2", "--from", "1.15", "--to", "1.35",
+      "--k", "7", "--within", "7.3", "10"], "must contain the curve's first point"),
+    (["--kind", "flip", "--along", "k", "--across", "beta2", "--from", "1.2", "--to", "1.3",
+      "--max-points", "2"], "--max-points 2"),
     (["--kind", "flip", "--along", "k", "--across", "beta2", "--from", "1.2", "--to", "1.7"],
-     "beta2"),
+     "--to 1.7: Model.beta2"),
 ])
 def test_cli_bad_input_is_one_line(argv, words, capsys):
     assert main(["boundary", "slip3d", *argv]) == 2
@@ -234,3 +241,49 @@ def test_a_curve_that_cannot_go_on_ends_with_an_edge_row():
     assert len(edge) == 1 and "ends near" in edge[0].note
     assert bd.stops[1] == "range" and len(bd) < 400
     assert edge[0].p[0] < 0.1 and edge[0].x[-1] < 0.01  # soft legs, grazing touchdowns
+
+
+def test_a_symmetry_breaking_parameter_frees_delta1():
+    """β1 turns 3D-SLIP's single foot about the vertical, a rotation of the whole motion: its
+    flip does not move (the flip at β1 = 0 located by the branch), and the curve across β1,
+    followed in every coordinate, stays on gaits (residual) and on the flip."""
+    flip = next(s.p for s in hl.follow("slip3d", "k", 6.0, 8.0).special if s.kind == "flip")
+    bd = boundary("slip3d", "flip", "k", "beta1", (-0.1, 0.1), fixed={"k": 7.0})
+    assert bd.block == "mixed" and np.max(bd.residual) <= 1e-10
+    assert np.max(np.abs(bd.p[:, 0] - flip)) <= 1e-8
+    assert np.max(np.abs(bd.x[[0, -1], -2])) > 0  # off the sagittal plane at β1 ≠ 0
+    with pytest.raises(ValueError, match="breaks kangaroo's mirror symmetry"):
+        boundary("kangaroo", "plus1", "k", "beta1", (-0.1, 0.1), branch="upper",
+                 fixed={"k": 9.0})
+
+
+def test_within_ends_on_its_bounds():
+    bd = boundary("slip3d", "flip", "k", "beta2", (1.15, 1.35), fixed={"k": 7.0},
+                  within=(5.0, 10.0))
+    assert (bd.p[0, 0], bd.p[-1, 0]) == (5.0, 10.0)
+    assert all("leaves k in [5, 10]" in s for s in bd.stops)
+    assert [c.kind for c in bd.special] == ["stop", "stop"]
+
+
+@pytest.mark.parametrize("kwargs, words", [
+    (dict(at="x"), "at = 'x'"), (dict(within=5), "within = 5"), (dict(piece=0.5), "piece = 0.5"),
+    (dict(piece=True), "piece = True"), (dict(max_points=2), "max_points = 2"),
+    (dict(search=(9, 3)), "search"), (dict(kind="cusp"), "kind = 'cusp'"),
+])
+def test_api_bad_arguments_are_value_errors(kwargs, words):
+    args = dict(kind="flip")
+    args.update(kwargs)
+    kind = args.pop("kind")
+    with pytest.raises(ValueError, match=re.escape(words)):
+        boundary("slip3d", kind, "k", "beta2", (1.2, 1.3), fixed={"k": 7.0}, **args)
+
+
+def test_plus1_of_a_hopper_without_mirror_symmetry_is_its_fold():
+    """The tripod has no out-of-plane block: a +1 of its stride map is the branch's fold,
+    reported once (as a fold), so plus1 finds nothing to follow."""
+    br = hl.follow("examples/models/tripod.toml", "kappa_h", 0.0, 20.0, branch="upper")
+    at = [round(s.p, 6) for s in br.special if s.kind in ("fold", "+1")]
+    assert len(at) == len(set(at))  # not a +1 and a fold at one k
+    with pytest.raises(ValueError, match="tripod has no mirror symmetry"):
+        boundary("examples/models/tripod.toml", "plus1", "kappa_h", "beta2", (1.2, 1.3),
+                 branch="upper", search=(0.0, 20.0), fixed={"kappa_h": 13.0})

@@ -150,7 +150,7 @@ def test_out_means_what_a_user_means(tmp_path):
     """``--out DIR/`` and an existing directory get a file inside; files are readable by
     others as the umask allows (not 0600)."""
     for target in (f"{tmp_path}/new/", str(tmp_path)):
-        r = _run(["branch", "slip3d", "--param", "k", "--from", "6", "--to", "7", "--k", "10",
+        r = _run(["branch", "slip3d", "--param", "k", "--from", "6", "--to", "7",
                   "--out", target])
         assert r.returncode == 0, r.stderr
     made = sorted(tmp_path.rglob("*.csv"))
@@ -174,7 +174,7 @@ def test_out_through_a_link_or_into_a_device(tmp_path):
     replaced by a file."""
     target, link = tmp_path / "target.csv", tmp_path / "link.csv"
     link.symlink_to(target)
-    args = ["branch", "slip3d", "--param", "k", "--from", "9", "--to", "9.5", "--k", "10"]
+    args = ["branch", "slip3d", "--param", "k", "--from", "9", "--to", "9.5"]
     assert _run(args + ["--out", str(link)]).returncode == 0
     assert link.is_symlink() and target.read_text().startswith("# model: slip3d")
     null = tmp_path / "null"

@@ -83,6 +83,8 @@ def hopper_summary(B: Branch) -> dict:
     return {
         "model": B.model,
         "param": B.param,
+        "period": B.period,
+        "origin": B.origin or None,
         "range": [float(B.p.min()), float(B.p.max())],
         "points": len(B),
         "stops": list(B.stops),

@@ -38,7 +38,9 @@ from typing import Callable
 import numpy as np
 
 from . import _eigen
-from ._continuation import _correct, _correct_at, _root_on_chord, follow, trace
+from ._continuation import (CORRECTOR_TOL, ROW_RESIDUAL, _correct_at, _root_on_chord, follow,
+                            trace)
+from ._newton import newton
 from ._gait import PieceStability
 from ._model import Model
 from ._stride import DEFAULT_ATOL, DEFAULT_RTOL, StrideFailure, StrideMap
@@ -48,6 +50,7 @@ _TEST = {"fold": "+1", "plus1": "+1", "flip": "flip", "torus": "torus"}
 _SPECIAL = {"fold": "fold", "plus1": "+1", "flip": "flip", "torus": "torus"}
 FD_STEP = 1e-6  # central-difference step in x (rad, speed) and in each scaled parameter
 CUSP_TANGENT = 1e-4  # at a turn of P2, |ds1/ds| below this (unit tangent): a cusp
+TURN_RESOLUTION = 1e-7  # a turn of P2 by less than this share of [A, B] is not resolved
 
 
 @dataclass(frozen=True)
@@ -218,6 +221,17 @@ class Boundary:
         return self.p.shape[0]
 
 
+def _pair(values, label: str) -> tuple[float, float]:
+    """(lo, hi), two finite numbers with lo < hi, or a ValueError naming ``label``."""
+    try:
+        lo, hi = (float(v) for v in values)
+    except (TypeError, ValueError):
+        raise ValueError(f"boundary {label} = {values!r} must be two numbers (lo, hi)") from None
+    if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+        raise ValueError(f"boundary {label} = {values!r} must be finite with lo < hi")
+    return lo, hi
+
+
 def _search_range(fam, name: str, value: float) -> tuple[float, float]:
     """Where to look for the first special point: from value/4 to 4·value (value ∓ 1 about
     zero), narrowed until both ends are valid hoppers."""
@@ -262,7 +276,8 @@ def _pieces_at(curve: Curve):
 
 def boundary(model, kind: str, along: str, across: str, interval, *, branch: str = "lower",
              piece: int | None = None, search=None, fixed: dict | None = None, at=(),
-             within=None, rtol: float = DEFAULT_RTOL, atol: float = DEFAULT_ATOL, max_points: int = 300,
+             within=None, rtol: float = DEFAULT_RTOL, atol: float = DEFAULT_ATOL,
+             max_points: int = 300,
              progress: Callable[[str], None] | None = None) -> Boundary:
     """The curve of ``kind`` points (fold, flip, plus1, torus) in (``along``, ``across``).
 
@@ -300,19 +315,24 @@ def boundary(model, kind: str, along: str, across: str, interval, *, branch: str
     if not a <= v2 <= b:
         raise ValueError(f"boundary: the model's {across} = {v2:g} lies outside the interval "
                          f"[{a:g}, {b:g}]: the curve starts there")
-    lo1, hi1 = _search_range(fam, along, v1) if search is None else map(float, search)
-    if not (math.isfinite(lo1) and math.isfinite(hi1) and lo1 < hi1):
-        raise ValueError(f"boundary search = {search!r} must be two finite numbers lo < hi")
+    lo1, hi1 = _search_range(fam, along, v1) if search is None else _pair(search, "search")
+    if search is not None:
+        for end in (lo1, hi1):
+            fam.check(along, end)
     if within is not None:
-        within = tuple(float(v) for v in within)
-        if not (len(within) == 2 and all(map(math.isfinite, within)) and within[0] < within[1]
-                and within[0] <= v1 <= within[1]):
-            raise ValueError(f"boundary within = {within!r} must be (lo, hi) around the "
-                             f"model's {along} = {v1:g}")
-    at = tuple(float(v) for v in at)
+        within = _pair(within, "within")
+    at = (at,) if isinstance(at, (int, float)) else at
+    try:
+        at = tuple(float(v) for v in at)
+    except (TypeError, ValueError):
+        raise ValueError(f"boundary at = {at!r} must be a value or values of {across}") from None
     for v in at:
         if not a <= v <= b:
             raise ValueError(f"boundary at = {v:g} lies outside the interval [{a:g}, {b:g}]")
+    if piece is not None and (isinstance(piece, bool) or not isinstance(piece, (int, np.integer))):
+        raise ValueError(f"boundary piece = {piece!r} must be a piece's index (an integer)")
+    if isinstance(max_points, bool) or not isinstance(max_points, int) or max_points < 4:
+        raise ValueError(f"boundary max_points = {max_points!r} must be an integer ≥ 4")
 
     if progress:
         progress(f"the {branch} branch of {fam.name} in {along} from {lo1:g} to {hi1:g}")
@@ -321,6 +341,15 @@ def boundary(model, kind: str, along: str, across: str, interval, *, branch: str
     wanted = _SPECIAL[kind]
     found = [sp for sp in br.special if sp.kind == wanted
              and (kind != "plus1" or sp.block == "out-of-plane" or sp.block == "mixed")]
+    if kind == "plus1" and not fam.retraces and \
+            not _two(fam, along, across)(v1, v2).mirror_symmetric:
+        raise ValueError(f"boundary: {fam.name} has no mirror symmetry, so no out-of-plane "
+                         "eigenvalue: a +1 of its stride map is a fold (--kind fold)")
+    if not _symmetric(fam, along, across, (a, b), (lo1, hi1)):
+        if kind == "plus1" and not fam.retraces:
+            raise ValueError(f"boundary: {across} or {along} breaks {fam.name}'s mirror "
+                             "symmetry, so an out-of-plane +1 (a symmetry-breaking bifurcation) "
+                             "has no curve across it; follow a fold, flip or torus")
     if piece is not None:
         if not 0 <= piece < len(br.keys):
             raise ValueError(f"boundary piece = {piece!r}: the branch has pieces 0 to "
@@ -350,13 +379,18 @@ def boundary_through(fam, br, sp, across: str, interval, *, span, piece=None, at
     v2 = float(fam.defaults[across])
     kind = {"fold": "fold", "+1": "plus1", "flip": "flip", "torus": "torus"}[sp.kind]
     build = _two(fam, along, across)
+    symmetric = _symmetric(fam, along, across, (a, b), (lo1, hi1))
+    if within is not None and not within[0] <= sp.p <= within[1]:
+        raise ValueError(f"boundary within = {within!r} must contain the curve's first point, "
+                         f"{along} = {sp.p:.10g}")
     span = (hi1 - lo1, b - a)
     retrace = None
     if fam.retraces:  # the curve of the traced hopper's gaits; ψ from the one built on them
         from ._gait import find_gait
 
         x0 = find_gait(build(sp.p, v2), delta2=float(sp.x[-1]), rtol=rtol, atol=atol).x
-        free = (x0.size - 1,) if x0.size == 2 else (0, x0.size - 1)
+        free = ((x0.size - 1,) if x0.size == 2 else (0, x0.size - 1)) if symmetric else \
+            tuple(range(x0.size))
 
     if fam.retraces and kind != "fold":  # (a fold is the traced branch's own)
         def retrace(p1, p2, x):
@@ -365,7 +399,7 @@ def boundary_through(fam, br, sp, across: str, interval, *, span, piece=None, at
             return {(q.leg, q.side): q.jacobian for q in g.stability}
     elif not fam.retraces:
         x0 = np.asarray(sp.x, dtype=float)
-        free = _free_of(br, sp)
+        free = _free_of(br, sp) if symmetric else tuple(range(x0.size))
     if piece is not None:
         key = piece
     elif sp.pieces:
@@ -374,7 +408,7 @@ def boundary_through(fam, br, sp, across: str, interval, *, span, piece=None, at
         st = StrideMap(build(sp.p, v2), rtol=rtol, atol=atol).evaluate(x0, jacobian=True)
         key = next(((q.leg, q.side) for q in st.pieces if q.leg == st.leg),
                    (st.pieces[0].leg, st.pieces[0].side))
-    block = sp.block
+    block = sp.block if symmetric or fam.retraces else "mixed"  # off the plane: no blocks
     test = f"{_TEST[kind]} {block}"
     curve = Curve(build, (along, across), x0.copy(), free, key, test, (lo1, a), span, rtol, atol,
                   retrace)
@@ -399,13 +433,55 @@ def boundary_through(fam, br, sp, across: str, interval, *, span, piece=None, at
             return ""
     kwargs = dict(stability=stability, max_points=budget, progress=progress, h0=0.01, h_max=0.02,
                   stop=stop)
-    points, rows, why = trace(curve, s0, u0[:-1], direction=1 if s0 < 1.0 else -1, **kwargs)
+    def one_way(direction):
+        pts, rws, why = trace(curve, s0, u0[:-1], direction=direction, **kwargs)
+        if within is not None and why.startswith("the curve leaves") and len(pts) >= 2:
+            # the last point is past a bound of ``within``: put it on the bound
+            bound = w_hi if pts[-1][-2] > w_hi else w_lo
+            a_, b_ = pts[-2], pts[-1]
+            w = (bound - a_[-2]) / (b_[-2] - a_[-2])
+            ok, u = _correct_along(curve, (1 - w) * a_ + w * b_, bound)
+            if ok:
+                pts, rws = pts[:-1] + [u], rws[:-1] + [stability(u)]
+                why = (f"the curve leaves {along} in [{within[0]:g}, {within[1]:g}] at "
+                       f"{curve.where(u)}")
+        return pts, rws, why
+
+    points, rows, why = one_way(1 if s0 < 1.0 else -1)
     stops = (why,)
     if 0.0 < s0 < 1.0:
-        back, back_rows, why_back = trace(curve, s0, u0[:-1], direction=-1, **kwargs)
+        back, back_rows, why_back = one_way(-1)
         points, rows, stops = back[:0:-1] + points, back_rows[:0:-1] + rows, (why_back, why)
     points, rows = _add_at(curve, points, rows, stability, [(v - a) / span[1] for v in at])
     return _analyse(fam.name, kind, block, curve, points, rows, stops, progress)
+
+
+def _symmetric(fam, along, across, interval, span) -> bool:
+    """Whether the traced hopper stays mirror symmetric over the box span × interval (its
+    corners and centre): else the curve is followed in every coordinate, on mixed blocks."""
+    build = _two(fam, along, across)
+    for p1 in (span[0], 0.5 * (span[0] + span[1]), span[1]):
+        for p2 in (interval[0], 0.5 * (interval[0] + interval[1]), interval[1]):
+            try:
+                if not build(p1, p2).mirror_symmetric:
+                    return False
+            except ValueError:
+                continue
+    return True
+
+
+def _correct_along(curve: Curve, u, s1: float):
+    """(converged, u) with the along-parameter held at s1 and (x, s2) corrected onto the
+    curve: where a curve meets a bound of ``within``."""
+    n = len(curve.free_x)
+
+    def fun(v):
+        G, Dx, Ds, _ = curve.residual(np.concatenate([v[:n], [s1], v[n:]]))
+        return G, np.hstack([Dx[:, :n], Ds[:, None]])
+
+    r = newton(fun, np.concatenate([u[:n], u[n + 1:]]), tol=CORRECTOR_TOL, max_iter=12,
+               accept=ROW_RESIDUAL)
+    return r.converged, np.concatenate([r.x[:n], [s1], r.x[n:]])
 
 
 def _free_of(br, sp) -> tuple[int, ...]:
@@ -477,7 +553,7 @@ def _analyse(name, kind, block, curve: Curve, points, rows, stops, progress) -> 
     s2 = np.array([u[-1] for u in points])
     ds = np.diff(s2)
     for i in range(1, n - 1):
-        if not ds[i - 1] * ds[i] < 0:
+        if not ds[i - 1] * ds[i] < 0 or min(abs(ds[i - 1]), abs(ds[i])) < TURN_RESOLUTION:
             continue
         ref = points[i + 1] - points[i - 1]
         ref /= np.linalg.norm(ref)

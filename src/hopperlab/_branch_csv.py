@@ -34,6 +34,14 @@ def _num(x) -> str:
     return "" if x is None or (isinstance(x, float) and np.isnan(x)) else repr(float(x))
 
 
+def _pair(z) -> list[str]:
+    """A complex value as (re, im); both empty where it is not defined (NaN in either)."""
+    z = complex(z)
+    if np.isnan(z.real) or np.isnan(z.imag):
+        return ["", ""]
+    return [repr(z.real), repr(z.imag)]
+
+
 def branch_csv(branch: Branch) -> str:
     P, m = branch.eigenvalues.shape[1:]
     later = range(2, branch.period + 1)  # a period-2 gait's second touchdown
@@ -47,7 +55,9 @@ def branch_csv(branch: Branch) -> str:
     buf = io.StringIO()
     buf.write(f"# model: {branch.model}\n# param: {branch.param}\n# pieces: {_key_text(branch.keys)}\n")
     if branch.period > 1:
-        buf.write(f"# period: {branch.period}\n# origin: {branch.origin}\n")
+        buf.write(f"# period: {branch.period}\n")
+    if branch.origin:
+        buf.write(f"# origin: {branch.origin}\n")
     for end in branch.stops:
         buf.write(f"# stop: {' '.join(end.split())}\n")
     w = csv.writer(buf, lineterminator="\n")
@@ -64,17 +74,17 @@ def branch_csv(branch: Branch) -> str:
             row += [_num(y[0] if full else 1.0), _num(y[-2]), _num(y[-1])]
         for j in range(P):
             for z in branch.eigenvalues[i, j]:
-                row += [_num(z.real), _num(z.imag)]
+                row += _pair(z)
             for z in branch.in_plane[i, j]:
-                row += [_num(z.real), _num(z.imag)]
+                row += _pair(z)
             z = branch.out_of_plane[i, j]
-            row += [_num(z.real), _num(z.imag)]
+            row += _pair(z)
         w.writerow(row)
     for sp in branch.special:
         x = sp.x
         row = [sp.kind, sp.block, _key_text(sp.pieces), sp.after_row, "", "", _num(sp.p),
                _num(x[0] if full else 1.0), _num(x[-2]), _num(x[-1]), "", "",
-               _num(sp.eigenvalue.real), _num(sp.eigenvalue.imag), _num(sp.residual)]
+               *_pair(sp.eigenvalue), _num(sp.residual)]
         w.writerow(row + [""] * (len(cols) - len(row)))
     return buf.getvalue()
 

@@ -88,8 +88,14 @@ def _check(args) -> None:
         if args.param not in fam.parameters:
             raise UsageError(f"--param {args.param}: {fam.name} has no such parameter; its "
                              f"parameters are {', '.join(fam.parameters)}")
-        for end in (args.p_from, args.p_to):  # both ends of the range are valid hoppers
-            fam.check(args.param, end)
+        given = getattr(args, args.param, None)
+        if given is not None or any(item.partition("=")[0].strip() == args.param
+                                    for item in args.set or ()):
+            raise UsageError(f"{args.param} is the parameter continued (--param {args.param}): "
+                             "give its range with --from and --to, and --start for where to "
+                             "begin, not a value of its own")
+        _valid(fam, args.param, args.p_from, "--from")  # both ends are valid hoppers
+        _valid(fam, args.param, args.p_to, "--to")
     if args.command == "boundary":
         if args.out is not None:
             output_file(args.out, "boundary.csv")
@@ -102,12 +108,14 @@ def _check(args) -> None:
             raise UsageError(f"--along and --across are both {args.along}: give two parameters")
         if not args.p_from < args.p_to:
             raise UsageError(f"--from {args.p_from:g} --to {args.p_to:g}: need A < B")
-        for end in (args.p_from, args.p_to):
-            fam.check(args.across, end)
-        if args.search is not None:
-            _search(args.search)
-        if args.within is not None:
-            _search(args.within, "--within")
+        _valid(fam, args.across, args.p_from, "--from")
+        _valid(fam, args.across, args.p_to, "--to")
+        for option in ("--search", "--within"):
+            values = _range(getattr(args, option[2:]), option)
+            for v in values or ():
+                _valid(fam, args.along, v, option)
+        if not 4 <= args.max_points <= 100_000:
+            raise UsageError(f"--max-points {args.max_points}: must be from 4 to 100000")
     if args.command == "atlas":
         if not args.out:
             raise UsageError("--out is empty: give a directory")
@@ -194,7 +202,7 @@ def _branch(args) -> int:
     from ._branch_csv import branch_csv
     from ._continuation import follow
 
-    fam = _family(args, ignore=(args.param,))  # --k with --param k: k is continued
+    fam = _family(args)
     name = fam.name
     out = None if args.out is None else output_file(args.out, f"branch_{name}_{args.param}.csv")
     branch = follow(fam, args.param, args.p_from, args.p_to, branch=args.branch or "lower",
@@ -223,15 +231,19 @@ def _branch(args) -> int:
     return 0
 
 
-def _search(text, option="--search"):
-    lo, sep, hi = (text or "").partition(":")
+def _range(values, option):
+    """An option's LO HI, checked: LO < HI."""
+    if values is not None and not values[0] < values[1]:
+        raise UsageError(f"{option} {values[0]:g} {values[1]:g}: need LO < HI")
+    return None if values is None else tuple(values)
+
+
+def _valid(fam, name, value, option) -> None:
+    """``fam.check`` with the option named in its message."""
     try:
-        values = (_finite_float(lo), _finite_float(hi))
-    except argparse.ArgumentTypeError:
-        values = None
-    if not sep or values is None or not values[0] < values[1]:
-        raise UsageError(f"{option} {text!r}: give LO:HI, two finite numbers with LO < HI")
-    return values
+        fam.check(name, value)
+    except ValueError as e:
+        raise UsageError(f"{option} {value:g}: {' '.join(str(e).split())}") from None
 
 
 def _boundary(args) -> int:
@@ -244,9 +256,9 @@ def _boundary(args) -> int:
         args.out, f"boundary_{name}_{args.kind}_{args.along}_{args.across}.csv")
     bd = boundary(fam, args.kind, args.along, args.across, (args.p_from, args.p_to),
                   branch=args.branch or "lower", piece=args.piece,
-                  search=None if args.search is None else _search(args.search), fixed=start,
-                  at=args.at or (), progress=None if args.json else _progress,
-                  within=None if args.within is None else _search(args.within, "--within"))
+                  search=_range(args.search, "--search"), fixed=start, at=args.at or (),
+                  within=_range(args.within, "--within"), max_points=args.max_points,
+                  progress=None if args.json else _progress)
     text = boundary_csv(bd)
     if out is not None:
         write_atomic(out, text)
@@ -567,10 +579,12 @@ def make_parser() -> argparse.ArgumentParser:
     bd.add_argument("--branch", choices=BRANCHES, help="the gait's branch (default lower)")
     bd.add_argument("--piece", type=int, help="the smooth piece's index on the branch "
                     "(Branch.keys; default: the special point's own)")
-    bd.add_argument("--search", metavar="LO:HI",
+    bd.add_argument("--search", nargs=2, type=_finite_float, metavar=("LO", "HI"),
                     help="where along P1 to look for the first point (default P1/4 to 4 P1)")
-    bd.add_argument("--within", metavar="LO:HI",
-                    help="also stop the curve where P1 leaves [LO, HI]")
+    bd.add_argument("--within", nargs=2, type=_finite_float, metavar=("LO", "HI"),
+                    help="also stop the curve where P1 leaves [LO, HI] (its end located there)")
+    bd.add_argument("--max-points", type=int, default=300,
+                    help="points of the curve at most, both ways together (default 300)")
     bd.add_argument("--at", action="append", type=_finite_float, metavar="VALUE",
                     help="add a point located exactly at P2 = VALUE (repeatable)")
     bd.add_argument("--k", type=_finite_float, help="leg stiffness (the search's centre "

@@ -14,7 +14,7 @@ change brackets a special point, which is then located by Newton on the augmente
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Callable
 
 import numpy as np
@@ -32,6 +32,7 @@ TURN = 0.995  # ... or the tangent turns by more than acos(TURN)
 EIGEN_STEP = 0.1  # ... or |λ| of a piece moves by more than this × max(1, |λ|)
 GRAZING_DELTA2 = 1e-3  # a branch whose touchdowns graze (δ2 below this, rad) ends there
 CREEP_STEP, CREEP_POINTS = 1e-5, 25  # ... and one whose last 25 steps were all below 1e-5
+CREEP_WHY = "steps refused: the eigenvalues or the tangent change too fast"
 
 
 @dataclass(frozen=True)
@@ -262,8 +263,8 @@ def trace(problem: Problem, s0: float, x0, *, direction: int = 1, stability=None
     creeping = 0  # accepted steps in a row shorter than CREEP_STEP
     while len(points) < max_points:
         if h < h_min:
-            return points, rows, (f"the {problem.noun} ends near {problem.where(u)}: no gait can be continued "
-                                  f"beyond it ({last_failure or 'the corrector fails'})")
+            return points, rows, (f"the {problem.noun} ends near {problem.where(u)}: no gait "
+                                  f"can be continued beyond it ({last_failure or 'the corrector fails'})")
         u_pred = u + h * t
         if not 0.0 <= u_pred[-1] <= 1.0:  # the step leaves the range: end on its bound
             bound = 0.0 if u_pred[-1] < 0.0 else 1.0
@@ -310,6 +311,9 @@ def trace(problem: Problem, s0: float, x0, *, direction: int = 1, stability=None
             if jump > EIGEN_STEP and h > h0 / 64:
                 h *= 0.5
                 continue
+            if _crossings(rows[-1][1], row[1]) > 1 and h > h0 / 1024:
+                h *= 0.5  # two crossings of one piece in one step: a test function may not
+                continue  # change sign (det(J − I) with two eigenvalues through +1)
         turned = until_turn and (u_new[-1] - u[-1]) * direction < 0
         u, t = u_new, t_new
         points.append(u)
@@ -329,13 +333,30 @@ def trace(problem: Problem, s0: float, x0, *, direction: int = 1, stability=None
             return points, rows, (f"the {problem.noun} ends near {problem.where(u)}: its last "
                                   f"{CREEP_POINTS} steps were all shorter than {CREEP_STEP:g}, "
                                   "creeping towards an edge it cannot cross ("
-                                  f"{last_failure or 'steps refused: the eigenvalues or the tangent change too fast'})")
+                                  f"{last_failure or CREEP_WHY})")
         h = min(1.3 * h if err < 0.25 * PREDICTOR_ERROR * h else h, h_max)
         if progress and len(points) % 20 == 0:
             progress(f"{len(points)} points, at {problem.where(u)}")
     where = f"stopped after {max_points} points, at {problem.where(u)}"
     return points, rows, where + (f" (steps refused beside failing strides: {last_failure})"
                                   if last_failure else "")
+
+
+def _crossings(before: dict, after: dict) -> int:
+    """The most unit-circle crossings any one piece makes between two rows: its eigenvalues
+    paired across the rows by the nearest match (every pairing of at most three), each pair
+    whose modulus passes 1 counted (two that cross in opposite directions leave every test
+    function's sign unchanged)."""
+    from itertools import permutations
+
+    most = 0
+    for key in before.keys() & after.keys():
+        a, b = before[key].eigenvalues, after[key].eigenvalues
+        if a.shape != b.shape:
+            continue
+        pair = min(permutations(range(b.size)), key=lambda q: float(np.sum(np.abs(a - b[list(q)]))))
+        most = max(most, int(np.sum((np.abs(a) - 1.0) * (np.abs(b[list(pair)]) - 1.0) < 0)))
+    return most
 
 
 def _end_on(problem, guess, bound, u, h, points, rows, stability) -> bool:
@@ -470,6 +491,10 @@ def _merge(special):
     out = []
     for sp in sorted(special, key=lambda s: (s.after_row, s.kind, s.block, s.p)):
         prev = out[-1] if out else None
+        if prev and {prev.kind, sp.kind} == {"fold", "+1"} and prev.block == sp.block == "mixed" \
+                and abs(prev.p - sp.p) < 1e-7:  # a +1 of the whole map there is its fold
+            prev = replace(prev, kind="fold", x=prev.x if prev.kind == "fold" else sp.x)
+            sp = replace(sp, kind="fold")
         if prev and prev.kind == sp.kind and prev.block == sp.block and abs(prev.p - sp.p) < 1e-7:
             pieces = prev.pieces + tuple(k for k in sp.pieces if k not in prev.pieces)
             out[-1] = SpecialPoint(prev.kind, prev.block, pieces, prev.p, prev.x,
@@ -500,7 +525,10 @@ def _chord(problem, ua, ub):
 
 def _root_on_chord(problem, ua, ub, f):
     """The point between two rows where ``f`` (of a branch point) changes sign: Brent's method
-    along the chord, every evaluation corrected onto the branch. None if that fails."""
+    along the chord, every evaluation corrected onto the branch. Where ``f`` cannot be
+    evaluated at one of Brent's trials (a piece that flickers off where legs lift within the
+    simultaneity tolerance of each other, a stride that fails), bisection stepping around such
+    points instead. None if that fails too."""
     from scipy.optimize import brentq  # here, not at import: scipy.optimize takes 0.2 s
 
     at = _chord(problem, ua, ub)
@@ -508,7 +536,26 @@ def _root_on_chord(problem, ua, ub, f):
         tau = brentq(lambda tau: f(at(tau)), 0.0, 1.0, xtol=1e-13, rtol=4 * np.finfo(float).eps)
         return at(tau)
     except (StrideFailure, ValueError):
+        pass
+    try:
+        lo, hi, f_lo, f_hi = 0.0, 1.0, f(ua), f(ub)
+    except (StrideFailure, ValueError):
         return None
+    while hi - lo > 1e-13:
+        for shift in (0.0, 1e-3, -1e-3, 1e-2, -1e-2, 0.1, -0.1, 0.3, -0.3):
+            mid = 0.5 * (lo + hi) + shift * (hi - lo)
+            try:
+                f_mid = f(at(mid))
+                break
+            except (StrideFailure, ValueError):
+                continue
+        else:  # f cannot be evaluated anywhere inside: the nearer end of the bracket
+            break
+        if f_mid * f_lo > 0:
+            lo, f_lo = mid, f_mid
+        else:
+            hi, f_hi = mid, f_mid
+    return at(lo) if abs(f_lo) < abs(f_hi) else at(hi)  # f was evaluated there
 
 
 def _special_at(problem, stability, u, key, tf, row):
@@ -725,6 +772,8 @@ def follow(model, param: str, p_from: float, p_to: float, *, branch: str = "lowe
     s0 = (start - p_min) / span
     up = 1 if p_to >= p_from else -1
     budget = max_points if s0 in (0.0, 1.0) else max_points // 2
+    if s0 in (0.0, 1.0):  # from an end of the range: into it
+        up = 1 if s0 == 0.0 else -1
     points, rows, why = trace(problem, s0, gait.x, direction=up, stability=stability,
                               max_points=budget, progress=progress)
     stops = (why,)
@@ -755,4 +804,5 @@ def follow(model, param: str, p_from: float, p_to: float, *, branch: str = "lowe
                          f"{branch} branch of {name} in {param} from {p_min:g} to {p_max:g} to "
                          f"switch at (its special points: {listed or 'none'})")
     sp = min(where, key=lambda s: abs(s.p - start))
-    return switch(problem, sp, name=name, param=param, max_points=max_points, progress=progress)
+    return switch(problem, sp, name=name, param=param, max_points=max_points, progress=progress,
+                  half=str(parent.half[sp.after_row]))

@@ -39,9 +39,10 @@ def _eigenvector(J: np.ndarray, target: float) -> np.ndarray:
 
 
 def switch(parent: Problem, sp: SpecialPoint, *, name: str, param: str, max_points: int = 400,
-           progress=None) -> Branch:
+           progress=None, half: str = "lower") -> Branch:
     """The branch created at ``sp`` (a flip or an out-of-plane +1 located on the branch
-    of ``parent``): period-2 gaits at a flip, askew gaits at a +1."""
+    of ``parent``): period-2 gaits at a flip, askew gaits at a +1. ``half``: the side of the
+    parent's folds the crossing lies on, the new branch's label until a fold of its own."""
     if sp.kind not in KINDS or (sp.kind == "+1" and sp.block != "out-of-plane"):
         raise ValueError(f"no branch to switch onto at a {sp.kind} ({sp.block}): switching "
                          "needs a flip or an out-of-plane +1")
@@ -92,7 +93,7 @@ def switch(parent: Problem, sp: SpecialPoint, *, name: str, param: str, max_poin
     if why.startswith(f"the {what} branch returns"):
         points, rows = points[:-1], rows[:-1]  # the last point is past the old branch
     branch = analyse(name, param, problem, points, rows, stability, stops=(why,),
-                     progress=progress)
+                     start_half=half, progress=progress)
     orbit = np.array([problem.orbit(u) for u in points])
     return replace(branch, period=problem.period, orbit=orbit,
                    origin=f"{what} gaits from the {sp.kind} ({sp.block}) at "
