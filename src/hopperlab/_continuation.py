@@ -263,8 +263,9 @@ def trace(problem: Problem, s0: float, x0, *, direction: int = 1, stability=None
     creeping = 0  # accepted steps in a row shorter than CREEP_STEP
     while len(points) < max_points:
         if h < h_min:
+            why = last_failure or "the corrector fails"
             return points, rows, (f"the {problem.noun} ends near {problem.where(u)}: no gait "
-                                  f"can be continued beyond it ({last_failure or 'the corrector fails'})")
+                                  f"can be continued beyond it ({why})")
         u_pred = u + h * t
         if not 0.0 <= u_pred[-1] <= 1.0:  # the step leaves the range: end on its bound
             bound = 0.0 if u_pred[-1] < 0.0 else 1.0
