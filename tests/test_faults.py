@@ -90,7 +90,11 @@ def _check_published(out: Path) -> None:
         assert not list(out.glob("*.csv")) and not list(out.glob("*.png"))
         return
     files = json.loads(summary.read_text())["files"]
-    assert len(files) == 13
+    # every file of the set but the manifest itself: figures 3-6 (PNG, SVG), branch and
+    # boundary CSVs, the paths, the gaits, summary.md
+    assert set(files) == {p.name for p in out.iterdir() if not p.name.startswith(".")} - {
+        "summary.json"}
+    assert {"fig6.png", "fig6.svg", "branch_slip3d_period2.csv", "summary.md"} <= set(files)
     for name, digest in files.items():
         assert hashlib.sha256((out / name).read_bytes()).hexdigest() == digest, name
 
