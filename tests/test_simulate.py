@@ -328,3 +328,24 @@ def test_simulate_command_reports_a_fall(capsys):
     obj = json.loads(capsys.readouterr().out)
     assert obj["failure"]["reason"] and obj["failure"]["stride"] == len(obj["touchdowns"]) - 1
     assert main(["simulate", "slip3d", "--k", "10", "--perturb", "delta3=1"]) == 2
+
+
+def test_path_pictures_keep_equal_data_aspect_and_few_ticks():
+    """A leg looks as long lying as standing: the 3D box has the proportions of the axes'
+    data spans; the short lateral side carries two tick labels, not a row that runs together."""
+    import matplotlib.pyplot as plt
+
+    from hopperlab._pictures import frame_3d
+
+    g = hl.find_gait(hl.preset("kangaroo"), branch="lower")
+    sim = hl.simulate(g.model, g.x, strides=5)
+    fig = plt.figure()
+    ax = fig.add_subplot(projection="3d")
+    frame_3d(ax, np.vstack([sim.position, sim.feet.reshape(-1, 3)]))
+    spans = np.array([np.ptp(lim) for lim in (ax.get_xlim(), ax.get_ylim(), ax.get_zlim())])
+    box = np.asarray(ax.get_box_aspect())
+    assert np.allclose(box / box[1], spans / spans[1], rtol=1e-9)
+    assert len(ax.get_xticks()) == 2 and len(ax.get_zticks()) <= 5
+    lo, hi = sim.feet[..., 0].min(), sim.feet[..., 0].max()
+    assert ax.get_xlim()[0] < lo and hi < ax.get_xlim()[1]  # both feet of the splay in view
+    plt.close(fig)

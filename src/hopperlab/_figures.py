@@ -13,6 +13,7 @@ import numpy as np  # noqa: E402
 from ._atomic import atomic_path  # noqa: E402
 from ._continuation import Branch  # noqa: E402
 from ._analysis import halves  # noqa: E402
+from ._pictures import frame_3d  # noqa: E402
 
 IN, OUT, MIXED = "#1f5fa8", "#c0392b", "#6a3d9a"
 STYLE = {"lower": "-", "upper": "--"}
@@ -75,8 +76,8 @@ def _special(ax, branch: Branch, y_of):
 def figure3(slip: Branch, paths: dict, out: Path, dpi: int = 150) -> list[Path]:
     """(a) the two sagittal gaits at k = 10 in inertial space, (b) the solution branches
     versus k, (c) the eigenvalues versus k, in-plane and out-of-plane apart."""
-    fig = plt.figure(figsize=(16, 4.8))
-    grid = fig.add_gridspec(1, 3, width_ratios=(1.5, 1, 1))
+    fig = plt.figure(figsize=(17, 5.0))
+    grid = fig.add_gridspec(1, 3, width_ratios=(1.9, 1, 1))
     ax = fig.add_subplot(grid[0], projection="3d")
     for half, color in (("lower", IN), ("upper", OUT)):
         xyz, phase, feet = paths[half]
@@ -93,13 +94,10 @@ def figure3(slip: Branch, paths: dict, out: Path, dpi: int = 150) -> list[Path]:
     ax.set_xlabel("x (lateral)")
     ax.set_ylabel("y (forward)")
     ax.set_zlabel("z")
-    ax.set_xlim(-1, 1)
-    ax.set_xticks([-1, 0, 1])
-    ax.set_zticks([0, 0.5, 1.0, 1.5])
     ax.set_title("(a) sagittal gaits at k = 10, 3 strides")
     ax.legend(loc="upper left", fontsize=8)
-    ax.view_init(elev=16, azim=-35)
-    ax.set_box_aspect((1.0, 3.0, 0.9))
+    frame_3d(ax, np.vstack([np.vstack([paths[h][0], np.c_[paths[h][2][:, :2], 0 * paths[h][2][:, 2]]])
+                            for h in ("lower", "upper")]), elev=18, azim=-62)
 
     ax = fig.add_subplot(grid[1])
     for half, idx in _by_half(slip):

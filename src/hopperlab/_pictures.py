@@ -26,6 +26,34 @@ def _save(fig, path: Path, dpi: int = 130) -> Path:
     return Path(path)
 
 
+def frame_3d(ax, points, *, min_span=(1.2, 1.2, 1.2), elev=22.0, azim=-58.0,
+             zoom: float = 1.3) -> None:
+    """Equal data aspect for a 3D path: each axis spans its data (feet and path, the ground
+    z = 0 included), at least ``min_span``, and the box has those spans' proportions, so a
+    leg looks as long lying as standing; at most four ticks per axis, so that labels do not
+    run together; a camera from the front and the side, where the legs' splay shows."""
+    from matplotlib.ticker import FixedLocator, MaxNLocator
+
+    p = np.asarray(points, dtype=float).reshape(-1, 3)
+    p = p[np.all(np.isfinite(p), axis=1)]
+    lo = np.minimum(p.min(axis=0), [np.inf, np.inf, 0.0])
+    hi = p.max(axis=0)
+    mid, span = 0.5 * (lo + hi), np.maximum(hi - lo, min_span) * 1.08
+    ax.set_xlim(mid[0] - span[0] / 2, mid[0] + span[0] / 2)
+    ax.set_ylim(mid[1] - span[1] / 2, mid[1] + span[1] / 2)
+    ax.set_zlim(max(0.0, mid[2] - span[2] / 2), max(0.0, mid[2] - span[2] / 2) + span[2])
+    ax.set_box_aspect(tuple(span), zoom=zoom)
+    for i, (axis, m, w) in enumerate(zip((ax.xaxis, ax.yaxis, ax.zaxis), mid, span)):
+        if i < 2 and w < 0.25 * span.max():  # a short side on the ground: two ticks, or
+            d = next((d for d in (1.0, 0.5, 0.4, 0.2, 0.1) if d <= 0.35 * w), 0.05)  # their
+            c = round(float(m) / d) * d  # labels run together
+            axis.set_major_locator(FixedLocator([round(c - d, 2), round(c + d, 2)]))
+        else:
+            axis.set_major_locator(MaxNLocator(nbins=4, steps=[1, 2, 5, 10]))
+        axis.labelpad = 12
+    ax.view_init(elev=elev, azim=azim)
+
+
 def _legs_at(ax, sim: Simulation, idx, color, alpha=0.8):
     """The legs from their feet to the mass at sample ``idx``."""
     k = sim.stride[idx]
@@ -37,7 +65,7 @@ def _legs_at(ax, sim: Simulation, idx, color, alpha=0.8):
 def trajectory(sim: Simulation, path: Path, title: str = "", strides: int = 5) -> Path:
     """The path in 3D over the first ``strides`` strides, stance in black and flight in grey,
     feet as triangles, legs drawn at every touchdown (blue) and liftoff (red)."""
-    fig = plt.figure(figsize=(9, 6))
+    fig = plt.figure(figsize=(10, 5.5))
     ax = fig.add_subplot(projection="3d")
     shown = sim.stride < strides
     st = sim.stance & shown
@@ -54,13 +82,7 @@ def trajectory(sim: Simulation, path: Path, title: str = "", strides: int = 5) -
     ax.set_xlabel("x (lateral)")
     ax.set_ylabel("y (forward)")
     ax.set_zlabel("z")
-    p = sim.position[shown]
-    mid = round(float(p[:, 0].mean()), 1)
-    ax.set_xlim(mid - 0.8, mid + 0.8)
-    ax.set_xticks([mid - 0.5, mid, mid + 0.5])
-    ax.set_zlim(0, max(1.2, p[:, 2].max()))
-    ax.set_box_aspect((1.6, max(np.ptp(p[:, 1]), 1.0), 1.2))
-    ax.view_init(elev=20, azim=-50)
+    frame_3d(ax, np.vstack([sim.position[shown], sim.feet[:strides].reshape(-1, 3)]))
     ax.plot([], [], color="#1f5fa8", label="legs at touchdown")
     ax.plot([], [], color="#c0392b", label="legs at liftoff")
     ax.legend(fontsize=8, loc="upper left")
