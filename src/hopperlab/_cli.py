@@ -82,8 +82,12 @@ def _check(args) -> None:
         if args.period == 2 and args.askew:
             raise UsageError("give --period 2 (gaits from a flip) or --askew (gaits from an "
                              "out-of-plane +1), not both")
-        if args.out is not None:
-            output_file(args.out, "branch.csv")
+        if args.out is not None and output_file(args.out, "branch.csv").suffix == ".parquet":
+            try:
+                import pyarrow  # noqa: F401
+            except ImportError:
+                raise UsageError(f"--out {args.out}: writing Parquet needs pyarrow (pip install "
+                                 "'hopperlab[data]'); or give a .csv file") from None
         fam = _family(args, ignore=(args.param,))
         if args.param not in fam.parameters:
             raise UsageError(f"--param {args.param}: {fam.name} has no such parameter; its "
@@ -208,15 +212,16 @@ def _branch(args) -> int:
     branch = follow(fam, args.param, args.p_from, args.p_to, branch=args.branch or "lower",
                     start=args.start, period=args.period, askew=args.askew,
                     progress=None if args.json else _progress)
-    text = branch_csv(branch)
     if out is not None:
-        write_atomic(out, text)
+        from ._tables import write_branch
+
+        write_branch(branch, out)
     if args.json:
         from ._analysis import hopper_summary
         print(json.dumps(hopper_summary(branch)))
     else:
         if out is None:
-            print(text, end="")
+            print(branch_csv(branch), end="")
         else:
             print(f"{len(branch)} points, {len(branch.special)} special points -> {out}")
             if branch.origin:
@@ -494,8 +499,18 @@ def _paper(args) -> int:
     return 0
 
 
+def _version() -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("hopperlab")
+    except PackageNotFoundError:  # run from a source tree that was never installed
+        return "unknown (not installed)"
+
+
 def make_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="hopperlab", description="Gaits and stability of 3D point-mass hoppers.")
+    p.add_argument("--version", action="version", version=f"hopperlab {_version()}")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
     def model_options(q, k_required):
         q.add_argument("model", metavar="MODEL",
@@ -558,7 +573,8 @@ def make_parser() -> argparse.ArgumentParser:
     b.add_argument("--askew", action="store_true",
                    help="the askew gaits (delta1 != 0) created at the branch's out-of-plane +1 "
                    "nearest --start (a mirror-symmetric hopper's symmetry breaking)")
-    b.add_argument("--out", help="write the branch as CSV here")
+    b.add_argument("--out", help="write the branch here: FILE.csv, or FILE.parquet (needs "
+                   "pyarrow)")
     b.add_argument("--json", action="store_true", help="one JSON summary object on stdout")
     b.set_defaults(run=_branch)
     bd = sub.add_parser("boundary", help="a curve of folds, flips, +1 or torus points in two "

@@ -231,6 +231,19 @@ class Branch:
     def __len__(self):
         return self.p.size
 
+    def to_dataframe(self):
+        """pandas DataFrame: one row per point, special points as rows of their own
+        (``_tables.branch_dataframe``)."""
+        from ._tables import branch_dataframe
+
+        return branch_dataframe(self)
+
+    def to_xarray(self):
+        """xarray Dataset over ``point``, ``piece`` and ``mode`` (``_tables.branch_dataset``)."""
+        from ._tables import branch_dataset
+
+        return branch_dataset(self)
+
 
 def _moduli(pieces: dict) -> dict:
     return {key: np.sort(np.abs(ps.eigenvalues)) for key, ps in pieces.items()}

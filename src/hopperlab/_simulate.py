@@ -46,6 +46,12 @@ class Simulation:
     def net_force(self) -> np.ndarray:
         return self.leg_forces.sum(axis=1)
 
+    def to_xarray(self):
+        """xarray Dataset with time and legs as dimensions (``_tables.simulation_dataset``)."""
+        from ._tables import simulation_dataset
+
+        return simulation_dataset(self)
+
 
 MAX_STRIDES = 100_000
 MAX_SAMPLES = 1_000_000  # path samples (strides × points per phase): about 0.2 GB at most
