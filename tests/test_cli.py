@@ -226,7 +226,9 @@ def test_paper_writes_figures_data_and_summary(tmp_path, capsys):
     # the paper's conclusions (SPEC §5): all reproduced but the roach's, which is partly
     assert status == ["reproduced"] * 3 + ["partly reproduced", "reproduced"]
     assert not list(tmp_path.glob(".*"))  # no temporary files left behind
-    assert "[9/9]" in capsys.readouterr().err
+    err = capsys.readouterr().err.strip().splitlines()  # not a terminal: one summary line
+    assert err[-1].startswith("hopperlab paper: figures, data and summary written to")
+    assert not any("[9/9]" in line for line in err)
     # fig5's findings: the kangaroo and RHex are stable at the design point on the lower
     # branch (route: follow's stable intervals above, which contain k = 10), 3D-SLIP nowhere
     atl = summary["atlas"]
@@ -278,3 +280,42 @@ def test_exit_status_of_the_process():
                          capture_output=True, text=True, timeout=120)
     assert out.returncode == 2 and out.stdout == ""
     assert len(out.stderr.strip().splitlines()) == 1 and "spider" in out.stderr
+
+
+def _on_a_terminal(argv):
+    """stderr of ``hopperlab argv`` run with stderr a real pseudo-terminal, as bytes."""
+    import fcntl
+    import os
+    import pty
+    import struct
+    import termios
+
+    master, slave = pty.openpty()
+    fcntl.ioctl(slave, termios.TIOCSWINSZ, struct.pack("HHHH", 24, 100, 0, 0))
+    subprocess.run([sys.executable, "-m", "hopperlab", *argv], stdout=subprocess.DEVNULL,
+                   stderr=slave, timeout=300)
+    os.close(slave)
+    chunks = []
+    while True:
+        try:
+            data = os.read(master, 4096)
+        except OSError:
+            break
+        if not data:
+            break
+        chunks.append(data)
+    os.close(master)
+    return b"".join(chunks).decode()
+
+
+def test_progress_bar_on_a_terminal_one_line_otherwise_none_when_quiet(tmp_path, capsys):
+    argv = ["branch", "slip3d", "--param", "k", "--from", "5", "--to", "14",
+            "--out", str(tmp_path / "b.csv")]
+    tty = _on_a_terminal(argv)
+    assert "\rbranch: " in tty and "points, at" in tty  # the bar, redrawn in place
+    assert tty.rstrip().splitlines()[-1].split("\r")[-1].startswith("hopperlab branch: ")
+    assert main(argv) == 0
+    err = [ln for ln in capsys.readouterr().err.splitlines() if ln.strip()]
+    assert len(err) == 1 and err[0].startswith("hopperlab branch: ")
+    assert main(argv + ["--quiet"]) == 0
+    assert capsys.readouterr().err == ""

@@ -38,8 +38,9 @@ def _run(args, env=None, cwd=None, timeout=600):
 
 
 def _errors(stderr: str) -> list[str]:
-    """stderr lines that are not progress (compiling, '  ... ' lines)."""
-    progress = ("  ... ", "hopperlab: compiling the stride kernels", "hopperlab: compiled in")
+    """stderr lines that are not progress (compiling, summary lines)."""
+    progress = ("  ... ", "hopperlab: compiling the stride kernels", "hopperlab: compiled in",
+                "hopperlab branch: ", "hopperlab boundary: ", "hopperlab paper: ")
     return [ln for ln in stderr.splitlines() if ln.strip() and not ln.startswith(progress)]
 
 

@@ -156,8 +156,42 @@ def _gait(args) -> int:
     return 0
 
 
-def _progress(msg):
-    print(f"  ... {msg}", file=sys.stderr, flush=True)
+class _Progress:
+    """A long command's progress on stderr: a tqdm bar naming the current step while stderr
+    is a terminal, nothing while it runs otherwise; then one summary line (``done``), unless
+    ``--quiet``."""
+
+    open_bars: list = []  # closed before an error line is printed
+
+    def __init__(self, command: str, quiet: bool = False, total: int | None = None):
+        self.command, self.quiet, self.t0 = command, quiet, time.perf_counter()
+        self.bar = None
+        if not quiet and sys.stderr.isatty():
+            from tqdm import tqdm
+
+            self.bar = tqdm(total=total, file=sys.stderr, unit="step", leave=False,
+                            bar_format="{desc} {n_fmt}" + ("/{total_fmt}" if total else "")
+                            + " [{elapsed}]")
+            _Progress.open_bars.append(self.bar)
+
+    @classmethod
+    def close_all(cls) -> None:
+        while cls.open_bars:
+            cls.open_bars.pop().close()
+
+    def __call__(self, msg: str) -> None:
+        if self.bar is not None:
+            self.bar.set_description_str(f"{self.command}: {' '.join(msg.split())[:70]}",
+                                         refresh=False)
+            self.bar.update(1)
+
+    def done(self, summary: str) -> None:
+        if self.bar is not None:
+            self.bar.close()
+            _Progress.open_bars.remove(self.bar)
+        if not self.quiet:
+            print(f"hopperlab {self.command}: {summary} in {time.perf_counter() - self.t0:.1f} s",
+                  file=sys.stderr, flush=True)
 
 
 def _fixed(args, exclude=(), ignore=()) -> dict:
@@ -209,13 +243,14 @@ def _branch(args) -> int:
     fam = _family(args)
     name = fam.name
     out = None if args.out is None else output_file(args.out, f"branch_{name}_{args.param}.csv")
+    progress = _Progress("branch", args.quiet or args.json)
     branch = follow(fam, args.param, args.p_from, args.p_to, branch=args.branch or "lower",
-                    start=args.start, period=args.period, askew=args.askew,
-                    progress=None if args.json else _progress)
+                    start=args.start, period=args.period, askew=args.askew, progress=progress)
     if out is not None:
         from ._tables import write_branch
 
         write_branch(branch, out)
+    progress.done(f"{len(branch)} points, {len(branch.special)} special points")  # once written
     if args.json:
         from ._analysis import hopper_summary
         print(json.dumps(hopper_summary(branch)))
@@ -259,14 +294,16 @@ def _boundary(args) -> int:
     name = fam.name
     out = None if args.out is None else output_file(
         args.out, f"boundary_{name}_{args.kind}_{args.along}_{args.across}.csv")
+    progress = _Progress("boundary", args.quiet or args.json)
     bd = boundary(fam, args.kind, args.along, args.across, (args.p_from, args.p_to),
                   branch=args.branch or "lower", piece=args.piece,
                   search=_range(args.search, "--search"), fixed=start, at=args.at or (),
                   within=_range(args.within, "--within"), max_points=args.max_points,
-                  progress=None if args.json else _progress)
+                  progress=progress)
     text = boundary_csv(bd)
     if out is not None:
         write_atomic(out, text)
+    progress.done(f"{len(bd)} points, {len(bd.special)} special points")  # once written
     if args.json:
         print(json.dumps({
             "model": bd.model, "kind": bd.kind, "block": bd.block, "piece": list(bd.piece),
@@ -449,7 +486,7 @@ def _atlas(args) -> int:
     t0 = time.perf_counter()
     ds = atlas(grid.family, dict(grid.axes), grid.branches, out=out, workers=args.workers or 0,
                scheduler=args.scheduler, rows_per_block=args.rows_per_block,
-               boundaries=grid.boundaries, progress=not args.json)
+               boundaries=grid.boundaries, progress=not (args.json or args.quiet))
     seconds = time.perf_counter() - t0
     status, stable = ds.status.values, ds.stable.values
     per = {}
@@ -489,7 +526,9 @@ def _paper(args) -> int:
     if not args.out:
         raise UsageError("--out is empty: give a directory")
     out = Path(args.out)
-    summary = run_paper(out, progress=_progress, atlas_points=args.atlas_points)
+    progress = _Progress("paper", args.quiet, total=9)
+    summary = run_paper(out, progress=progress, atlas_points=args.atlas_points)
+    progress.done(f"figures, data and summary written to {out}/")
     print(summary["table"])
     print()
     for c in summary["conclusions"]:
@@ -576,6 +615,8 @@ def make_parser() -> argparse.ArgumentParser:
     b.add_argument("--out", help="write the branch here: FILE.csv, or FILE.parquet (needs "
                    "pyarrow)")
     b.add_argument("--json", action="store_true", help="one JSON summary object on stdout")
+    b.add_argument("--quiet", action="store_true",
+                    help="no progress bar and no summary line on stderr")
     b.set_defaults(run=_branch)
     bd = sub.add_parser("boundary", help="a curve of folds, flips, +1 or torus points in two "
                         "parameters")
@@ -616,6 +657,8 @@ def make_parser() -> argparse.ArgumentParser:
                     help="any other design parameter, e.g. D=0.3 (repeatable)")
     bd.add_argument("--out", help="write the curve as CSV here")
     bd.add_argument("--json", action="store_true", help="one JSON summary object on stdout")
+    bd.add_argument("--quiet", action="store_true",
+                    help="no progress bar and no summary line on stderr")
     bd.set_defaults(run=_boundary)
     a = sub.add_parser("atlas", help="stability over a grid of design parameters (Dask, Zarr)")
     a.add_argument("model", metavar="MODEL",
@@ -648,11 +691,15 @@ def make_parser() -> argparse.ArgumentParser:
                    help="exact boundary points per row: every fold, crossing and piece end "
                    "(all, default), only where stability or existence changes, or none")
     a.add_argument("--json", action="store_true", help="one JSON summary on stdout, no progress")
+    a.add_argument("--quiet", action="store_true",
+                    help="no progress bar and no summary line on stderr")
     a.set_defaults(run=_atlas)
     pp = sub.add_parser("paper", help="reproduce the paper's Figures 3 and 4 and its conclusions")
     pp.add_argument("--out", default="out/paper", help="output folder (default out/paper)")
     pp.add_argument("--atlas-points", type=int, default=60,
                     help="fig5's resolution: points per axis of its (k, beta2) atlases (default 60)")
+    pp.add_argument("--quiet", action="store_true",
+                    help="no progress bar and no summary line on stderr")
     pp.set_defaults(run=_paper)
     return p
 
@@ -667,9 +714,11 @@ def main(argv=None) -> int:
         warm_up(lambda msg: print(f"hopperlab: {msg}", file=sys.stderr, flush=True))
         return args.run(args)
     except UsageError as e:
+        _Progress.close_all()
         print(f"hopperlab: error: {e}", file=sys.stderr)
         return 2
     except (ValueError, GaitNotFound, StrideFailure) as e:
+        _Progress.close_all()
         print(f"hopperlab: error: {' '.join(str(e).split())}", file=sys.stderr)
         return 2
     except BrokenPipeError:  # the reader (head, less) left: not an error of ours
@@ -678,6 +727,7 @@ def main(argv=None) -> int:
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
     except OSError as e:  # any other file the command could not read or write
+        _Progress.close_all()
         where = f"{e.filename}: " if e.filename else ""
         print(f"hopperlab: error: {where}{(e.strerror or str(e)).lower()}", file=sys.stderr)
         return 2
