@@ -156,6 +156,10 @@ def _gait(args) -> int:
     return 0
 
 
+def _count(n: int, noun: str) -> str:
+    return f"{n} {noun}{'' if n == 1 else 's'}"
+
+
 class _Progress:
     """A long command's progress on stderr: a tqdm bar naming the current step while stderr
     is a terminal, nothing while it runs otherwise; then one summary line (``done``), unless
@@ -250,7 +254,8 @@ def _branch(args) -> int:
         from ._tables import write_branch
 
         write_branch(branch, out)
-    progress.done(f"{len(branch)} points, {len(branch.special)} special points")  # once written
+    progress.done(f"{_count(len(branch), 'point')}, "
+                  f"{_count(len(branch.special), 'special point')}")  # once written
     if args.json:
         from ._analysis import hopper_summary
         print(json.dumps(hopper_summary(branch)))
@@ -258,7 +263,8 @@ def _branch(args) -> int:
         if out is None:
             print(branch_csv(branch), end="")
         else:
-            print(f"{len(branch)} points, {len(branch.special)} special points -> {out}")
+            print(f"{_count(len(branch), 'point')}, "
+                  f"{_count(len(branch.special), 'special point')} -> {out}")
             if branch.origin:
                 print(f"  {branch.origin}")
             for end in branch.stops:
@@ -303,7 +309,7 @@ def _boundary(args) -> int:
     text = boundary_csv(bd)
     if out is not None:
         write_atomic(out, text)
-    progress.done(f"{len(bd)} points, {len(bd.special)} special points")  # once written
+    progress.done(f"{_count(len(bd), 'point')}, {_count(len(bd.special), 'special point')}")
     if args.json:
         print(json.dumps({
             "model": bd.model, "kind": bd.kind, "block": bd.block, "piece": list(bd.piece),
