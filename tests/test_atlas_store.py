@@ -207,29 +207,11 @@ def test_progress_line_and_outputs(tmp_path, reference):
 
 def test_progress_bar_on_a_terminal(tmp_path):
     # stderr a real pseudo-terminal: tqdm draws points done / total, a rate and a time left
-    import fcntl
-    import pty
-    import struct
-    import termios
+    from terminal import stderr_on_a_terminal
 
-    master, slave = pty.openpty()
-    fcntl.ioctl(slave, termios.TIOCSWINSZ, struct.pack("HHHH", 24, 100, 0, 0))
-    r = subprocess.run([HOPPERLAB, "atlas", "kangaroo", "--axis", "k=8:10:5", "--out",
-                        str(tmp_path / "f"), "--workers", "0"], stdout=subprocess.DEVNULL,
-                       stderr=slave, env=ENV, timeout=300)
-    os.close(slave)
-    chunks = []
-    while True:
-        try:
-            data = os.read(master, 4096)
-        except OSError:
-            break
-        if not data:
-            break
-        chunks.append(data)
-    os.close(master)
-    text = b"".join(chunks).decode(errors="replace")
-    assert r.returncode == 0, text
+    code, text = stderr_on_a_terminal([HOPPERLAB, "atlas", "kangaroo", "--axis", "k=8:10:5",
+                                       "--out", str(tmp_path / "f"), "--workers", "0"], env=ENV)
+    assert code == 0, text
     assert "5/5" in text and "pt/s" in text and "<" in text, text
 
 

@@ -282,36 +282,12 @@ def test_exit_status_of_the_process():
     assert len(out.stderr.strip().splitlines()) == 1 and "spider" in out.stderr
 
 
-def _on_a_terminal(argv):
-    """stderr of ``hopperlab argv`` run with stderr a real pseudo-terminal, as bytes."""
-    import fcntl
-    import os
-    import pty
-    import struct
-    import termios
-
-    master, slave = pty.openpty()
-    fcntl.ioctl(slave, termios.TIOCSWINSZ, struct.pack("HHHH", 24, 100, 0, 0))
-    subprocess.run([sys.executable, "-m", "hopperlab", *argv], stdout=subprocess.DEVNULL,
-                   stderr=slave, timeout=300)
-    os.close(slave)
-    chunks = []
-    while True:
-        try:
-            data = os.read(master, 4096)
-        except OSError:
-            break
-        if not data:
-            break
-        chunks.append(data)
-    os.close(master)
-    return b"".join(chunks).decode()
-
-
 def test_progress_bar_on_a_terminal_one_line_otherwise_none_when_quiet(tmp_path, capsys):
     argv = ["branch", "slip3d", "--param", "k", "--from", "5", "--to", "14",
             "--out", str(tmp_path / "b.csv")]
-    tty = _on_a_terminal(argv)
+    from terminal import stderr_on_a_terminal
+
+    _, tty = stderr_on_a_terminal([sys.executable, "-m", "hopperlab", *argv])
     assert "\rbranch: " in tty and "points, at" in tty  # the bar, redrawn in place
     assert tty.rstrip().splitlines()[-1].split("\r")[-1].startswith("hopperlab branch: ")
     assert main(argv) == 0

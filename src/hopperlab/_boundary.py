@@ -38,8 +38,8 @@ from typing import Callable
 import numpy as np
 
 from . import _eigen
-from ._continuation import (CORRECTOR_TOL, ROW_RESIDUAL, _correct_at, _root_on_chord, follow,
-                            trace)
+from ._continuation import (CORRECTOR_TOL, ROW_RESIDUAL, _correct_at, _root_on_chord, difference,
+                            follow, trace)
 from ._newton import newton
 from ._gait import PieceStability
 from ._model import Model
@@ -164,17 +164,8 @@ class Curve:
             except (StrideFailure, ValueError):
                 return None
 
-        for _ in range(4):
-            up, down = at(h), at(-h)
-            if up is not None and down is not None:
-                return (up - down) / (2 * h)
-            if up is not None:
-                return (up - here) / h
-            if down is not None:
-                return (here - down) / h
-            h /= 10
-        raise StrideFailure("nonfinite", f"no stride near {self.where(u)} to take the curve's "
-                            "derivatives from")
+        return difference(at, here, h, f"no stride near {self.where(u)} to take the curve's "
+                          "derivatives from")
 
     def tangent(self, u, reference) -> np.ndarray:
         """The unit tangent of the curve at u, oriented along ``reference``."""
@@ -303,12 +294,7 @@ def boundary(model, kind: str, along: str, across: str, interval, *, branch: str
                              f"its parameters are {', '.join(fam.parameters)}")
     if along == across:
         raise ValueError(f"boundary: along and across are both {along!r}: give two parameters")
-    try:
-        a, b = (float(v) for v in interval)
-    except (TypeError, ValueError):
-        raise ValueError(f"boundary interval = {interval!r} must be two numbers (A, B)") from None
-    if not (math.isfinite(a) and math.isfinite(b) and a < b):
-        raise ValueError(f"boundary interval = {interval!r} must be finite with A < B")
+    a, b = _pair(interval, "interval")
     for end in (a, b):
         fam.check(across, end)
     v1, v2 = float(fam.defaults[along]), float(fam.defaults[across])
@@ -345,11 +331,6 @@ def boundary(model, kind: str, along: str, across: str, interval, *, branch: str
             not _two(fam, along, across)(v1, v2).mirror_symmetric:
         raise ValueError(f"boundary: {fam.name} has no mirror symmetry, so no out-of-plane "
                          "eigenvalue: a +1 of its stride map is a fold (--kind fold)")
-    if not _symmetric(fam, along, across, (a, b), (lo1, hi1)):
-        if kind == "plus1" and not fam.retraces:
-            raise ValueError(f"boundary: {across} or {along} breaks {fam.name}'s mirror "
-                             "symmetry, so an out-of-plane +1 (a symmetry-breaking bifurcation) "
-                             "has no curve across it; follow a fold, flip or torus")
     if piece is not None:
         if not 0 <= piece < len(br.keys):
             raise ValueError(f"boundary piece = {piece!r}: the branch has pieces 0 to "
@@ -380,6 +361,10 @@ def boundary_through(fam, br, sp, across: str, interval, *, span, piece=None, at
     kind = {"fold": "fold", "+1": "plus1", "flip": "flip", "torus": "torus"}[sp.kind]
     build = _two(fam, along, across)
     symmetric = _symmetric(fam, along, across, (a, b), (lo1, hi1))
+    if kind == "plus1" and not symmetric and not fam.retraces:
+        raise ValueError(f"boundary: {across} or {along} breaks {fam.name}'s mirror symmetry, "
+                         "so an out-of-plane +1 (a symmetry-breaking bifurcation) has no curve "
+                         "across it; follow a fold, flip or torus")
     if within is not None and not within[0] <= sp.p <= within[1]:
         raise ValueError(f"boundary within = {within!r} must contain the curve's first point, "
                          f"{along} = {sp.p:.10g}")
@@ -521,7 +506,7 @@ def _add_at(curve, points, rows, stability, values):
 def _analyse(name, kind, block, curve: Curve, points, rows, stops, progress) -> Boundary:
     n = len(points)
     key = curve.key
-    tests = [curve.tests(u) for u in points]
+    tests = [curve._psi(r[1][key].jacobian) for r in rows]  # the rows' own pieces
     special: list[CurvePoint] = []
 
     m = next(r[1][key].eigenvalues.size for r in rows if key in r[1])

@@ -576,6 +576,19 @@ def make_parser() -> argparse.ArgumentParser:
                        help="lateral foot placement: beta1 = -G * v_x at touchdown (default 0)")
         q.add_argument("--json", action="store_true", help="one JSON object on stdout")
 
+    def design_options(q, when):
+        """The design parameters a command sets to one value each (branch, boundary, atlas)."""
+        for flag, what in (("--k", "leg stiffness"), ("--g", "gravity"),
+                           ("--beta2", "touchdown angle (rad)"),
+                           ("--beta1", "lateral touchdown angle (rad)"),
+                           ("--kappa-h", "hip stiffness"),
+                           ("--placement-gain", "lateral foot placement gain")):
+            q.add_argument(flag, type=_finite_float, help=what + when)
+        q.add_argument("--stance-gravity", action="store_true", help="gravity during stance too")
+        q.add_argument("--alternate", action="store_true", help=ALTERNATE)
+        q.add_argument("--set", action="append", metavar="NAME=VALUE",
+                       help="any other design parameter, e.g. D=0.3 (repeatable)")
+
     g = sub.add_parser("gait", help="a periodic gait and its eigenvalues")
     model_options(g, k_required=False)
     g.set_defaults(run=_gait)
@@ -600,18 +613,7 @@ def make_parser() -> argparse.ArgumentParser:
     b.add_argument("--start", type=_finite_float, help="where to start (default --from)")
     b.add_argument("--branch", choices=BRANCHES,
                    help="the gait to start from (default lower)")
-    b.add_argument("--k", type=_finite_float, help="leg stiffness when not the parameter")
-    b.add_argument("--g", type=_finite_float, help="gravity when not the parameter")
-    b.add_argument("--beta2", type=_finite_float, help="touchdown angle when not the parameter")
-    b.add_argument("--beta1", type=_finite_float, help="lateral touchdown angle when not the parameter")
-    b.add_argument("--kappa-h", dest="kappa_h", type=_finite_float,
-                   help="hip stiffness when not the parameter")
-    b.add_argument("--placement-gain", type=_finite_float,
-                   help="lateral foot placement gain when not the parameter")
-    b.add_argument("--stance-gravity", action="store_true", help="gravity during stance too")
-    b.add_argument("--alternate", action="store_true", help=ALTERNATE)
-    b.add_argument("--set", action="append", metavar="NAME=VALUE",
-                   help="any other design parameter, e.g. D=0.3 (repeatable)")
+    design_options(b, " when not the parameter")
     b.add_argument("--period", type=int, choices=(1, 2), default=1,
                    help="2: the period-2 gaits created at the branch's flip nearest --start "
                    "(weaving ones at an out-of-plane flip)")
@@ -650,17 +652,7 @@ def make_parser() -> argparse.ArgumentParser:
                     help="points of the curve at most, both ways together (default 300)")
     bd.add_argument("--at", action="append", type=_finite_float, metavar="VALUE",
                     help="add a point located exactly at P2 = VALUE (repeatable)")
-    bd.add_argument("--k", type=_finite_float, help="leg stiffness (the search's centre "
-                    "when it is P1)")
-    bd.add_argument("--g", type=_finite_float, help="gravity")
-    bd.add_argument("--beta2", type=_finite_float, help="touchdown angle in rad")
-    bd.add_argument("--beta1", type=_finite_float, help="lateral touchdown angle")
-    bd.add_argument("--kappa-h", dest="kappa_h", type=_finite_float, help="hip stiffness")
-    bd.add_argument("--placement-gain", type=_finite_float, help="foot placement gain")
-    bd.add_argument("--stance-gravity", action="store_true", help="gravity during stance too")
-    bd.add_argument("--alternate", action="store_true", help=ALTERNATE)
-    bd.add_argument("--set", action="append", metavar="NAME=VALUE",
-                    help="any other design parameter, e.g. D=0.3 (repeatable)")
+    design_options(bd, " (when it is P1: where the search centres)")
     bd.add_argument("--out", help="write the curve as CSV here")
     bd.add_argument("--json", action="store_true", help="one JSON summary object on stdout")
     bd.add_argument("--quiet", action="store_true",
@@ -674,16 +666,7 @@ def make_parser() -> argparse.ArgumentParser:
                    "(repeatable; rows run along the first; angles in rad)")
     a.add_argument("--branch", default="lower,upper",
                    help="lower, upper or lower,upper (default both)")
-    a.add_argument("--k", type=_finite_float, help="leg stiffness when not an axis")
-    a.add_argument("--g", type=_finite_float, help="gravity when not an axis")
-    a.add_argument("--beta2", type=_finite_float, help="touchdown angle (rad) when not an axis")
-    a.add_argument("--beta1", type=_finite_float, help="lateral touchdown angle when not an axis")
-    a.add_argument("--kappa-h", dest="kappa_h", type=_finite_float, help="hip stiffness")
-    a.add_argument("--placement-gain", type=_finite_float, help="lateral foot placement gain")
-    a.add_argument("--stance-gravity", action="store_true", help="gravity during stance too")
-    a.add_argument("--alternate", action="store_true", help=ALTERNATE)
-    a.add_argument("--set", action="append", metavar="NAME=VALUE",
-                   help="any other design parameter, e.g. D=0.3 (repeatable)")
+    design_options(a, " when not an axis")
     a.add_argument("--out", required=True, metavar="DIR",
                    help="writes DIR/atlas.zarr, atlas.png, atlas.svg, summary.json; a rerun "
                    "resumes")

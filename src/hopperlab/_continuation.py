@@ -122,17 +122,9 @@ class Problem:
                 return None
 
         hs = 1e-6 * max(1.0, abs(self.p_of(sv))) / self.span
-        for _ in range(4):
-            up, down = at(sv + hs), at(sv - hs)
-            if up is not None and down is not None:
-                return (up - down) / (2 * hs)
-            if up is not None:
-                return (up - here) / hs
-            if down is not None:
-                return (here - down) / hs
-            hs /= 10
-        raise StrideFailure("nonfinite", f"no stride near {self.p_of(sv):.10g} to take ∂F/∂p "
-                            "from: every neighbouring parameter value fails")
+        return difference(lambda d: at(sv + d), here, hs,
+                          f"no stride near {self.p_of(sv):.10g} to take ∂F/∂p from: every "
+                          "neighbouring parameter value fails")
 
     def fold_test(self, u) -> float:
         """det ∂F/∂x on the free coordinates: it changes sign where the branch folds."""
@@ -145,6 +137,22 @@ class Problem:
         """max |P^period(x) − x| over every coordinate, the fixed ones included."""
         x = self.embed(u[:-1])
         return float(np.max(np.abs(self.apply(float(u[-1]), x) - x)))
+
+
+def difference(at: Callable, here, h: float, failure: str):
+    """A derivative from ``at(d)``, the value at a shift d (None where it cannot be had): a
+    central difference, one-sided where one side fails (beside a failing edge), the step
+    shrunk tenfold up to three times; StrideFailure(``failure``) where every try fails."""
+    for _ in range(4):
+        up, down = at(h), at(-h)
+        if up is not None and down is not None:
+            return (up - down) / (2 * h)
+        if up is not None:
+            return (up - here) / h
+        if down is not None:
+            return (here - down) / h
+        h /= 10
+    raise StrideFailure("nonfinite", failure)
 
 
 def _stability_of(problem: Problem):
