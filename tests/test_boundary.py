@@ -77,14 +77,21 @@ def rhex_flip():
 
 
 def test_every_curve_point_solves_its_augmented_system(slip_curves, kangaroo_plus1, rhex_flip):
+    """Route: each point's hopper built afresh from its (k, β2), its stride map applied to the
+    point (P(x) = x) and the eigenvalues of the followed piece's Jacobian there (one at the
+    kind's target), not the curve's own residual and eigenvalue columns."""
+    names = {id(b): n for n, b in (("slip3d", slip_curves["fold"]),
+                                    ("slip3d", slip_curves["flip"]),
+                                    ("kangaroo", kangaroo_plus1), ("rhex", rhex_flip))}
     for bd in (*slip_curves.values(), kangaroo_plus1, rhex_flip):
         assert len(bd) >= 20
-        assert np.max(bd.residual) <= 1e-10
         assert np.max(np.abs(bd.test)) <= 1e-9
-        # and the crossing eigenvalue is where the kind says, on the block it names
         target = {"fold": 1.0, "plus1": 1.0, "flip": -1.0}[bd.kind]
-        gap = np.min(np.abs(bd.eigenvalues - target), axis=1)
-        assert np.max(gap) <= 1e-8
+        for (k, beta2), x in zip(bd.p, bd.x):
+            P = hl.StrideMap(hl.preset(names[id(bd)], k=k, beta2=beta2))
+            assert np.max(np.abs(P(x) - x)) <= 1e-10
+            J = next(q.jacobian for q in P.pieces(x) if (q.leg, q.side) == bd.piece)
+            assert np.min(np.abs(np.linalg.eigvals(J) - target)) <= 1e-8
 
 
 def test_the_curve_starts_at_the_branch_crossing():

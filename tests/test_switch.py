@@ -67,6 +67,8 @@ def test_period2_splitting_grows_like_a_square_root(period2):
 
 
 def test_period2_stability_is_the_product_of_the_two_strides(period2):
+    # route: the two strides' Jacobians from a fresh stride map, multiplied here (the branch's
+    # come from its period-2 problem's pieces)
     i = len(period2) // 2
     P = hl.StrideMap(hl.preset("slip3d", k=period2.p[i]))
     a, b = period2.orbit[i]
