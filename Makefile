@@ -1,16 +1,18 @@
 # Two set-up commands: `make paper` (the main job) and `make test` (the test suite).
-# Each creates the virtual environment .venv if it is missing and installs hopperlab into it.
+# Each creates the virtual environment .venv if it is missing and installs hopperlab into it
+# (with the test and docs extras, so that one environment serves every target).
+# `make docs` builds the documentation site into site/ (strict: a broken link fails it).
 PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: paper test bench install clean
+.PHONY: paper test docs bench install clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e '.[test]'
+	$(BIN)/python -m pip install --quiet -e '.[test,docs]'
 	touch $(STAMP)
 
 install: $(STAMP)
@@ -21,10 +23,13 @@ paper: $(STAMP)
 test: $(STAMP)
 	$(BIN)/python -m pytest -q
 
+docs: $(STAMP)
+	NO_MKDOCS_2_WARNING=1 $(BIN)/python -m mkdocs build --strict --site-dir site
+
 # medians and ratios against the scipy route, measured in one process (one BLAS thread, so
 # that idle BLAS threads do not spin on the second core)
 bench: $(STAMP)
 	OPENBLAS_NUM_THREADS=1 $(BIN)/python benchmarks/run.py --out out/bench
 
 clean:
-	rm -rf out .pytest_cache
+	rm -rf out site .pytest_cache
