@@ -31,6 +31,7 @@ _WHERE = {
     "gait_batch": ("_batch", "gaits"), "stride_batch": ("_batch", "strides"),
     "Boundary": "_boundary", "CurvePoint": "_boundary", "boundary": "_boundary",
     "Branch": "_continuation", "SpecialPoint": "_continuation", "follow": "_continuation",
+    "explore": "_explore",
     "Family": "_family", "family": "_family",
     "Gait": "_gait", "GaitNotFound": "_gait", "PieceStability": "_gait", "find_gait": "_gait",
     "find_gaits": "_gait",

@@ -62,6 +62,20 @@ def _one_gait(args):
 def _check(args) -> None:
     """What the command line says that can be checked without compiled code, checked before
     the kernels compile (a first run compiles for about 25 s)."""
+    if args.command == "explore":
+        if not (Path(args.dir) / "atlas.zarr").is_dir():
+            raise UsageError(f"{args.dir}: no atlas here ({Path(args.dir) / 'atlas.zarr'} is "
+                             f"missing); make one with hopperlab atlas MODEL --axis ... --out DIR")
+        if not 0 <= args.paths <= 20:
+            raise UsageError(f"--paths {args.paths}: must be from 0 to 20")
+        if args.out is not None and Path(args.out).suffix.lower() not in (".html", ".htm"):
+            raise UsageError(f"--out {args.out!r}: the page is HTML: give FILE.html")
+        _explore_at(args.at)
+        try:
+            import plotly  # noqa: F401
+        except ImportError:
+            raise UsageError("explore draws with plotly, which is not installed: pip install "
+                             "'hopperlab[explore]' (or pip install plotly)") from None
     if args.command in ("gait", "simulate"):
         if args.branch is not None and args.delta2 is not None:
             raise UsageError("give --branch or --delta2, not both")
@@ -526,6 +540,30 @@ def _atlas(args) -> int:
     return 0
 
 
+def _explore_at(items) -> dict:
+    at = {}
+    for item in items or ():
+        name, sep, value = item.partition("=")
+        if not sep or not name.strip():
+            raise UsageError(f"--at {item!r}: give NAME=VALUE (an axis after the atlas's first two)")
+        try:
+            at[name.strip()] = _finite_float(value)
+        except argparse.ArgumentTypeError as e:
+            raise UsageError(f"--at {item}: {e}") from None
+    return at
+
+
+def _explore(args) -> int:
+    from ._explore import explore
+
+    progress = _Progress("explore", args.quiet)
+    page = explore(args.dir, args.out, at=_explore_at(args.at), paths=args.paths,
+                   progress=progress)
+    progress.done(f"{page} written")
+    print(page)
+    return 0
+
+
 def _paper(args) -> int:
     from ._paper import run_paper
 
@@ -683,6 +721,19 @@ def make_parser() -> argparse.ArgumentParser:
     a.add_argument("--quiet", action="store_true",
                     help="no progress bar and no summary line on stderr")
     a.set_defaults(run=_atlas)
+    ex = sub.add_parser("explore", help="an atlas as one self-contained HTML page: maps to "
+                        "hover, eigenvalues and paths to click")
+    ex.add_argument("dir", metavar="DIR", help="an atlas directory (hopperlab atlas --out DIR)")
+    ex.add_argument("--out", metavar="FILE.html", help="where to write the page (default "
+                    "DIR/explore.html)")
+    ex.add_argument("--at", action="append", metavar="NAME=VALUE",
+                    help="the value of an axis after the first two (default its first; "
+                    "repeatable)")
+    ex.add_argument("--paths", type=int, default=5, help="the gait paths precomputed: N x N "
+                    "points per branch, evenly spread (default 5; 0 to 20)")
+    ex.add_argument("--quiet", action="store_true",
+                    help="no progress bar and no summary line on stderr")
+    ex.set_defaults(run=_explore)
     pp = sub.add_parser("paper", help="reproduce the paper's Figures 3 and 4 and its conclusions")
     pp.add_argument("--out", default="out/paper", help="output folder (default out/paper)")
     pp.add_argument("--atlas-points", type=int, default=60,

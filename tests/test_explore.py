@@ -1,0 +1,264 @@
+"""hopperlab explore: the atlas as one self-contained page, checked in a real headless
+Chromium driven by Selenium (Debian's chromium and chromium-driver; .ci/run installs them).
+
+The expected numbers are read from the atlas store by xarray (what the page must show), and
+what a colour must mean comes from the physics (spectral radius below 1: stable, blue; above:
+red; no gait: grey), not from the page's own colour table."""
+
+import json
+import os
+import re
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+
+import numpy as np
+import pytest
+
+import hopperlab as hl
+
+CHROMIUM, DRIVER = shutil.which("chromium"), shutil.which("chromedriver")
+# .ci/run sets this, so that a machine without the browser fails instead of skipping
+REQUIRED = os.environ.get("HOPPERLAB_BROWSER_TESTS") == "required"
+
+
+@pytest.fixture(scope="module")
+def atlas_dir(tmp_path_factory):
+    out = tmp_path_factory.mktemp("atlas")
+    hl.atlas("kangaroo", {"k": list(np.linspace(5, 14, 10)), "beta2": list(np.linspace(1.1, 1.4, 5))},
+             out=out, workers=0)
+    return out
+
+
+@pytest.fixture(scope="module")
+def page(atlas_dir):
+    run = subprocess.run([sys.executable, "-m", "hopperlab", "explore", str(atlas_dir),
+                          "--paths", "3"], capture_output=True, text=True, cwd=atlas_dir)
+    assert run.returncode == 0, run.stderr
+    assert run.stdout.strip() == str(atlas_dir / "explore.html")
+    return atlas_dir / "explore.html"
+
+
+@pytest.fixture(scope="module")
+def ds(atlas_dir):
+    import xarray as xr
+
+    return xr.open_zarr(atlas_dir / "atlas.zarr").load()
+
+
+def _data(page):
+    text = page.read_text(encoding="utf-8")
+    m = re.search(r'<script type="application/json" id="atlas-data">(.*?)</script>', text, re.S)
+    return json.loads(m.group(1))
+
+
+def test_page_is_self_contained(page):
+    text = page.read_text(encoding="utf-8")
+    assert not re.search(r"<script[^>]+src=", text)  # Plotly inlined: opens offline
+    assert not re.search(r"<link[^>]+href=", text)
+    assert "Plotly.newPlot" in text and len(text) > 1_000_000
+
+
+def test_page_carries_the_stored_numbers(page, ds):
+    data = _data(page)
+    assert data["branches"] == ["lower", "upper"]
+    np.testing.assert_allclose(data["x"], ds.k.values, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(data["y"], np.degrees(ds.beta2.values), rtol=0, atol=1e-9)
+    for b in data["branches"]:
+        sub = ds.sel(branch=b)
+        for j in range(ds.sizes["beta2"]):
+            for i in range(ds.sizes["k"]):
+                pt = sub.isel(k=i, beta2=j)
+                n = int(pt.n_pieces)
+                got = data["points"][b]["eig"][j][i]
+                assert len(got) == n
+                for p in range(n):
+                    want = pt.eigenvalues.values[p]
+                    np.testing.assert_allclose([complex(*z) for z in got[p]], want[np.isfinite(want)],
+                                               rtol=0, atol=1e-15)
+    # paths on a 3 × 3 grid of each branch's gaits: every stance of the three strides starts
+    # at the touchdown height sin β2 (eq. 6), stored to 5 decimals
+    for b in data["branches"]:
+        assert data["paths"][b]
+        for p in data["paths"][b]:
+            assert int(ds.status.sel(branch=b).isel(k=p["i"], beta2=p["j"])) == 0
+            z = p["stance"][2]
+            starts = [z[0]] + [z[n + 1] for n in range(len(z) - 1) if z[n] is None]
+            assert len(starts) == 3
+            np.testing.assert_allclose(starts, np.sin(ds.beta2.values[p["j"]]), atol=2e-5)
+
+
+@pytest.mark.parametrize("args, words", [
+    (["explore", "/nonexistent-atlas"], "no atlas here"),
+    (["explore", "{atlas}", "--paths", "30"], "--paths 30"),
+    (["explore", "{atlas}", "--out", "x.png"], "give FILE.html"),
+    (["explore", "{atlas}", "--at", "D=0.3"], "--at D"),
+    (["explore", "{atlas}", "--at", "nonsense"], "NAME=VALUE"),
+])
+def test_bad_input_is_one_line(atlas_dir, args, words):
+    args = [a.replace("{atlas}", str(atlas_dir)) for a in args]
+    run = subprocess.run([sys.executable, "-m", "hopperlab", *args], capture_output=True, text=True)
+    assert run.returncode == 2
+    lines = run.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("hopperlab: error:") and words in lines[0]
+    assert "Traceback" not in run.stderr
+
+
+# ---- in the browser ----------------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def browser(page):
+    if not (CHROMIUM and DRIVER):
+        if REQUIRED:
+            pytest.fail("chromium and chromedriver are required (HOPPERLAB_BROWSER_TESTS=required)")
+        pytest.skip("no chromium / chromedriver on this machine (Debian: apt install chromium "
+                    "chromium-driver)")
+    from selenium import webdriver
+    from selenium.webdriver.chrome.service import Service
+
+    opts = webdriver.ChromeOptions()
+    opts.binary_location = CHROMIUM
+    profile = tempfile.mkdtemp(prefix="hopperlab-chromium-")
+    for a in ("--headless=new", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
+              "--disable-component-update", "--disable-sync", "--no-first-run",
+              "--force-device-scale-factor=1", "--window-size=1400,1400",
+              f"--user-data-dir={profile}"):
+        opts.add_argument(a)
+    opts.set_capability("goog:loggingPrefs", {"browser": "ALL"})
+    driver = webdriver.Chrome(options=opts, service=Service(DRIVER))
+    try:
+        driver.get(page.as_uri())
+        _wait(driver, "return document.querySelectorAll('#map-upper .heatmaplayer image').length > 0")
+        yield driver
+    finally:
+        driver.quit()
+        shutil.rmtree(profile, ignore_errors=True)
+
+
+def _wait(driver, script, timeout=20.0):
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < timeout:
+        value = driver.execute_script(script)
+        if value:
+            return value
+        time.sleep(0.1)
+    raise AssertionError(f"timed out waiting for: {script}")
+
+
+def _pixel(driver, branch, i, j):
+    """Where cell (k index i, beta2 index j) of a branch's map is in the window (CSS px)."""
+    return driver.execute_script("""
+        const gd = document.getElementById('map-' + arguments[0]), L = gd._fullLayout;
+        const r = gd.getBoundingClientRect(), D = window.hopperlab.data;
+        return [r.left + L._size.l + L.xaxis.l2p(D.x[arguments[1]]),
+                r.top + L._size.t + L.yaxis.l2p(D.y[arguments[2]]),
+                r.left + r.width / 2, r.top + r.height / 2];""", branch, i, j)
+
+
+def _clear_cells(ds, branch, want):
+    """Cells of ``branch`` for which ``want(point)`` holds, away from every boundary marker
+    of their row (more than one cell along k) and from the design star (so that hovering
+    the cell finds the cell)."""
+    k = ds.k.values
+    step = k[1] - k[0]
+    sub = ds.sel(branch=branch)
+    out = []
+    for j in range(ds.sizes["beta2"]):
+        ps = sub.boundary_p.values[j][sub.boundary_kind.values[j] >= 0]
+        for i in range(ds.sizes["k"]):
+            if np.any(np.abs(ps - k[i]) <= step) or (abs(k[i] - 10) < step and abs(ds.beta2.values[j] - 2 * np.pi / 5) < 0.05):
+                continue
+            if want(sub.isel(k=i, beta2=j)):
+                out.append((i, j))
+    return out
+
+
+def test_loads_without_console_errors(browser):
+    errors = [e for e in browser.get_log("browser") if e["level"] in ("SEVERE", "WARNING")]
+    assert errors == []
+
+
+def test_map_is_drawn_in_its_colours(browser, ds):
+    from io import BytesIO
+
+    from PIL import Image
+
+    shot = Image.open(BytesIO(browser.get_screenshot_as_png())).convert("RGB")
+    checked = 0
+    for b in ("lower", "upper"):
+        cases = {
+            "stable": _clear_cells(ds, b, lambda p: bool(p.stable)),
+            "unstable": _clear_cells(ds, b, lambda p: int(p.status) == 0 and float(p.spectral_radius) > 1.5),
+            "no gait": _clear_cells(ds, b, lambda p: int(p.status) == 10),
+        }
+        for what, cells in cases.items():
+            for i, j in cells[:3]:
+                x, y, _, _ = _pixel(browser, b, i, j)
+                r, g, bl = shot.getpixel((int(round(x)), int(round(y))))
+                if what == "stable":
+                    assert bl > r + 10, (b, i, j, (r, g, bl))
+                elif what == "unstable":
+                    assert r > bl + 40, (b, i, j, (r, g, bl))
+                else:
+                    assert max(r, g, bl) - min(r, g, bl) < 8 and 180 < r < 240, (b, i, j, (r, g, bl))
+                checked += 1
+    # the kangaroo at beta2 1.1–1.4 has gaits stable, unstable and none on its lower branch
+    assert checked >= 7
+
+
+def _hover_text(driver, branch, i, j):
+    from selenium.webdriver.common.action_chains import ActionChains
+
+    gd = driver.find_element("id", f"map-{branch}")
+    x, y, cx, cy = _pixel(driver, branch, i, j)
+    ActionChains(driver).move_to_element_with_offset(gd, int(round(x - cx)), int(round(y - cy))).perform()
+    return _wait(driver, f"const h = document.querySelector('#map-{branch} .hoverlayer .hovertext');"
+                         " return h ? h.textContent : null;")
+
+
+def test_hover_shows_the_point_numbers(browser, ds):
+    [(i, j), *_] = _clear_cells(ds, "lower", lambda p: bool(p.stable))
+    text = _hover_text(browser, "lower", i, j)
+    pt = ds.sel(branch="lower").isel(k=i, beta2=j)
+    assert f"k = {float(pt.k):.6g}" in text
+    assert f"beta2 (deg) = {np.degrees(float(pt.beta2)):.6g}" in text
+    assert f"δ2 = {float(pt.delta2):.6f} rad" in text
+    assert f"spectral radius = {float(pt.spectral_radius):.6f}" in text
+    assert "status: stable" in text
+    assert f"{pt.eigenvalues.values[0][0].real:.6f}" in text
+    [(i, j), *_] = _clear_cells(ds, "upper", lambda p: int(p.status) == 10)
+    assert "status: no gait" in _hover_text(browser, "upper", i, j)
+
+
+def test_click_draws_the_eigenvalues(browser, ds):
+    from selenium.webdriver.common.action_chains import ActionChains
+
+    [*_, (i, j)] = _clear_cells(ds, "lower", lambda p: bool(p.stable))
+    gd = browser.find_element("id", "map-lower")
+    x, y, cx, cy = _pixel(browser, "lower", i, j)
+    ActionChains(browser).move_to_element_with_offset(gd, int(round(x - cx)), int(round(y - cy))).click().perform()
+    traces = _wait(browser, "const e = document.getElementById('eig');"
+                            " return e.data && e.data.length > 1 ? e.data.map(t => [t.name, t.x, t.y]) : null;")
+    pt = ds.sel(branch="lower").isel(k=i, beta2=j)
+    circle, *pieces = traces
+    assert circle[0] == "unit circle"
+    np.testing.assert_allclose(np.hypot(circle[1], circle[2]), 1.0, atol=1e-12)
+    assert len(pieces) == int(pt.n_pieces)
+    for p, (name, re_, im_) in enumerate(pieces):
+        want = pt.eigenvalues.values[p]
+        np.testing.assert_allclose(np.array(re_) + 1j * np.array(im_), want[np.isfinite(want)],
+                                   rtol=0, atol=1e-15)
+        assert name == f"piece {int(pt.piece_leg.values[p])}:{int(pt.piece_side.values[p])}"
+        assert np.all(np.abs(want[np.isfinite(want)]) < 1)  # a stable gait: inside the circle
+    info = browser.find_element("id", "info").text
+    assert f"δ2 = {float(pt.delta2):.6f} rad" in info
+    # the nearest precomputed path is drawn, and the cell is marked on its map
+    path = _wait(browser, "const p = document.getElementById('path');"
+                          " return p.data ? p.data.map(t => t.name) : null;")
+    assert {"stance", "flight", "feet"} <= set(path)
+    sel = browser.execute_script("const d = document.getElementById('map-lower').data;"
+                                 " return d.find(t => t.name === 'selected');")
+    assert sel["x"] == [pytest.approx(float(pt.k))]
+    assert sel["y"] == [pytest.approx(np.degrees(float(pt.beta2)))]
