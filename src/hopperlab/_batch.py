@@ -21,6 +21,12 @@ from ._stride import (DEFAULT_ATOL, DEFAULT_RTOL, DEFAULT_TIME_CAP, MAX_SPEED, c
                       compile_model, stride_kernel)
 
 BATCH_REASONS = REASONS
+"""Status code → short reason, the codes of ``BatchResult.status`` and the reasons of
+``StrideFailure.reason``: 0 ``"ok"``, 1 ``"ground"`` (the mass reached the ground in stance),
+2 ``"time_cap"`` (no leg unloaded before the stance time cap), 3 ``"no_load"`` (a leg never
+loads), 4 ``"step_underflow"``, 5 ``"nonfinite"``, 6 ``"no_touchdown"`` (the flight never comes
+back down), 7 ``"reversal"`` (a backward touchdown or liftoff), 8 ``"grazing"`` (a grazing
+liftoff: no derivative), 9 ``"newton"`` (a gait solve that did not converge)."""
 PARAMS = ("k", "g", "beta1", "beta2", "kappa_h", "placement_gain")
 
 
@@ -199,7 +205,35 @@ def _gaits(X0, free, shares, feet, law_T, cheb, chebd, breaks, PAR, stance_gravi
 
 @dataclass(frozen=True)
 class BatchResult:
-    """Per-element results; ``status`` 0 is success, else a code of ``BATCH_REASONS``."""
+    """Per-element results; ``status`` 0 is success, else a code of ``BATCH_REASONS``.
+
+    Returned by ``stride_batch`` and ``gait_batch``. States have d = 2 coordinates
+    (δ1, δ2) when the batch was given reduced states, else d = 3 (v, δ1, δ2): v in units of
+    v0 (the reference touchdown speed), angles in rad. A failed element holds NaNs and leaves
+    the others unaffected.
+
+    Attributes
+    ----------
+    x : ndarray of shape (n, d)
+        The input states of a stride batch, or the fixed points of a gait batch (NaN where
+        the solve failed).
+    x_next : ndarray of shape (n, d) or None
+        The next touchdown states of a stride batch (NaN where failed); None for a gait
+        batch.
+    status : int ndarray of shape (n,)
+        0 where the element succeeded, else its code in ``BATCH_REASONS``.
+    jacobians : ndarray of shape (n, P, d, d) or None
+        Every smooth piece's Jacobian ∂P/∂x, P = 2 × (number of legs) slots per element,
+        NaN beyond ``n_pieces``; None for a stride batch run without Jacobians.
+    n_pieces : int ndarray of shape (n,) or None
+        How many of the P slots hold a piece (0 where failed); None without Jacobians.
+    stance_time : ndarray of shape (n,) or None
+        Each stride's stance time in L0/v0 (stride batches; not meaningful where failed).
+    residual : ndarray of shape (n,) or None
+        Each gait solve's last max |P(x) − x| over the solved coordinates (gait batches).
+    iterations : int ndarray of shape (n,) or None
+        Newton iterations of each gait solve (gait batches).
+    """
 
     x: np.ndarray  # (n, d) input states, or the fixed points of a gait batch
     x_next: np.ndarray | None  # (n, d) next touchdown states (NaN where failed)
@@ -212,15 +246,29 @@ class BatchResult:
 
     @property
     def ok(self) -> np.ndarray:
+        """``status == 0``, shape (n,) bool: the elements that succeeded."""
         return self.status == 0
 
     @property
     def reasons(self) -> list[str]:
+        """Each element's status as its short reason (``"ok"``, ``"reversal"``, ...), n
+        strings."""
         return [BATCH_REASONS[int(s)] for s in self.status]
 
     @property
     def spectral_radius(self) -> np.ndarray:
-        """Largest |λ| over every piece, per element (NaN where failed)."""
+        """Largest |λ| over every piece, per element (NaN where failed).
+
+        Returns
+        -------
+        ndarray of shape (n,)
+            The spectral radius of the least stable piece of each element.
+
+        Raises
+        ------
+        ValueError
+            If the batch was run without Jacobians.
+        """
         if self.jacobians is None:
             raise ValueError("this batch was run without Jacobians: use stride_batch(..., "
                              "jacobian=True) or gait_batch")
@@ -309,7 +357,59 @@ def strides(model: Model, X, *, params: dict | None = None, jacobian: bool = Fal
     """The stride map of ``model`` at every row of ``X`` ((n, 2) reduced or (n, 3) full), with
     per-element parameters ``params`` (arrays of k, g, beta1, beta2, kappa_h, placement_gain,
     broadcast),
-    parallel over the cores numba is allowed (``numba.set_num_threads``)."""
+    parallel over the cores numba is allowed (``numba.set_num_threads``).
+
+    Public as ``hopperlab.stride_batch``. Each element has its own touchdown state and,
+    optionally, its own parameter values; legs, feet and rest-length laws are the model's.
+    A failing element gets a status code and NaNs; the others are unaffected.
+
+    Parameters
+    ----------
+    model : Model
+        The hopper.
+    X : array_like of shape (n, 2) or (n, 3)
+        Touchdown states: (δ1, δ2) at v = 1 (energy-conserving models only) or
+        (v, δ1, δ2); v in v0, angles in rad. A single state is repeated to match
+        ``params``.
+    params : dict, optional
+        Per-element values of the Model fields ``k``, ``g``, ``beta1``, ``beta2`` (rad),
+        ``kappa_h`` and ``placement_gain`` (rad per v0): each a number for every element or
+        a 1-D array with one value per element; the model's own values for the rest.
+    jacobian : bool
+        Also compute every smooth piece's Jacobian (``BatchResult.jacobians``).
+    rtol : float
+        Relative tolerance of the stance integrator, in [1e-15, 1e-3]; default
+        1e-12.
+    atol : float
+        Absolute tolerance of the stance integrator, in (0, 1e-3]; default 1e-12.
+    time_cap : float
+        Longest stance, in L0/v0; default 50.
+
+    Returns
+    -------
+    BatchResult
+        ``x``, ``x_next``, ``status``, ``stance_time`` and, with ``jacobian``, ``jacobians``
+        and ``n_pieces``, one row per element.
+
+    Raises
+    ------
+    ValueError
+        If the states are not of shape (n, 2) or (n, 3) or lie outside the map's domain,
+        reduced states are given for a model that does not conserve energy, a parameter is
+        unknown, has the wrong length or a value the Model refuses, or a tolerance is out
+        of range.
+
+    Examples
+    --------
+    >>> import hopperlab as hl
+    >>> r = hl.stride_batch(hl.preset("slip3d"), [[0.0, 0.17], [0.0, 0.5]],
+    ...                     params={"k": [10, 20]}, jacobian=True)
+    >>> r.x_next.round(6)
+    array([[-0.      ,  0.170496],
+           [-0.      ,  0.636153]])
+    >>> r.reasons, r.spectral_radius.round(6)
+    (['ok', 'ok'], array([1.118241, 1.497693]))
+    """
     check_tolerances("stride_batch", rtol, atol, time_cap)
     full, reduced, PAR, c, shares = _prepare(model, X, params)
     n, P = len(full), 2 * len(shares)
@@ -336,7 +436,61 @@ def gaits(model: Model, X0, *, params: dict | None = None, tol: float = NEWTON_T
           compiled=None) -> BatchResult:
     """Fixed points by Newton from every guess in ``X0`` (reduced (n, 2) for conservative
     models, full (n, 3) otherwise), with per-element ``params``; every piece's Jacobian.
-    ``parallel=False`` runs the elements one after another without the parallel kernel."""
+    ``parallel=False`` runs the elements one after another without the parallel kernel.
+
+    Public as ``hopperlab.gait_batch``. Newton moves every coordinate of the state (δ1
+    included) with the Jacobian of the piece each stride takes, backtracking on failed or
+    worse strides; a solve that does not converge gets status ``"newton"`` and NaNs.
+
+    Parameters
+    ----------
+    model : Model
+        The hopper.
+    X0 : array_like of shape (n, 2) or (n, 3)
+        Starting guesses: (δ1, δ2) for energy-conserving models, else (v, δ1, δ2); v in
+        v0, angles in rad. A single guess is repeated to match ``params``.
+    params : dict, optional
+        Per-element values of ``k``, ``g``, ``beta1``, ``beta2``, ``kappa_h`` and
+        ``placement_gain``, as for ``stride_batch``.
+    tol : float
+        Newton's tolerance on max |P(x) − x|, in (0, 1e-9]; default 1e-12.
+    max_iter : int
+        Most Newton iterations, 1 to 10000; default 40.
+    rtol : float
+        Relative tolerance of the stance integrator, in [1e-15, 1e-3]; default
+        1e-12.
+    atol : float
+        Absolute tolerance of the stance integrator, in (0, 1e-3]; default 1e-12.
+    time_cap : float
+        Longest stance, in L0/v0; default 50.
+    parallel : bool
+        Run the elements in parallel over the cores numba is allowed.
+    compiled : CompiledModel, optional
+        The model's kernel arrays, when already made (``_stride.compile_model``).
+
+    Returns
+    -------
+    BatchResult
+        ``x`` (the fixed points), ``status``, ``jacobians``, ``n_pieces``, ``residual`` and
+        ``iterations``, one row per element.
+
+    Raises
+    ------
+    ValueError
+        If the guesses or parameters are malformed (as for ``stride_batch``), or ``tol``,
+        ``max_iter`` or a tolerance is out of range.
+
+    Examples
+    --------
+    >>> import hopperlab as hl
+    >>> r = hl.gait_batch(hl.preset("slip3d"), [0.0, 0.17], params={"k": [8.0, 10.0, 12.0]})
+    >>> r.x.round(6)
+    array([[0.      , 0.117471],
+           [0.      , 0.170513],
+           [0.      , 0.255108]])
+    >>> r.spectral_radius.round(4)
+    array([1.0797, 1.1185, 1.1852])
+    """
     check_tolerances("gait_batch", rtol, atol, time_cap)
     if not (isinstance(tol, (int, float)) and math.isfinite(tol) and 0 < tol <= ACCEPT_TOL):
         raise ValueError(f"gait_batch tol = {tol!r} must be a number in (0, {ACCEPT_TOL:g}]")

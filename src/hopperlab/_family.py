@@ -37,13 +37,30 @@ for _i in (1, 2, 3):
 class Family:
     """Hoppers as a function of named parameters: ``model(**values)`` builds one.
 
-    - ``defaults``: every parameter and its value when not given;
-    - ``source``: the family as text: a preset's name (``kind`` "preset") or a model file's
-      TOML (``kind`` "toml"), from which another process rebuilds it; ``fixed``: the values
-      set on top of it;
-    - ``retraces``: for a family built around another one's gait (the roach retraces the
-      sagittal 3D-SLIP gait of the same k, g, β; paper §III-C), that family's name, whose
-      parameters are the Model fields.
+    The parameters are what an atlas axis, a branch's parameter or a boundary's pair of
+    parameters vary: the Model's scalar fields (k, g, beta1, beta2, kappa_h, placement_gain),
+    a preset's shape parameters and a model file's declared ``[parameters]``. ``describe``
+    gives each one's long name and units.
+
+    Attributes
+    ----------
+    name : str
+        The hopper's name.
+    defaults : dict
+        Every parameter and its value when not given, by name (floats).
+    build : callable
+        ``build(**values)``, the hopper at those values (``model`` checks the names first).
+    source : str
+        The family as text: a preset's name (``kind`` "preset") or a model file's TOML
+        (``kind`` "toml"), from which another process rebuilds it.
+    retraces : str or None
+        For a family built around another one's gait (the roach retraces the sagittal
+        3D-SLIP gait of the same k, g, β; paper §III-C), that family's name, whose
+        parameters are the Model fields; None otherwise.
+    kind : str
+        ``"preset"`` or ``"toml"``.
+    fixed : dict
+        The values set on top of ``source``.
     """
 
     name: str
@@ -56,14 +73,45 @@ class Family:
 
     @property
     def parameters(self) -> tuple[str, ...]:
+        """The design parameters' names, in order (those of ``defaults``)."""
         return tuple(self.defaults)
 
     def model(self, **values) -> Model:
-        """The hopper at ``values`` (the rest at their defaults); unknown names are errors."""
+        """The hopper at ``values`` (the rest at their defaults); unknown names are errors.
+
+        Parameters
+        ----------
+        **values
+            Parameter values by name, and the flags ``stance_gravity``, ``liftoff`` and
+            ``alternate`` (and, for a retracing family, ``target_delta2`` and ``branch``).
+
+        Returns
+        -------
+        Model
+            The hopper.
+
+        Raises
+        ------
+        ValueError
+            If a name is not a parameter of the family, or the hopper does not exist at
+            those values.
+        """
         self.check_names(values)
         return self.build(**values)
 
     def check_names(self, values) -> None:
+        """Raise ValueError unless every name in ``values`` is a parameter or a flag.
+
+        Parameters
+        ----------
+        values : dict or iterable of str
+            The names to check (a dict's keys).
+
+        Raises
+        ------
+        ValueError
+            Naming the first unknown name and the family's parameters.
+        """
         flags = {"stance_gravity", "liftoff", "alternate"} | ({"target_delta2", "branch"} if self.retraces
                                                  else set())
         unknown = sorted(set(values) - set(self.defaults) - flags)
@@ -73,7 +121,21 @@ class Family:
 
     def check(self, name: str, value) -> None:
         """Raise ValueError (naming the parameter, the value and what is allowed) unless the
-        hopper exists at ``name = value`` (a design parameter, not a flag)."""
+        hopper exists at ``name = value`` (a design parameter, not a flag).
+
+        Parameters
+        ----------
+        name : str
+            A design parameter.
+        value : float
+            Its value, in the parameter's units (``describe``).
+
+        Raises
+        ------
+        ValueError
+            If ``name`` is not a design parameter, ``value`` is not a finite number or the
+            hopper does not exist there.
+        """
         if name not in self.defaults:
             raise ValueError(f"{name} is not a design parameter of {self.name}: its design "
                              f"parameters are {', '.join(self.defaults)}")
@@ -85,13 +147,61 @@ class Family:
             self.model(**{name: value})
 
     def describe(self, name: str) -> tuple[str, str]:
-        """(long_name, units) of a parameter."""
+        """(long_name, units) of a parameter.
+
+        Parameters
+        ----------
+        name : str
+            A parameter's name.
+
+        Returns
+        -------
+        long_name : str
+            What the parameter is, e.g. ``"leg stiffness k L0^2/(m v^2)"``.
+        units : str
+            CF-style units: ``"1"`` (nondimensional, SPEC §7), ``"rad"`` or ``"L0"`` (leg
+            lengths); a model file's own parameters are ``"1"``.
+        """
         return DESCRIPTIONS.get(name, (f"model file parameter {name}", "1"))
 
 
 def family(spec, **fixed) -> Family:
-    """The family of ``spec``: a preset name, a model file (``*.toml``), a :class:`Model`
-    (its scalar fields) or a Family; ``fixed`` values become its defaults."""
+    """The family of ``spec``: a preset name, a model file (``*.toml``), a ``Model``
+    (its scalar fields) or a Family; ``fixed`` values become its defaults.
+
+    Parameters
+    ----------
+    spec : str or Model or Family
+        A preset's name (``"kangaroo"``), a model file's path (``*.toml``), a Model or a
+        Family.
+    **fixed
+        Values of parameters (or the flags ``stance_gravity``, ``liftoff``, ``alternate``)
+        that every hopper of the family takes unless given again.
+
+    Returns
+    -------
+    Family
+        The hopper as a function of its design parameters.
+
+    Raises
+    ------
+    ValueError
+        If ``spec`` is not a preset, a model file, a Model or a Family, or a name in
+        ``fixed`` is not one of its parameters.
+    ModelFileError
+        If the model file is malformed.
+
+    Examples
+    --------
+    >>> import hopperlab as hl
+    >>> f = hl.family("kangaroo", k=12)
+    >>> f.parameters
+    ('k', 'g', 'beta1', 'beta2', 'kappa_h', 'placement_gain', 'D', 'share1', 'share2')
+    >>> f.describe("D")
+    ("kangaroo foot offset D (the paper's b)", 'L0')
+    >>> f.model(D=0.3).k
+    12.0
+    """
     if isinstance(spec, Family):
         base = spec
     elif isinstance(spec, Model):

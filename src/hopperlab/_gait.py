@@ -22,7 +22,24 @@ START_DELTA2 = np.concatenate([np.geomspace(1e-4, 1e-2, 4), np.linspace(0.03, 1.
 
 
 class GaitNotFound(ValueError):
-    """No fixed point where one was asked for; ``residual`` is the last |P(x) − x|."""
+    """No fixed point where one was asked for; ``residual`` is the last |P(x) − x|.
+
+    The message says what was searched: the scan's sign changes and closest approach, or
+    why Newton stopped (a failing first stride, a singular Jacobian, no decrease, too many
+    iterations, a touchdown that does not descend).
+
+    Parameters
+    ----------
+    message : str
+        What was searched and why no gait was found.
+    residual : float
+        The last max |P(x) − x| (rad; NaN when unknown).
+
+    Attributes
+    ----------
+    residual : float
+        As given.
+    """
 
     def __init__(self, message: str, residual: float = float("nan")):
         super().__init__(message)
@@ -31,7 +48,33 @@ class GaitNotFound(ValueError):
 
 @dataclass(frozen=True)
 class PieceStability:
-    """Eigen-decomposition of one smooth piece of the stride map at a fixed point."""
+    """Eigen-decomposition of one smooth piece of the stride map at a fixed point.
+
+    For a mirror-symmetric hopper on a sagittal gait the Jacobian decouples into an in-plane
+    block (δ2, or (v, δ2)) and the out-of-plane δ1 eigenvalue (paper §III); elsewhere
+    ``in_plane`` and ``out_of_plane`` are None.
+
+    Attributes
+    ----------
+    leg : int
+        Index in ``Model.legs`` of the leg whose liftoff ends stance on this piece.
+    side : int
+        −1 / +1 on either side of a prescribed law's end when liftoff falls on it, else 0.
+    jacobian : ndarray of shape (d, d)
+        The piece's ∂P/∂x at the gait, in the gait's coordinates (d = 2: (δ1, δ2);
+        d = 3: (v, δ1, δ2)).
+    eigenvalues : ndarray of shape (d,)
+        Its eigenvalues, largest modulus first (complex where a pair is).
+    eigenvectors : ndarray of shape (d, d)
+        The eigenvectors as columns, in the order of ``eigenvalues``.
+    spectral_radius : float
+        max |λ|.
+    in_plane : ndarray of shape (d - 1,) or None
+        Eigenvalues of the sagittal block, largest modulus first (real unless a complex
+        pair), where it decouples.
+    out_of_plane : complex or None
+        The δ1 eigenvalue, where it decouples.
+    """
 
     leg: int
     side: int
@@ -45,7 +88,24 @@ class PieceStability:
     @classmethod
     def of(cls, leg, side, jacobian, i_delta1):
         """The decomposition of one Jacobian: ``_eigen.spectrum``'s split, for one matrix
-        (the in-plane block's eigenvalues from the block itself, where it decouples)."""
+        (the in-plane block's eigenvalues from the block itself, where it decouples).
+
+        Parameters
+        ----------
+        leg : int
+            The piece's leg.
+        side : int
+            The piece's side (−1, 0 or +1).
+        jacobian : ndarray of shape (d, d)
+            The piece's Jacobian at the gait.
+        i_delta1 : int
+            The index of δ1 in the state (0 for (δ1, δ2), 1 for (v, δ1, δ2)).
+
+        Returns
+        -------
+        PieceStability
+            The piece's eigenvalues, eigenvectors and blocks.
+        """
         w, vec = np.linalg.eig(jacobian)
         order = np.argsort(-np.abs(w), kind="stable")
         w, vec = w[order], vec[:, order]
@@ -63,7 +123,31 @@ class PieceStability:
 
 @dataclass(frozen=True)
 class Gait:
-    """A periodic gait: fixed point x* = P(x*) of the stride map and its stability."""
+    """A periodic gait: fixed point x* = P(x*) of the stride map and its stability.
+
+    Made by ``find_gait`` and ``find_gaits``. Where several legs lift off at once the map is
+    only piecewise smooth (SPEC §4): ``stability`` holds every piece, and a gait is
+    ``stable`` only if every piece is; ``eigenvalues`` and the blocks are the least stable
+    piece's.
+
+    Attributes
+    ----------
+    model : Model
+        The hopper.
+    x : ndarray of shape (d,)
+        The fixed point: (δ1, δ2) for conservative models (d = 2, at v = 1), else
+        (v, δ1, δ2) (d = 3); v in v0, angles in rad.
+    stride : Stride
+        The stride from ``x``, with every piece's Jacobian.
+    stability : tuple of PieceStability
+        Each smooth piece's eigen-decomposition.
+    residual : float
+        max |P(x) − x| over every coordinate.
+    branch : str or None
+        ``"lower"``, ``"upper"``, ``"middle"``, ``"askew"``, ``"design"``, or None for a
+        sagittal gait ``find_gait`` reached from ``delta2`` or ``guess`` (naming its side
+        takes the whole search of ``find_gaits``).
+    """
 
     model: Model
     x: np.ndarray  # (δ1, δ2) for conservative models, else (v, δ1, δ2)
@@ -74,39 +158,50 @@ class Gait:
 
     @property
     def v(self) -> float:
+        """Touchdown speed, in v0 (1 for a gait of the reduced map)."""
         return 1.0 if self.x.size == 2 else float(self.x[0])
 
     @property
     def delta1(self) -> float:
+        """δ1 of the touchdown velocity (eq. 7), in rad: 0 on a sagittal gait."""
         return float(self.x[-2])
 
     @property
     def delta2(self) -> float:
+        """δ2 of the touchdown velocity (eq. 7), in rad: its angle below the horizontal."""
         return float(self.x[-1])
 
     @property
     def worst(self) -> PieceStability:
+        """The least stable piece (largest spectral radius)."""
         return max(self.stability, key=lambda p: p.spectral_radius)
 
     @property
     def eigenvalues(self) -> np.ndarray:
-        """Eigenvalues of the least stable piece (of the only piece where the map is smooth)."""
+        """Eigenvalues of the least stable piece (of the only piece where the map is smooth),
+        shape (d,), largest modulus first."""
         return self.worst.eigenvalues
 
     @property
     def eigenvectors(self) -> np.ndarray:
+        """Eigenvectors of the least stable piece, as columns, shape (d, d)."""
         return self.worst.eigenvectors
 
     @property
     def in_plane(self):
+        """In-plane eigenvalues of the least stable piece, shape (d − 1,), or None where the
+        map does not decouple."""
         return self.worst.in_plane
 
     @property
     def out_of_plane(self):
+        """Out-of-plane (δ1) eigenvalue of the least stable piece, or None where the map
+        does not decouple."""
         return self.worst.out_of_plane
 
     @property
     def spectral_radius(self) -> float:
+        """Largest |λ| over every piece."""
         return max(p.spectral_radius for p in self.stability)
 
     @property
@@ -116,6 +211,7 @@ class Gait:
 
     @property
     def smooth(self) -> bool:
+        """True where the map is smooth at the gait (one piece)."""
         return len(self.stability) == 1
 
     @property
@@ -330,7 +426,39 @@ def find_gaits(model: Model, *, askew: bool = False, rtol: float = DEFAULT_RTOL,
 
     For a hopper without mirror symmetry the scan runs at δ1 = β1, Newton frees δ1, and a
     grid of Newton starts off the heading adds what it finds. A model built around a design
-    gait (prescribed rest lengths) gives that gait alone, labelled ``design``."""
+    gait (prescribed rest lengths) gives that gait alone, labelled ``design``.
+
+    Parameters
+    ----------
+    model : Model
+        The hopper.
+    askew : bool
+        Also search for askew gaits (δ1 ≠ 0) of a mirror-symmetric hopper.
+    rtol : float
+        Relative tolerance of the stance integrator; default 1e-12.
+    atol : float
+        Absolute tolerance of the stance integrator; default 1e-12.
+
+    Returns
+    -------
+    tuple of Gait
+        The gaits found, sagittal ones ascending in δ2, then askew ones; empty when there
+        is none.
+
+    Raises
+    ------
+    ValueError
+        If ``model`` is not a Model.
+    GaitNotFound
+        If Newton started at a root of the scan ends nearer another root (the integration
+        tolerance is too loose to separate them), or a design gait is not reached.
+
+    Examples
+    --------
+    >>> import hopperlab as hl
+    >>> [(g.branch, round(g.delta2, 4)) for g in hl.find_gaits(hl.preset("slip3d", k=10))]
+    [('lower', 0.1705), ('upper', 0.7371)]
+    """
     P = _stride_map(model, None, rtol, atol)
     if model.design_delta2 is not None:
         return (find_gait(model, stride_map=P),)
@@ -361,7 +489,53 @@ def find_gait(model: Model, *, branch: str | None = None, delta2: float | None =
 
     Conservative models use the reduced map on (δ1, δ2) (eq. 9), others the full map (eq. 8).
     A mirror-symmetric hopper started on the sagittal plane stays on it exactly.
-    Raises :class:`GaitNotFound` with what was searched when there is no such gait.
+    Raises ``GaitNotFound`` with what was searched when there is no such gait.
+
+    Parameters
+    ----------
+    model : Model
+        The hopper.
+    branch : str, optional
+        ``"lower"`` or ``"upper"``.
+    delta2 : float, optional
+        δ2 (rad) of the sagittal touchdown state Newton starts from (δ1 = 0, or β1 for a
+        hopper without mirror symmetry; v = 1).
+    guess : array_like of shape (d,), optional
+        A general start: (δ1, δ2) for a conservative model (d = 2), else (v, δ1, δ2)
+        (d = 3); v in v0, angles in rad.
+    stride_map : StrideMap, optional
+        A stride map of ``model`` to reuse (its tolerances then apply).
+    rtol : float
+        Relative tolerance of the stance integrator; default 1e-12.
+    atol : float
+        Absolute tolerance of the stance integrator; default 1e-12.
+
+    Returns
+    -------
+    Gait
+        The gait: its fixed point ``x``, shape (d,), and every piece's eigenvalues.
+
+    Raises
+    ------
+    GaitNotFound
+        If there is no such gait, or Newton does not converge from the start given.
+    ValueError
+        If more than one of ``branch``, ``delta2`` and ``guess`` is given, ``branch`` is
+        not lower or upper (or is given for a model built around a design gait),
+        ``guess`` has the wrong length, or ``model`` or ``stride_map`` is not a Model or a
+        stride map of it.
+
+    Examples
+    --------
+    >>> import hopperlab as hl
+    >>> gait = hl.find_gait(hl.preset("slip3d", k=10), branch="lower")
+    >>> gait.x.round(6)                         # (δ1, δ2) in rad, at v = 1
+    array([0.      , 0.170513])
+    >>> gait.eigenvalues.round(4), gait.stable  # out-of-plane λ > 1: unstable
+    (array([1.1185, 0.035 ]), False)
+    >>> roach = hl.find_gait(hl.preset("roach"))  # the full map: (v, δ1, δ2)
+    >>> roach.branch, roach.x.shape, round(roach.delta2, 4), round(roach.spectral_radius, 4)
+    ('design', (3,), 0.7371, 0.7301)
     """
     P = _stride_map(model, stride_map, rtol, atol)
     dim = P.dim

@@ -59,13 +59,36 @@ def _finite(owner: str, name: str, value, low=-math.inf, high=math.inf, *, open_
 
 @dataclass(frozen=True)
 class Passive:
-    """Rest length equal to the leg's length at touchdown (paper §II)."""
+    """Rest length equal to the leg's length at touchdown (paper §II).
+
+    The law of a passive leg: it has no fields, and its rest length is fixed for the stance
+    at the leg's length at touchdown (in L0). A model whose legs are all passive conserves
+    energy in stance, so its reduced stride map on (δ1, δ2) applies (eq. 9).
+    """
 
 
 @dataclass(frozen=True)
 class Prescribed:
     """Rest length prescribed in time since touchdown, ``l(t)``, as a Chebyshev series on
-    [0, ``duration``]; after ``duration`` it keeps its last value (SPEC §2)."""
+    [0, ``duration``]; after ``duration`` it keeps its last value (SPEC §2).
+
+    The roach's legs have such laws (paper §III-C, eqs. 10–12); ``fit`` and ``fit_many``
+    make one from any smooth function of time.
+
+    Attributes
+    ----------
+    coefficients : tuple of float
+        Chebyshev coefficients of l(t), in L0, with [0, duration] mapped onto [−1, 1]: 1 to
+        1000 finite numbers, each of size at most 1000.
+    duration : float
+        The time the law covers, in L0/v0, in [1e-6, 1000].
+
+    Raises
+    ------
+    ValueError
+        If a field is out of range, or the rest length reaches 0 or below on
+        [0, duration].
+    """
 
     coefficients: tuple[float, ...]
     duration: float
@@ -89,17 +112,61 @@ class Prescribed:
     @classmethod
     def fit(cls, fun: Callable[[np.ndarray], np.ndarray], duration: float,
             tol: float = 1e-12) -> Prescribed:
-        """The law interpolating a smooth ``fun(t)`` on [0, duration] (see :func:`chebyshev_fit`)."""
+        """The law interpolating a smooth ``fun(t)`` on [0, duration] (see ``chebyshev_fit``).
+
+        Parameters
+        ----------
+        fun : callable
+            ``fun(t)``: the rest length (L0) at times ``t`` since touchdown (L0/v0), an array
+            of shape (M,) in and out.
+        duration : float
+            The law's duration, in L0/v0.
+        tol : float
+            The degree doubles until the trailing coefficients fall below ``tol`` relative to
+            the largest.
+
+        Returns
+        -------
+        Prescribed
+            The fitted law.
+        """
         return cls.fit_many(lambda t: np.asarray(fun(t), dtype=float)[:, None], duration, tol)[0]
 
     @classmethod
     def fit_many(cls, fun: Callable[[np.ndarray], np.ndarray], duration: float,
                  tol: float = 1e-12) -> tuple[Prescribed, ...]:
-        """One law per column of ``fun(t)`` (shape (len(t), L)), fitted together."""
+        """One law per column of ``fun(t)`` (shape (len(t), L)), fitted together.
+
+        Parameters
+        ----------
+        fun : callable
+            ``fun(t)``: L rest lengths (L0) at times ``t`` since touchdown (L0/v0), shape
+            (M,) in, (M, L) out.
+        duration : float
+            The laws' duration, in L0/v0.
+        tol : float
+            Relative size of the trailing coefficients at which the degree stops doubling.
+
+        Returns
+        -------
+        tuple of Prescribed
+            L laws, one per column, of one degree.
+        """
         return tuple(cls(tuple(c), float(duration)) for c in chebyshev_fit(fun, duration, tol).T)
 
     def __call__(self, t):
-        """l(t); constant after ``duration``."""
+        """l(t); constant after ``duration``.
+
+        Parameters
+        ----------
+        t : float or array_like
+            Times since touchdown, in L0/v0.
+
+        Returns
+        -------
+        float or ndarray
+            The rest length at each time, in L0, of the shape of ``t``.
+        """
         s = 2.0 * np.minimum(np.asarray(t, dtype=float), self.duration) / self.duration - 1.0
         return chebyshev.chebval(s, self.coefficients)
 
@@ -128,7 +195,25 @@ def chebyshev_fit(fun, duration: float, tol: float = 1e-12, max_degree: int = 25
 @dataclass(frozen=True)
 class Leg:
     """A massless springy leg: foot offset ``b_i`` from the virtual foot (on the ground,
-    z = 0), stiffness ``stiffness · k`` and a rest-length law."""
+    z = 0), stiffness ``stiffness · k`` and a rest-length law.
+
+    Attributes
+    ----------
+    foot : tuple of float
+        (x, y, z), the foot's offset b_i from the virtual foot, in L0 (x lateral, y forward);
+        z must be 0.
+    stiffness : float
+        The leg's share of the model's ``k`` (finite, > 0): the leg's stiffness is
+        stiffness · k.
+    rest_length : Passive or Prescribed
+        The rest-length law; default ``Passive()``.
+
+    Raises
+    ------
+    ValueError
+        If the foot is not 3 finite numbers with z = 0, the share is not finite and > 0, or
+        the law is neither ``Passive`` nor ``Prescribed``.
+    """
 
     foot: tuple[float, float, float] = (0.0, 0.0, 0.0)
     stiffness: float = 1.0
@@ -154,26 +239,69 @@ class Leg:
 
 @dataclass(frozen=True)
 class Model:
-    """A point-mass hopper (eqs. 1–7, 13). Lengths in units of the touchdown leg length,
-    time in units of leg length / touchdown speed.
+    """A point-mass hopper (eqs. 1–7, 13).
 
-    - ``legs``: the legs in stance; leg i pushes with ``k · stiffness_i · (l_i/ζ_i − 1) q_i``.
-    - ``k`` (k̃), ``g`` (g̃), ``beta1``, ``beta2``: eqs. (2), (6).
-    - ``kappa_h``: lateral hip spring −κ_h x e_x in stance (eq. 13, SPEC §2).
-    - ``placement_gain``: lateral foot placement (SPEC §6): at touchdown β1 = beta1 − gain·v_x,
-      v_x the lateral velocity at the previous liftoff; a positive gain puts the foot out
-      toward the side the body drifts to. 0: the fixed placement of the paper.
-    - ``stance_gravity``: include −g e_z in stance (the paper's figures leave it out).
-    - ``liftoff``: ``"first"`` (eq. 5, stance ends when any leg reaches its rest length) or
-      ``"each"`` (each leg leaves on its own; flight starts when the last has left).
-    - ``alternate``: each stance on the mirror image (x → −x) of the last one's feet, as
-      hexapods alternate tripods (the paper's half-stride remark, SPEC §7). The stride map is
-      then the half-stride M ∘ P, M: δ1 → −δ1, each touchdown state measured in the frame of
-      the feet it lands on.
-    - Feet stand on the ground (z = 0) and the mass touches down at height sin β2 > 0, so no
-      leg can start with zero length.
-    - ``name``: a label; ``design_delta2``: the touchdown angle δ2 of the gait the model was
-      designed around (prescribed rest lengths), used as the default guess for gaits.
+    Lengths in units of the touchdown leg length L0, time in units of leg length /
+    touchdown speed (L0/v0), mass 1, so forces in m v0²/L0; angles in rad. A hopper of
+    mass m, stiffness k (N/m), rest length L0 and touchdown speed v0 has k̃ = k L0²/(m v0²)
+    and g̃ = g L0/v0² (SPEC §7). Every field is checked on construction; ``with_`` makes a
+    changed copy.
+
+    Feet stand on the ground (z = 0) and the mass touches down at height sin β2 > 0, so no
+    leg can start with zero length.
+
+    Attributes
+    ----------
+    legs : tuple of Leg
+        The legs in stance; leg i pushes with ``k · stiffness_i · (l_i/ζ_i − 1) q_i``
+        (eq. 2), q_i = r − b_i, ζ_i = |q_i|.
+    k : float
+        k̃, the total leg stiffness k L0²/(m v0²) (eq. 2), in (0, 1e6].
+    g : float
+        g̃, gravity g L0/v0² (the inverse Froude number; eqs. 2, 3): 0, or in [1e-9, 1000].
+    beta1 : float
+        Lateral touchdown leg angle β1 (eq. 6), in rad, in (−π/2, π/2).
+    beta2 : float
+        Touchdown leg angle β2 above the ground (eq. 6), in rad, in (0, π/2); the angle of
+        attack from the vertical is π/2 − β2.
+    kappa_h : float
+        Lateral hip spring −κ_h x e_x in stance (eq. 13, SPEC §2), ≥ 0, nondimensional like
+        ``k`` (m v0²/L0²).
+    placement_gain : float
+        Lateral foot placement (SPEC §6): at touchdown β1 = beta1 − gain·v_x, v_x the
+        lateral velocity at the previous liftoff; a positive gain puts the foot out toward
+        the side the body drifts to. 0: the fixed placement of the paper. In rad per v0, in
+        [−1000, 1000].
+    stance_gravity : bool
+        Include −g e_z in stance (the paper's figures leave it out).
+    liftoff : str
+        ``"first"`` (eq. 5, stance ends when any leg reaches its rest length) or ``"each"``
+        (each leg leaves on its own; flight starts when the last has left).
+    alternate : bool
+        Each stance on the mirror image (x → −x) of the last one's feet, as hexapods
+        alternate tripods (the paper's half-stride remark, SPEC §7). The stride map is then
+        the half-stride M ∘ P, M: δ1 → −δ1, each touchdown state measured in the frame of
+        the feet it lands on.
+    name : str
+        A label.
+    design_delta2 : float or None
+        The touchdown angle δ2 (rad, in (−π/2, π/2)) of the gait the model was designed
+        around (prescribed rest lengths), used as the default guess for gaits.
+
+    Raises
+    ------
+    ValueError
+        If a field is out of range or of the wrong type; the message names the field, its
+        value and what is allowed.
+
+    Examples
+    --------
+    >>> import hopperlab as hl
+    >>> m = hl.Model(legs=(hl.Leg((0.2, 0.0, 0.0), 0.5), hl.Leg((-0.2, 0.0, 0.0), 0.5)), k=12)
+    >>> m.conservative, m.mirror_symmetric
+    (True, True)
+    >>> m.with_(beta1=0.1).mirror_symmetric
+    False
     """
 
     legs: tuple[Leg, ...]
@@ -229,11 +357,23 @@ class Model:
                 open_low=True, open_high=True, allowed="an angle in (−π/2, π/2) rad or None"))
     @property
     def touchdown_position(self) -> tuple[float, float, float]:
-        """r_TD, eq. (6), at β1 = beta1 (δ1 = 0 under a placement law)."""
+        """r_TD, eq. (6), at β1 = beta1 (δ1 = 0 under a placement law): (x, y, z) of the
+        mass at touchdown relative to the virtual foot, in L0 (a unit vector)."""
         return self.placed_touchdown_position((1.0, 0.0, 0.0))
 
     def placed_touchdown_position(self, x) -> tuple[float, float, float]:
-        """r_TD for touchdown state x = (v, δ1, δ2) under the placement law (eq. 6, SPEC §6)."""
+        """r_TD for touchdown state x = (v, δ1, δ2) under the placement law (eq. 6, SPEC §6).
+
+        Parameters
+        ----------
+        x : sequence of float
+            The full touchdown state (v, δ1, δ2): v in v0, angles in rad.
+
+        Returns
+        -------
+        tuple of float
+            (x, y, z) of the mass at touchdown relative to the virtual foot, in L0.
+        """
         v, d1, d2 = x
         b1 = self.beta1 + self.placement_gain * v * math.cos(d2) * math.sin(d1)
         cb2 = math.cos(self.beta2)
@@ -266,5 +406,23 @@ class Model:
         return True
 
     def with_(self, **changes) -> Model:
-        """A copy with some fields changed (validated again)."""
+        """A copy with some fields changed (validated again).
+
+        Parameters
+        ----------
+        **changes
+            New values of fields, by name (``k=12``, ``legs=...``).
+
+        Returns
+        -------
+        Model
+            The changed copy.
+
+        Raises
+        ------
+        ValueError
+            If a new value is out of range.
+        TypeError
+            If a name is not a field of the Model.
+        """
         return replace(self, **changes)

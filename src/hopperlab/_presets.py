@@ -77,11 +77,62 @@ def roach(branch: str = "upper", target_delta2: float | None = None, foot_radius
 
 
 PRESETS = {"slip3d": slip3d, "kangaroo": kangaroo, "rhex": rhex, "roach": roach}
+"""The paper's four hoppers by name (paper §III, SPEC §2): each a function of its parameters
+returning a Model; ``preset`` calls them, with its checks on the parameters' names."""
 
 
 def preset(name: str, **overrides) -> Model:
     """The preset ``name`` (slip3d, kangaroo, rhex, roach) with fields overridden, e.g.
-    ``preset("kangaroo", k=12, D=0.3)``."""
+    ``preset("kangaroo", k=12, D=0.3)``.
+
+    Every preset defaults to the paper's k = 10, g = 0.4, β1 = 0, β2 = 2π/5 and no gravity
+    in stance (paper §III, SPEC §2):
+
+    - ``slip3d``: one leg, foot at the virtual foot, stiffness k.
+    - ``kangaroo``: two splayed legs, feet (±D, 0, 0), D = 0.35 L0 (the paper's b), stiffness
+      shares 0.575 k each, 1.15 k in all (paper §III-B).
+    - ``rhex``: three aligned legs at the virtual foot, stiffness k/3 each, lateral hip
+      spring κ_h = 10.
+    - ``roach``: three legs in a tripod whose rest lengths l_i(t) retrace the sagittal
+      3D-SLIP gait of the same k, g, β on ``branch`` (default the upper one, as the paper),
+      or the one nearest ``target_delta2`` (rad) when given; foot i at ``foot_radius`` · z_m ·
+      (cos azimuth_i, sin azimuth_i, 0), z_m the target's midstance height (in L0), azimuths
+      in rad from the lateral axis (default 120°, 0°, −120°).
+
+    Parameters
+    ----------
+    name : str
+        ``"slip3d"``, ``"kangaroo"``, ``"rhex"`` or ``"roach"``.
+    **overrides
+        Any scalar field of ``Model`` (``k``, ``g``, ``beta1``, ``beta2``, ``kappa_h``,
+        ``placement_gain``, ``stance_gravity``, ``liftoff``, ``alternate``) and the preset's
+        own parameters: the kangaroo's ``D`` (L0, in [0, 10]), ``share1``, ``share2``;
+        RHex's ``share1`` to ``share3``; the roach's ``branch``, ``target_delta2``,
+        ``foot_radius`` (a factor on z_m, in [0.001, 10]), ``azimuth1`` to ``azimuth3``
+        (rad) and ``share1`` to ``share3``. A share is the leg's part of k.
+
+    Returns
+    -------
+    Model
+        The hopper.
+
+    Raises
+    ------
+    ValueError
+        If ``name`` is not a preset, a parameter is not one it takes, or a value is out of
+        range.
+    GaitNotFound
+        For the roach, if the 3D-SLIP gait it retraces does not exist.
+
+    Examples
+    --------
+    >>> import hopperlab as hl
+    >>> m = hl.preset("kangaroo", k=12, D=0.3)
+    >>> m.name, m.k, [leg.foot for leg in m.legs]
+    ('kangaroo', 12.0, [(0.3, 0.0, 0.0), (-0.3, 0.0, 0.0)])
+    >>> sorted(hl.PRESETS)
+    ['kangaroo', 'rhex', 'roach', 'slip3d']
+    """
     try:
         build = PRESETS[name]
     except KeyError:

@@ -31,7 +31,34 @@ HALF_PI = math.pi / 2
 
 
 class StrideFailure(RuntimeError):
-    """A stride that does not reach the next touchdown; ``reason`` is a short code."""
+    """A stride that does not reach the next touchdown.
+
+    Raised by ``StrideMap`` and everything built on it when a stance or a flight does
+    not end in a forward touchdown: the mass reaches the ground, no leg unloads before the
+    time cap, a leg never loads, the body bounces back along its leg (a reversal, SPEC §7),
+    the leg grazes its liftoff surface, the flight never comes down, the state becomes
+    non-finite.
+
+    Parameters
+    ----------
+    reason : str
+        The failure's short code, a value of ``BATCH_REASONS``: ``"ground"``,
+        ``"time_cap"``, ``"no_load"``, ``"step_underflow"``, ``"nonfinite"``,
+        ``"no_touchdown"``, ``"reversal"`` or ``"grazing"``.
+    message : str
+        The error message: the start state, what failed and the time since touchdown at
+        which it failed.
+    x : array_like of shape (3,), optional
+        The full touchdown state (v, δ1, δ2) the stride started from.
+
+    Attributes
+    ----------
+    reason : str
+        The short code, as given.
+    x : ndarray of shape (3,) or None
+        The start state (v, δ1, δ2) as floats: v in units of the reference touchdown speed
+        v0, δ1 and δ2 in rad; None when not given.
+    """
 
     def __init__(self, reason: str, message: str, x=None):
         super().__init__(message)
@@ -253,8 +280,25 @@ class _Buffers:
 
 @dataclass(frozen=True)
 class Piece:
-    """One smooth piece of a piecewise-smooth stride map: leg ``leg`` ends stance (on
-    ``side`` −1/+1 of a prescribed law's end when liftoff coincides with it)."""
+    """One smooth piece of a piecewise-smooth stride map.
+
+    Leg ``leg`` ends stance (on ``side`` −1/+1 of a prescribed law's end when liftoff
+    coincides with it). Where several legs reach their rest lengths at the same instant
+    (SPEC §4), which one lifts first depends on the direction of the perturbation: each
+    gives a piece of its own, with the exact Jacobian of that leg's liftoff surface.
+
+    Attributes
+    ----------
+    leg : int
+        Index in ``Model.legs`` of the leg whose liftoff ends stance on this piece.
+    side : int
+        −1 (before) or +1 (after) the end time of a prescribed rest-length law when
+        liftoff falls on it; 0 otherwise.
+    jacobian : ndarray of shape (d, d)
+        ∂P/∂x of this piece in the stride's coordinates: d = 2 for (δ1, δ2) (the reduced
+        map, eq. 9), d = 3 for (v, δ1, δ2) (the full map, eq. 8). Angles in rad, speeds in
+        units of v0, so the (δ1, δ2) block is dimensionless.
+    """
 
     leg: int
     side: int
@@ -263,7 +307,34 @@ class Piece:
 
 @dataclass(frozen=True)
 class Stride:
-    """One evaluated stride."""
+    """One evaluated stride, touchdown to touchdown.
+
+    Units are the model's (see ``Model``): lengths in L0 (the touchdown leg length),
+    speeds in v0 (the reference touchdown speed, v = 1), times in L0/v0, angles in rad.
+    Axes: x lateral, y forward, z up.
+
+    Attributes
+    ----------
+    x : ndarray of shape (d,)
+        Touchdown state, (δ1, δ2) (d = 2, the reduced map at v = 1) or (v, δ1, δ2)
+        (d = 3), δ1 and δ2 the touchdown velocity's angles of eq. (7).
+    x_next : ndarray of shape (d,)
+        The next touchdown state, same coordinates (for an alternating hopper, measured in
+        the frame of the mirrored feet it lands on).
+    v_next : float
+        Speed at the next touchdown, in v0 (also when ``x`` is reduced).
+    stance_time : float
+        Time from touchdown to liftoff, in L0/v0.
+    flight_time : float
+        Time from liftoff to the next touchdown, in L0/v0.
+    liftoff_state : ndarray of shape (6,)
+        (r, ṙ) at liftoff, with the virtual foot at the origin: position (x, y, z) in L0,
+        velocity in v0.
+    leg : int
+        Index in ``Model.legs`` of the leg whose liftoff ended stance.
+    pieces : tuple of Piece
+        Every smooth piece's Jacobian at ``x`` (empty unless Jacobians were asked for).
+    """
 
     x: np.ndarray  # touchdown state, (δ1, δ2) or (v, δ1, δ2)
     x_next: np.ndarray  # next touchdown state, same coordinates
@@ -276,7 +347,18 @@ class Stride:
 
     @property
     def jacobian(self) -> np.ndarray:
-        """The Jacobian of the piece this stride took (the leg that ended stance)."""
+        """The Jacobian of the piece this stride took (the leg that ended stance).
+
+        Returns
+        -------
+        ndarray of shape (d, d)
+            ∂P/∂x of that piece, in the coordinates of ``x``.
+
+        Raises
+        ------
+        ValueError
+            If the stride was evaluated without Jacobians.
+        """
         if not self.pieces:
             raise ValueError("this stride was evaluated without Jacobians: use "
                              "StrideMap.evaluate(x, jacobian=True)")
@@ -300,12 +382,61 @@ def check_tolerances(owner: str, rtol, atol, time_cap) -> None:
 
 
 class StrideMap:
-    """P: touchdown state → next touchdown state, eq. (8) for x = (v, δ1, δ2) or eq. (9) for
-    x = (δ1, δ2) at v = 1 (the input's length decides).
+    """P: touchdown state → next touchdown state, with its exact Jacobian.
 
-    >>> P = StrideMap(preset("slip3d", k=10))
-    >>> P(np.array([0.0, 0.17]))          # reduced map
-    >>> P.jacobian(np.array([0.0, 0.17]))
+    Eq. (8) for x = (v, δ1, δ2) or eq. (9) for x = (δ1, δ2) at v = 1 (the input's length
+    decides). P = flight ∘ stance ∘ touchdown: one compiled stance integration to the
+    liftoff surface (with the variational equations when a Jacobian is asked for), the
+    flight in closed form. The Jacobian is the closed-form derivative of flight times the
+    stance's sensitivity, corrected by the saltation term at liftoff; where several legs
+    reach their rest lengths at once (SPEC §4) every smooth piece's Jacobian is given.
+
+    States: v in units of v0 (the reference touchdown speed), δ1 and δ2 in rad (eq. 7),
+    with 0 < v ≤ 1000 and −π/2 < δ2 < π/2; the speed at the next touchdown of a reduced
+    stride is ``Stride.v_next``.
+
+    Parameters
+    ----------
+    model : Model
+        The hopper.
+    rtol : float
+        Relative tolerance of the stance integrator (DOP853), in [1e-15, 1e-3];
+        default 1e-12.
+    atol : float
+        Absolute tolerance of the stance integrator, in (0, 1e-3]; default 1e-12.
+    time_cap : float
+        Longest stance, in L0/v0 (finite, > 0; default 50): a stance that lasts longer
+        fails with ``"time_cap"``.
+
+    Attributes
+    ----------
+    model : Model
+        The hopper.
+    rtol : float
+        Relative integration tolerance.
+    atol : float
+        Absolute integration tolerance.
+    time_cap : float
+        Longest stance, in L0/v0.
+    dim : int
+        The dimension of the map's natural coordinates: 2 for an energy-conserving model,
+        (δ1, δ2) of eq. (9); 3 otherwise, (v, δ1, δ2) of eq. (8).
+
+    Raises
+    ------
+    ValueError
+        If ``model`` is not a ``Model`` or a tolerance or the time cap is out of range.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import hopperlab as hl
+    >>> P = hl.StrideMap(hl.preset("slip3d", k=10))
+    >>> P(np.array([0.0, 0.17])).round(6)           # reduced map, (δ1, δ2) in rad
+    array([-0.      ,  0.170496])
+    >>> P.jacobian(np.array([0.0, 0.17])).round(6)
+    array([[1.118241, 0.      ],
+           [0.      , 0.032855]])
     """
 
     def __init__(self, model: Model, *, rtol: float = DEFAULT_RTOL, atol: float = DEFAULT_ATOL,
@@ -329,7 +460,13 @@ class StrideMap:
 
     @property
     def solver(self):
-        """The compiled Newton on this map (``_batch.Solver``), made on first use."""
+        """The compiled Newton on this map (``_batch.Solver``), made on first use.
+
+        Returns
+        -------
+        Solver
+            Gait solves of this map's model at its tolerances.
+        """
         if self._solver is None:
             from ._batch import Solver
 
@@ -385,17 +522,77 @@ class StrideMap:
 
     def evaluate(self, x, *, jacobian: bool = False) -> Stride:
         """The stride from ``x`` with its stance time, liftoff state, the leg that ended
-        stance and, if asked, the Jacobian of every smooth piece."""
+        stance and, if asked, the Jacobian of every smooth piece.
+
+        Parameters
+        ----------
+        x : array_like of shape (2,) or (3,)
+            Touchdown state, (δ1, δ2) at v = 1 or (v, δ1, δ2); v in v0, angles in rad.
+        jacobian : bool
+            Also integrate the variational equations and return every piece's Jacobian
+            (``Stride.pieces``).
+
+        Returns
+        -------
+        Stride
+            The stride, in the coordinates of ``x``.
+
+        Raises
+        ------
+        StrideFailure
+            If the stride does not reach a forward touchdown.
+        ValueError
+            If ``x`` has the wrong shape or lies outside the map's domain.
+        """
         return self._run(x, jacobian)[0]
 
     def __call__(self, x) -> np.ndarray:
+        """P(x), the next touchdown state.
+
+        Parameters
+        ----------
+        x : array_like of shape (2,) or (3,)
+            Touchdown state, (δ1, δ2) at v = 1 or (v, δ1, δ2); v in v0, angles in rad.
+
+        Returns
+        -------
+        ndarray of shape (2,) or (3,)
+            The next touchdown state, in the coordinates of ``x``.
+
+        Raises
+        ------
+        StrideFailure
+            If the stride does not reach a forward touchdown.
+        ValueError
+            If ``x`` has the wrong shape or lies outside the map's domain.
+        """
         full, reduced = self._full_state(x)
         self._kernel(full, False)
         return self._buf.x_next[1:].copy() if reduced else self._buf.x_next.copy()
 
     def step(self, x) -> tuple[np.ndarray, np.ndarray]:
         """(P(x), ∂P/∂x of the piece the stride took) as plain arrays, in x's coordinates: the
-        lean call an iteration makes (no :class:`Stride` is built)."""
+        lean call an iteration makes (no ``Stride`` is built).
+
+        Parameters
+        ----------
+        x : array_like of shape (d,)
+            Touchdown state, (δ1, δ2) (d = 2) or (v, δ1, δ2) (d = 3).
+
+        Returns
+        -------
+        x_next : ndarray of shape (d,)
+            The next touchdown state.
+        jacobian : ndarray of shape (d, d)
+            ∂P/∂x of the piece the stride took (the leg that ended stance).
+
+        Raises
+        ------
+        StrideFailure
+            If the stride does not reach a forward touchdown.
+        ValueError
+            If ``x`` has the wrong shape or lies outside the map's domain.
+        """
         full, reduced = self._full_state(x)
         _, _, leg, n_pieces, _ = self._kernel(full, True)
         b = self._buf
@@ -404,15 +601,75 @@ class StrideMap:
         return b.x_next[sl].copy(), b.jac[p][sl, sl].copy()
 
     def jacobian(self, x) -> np.ndarray:
-        """∂P/∂x of the piece the stride takes; :meth:`pieces` gives every piece."""
+        """∂P/∂x of the piece the stride takes; ``pieces`` gives every piece.
+
+        Parameters
+        ----------
+        x : array_like of shape (d,)
+            Touchdown state, (δ1, δ2) (d = 2) or (v, δ1, δ2) (d = 3).
+
+        Returns
+        -------
+        ndarray of shape (d, d)
+            The Jacobian, in the coordinates of ``x``.
+
+        Raises
+        ------
+        StrideFailure
+            If the stride does not reach a forward touchdown.
+        ValueError
+            If ``x`` has the wrong shape or lies outside the map's domain.
+        """
         return self.step(x)[1]
 
     def pieces(self, x) -> tuple[Piece, ...]:
+        """Every smooth piece of the map at ``x``: one where the map is smooth, one per leg
+        that reaches its rest length at the liftoff instant otherwise (SPEC §4).
+
+        Parameters
+        ----------
+        x : array_like of shape (d,)
+            Touchdown state, (δ1, δ2) (d = 2) or (v, δ1, δ2) (d = 3).
+
+        Returns
+        -------
+        tuple of Piece
+            Each piece's leg, side and Jacobian, shape (d, d).
+
+        Raises
+        ------
+        StrideFailure
+            If the stride does not reach a forward touchdown.
+        ValueError
+            If ``x`` has the wrong shape or lies outside the map's domain.
+        """
         return self._run(x, True)[0].pieces
 
     def stance_trajectory(self, x, t) -> np.ndarray:
         """Stance states (r, ṙ) at times ``t`` since touchdown (finite, ≥ 0, ascending; times
-        after liftoff are dropped), from the integrator's dense output."""
+        after liftoff are dropped), from the integrator's dense output.
+
+        Parameters
+        ----------
+        x : array_like of shape (2,) or (3,)
+            Touchdown state, (δ1, δ2) at v = 1 or (v, δ1, δ2).
+        t : array_like of shape (M,)
+            Times since touchdown, in L0/v0.
+
+        Returns
+        -------
+        ndarray of shape (K, 6)
+            (x, y, z, ẋ, ẏ, ż) at the first K ≤ M times (those up to liftoff), the virtual
+            foot at the origin: positions in L0, velocities in v0.
+
+        Raises
+        ------
+        StrideFailure
+            If the stride does not reach a forward touchdown.
+        ValueError
+            If ``t`` is not 1-D, finite, ≥ 0 and ascending, or ``x`` is not a touchdown
+            state.
+        """
         t = np.asarray(t, dtype=float)
         if t.ndim != 1 or not np.all(np.isfinite(t)) or np.any(t < 0) or np.any(np.diff(t) < 0):
             raise ValueError("stance times t must be a 1-D array of finite times ≥ 0 since "
