@@ -295,3 +295,17 @@ def test_progress_bar_on_a_terminal_one_line_otherwise_none_when_quiet(tmp_path,
     assert len(err) == 1 and err[0].startswith("hopperlab branch: ")
     assert main(argv + ["--quiet"]) == 0
     assert capsys.readouterr().err == ""
+
+
+def test_simulate_basin_shows_progress_on_a_terminal_one_line_otherwise(tmp_path, capsys):
+    argv = ["simulate", "kangaroo", "--k", "10", "--strides", "3", "--plot", str(tmp_path / "p")]
+    from terminal import stderr_on_a_terminal
+
+    _, tty = stderr_on_a_terminal([sys.executable, "-m", "hopperlab", *argv])
+    assert "\rsimulate: basin stride " in tty  # the basin's bar, redrawn in place
+    assert tty.rstrip().splitlines()[-1].split("\r")[-1].startswith("hopperlab simulate: ")
+    assert main(argv) == 0
+    err = [ln for ln in capsys.readouterr().err.splitlines() if ln.strip()]
+    assert len(err) == 1 and err[0].startswith("hopperlab simulate: pictures and basin written")
+    assert main(argv + ["--quiet"]) == 0
+    assert capsys.readouterr().err == ""

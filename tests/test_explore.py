@@ -262,3 +262,19 @@ def test_click_draws_the_eigenvalues(browser, ds):
                                  " return d.find(t => t.name === 'selected');")
     assert sel["x"] == [pytest.approx(float(pt.k))]
     assert sel["y"] == [pytest.approx(np.degrees(float(pt.beta2)))]
+
+
+def test_progress_on_a_terminal_one_line_otherwise(atlas_dir, tmp_path):
+    from terminal import stderr_on_a_terminal
+
+    out = tmp_path / "page.html"
+    argv = [sys.executable, "-m", "hopperlab", "explore", str(atlas_dir), "--paths", "2",
+            "--out", str(out)]
+    code, tty = stderr_on_a_terminal(argv)
+    assert code == 0 and "\rexplore: paths " in tty
+    assert tty.rstrip().splitlines()[-1].split("\r")[-1].startswith("hopperlab explore: ")
+    run = subprocess.run(argv, capture_output=True, text=True)
+    assert run.returncode == 0 and run.stderr.startswith("hopperlab explore: ")
+    assert len(run.stderr.strip().splitlines()) == 1
+    run = subprocess.run(argv + ["--quiet"], capture_output=True, text=True)
+    assert run.returncode == 0 and run.stderr == ""

@@ -40,7 +40,8 @@ def _run(args, env=None, cwd=None, timeout=600):
 def _errors(stderr: str) -> list[str]:
     """stderr lines that are not progress (compiling, summary lines)."""
     progress = ("  ... ", "hopperlab: compiling the stride kernels", "hopperlab: compiled in",
-                "hopperlab branch: ", "hopperlab boundary: ", "hopperlab paper: ")
+                "hopperlab branch: ", "hopperlab boundary: ", "hopperlab paper: ",
+                "hopperlab simulate: ", "hopperlab explore: ")
     return [ln for ln in stderr.splitlines() if ln.strip() and not ln.startswith(progress)]
 
 

@@ -378,14 +378,15 @@ def _perturb_values(items) -> dict:
     return d
 
 
-def _plots(where: Path, gait, resp, basin) -> None:
+def _plots(where: Path, gait, resp, basin, progress) -> None:
     """The pictures and basin data of ``simulate --plot``, published as one set."""
     from . import _pictures as pic
     from ._atomic import Staging
 
     sim, d = resp.simulation, resp.distance
     b = basin(gait, np.linspace(-0.3, 0.3, 25), np.linspace(-0.15, 0.15, 25), max_strides=80,
-              tolerance=1e-4)
+              tolerance=1e-4, progress=progress)
+    progress("pictures")
     with Staging(where) as st:
         if len(sim.feet):
             pic.trajectory(sim, st / "trajectory.png")
@@ -416,10 +417,14 @@ def _simulate(args) -> int:
     if args.plot or animation is not None:
         from . import _pictures as pic
 
+        progress = _Progress("simulate", args.quiet or args.json)
         if args.plot:
-            _plots(Path(args.plot), gait, resp, basin)
+            _plots(Path(args.plot), gait, resp, basin, progress)
         if animation is not None and len(sim.feet):
+            progress("animation")
             pic.animate(sim, animation)
+        progress.done(", ".join(f"{what} written to {where}" for what, where in (
+            ("pictures and basin", args.plot), ("animation", animation)) if where))
     full = sim.touchdowns if sim.touchdowns.shape[1] == 3 else \
         np.column_stack([np.ones(len(sim.touchdowns)), sim.touchdowns])
     failure = None if sim.failure is None else {"reason": sim.failure[0], "stride": sim.failure[1],
@@ -638,6 +643,8 @@ def make_parser() -> argparse.ArgumentParser:
     sm.add_argument("--plot", metavar="DIR", help="write trajectory, forces, eigenvalue and "
                     "response pictures here")
     sm.add_argument("--animate", metavar="FILE.gif", help="write an animation")
+    sm.add_argument("--quiet", action="store_true", help="no progress bar and no summary line "
+                    "on stderr (with --plot or --animate)")
     sm.set_defaults(run=_simulate)
     b = sub.add_parser("branch", help="a branch of gaits by continuation in one parameter")
     b.add_argument("model", metavar="MODEL",

@@ -97,10 +97,12 @@ class Basin:
     max_strides: int
 
 
-def basin(gait: Gait, d1, d2, *, max_strides: int = 40, tolerance: float = 1e-6) -> Basin:
+def basin(gait: Gait, d1, d2, *, max_strides: int = 40, tolerance: float = 1e-6,
+          progress=None) -> Basin:
     """For every perturbation (δ1, δ2) on the grid, the strides until the touchdown state is
     within ``tolerance`` of the gait (recovered), −1 if a stride fails first, 0 if neither
-    happens within ``max_strides``. All cells advance together in one batch call per stride."""
+    happens within ``max_strides``. All cells advance together in one batch call per stride;
+    ``progress(message)`` is called before each."""
     _check_gait(gait)
     from ._batch import BATCH_REASONS
 
@@ -129,6 +131,8 @@ def basin(gait: Gait, d1, d2, *, max_strides: int = 40, tolerance: float = 1e-6)
         idx = np.nonzero(alive)[0]
         if idx.size == 0:
             break
+        if progress is not None:
+            progress(f"basin stride {n}/{max_strides}: {idx.size} of {D1.size} cells still going")
         valid = np.abs(x[idx, -1]) < np.pi / 2
         if gait.x.size == 3:
             valid &= x[idx, 0] > 0
