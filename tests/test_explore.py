@@ -250,7 +250,8 @@ def test_click_draws_the_eigenvalues(browser, ds):
         want = pt.eigenvalues.values[p]
         np.testing.assert_allclose(np.array(re_) + 1j * np.array(im_), want[np.isfinite(want)],
                                    rtol=0, atol=1e-15)
-        assert name == f"piece {int(pt.piece_leg.values[p])}:{int(pt.piece_side.values[p])}"
+        leg, side = int(pt.piece_leg.values[p]), int(pt.piece_side.values[p])
+        assert name == f"leg {leg}" + (f", side {side:+d}" if side else "")  # Piece.leg, .side
         assert np.all(np.abs(want[np.isfinite(want)]) < 1)  # a stable gait: inside the circle
     info = browser.find_element("id", "info").text
     assert f"δ2 = {float(pt.delta2):.6f} rad" in info

@@ -51,8 +51,11 @@ def _number(z: complex) -> str:
 
 
 def _piece_name(leg: int, side: int) -> str:
-    """A smooth piece by the leg whose liftoff ends its stance and its side (as Branch.keys)."""
-    return "the map" if leg < 0 else f"piece {leg}:{side}"
+    """A smooth piece by the leg whose liftoff ends its stance and, where liftoff falls on a
+    prescribed law's end, the side of it (:class:`Piece`)."""
+    if leg < 0:
+        return "the map"
+    return f"leg {leg}" + (f", side {side:+d}" if side else "")
 
 
 def _colorscale(top: float) -> list:
@@ -221,9 +224,35 @@ def _map_figure(ds, sub, branch, names, xs, ys, labels, design):
 
 def explore(directory, out=None, *, at: dict | None = None, paths: int = 5,
             progress=None) -> Path:
-    """Write the explorer page of the atlas in ``directory`` (``directory/explore.html``
-    unless ``out``); ``paths`` × ``paths`` points of each branch get a simulated path;
-    ``at`` fixes the axes after the second (default: their first value)."""
+    """Write the explorer page of an atlas: one self-contained HTML file.
+
+    Parameters
+    ----------
+    directory : str or Path
+        An atlas directory (``atlas(..., out=directory)`` or ``hopperlab atlas --out``); it
+        must hold ``atlas.zarr``. A store with blocks not yet computed is shown with those
+        points marked "not computed".
+    out : str or Path, optional
+        Where to write the page; default ``directory/explore.html``.
+    at : dict, optional
+        The value of each axis after the first two (``{"kappa_h": 4.0}``); it must be one
+        of the axis's values. Default: each one's first value.
+    paths : int, default 5
+        ``paths × paths`` points of each branch, spread evenly over the first two axes,
+        whose gait paths over three strides are simulated now (0 to 20; 0: none).
+    progress : callable, optional
+        Called with a short message before each path.
+
+    Returns
+    -------
+    Path
+        The page written.
+
+    Raises
+    ------
+    ValueError
+        No atlas in ``directory``, an ``at`` value not on its axis, or ``paths`` out of range.
+    """
     import plotly.offline
 
     from ._atlas_run import open_atlas
