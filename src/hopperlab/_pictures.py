@@ -210,10 +210,11 @@ def animate(sim: Simulation, path: Path, frames: int = 80, fps: int = 20) -> Pat
     ax.scatter(pts[:, 0], pts[:, 1], pts[:, 2], marker="^", s=10, color="#6a3d9a")
     mass, = ax.plot([], [], [], "o", color="k", ms=8)
     legs = [ax.plot([], [], [], color=LEG_COLORS[i % 10], lw=2)[0] for i in range(sim.feet.shape[1])]
-    ax.set_box_aspect((1.6, 3.0, 1.3))
+    top = max(1.2, float(sim.position[:, 2].max()))
+    ax.set_box_aspect((1.6, 3.0, top))  # equal data aspect: the spans of the limits below
     mid = round(float(sim.position[:, 0].mean()), 1)
     ax.set_xlim(mid - 0.8, mid + 0.8)
-    ax.set_zlim(0, max(1.2, sim.position[:, 2].max()))
+    ax.set_zlim(0, top)
     ax.view_init(elev=18, azim=-55)
     ax.set_xlabel("x")
     ax.set_ylabel("y")
