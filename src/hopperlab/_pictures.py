@@ -26,6 +26,9 @@ def _save(fig, path: Path, dpi: int = 130) -> Path:
     return Path(path)
 
 
+WINDOW = 1.5  # the animation shows the path this far ahead of and behind the hopper
+
+
 def frame_3d(ax, points, *, min_span=(1.2, 1.2, 1.2), elev=22.0, azim=-58.0,
              zoom: float = 1.3) -> None:
     """Equal data aspect for a 3D path: each axis spans its data (feet and path, the ground
@@ -200,30 +203,40 @@ def gain(branch, path: Path, intervals) -> Path:
 
 
 def animate(sim: Simulation, path: Path, frames: int = 80, fps: int = 20) -> Path:
-    """A GIF of the hopper over its strides, legs drawn in stance."""
+    """A GIF of the hopper over its strides, legs drawn in stance; the camera follows it
+    along a window of ``2 * WINDOW`` forward, at equal data aspect."""
     from matplotlib.animation import FuncAnimation, PillowWriter
+    from matplotlib.ticker import MaxNLocator
 
     fig = plt.figure(figsize=(6, 4.5))
     ax = fig.add_subplot(projection="3d")
-    ax.plot(sim.position[:, 0], sim.position[:, 1], sim.position[:, 2], color="0.8", lw=0.8)
-    pts = sim.feet.reshape(-1, 3)
-    ax.scatter(pts[:, 0], pts[:, 1], pts[:, 2], marker="^", s=10, color="#6a3d9a")
+    trail, = ax.plot([], [], [], color="0.75", lw=0.8)
+    feet = ax.scatter([], [], [], marker="^", s=12, color="#6a3d9a")
     mass, = ax.plot([], [], [], "o", color="k", ms=8)
     legs = [ax.plot([], [], [], color=LEG_COLORS[i % 10], lw=2)[0] for i in range(sim.feet.shape[1])]
     top = max(1.2, float(sim.position[:, 2].max()))
-    ax.set_box_aspect((1.6, 3.0, top))  # equal data aspect: the spans of the limits below
+    ax.set_box_aspect((1.6, 2 * WINDOW, top))  # equal data aspect: the spans of the limits
     mid = round(float(sim.position[:, 0].mean()), 1)
     ax.set_xlim(mid - 0.8, mid + 0.8)
     ax.set_zlim(0, top)
+    for axis, n in ((ax.xaxis, 2), (ax.yaxis, 4), (ax.zaxis, 3)):  # labels that do not
+        axis.set_major_locator(MaxNLocator(nbins=n, steps=[1, 2, 5, 10]))  # run together
     ax.view_init(elev=18, azim=-55)
-    ax.set_xlabel("x")
-    ax.set_ylabel("y")
+    ax.set_xlabel("x (lateral)")
+    ax.set_ylabel("y (forward)")
     times = np.linspace(sim.t[0], sim.t[-1], frames)
+    all_feet = sim.feet.reshape(-1, 3)
 
     def draw(f):
         i = int(np.searchsorted(sim.t, times[f]).clip(0, len(sim.t) - 1))
         p = sim.position[i]
-        ax.set_ylim(p[1] - 1.5, p[1] + 1.5)  # the camera follows the hopper
+        lo, hi = p[1] - WINDOW, p[1] + WINDOW
+        ax.set_ylim(lo, hi)  # the camera follows the hopper; what lies outside is not drawn
+        seen = (sim.position[:, 1] >= lo) & (sim.position[:, 1] <= hi)
+        q = np.where(seen[:, None], sim.position, np.nan)
+        trail.set_data_3d(q[:, 0], q[:, 1], q[:, 2])
+        near = all_feet[(all_feet[:, 1] >= lo) & (all_feet[:, 1] <= hi)]
+        feet._offsets3d = (near[:, 0], near[:, 1], near[:, 2])
         mass.set_data_3d([p[0]], [p[1]], [p[2]])
         for j, line in enumerate(legs):
             if sim.stance[i] and np.any(sim.leg_forces[i, j] != 0):
@@ -232,7 +245,7 @@ def animate(sim: Simulation, path: Path, frames: int = 80, fps: int = 20) -> Pat
             else:
                 line.set_data_3d([], [], [])
         ax.set_title(f"{sim.model.name}  t = {sim.t[i]:.2f}  stride {sim.stride[i]}")
-        return [mass, *legs]
+        return [trail, mass, *legs]
 
     try:
         with atomic_path(path) as tmp:  # the path is checked before the animation is made
