@@ -50,6 +50,72 @@ def atlas(model, axes: dict, branches: Sequence[str] = BRANCH_NAMES, *, fixed: d
     With ``out`` (a directory) the atlas is the Zarr store ``out/atlas.zarr``, resumed if it
     exists for the same grid. ``progress``: True for a bar on stderr, or a callable
     ``(done_points, total_points)``.
+
+    Parameters
+    ----------
+    model : str or Model or Family
+        A preset's name, a model file (``*.toml``), a Model or a Family.
+    axes : dict
+        ``{name: values}``: each name a design parameter of the family
+        (``family(model).parameters``), its values a 1-D sequence of distinct, ordered
+        numbers in the parameter's units (``Family.describe``: rad for angles, L0 for
+        lengths, 1 for k̃, g̃ and shares). The grid is their product; rows run along the
+        first axis.
+    branches : sequence of str
+        ``"lower"``, ``"upper"`` or both (the default), each once.
+    fixed : dict, optional
+        Values of other parameters (and the flags ``stance_gravity``, ``liftoff``,
+        ``alternate``) held for the whole grid.
+    out : str or path-like, optional
+        A directory for the Zarr store; None (the default) computes in memory.
+    workers : int
+        0 (the default): compute in this process; N: a ``LocalCluster`` of N worker
+        processes (needs ``out``).
+    scheduler : str, optional
+        The address of a running Dask scheduler (needs ``out``, which its workers must see).
+    rows_per_block : int, optional
+        Rows of the first axis per block (the unit of work and of a resumed run); default
+        chosen from the grid, or the store's own when resuming.
+    rtol : float
+        Relative tolerance of the stance integrator; default 1e-12.
+    atol : float
+        Absolute tolerance of the stance integrator; default 1e-12.
+    boundaries : str
+        ``"all"``, ``"stability"`` or ``"none"``.
+    progress : bool or callable, optional
+        True for a bar on stderr; a callable ``progress(done_points, total_points)``.
+
+    Returns
+    -------
+    xarray.Dataset
+        Over the axes' dimensions (in their order, with ``long_name`` and ``units``) and
+        ``branch``: ``delta2``, ``delta1`` (rad; and ``v``, in v0, for a hopper that does
+        not conserve energy), ``spectral_radius``, ``stable``, ``status``, ``residual``
+        (rad) and ``n_pieces``; with ``piece`` (size 2 × the number of legs) as well:
+        ``piece_leg``, ``piece_side``, ``out_of_plane``, and with ``mode`` (size d) or
+        ``in_plane_mode`` (size d − 1): ``eigenvalues`` and ``in_plane`` (complex, NaN
+        where absent). The ``boundary_*`` variables run over every axis but the first,
+        ``branch`` and ``slot`` (at most 16 points per row). Lazy (Dask arrays) when read
+        from a store.
+
+    Raises
+    ------
+    ValueError
+        If an axis is not a parameter of the family, its values are not distinct, ordered
+        and valid hoppers, a branch or ``boundaries`` is not one of those allowed,
+        ``workers`` or ``scheduler`` is given without ``out``, no Dask scheduler answers,
+        or ``out`` holds a store of another grid.
+
+    Examples
+    --------
+    >>> import hopperlab as hl
+    >>> ds = hl.atlas("slip3d", {"k": [8.0, 10.0, 12.0], "beta2": [1.2, 1.25]})
+    >>> ds.spectral_radius.dims, ds.k.attrs["units"], ds.delta2.attrs["units"]
+    (('k', 'beta2', 'branch'), '1', 'rad')
+    >>> ds.spectral_radius.sel(branch="lower").values.round(3)  # NaN: past the fold
+    array([[1.225, 1.089],
+           [  nan, 1.136],
+           [  nan, 1.229]])
     """
     from ._warmup import warm_up
 
@@ -96,7 +162,18 @@ def atlas(model, axes: dict, branches: Sequence[str] = BRANCH_NAMES, *, fixed: d
 
 
 def open_atlas(out):
-    """The atlas store under ``out`` as a lazy Dataset."""
+    """The atlas store under ``out`` as a lazy Dataset.
+
+    Parameters
+    ----------
+    out : str or path-like
+        The directory ``atlas`` wrote into (it holds ``atlas.zarr``).
+
+    Returns
+    -------
+    xarray.Dataset
+        The atlas, with the variables and dimensions ``atlas`` describes, as Dask arrays.
+    """
     import xarray as xr
 
     return xr.open_zarr(Path(out) / "atlas.zarr")

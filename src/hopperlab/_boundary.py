@@ -177,7 +177,27 @@ class Curve:
 
 @dataclass(frozen=True)
 class CurvePoint:
-    """A codimension-two point on a boundary curve, or where the curve ends (``edge``)."""
+    """A codimension-two point on a boundary curve, or where the curve ends (``edge``).
+
+    Attributes
+    ----------
+    kind : str
+        ``"fold-flip"``, ``"1:1 resonance"``, ``"1:2 resonance"``, ``"double +1"``,
+        ``"double flip"``, ``"fold-torus"``, ``"flip-torus"``, ``"double torus"``,
+        ``"cusp"``, ``"turn"``, or ``"edge"`` / ``"stop"`` where the curve ends.
+    p : tuple of float
+        (along, across) there, in the parameters' units.
+    x : ndarray of shape (d,)
+        The gait there, (δ1, δ2) or (v, δ1, δ2): v in v0, angles in rad.
+    eigenvalues : ndarray of shape (m,)
+        The followed piece's eigenvalues (complex; NaN where the piece is absent).
+    after_row : int
+        Located between rows ``after_row`` and ``after_row + 1`` of the curve.
+    residual : float
+        max |P(x) − x| over every coordinate.
+    note : str
+        The test function that vanishes there, or why the curve ends.
+    """
 
     kind: str
     p: tuple[float, float]
@@ -191,7 +211,41 @@ class CurvePoint:
 @dataclass(frozen=True)
 class Boundary:
     """A curve of special points in (``along``, ``across``), one row per point in arclength
-    order."""
+    order.
+
+    Shapes: n rows, d state coordinates, m = d eigenvalues of the followed piece.
+
+    Attributes
+    ----------
+    model : str
+        The hopper's name.
+    kind : str
+        ``"fold"``, ``"flip"``, ``"plus1"`` or ``"torus"``.
+    block : str
+        ``"in-plane"``, ``"out-of-plane"`` or ``"mixed"``.
+    piece : tuple of int
+        The followed piece (leg, side).
+    along : str
+        The first parameter (the one the first point is located in).
+    across : str
+        The second parameter (the one the curve is followed in).
+    p : ndarray of shape (n, 2)
+        (along, across) at each row, in the parameters' units (``Family.describe``).
+    x : ndarray of shape (n, d)
+        Fixed points (a retracing hopper's: the traced gaits), v in v0, angles in rad.
+    test : ndarray of shape (n,)
+        The test function ψ at each row (zero on the curve, to rounding).
+    residual : ndarray of shape (n,)
+        max |P(x) − x| over every coordinate.
+    eigenvalues : complex ndarray of shape (n, m)
+        The followed piece's eigenvalues, by modulus.
+    special : tuple of CurvePoint
+        Codimension-two points, edges and stops, in row order.
+    stops : tuple of str
+        Why each end of the curve is where it is (``"range"``: on a bound of ``interval``).
+    half : ndarray of shape (n,) or None
+        ``"lower"`` / ``"upper"``: the side of the fold (SPEC §7).
+    """
 
     model: str
     kind: str  # fold, flip, plus1 or torus
@@ -281,6 +335,62 @@ def boundary(model, kind: str, along: str, across: str, interval, *, branch: str
     located exactly there; ``within`` = (lo, hi): also stop where ``along`` leaves it.
     ``plus1`` is the out-of-plane +1 (symmetry breaking) of a
     mirror-symmetric hopper, ``flip`` any −1, ``torus`` a complex pair on the unit circle.
+
+    Parameters
+    ----------
+    model : str or Model or Family
+        A preset's name, a model file (``*.toml``), a Model or a Family.
+    kind : str
+        ``"fold"``, ``"flip"``, ``"plus1"`` or ``"torus"``.
+    along : str
+        The parameter the first point is located in.
+    across : str
+        The parameter the curve is followed in.
+    interval : tuple of float
+        (A, B), A < B: the range of ``across``, which must contain the model's value.
+    branch : str
+        ``"lower"`` or ``"upper"``: the branch the first point lies on.
+    piece : int, optional
+        Index of the branch's piece (``Branch.keys``) whose point to follow.
+    search : tuple of float, optional
+        (lo, hi): the range of ``along`` for the first point.
+    fixed : dict, optional
+        Values of other parameters (and flags) held on the curve.
+    at : float or sequence of float
+        Values of ``across`` in ``interval`` at which to add points located exactly there.
+    within : tuple of float, optional
+        (lo, hi): also stop where ``along`` leaves this range.
+    rtol : float
+        Relative tolerance of the stance integrator; default 1e-12.
+    atol : float
+        Absolute tolerance of the stance integrator; default 1e-12.
+    max_points : int
+        Most rows (≥ 4), shared between the two directions.
+    progress : callable, optional
+        Called with a line of text as the search and continuation advance.
+
+    Returns
+    -------
+    Boundary
+        The curve's rows and its codimension-two points.
+
+    Raises
+    ------
+    ValueError
+        If ``kind``, a parameter name, a range or an option is invalid, there is no such
+        point on the branch, or a ``plus1`` is asked of a hopper without mirror symmetry.
+    GaitNotFound
+        If there is no gait on ``branch`` to start from.
+
+    Examples
+    --------
+    >>> import hopperlab as hl
+    >>> bd = hl.boundary("slip3d", "fold", "k", "beta2", (1.2, 1.3))
+    >>> bd.p[[0, -1]].round(4)  # (k, β2) at the curve's two ends
+    array([[ 8.9574,  1.2   ],
+           [18.6228,  1.3   ]])
+    >>> bd.block, bd.stops
+    ('in-plane', ('range', 'range'))
     """
     from ._family import family
 

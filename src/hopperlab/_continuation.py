@@ -186,7 +186,31 @@ def test_functions(piece: PieceStability) -> dict[str, float]:
 
 @dataclass(frozen=True)
 class SpecialPoint:
-    """A fold or an eigenvalue crossing of the unit circle located on a branch."""
+    """A fold or an eigenvalue crossing of the unit circle located on a branch.
+
+    Located by Newton on the augmented system {F(x, p) = 0, ψ(x, p) = 0}, ψ the test
+    function of its kind: det(B − I) (fold, +1), det(B + I) (flip), det(B ⊙ B − I) (torus).
+
+    Attributes
+    ----------
+    kind : str
+        ``"fold"``, ``"+1"``, ``"flip"``, ``"torus"``, or ``"piece"`` (where a smooth piece
+        ends).
+    block : str
+        ``"in-plane"``, ``"out-of-plane"`` or ``"mixed"`` (the map does not decouple).
+    pieces : tuple of (int, int)
+        The pieces (leg, side) it belongs to (empty for a fold of the branch itself).
+    p : float
+        The parameter's value there, in its units (``Family.describe``).
+    x : ndarray of shape (d,)
+        The gait there, (δ1, δ2) or (v, δ1, δ2): v in v0, angles in rad.
+    eigenvalue : complex
+        The crossing eigenvalue (NaN for a piece's end).
+    after_row : int
+        Located between rows ``after_row`` and ``after_row + 1`` of the branch.
+    residual : float
+        max |P(x) − x| over every coordinate.
+    """
 
     kind: str  # "fold", "+1", "flip", "torus", or "piece" (where a smooth piece ends)
     block: str  # "in-plane", "out-of-plane" or "mixed"
@@ -200,7 +224,47 @@ class SpecialPoint:
 
 @dataclass(frozen=True)
 class Branch:
-    """A branch of gaits as data: one row per point, in arclength order."""
+    """A branch of gaits as data: one row per point, in arclength order.
+
+    Shapes: n rows, d state coordinates, P smooth-piece columns (``keys``), m = d
+    eigenvalues per piece (of P ∘ P for a branch of period 2).
+
+    Attributes
+    ----------
+    model : str
+        The hopper's name.
+    param : str
+        The parameter continued.
+    p : ndarray of shape (n,)
+        The parameter's value at each row, in its units (``Family.describe``).
+    x : ndarray of shape (n, d)
+        Fixed points, (δ1, δ2) or (v, δ1, δ2): v in v0, angles in rad.
+    segment : int ndarray of shape (n,)
+        How many folds lie before the row.
+    keys : tuple of (int, int)
+        Piece keys (leg, side), one per piece column.
+    eigenvalues : complex ndarray of shape (n, P, m)
+        Each piece's eigenvalues (NaN where that piece does not exist).
+    in_plane : complex ndarray of shape (n, P, m - 1)
+        Each piece's in-plane eigenvalues, NaN where mixed.
+    out_of_plane : complex ndarray of shape (n, P)
+        Each piece's out-of-plane (δ1) eigenvalue, NaN where mixed.
+    special : tuple of SpecialPoint
+        The folds, crossings and piece ends located on the branch.
+    half : ndarray of shape (n,) or None
+        ``"lower"`` / ``"upper"``: the row's side of the folds, counted from the start
+        gait's side.
+    residual : ndarray of shape (n,) or None
+        max |P^period(x) − x| over every coordinate.
+    stops : tuple of str
+        Why each end of the branch is where it is (``"range"``: at a bound of the range).
+    period : int
+        1, or 2: gaits of period 2 are fixed points of P ∘ P (``hopperlab._switch``).
+    orbit : ndarray of shape (n, period, d) or None
+        Every touchdown of the gait, x first.
+    origin : str
+        Where a branch switched onto from another one began.
+    """
 
     model: str
     param: str
@@ -221,19 +285,32 @@ class Branch:
 
     @property
     def piece_radius(self) -> np.ndarray:
-        """(n, P) spectral radius of each piece; NaN where that piece does not exist."""
+        """(n, P) spectral radius of each piece; NaN where that piece does not exist.
+
+        Returns
+        -------
+        ndarray of shape (n, P)
+            max |λ| of each piece at each row.
+        """
         a = np.abs(self.eigenvalues)
         return np.where(np.all(np.isnan(a), axis=2), np.nan,
                         np.max(np.where(np.isnan(a), -np.inf, a), axis=2))
 
     @property
     def rho(self) -> np.ndarray:
-        """Spectral radius of the least stable piece that exists, per row."""
+        """Spectral radius of the least stable piece that exists, per row.
+
+        Returns
+        -------
+        ndarray of shape (n,)
+            max |λ| over the row's pieces.
+        """
         r = self.piece_radius
         return np.max(np.where(np.isnan(r), -np.inf, r), axis=1)
 
     @property
     def stable(self) -> np.ndarray:
+        """``rho < 1``, shape (n,) bool: every piece of the row inside the unit circle."""
         return self.rho < 1.0
 
     def __len__(self):
@@ -241,13 +318,25 @@ class Branch:
 
     def to_dataframe(self):
         """pandas DataFrame: one row per point, special points as rows of their own
-        (``_tables.branch_dataframe``)."""
+        (``_tables.branch_dataframe``).
+
+        Returns
+        -------
+        pandas.DataFrame
+            The branch as a table.
+        """
         from ._tables import branch_dataframe
 
         return branch_dataframe(self)
 
     def to_xarray(self):
-        """xarray Dataset over ``point``, ``piece`` and ``mode`` (``_tables.branch_dataset``)."""
+        """xarray Dataset over ``point``, ``piece`` and ``mode`` (``_tables.branch_dataset``).
+
+        Returns
+        -------
+        xarray.Dataset
+            The branch's arrays, the parameter a coordinate along ``point``.
+        """
         from ._tables import branch_dataset
 
         return branch_dataset(self)
@@ -738,6 +827,58 @@ def follow(model, param: str, p_from: float, p_to: float, *, branch: str = "lowe
 
     The roach (by name) is evaluated along the 3D-SLIP branch it is built from (paper
     §III-C): each point's roach retraces that point's 3D-SLIP gait.
+
+    Parameters
+    ----------
+    model : str or Model or Family
+        A preset's name, a model file (``*.toml``), a Model or a Family.
+    param : str
+        The design parameter continued (``family(model).parameters``).
+    p_from : float
+        One end of the range, in the parameter's units (``Family.describe``).
+    p_to : float
+        The other end.
+    branch : str
+        ``"lower"`` or ``"upper"``: the start gait's branch (``find_gait``).
+    start : float, optional
+        The parameter's value at the start gait, in the range; default ``p_from``.
+    fixed : dict, optional
+        Values of other parameters (and flags) held along the branch.
+    rtol : float
+        Relative tolerance of the stance integrator; default 1e-12.
+    atol : float
+        Absolute tolerance of the stance integrator; default 1e-12.
+    max_points : int
+        Most rows (≥ 2), shared between the two directions when ``start`` is inside the
+        range.
+    period : int
+        1, or 2 for the branch of period-2 gaits born at a flip.
+    askew : bool
+        The branch of askew gaits born at an out-of-plane +1.
+    progress : callable, optional
+        Called with a line of text as the continuation advances.
+
+    Returns
+    -------
+    Branch
+        The rows, their pieces' eigenvalues and the special points.
+
+    Raises
+    ------
+    ValueError
+        If a parameter, range, start or option is invalid, the branch cannot be continued
+        from the start, or there is no flip / out-of-plane +1 to switch at.
+    GaitNotFound
+        If there is no gait on ``branch`` at ``start``.
+
+    Examples
+    --------
+    >>> import hopperlab as hl
+    >>> br = hl.follow("slip3d", "k", 5, 20, branch="lower")
+    >>> [(sp.kind, sp.block, round(sp.p, 4)) for sp in br.special]
+    [('flip', 'in-plane', 7.2179), ('fold', 'in-plane', 13.1868)]
+    >>> br.x.shape[1], br.eigenvalues.shape[1:], br.stops
+    (2, (1, 2), ('range',))
     """
     from ._family import family
     from ._gait import find_gait

@@ -20,6 +20,24 @@ from ._stride import StrideFailure, StrideMap
 
 @dataclass(frozen=True)
 class Event:
+    """A touchdown or a liftoff of a simulation, in inertial space.
+
+    Attributes
+    ----------
+    kind : str
+        ``"touchdown"`` or ``"liftoff"``.
+    stride : int
+        The stride it belongs to, from 0.
+    t : float
+        Time, in L0/v0.
+    position : ndarray of shape (3,)
+        Position of the mass, in L0.
+    velocity : ndarray of shape (3,)
+        Velocity of the mass, in v0.
+    leg : int or None
+        At a liftoff, the leg whose liftoff ended stance.
+    """
+
     kind: str  # "touchdown" or "liftoff"
     stride: int
     t: float
@@ -30,6 +48,39 @@ class Event:
 
 @dataclass(frozen=True)
 class Simulation:
+    """A simulated hybrid trajectory, stride by stride, in inertial space.
+
+    Units are the model's: positions in L0 (the touchdown leg length), velocities in v0,
+    times in L0/v0, forces in m v0²/L0. Axes: x lateral, y forward, z up. Shapes: M samples,
+    N legs, d = 2 or 3 touchdown coordinates (those of ``x0``).
+
+    Attributes
+    ----------
+    model : Model
+        The hopper.
+    t : ndarray of shape (M,)
+        Sample times from the first touchdown.
+    position : ndarray of shape (M, 3)
+        Position of the mass, inertial; the first virtual foot at the origin.
+    velocity : ndarray of shape (M, 3)
+        Velocity of the mass.
+    stance : bool ndarray of shape (M,)
+        In stance (else flight).
+    stride : int ndarray of shape (M,)
+        The stride each sample belongs to.
+    leg_forces : ndarray of shape (M, N, 3)
+        Each leg's force on the mass (zero in flight).
+    feet : ndarray of shape (S, N, 3)
+        Where each leg's foot stands, for each of the S strides completed.
+    touchdowns : ndarray of shape (S + 1, d)
+        Touchdown states, starting with ``x0`` (v in v0, angles in rad).
+    events : tuple of Event
+        Each stride's touchdown and liftoff, with time, position, velocity and the leg
+        that ended stance.
+    failure : tuple of (str, int, str) or None
+        (reason, stride, message) of the stride that failed, or None.
+    """
+
     model: Model
     t: np.ndarray  # (M,)
     position: np.ndarray  # (M, 3) inertial; the first virtual foot at the origin
@@ -44,10 +95,18 @@ class Simulation:
 
     @property
     def net_force(self) -> np.ndarray:
+        """The legs' total force on the mass, shape (M, 3), in m v0²/L0."""
         return self.leg_forces.sum(axis=1)
 
     def to_xarray(self):
-        """xarray Dataset with time and legs as dimensions (``_tables.simulation_dataset``)."""
+        """xarray Dataset with time and legs as dimensions (``_tables.simulation_dataset``).
+
+        Returns
+        -------
+        xarray.Dataset
+            ``position``, ``velocity``, ``stance``, ``stride``, ``leg_forces``, ``feet`` and
+            ``touchdowns``, with ``units`` attributes.
+        """
         from ._tables import simulation_dataset
 
         return simulation_dataset(self)
@@ -59,7 +118,48 @@ MAX_SAMPLES = 1_000_000  # path samples (strides × points per phase): about 0.2
 def simulate(model: Model, x0, strides: int = 10, *, points: int = 40,
              stride_map: StrideMap | None = None) -> Simulation:
     """``strides`` strides from touchdown state ``x0``; stops at a failed stride with its
-    reason and index. ``points`` samples per stance and per flight."""
+    reason and index. ``points`` samples per stance and per flight.
+
+    Each stride is one stride-map evaluation (its stance sampled from the integrator's dense
+    output, its flight in closed form), so a simulated touchdown equals the stride map's
+    result exactly. A start (δ1, δ2) follows the reduced dynamics (eq. 9): every touchdown at
+    speed 1; a start (v, δ1, δ2) follows the full physics, speed included.
+
+    Parameters
+    ----------
+    model : Model
+        The hopper.
+    x0 : array_like of shape (2,) or (3,)
+        The first touchdown state, (δ1, δ2) or (v, δ1, δ2): v in v0, angles in rad.
+    strides : int
+        Strides to simulate, 1 to 100000.
+    points : int
+        Samples per stance and per flight, 2 to 10000 (strides × points at most 1e6).
+    stride_map : StrideMap, optional
+        A stride map of ``model`` to reuse.
+
+    Returns
+    -------
+    Simulation
+        The path, the forces, the feet, the touchdowns and the events; ``failure`` set if
+        a stride failed (the path ends there).
+
+    Raises
+    ------
+    ValueError
+        If ``strides`` or ``points`` is out of range, ``stride_map`` is of another model,
+        or ``x0`` is not a touchdown state.
+
+    Examples
+    --------
+    >>> import hopperlab as hl
+    >>> gait = hl.find_gait(hl.preset("rhex", k=10), branch="lower")
+    >>> sim = hl.simulate(gait.model, gait.x + [0.01, 0.0], strides=5)
+    >>> sim.position.shape, sim.leg_forces.shape, sim.touchdowns.shape, sim.failure
+    ((395, 3), (395, 3, 3), (6, 2), None)
+    >>> (1e3 * sim.touchdowns[:, 0]).round(2)  # δ1 in mrad, back towards the gait's 0
+    array([10.  , -3.67,  1.35, -0.49,  0.18, -0.07])
+    """
     if not (isinstance(strides, (int, np.integer)) and 1 <= strides <= MAX_STRIDES):
         raise ValueError(f"strides = {strides!r} must be a whole number from 1 to {MAX_STRIDES}")
     if not (isinstance(points, (int, np.integer)) and 2 <= points <= 10_000):
