@@ -179,7 +179,8 @@ def test_wheel_and_sdist_pass_twine_and_carry_the_package_only(dist, tracked):
     info = f"{NAME}-{VERSION}.dist-info/"
     assert {n for n in names if not n.startswith(info)} == modules  # every module, nothing else
     assert {n.removeprefix(info) for n in names if n.startswith(info)} <= {
-        "METADATA", "WHEEL", "RECORD", "entry_points.txt", "top_level.txt"}
+        "METADATA", "WHEEL", "RECORD", "entry_points.txt", "top_level.txt", "licenses/LICENSE"}
+    assert "MIT License" in zipfile.ZipFile(wheel).read(info + "licenses/LICENSE").decode()
     meta = zipfile.ZipFile(wheel).read(info + "METADATA").decode()
     assert "License-Expression: MIT" in meta and "Classifier: Intended Audience" in meta
     assert "Description-Content-Type: text/markdown" in meta
@@ -188,7 +189,7 @@ def test_wheel_and_sdist_pass_twine_and_carry_the_package_only(dist, tracked):
 
     top = f"{NAME}-{VERSION}/"
     members = {m.name.removeprefix(top) for m in tarfile.open(sdist).getmembers() if m.isfile()}
-    assert {f"src/{m}" for m in modules} | {"pyproject.toml", "README.md"} <= members
+    assert {f"src/{m}" for m in modules} | {"pyproject.toml", "README.md", "LICENSE"} <= members
     assert not any(s in m for m in members for s in STRAY)
     assert not any(m.startswith(("tests/", "docs/", "examples/", "benchmarks/")) for m in members)
 
