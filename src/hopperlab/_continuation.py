@@ -816,7 +816,7 @@ def follow(model, param: str, p_from: float, p_to: float, *, branch: str = "lowe
     ``start`` (in-plane, or out-of-plane: weaving), instead; with ``askew=True``: the branch of
     askew gaits (δ1 ≠ 0) created at its out-of-plane +1 nearest ``start`` (``_switch``).
 
-    ``model`` is a preset name, a model file, a :class:`Model` or a Family; ``param`` any of
+    ``model`` is a preset name, a model file, a ``Model`` or a Family; ``param`` any of
     its design parameters (the Model's fields, a preset's shape parameters such as the
     kangaroo's D, a model file's declared parameters). A
     parameter that breaks mirror symmetry (β1, or any parameter of an asymmetric hopper)

@@ -422,7 +422,7 @@ def find_gaits(model: Model, *, askew: bool = False, rtol: float = DEFAULT_RTOL,
     and labelled ``lower`` (smallest δ2), ``upper`` (largest), ``middle``; a lone gait is
     labelled by its side of the fold (in-plane eigenvalue below or above 1). With
     ``askew=True`` and a mirror-symmetric hopper, then the askew gaits (δ1 ≠ 0, in mirror
-    pairs), labelled ``askew``. Empty when there is none; :func:`find_gait` says why.
+    pairs), labelled ``askew``. Empty when there is none; ``find_gait`` says why.
 
     For a hopper without mirror symmetry the scan runs at δ1 = β1, Newton frees δ1, and a
     grid of Newton starts off the heading adds what it finds. A model built around a design
@@ -480,7 +480,7 @@ def find_gait(model: Model, *, branch: str | None = None, delta2: float | None =
     """A periodic gait of ``model``.
 
     - ``branch="lower"`` / ``"upper"``: the sagittal gait with the smallest / largest δ2 of
-      :func:`find_gaits`; with one gait, the side of the fold decides, and asking for the
+      ``find_gaits``; with one gait, the side of the fold decides, and asking for the
       other side is an error that names the gait that exists;
     - ``delta2=...``: Newton from the sagittal state with that δ2;
     - ``guess=...``: Newton from a general state ((δ1, δ2) or (v, δ1, δ2));

@@ -22,6 +22,21 @@ def _check_gait(gait) -> None:
 
 @dataclass(frozen=True)
 class Response:
+    """How a gait answers one perturbation, stride by stride (``perturbation_response``).
+
+    Attributes
+    ----------
+    gait : Gait
+        The gait perturbed.
+    simulation : Simulation
+        The simulated strides from the perturbed state.
+    distance : ndarray of shape (S + 1,)
+        |x_n − x*| (max norm; rad, and v0 for v) at each touchdown reached, from n = 0.
+    contraction : float
+        The measured distance ratio per stride (NaN: not measurable), see
+        ``measured_contraction``; to compare with ``spectral_radius``.
+    """
+
     gait: Gait
     simulation: Simulation
     distance: np.ndarray  # |x_n − x*| (max norm) at each touchdown reached, from n = 0
@@ -29,6 +44,7 @@ class Response:
 
     @property
     def spectral_radius(self) -> float:
+        """The gait's spectral radius, the contraction the eigenvalues predict."""
         return self.gait.spectral_radius
 
 
@@ -61,10 +77,44 @@ def perturbation_response(gait: Gait, delta, strides: int = 20, *, tail: int = 1
     contraction per stride over the last ``tail`` (≥ 1) strides at which the distance to the
     gait is still above round-off (more than 1e-9 times the start distance); NaN when it
     cannot be measured (no perturbation, or the distance is round-off already after the
-    first stride). See :func:`measured_contraction`.
+    first stride). See ``measured_contraction``.
 
     ``delta`` is in the gait's coordinates, or (v, δ1, δ2) for a reduced gait, which then runs
-    the full physics from (1, δ1*, δ2*) + delta."""
+    the full physics from (1, δ1*, δ2*) + delta.
+
+    Parameters
+    ----------
+    gait : Gait
+        The gait (from ``find_gait`` or ``find_gaits``).
+    delta : array_like of shape (d,) or (3,)
+        The perturbation: in the gait's coordinates (d = 2: (δ1, δ2); d = 3:
+        (v, δ1, δ2)), or (v, δ1, δ2) for a reduced gait; finite, |δ1|, |δ2| ≤ 1.5 rad and
+        |v| ≤ 10 v0.
+    strides : int
+        Strides to simulate.
+    tail : int
+        The most strides (≥ 1) the contraction is measured over.
+
+    Returns
+    -------
+    Response
+        The simulation, the distance to the gait at each touchdown and the measured
+        contraction per stride.
+
+    Raises
+    ------
+    ValueError
+        If ``gait`` is not a Gait, ``delta`` is out of range or of the wrong length, or
+        ``tail`` is not a whole number ≥ 1.
+
+    Examples
+    --------
+    >>> import hopperlab as hl
+    >>> gait = hl.find_gait(hl.preset("rhex", k=10), branch="lower")
+    >>> r = hl.perturbation_response(gait, [0.01, 0.0], strides=20)
+    >>> round(r.contraction, 4), round(r.spectral_radius, 4)
+    (0.3667, 0.3667)
+    """
     _check_gait(gait)
     if not (isinstance(tail, (int, np.integer)) and tail >= 1):
         raise ValueError(f"tail = {tail!r} must be a whole number ≥ 1")
@@ -88,6 +138,26 @@ MAX_BASIN_CELLS = 250_000  # each cell is a batch of strides per stride of the r
 
 @dataclass(frozen=True)
 class Basin:
+    """Strides to recover from each perturbation of a grid (``basin``).
+
+    Attributes
+    ----------
+    gait : Gait
+        The gait perturbed.
+    d1 : ndarray of shape (n1,)
+        Perturbations of δ1, in rad (the columns).
+    d2 : ndarray of shape (n2,)
+        Perturbations of δ2, in rad (the rows).
+    strides : int ndarray of shape (n2, n1)
+        Strides to recover; −1 failed; 0 never within ``max_strides``.
+    reasons : ndarray of shape (n2, n1)
+        Failure reason per cell (``''`` if none), object strings.
+    tolerance : float
+        The distance (max norm) that counts as recovered.
+    max_strides : int
+        The most strides simulated.
+    """
+
     gait: Gait
     d1: np.ndarray  # perturbations of δ1 (columns)
     d2: np.ndarray  # perturbations of δ2 (rows)
@@ -102,7 +172,45 @@ def basin(gait: Gait, d1, d2, *, max_strides: int = 40, tolerance: float = 1e-6,
     """For every perturbation (δ1, δ2) on the grid, the strides until the touchdown state is
     within ``tolerance`` of the gait (recovered), −1 if a stride fails first, 0 if neither
     happens within ``max_strides``. All cells advance together in one batch call per stride;
-    ``progress(message)`` is called before each."""
+    ``progress(message)`` is called before each.
+
+    Parameters
+    ----------
+    gait : Gait
+        The gait (from ``find_gait`` or ``find_gaits``).
+    d1 : array_like of shape (n1,)
+        Perturbations of δ1, in rad.
+    d2 : array_like of shape (n2,)
+        Perturbations of δ2, in rad (n1 × n2 at most 250000 cells).
+    max_strides : int
+        The most strides, 1 to 10000.
+    tolerance : float
+        The distance to the gait (max norm over its coordinates) that counts as recovered.
+    progress : callable, optional
+        Called with a line of text before each stride's batch.
+
+    Returns
+    -------
+    Basin
+        ``strides``, shape (n2, n1), and the failure reasons.
+
+    Raises
+    ------
+    ValueError
+        If ``gait`` is not a Gait, a grid is not 1-D and finite or too large, or
+        ``tolerance`` or ``max_strides`` is out of range.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import hopperlab as hl
+    >>> gait = hl.find_gait(hl.preset("rhex", k=10), branch="lower")
+    >>> b = hl.basin(gait, np.linspace(-0.2, 0.2, 5), np.linspace(-0.1, 0.1, 3))
+    >>> b.strides
+    array([[12, 11,  5, 11, 12],
+           [13, 12,  1, 12, 13],
+           [13, 12,  5, 12, 13]])
+    """
     _check_gait(gait)
     from ._batch import BATCH_REASONS
 

@@ -45,11 +45,47 @@ LAW_KEYS = ("duration", "chebyshev")
 
 
 class ModelFileError(ValueError):
-    """A malformed model file: names the file, the field and what is allowed."""
+    """A malformed model file: names the file, the field and what is allowed.
+
+    A ``ValueError``: raised for a file that cannot be read, is not UTF-8 TOML, has an
+    unknown or missing field, a value of the wrong type or out of range, or a parameter
+    expression that does not evaluate.
+    """
 
 
 def load_model(path) -> Model:
-    """The hopper a model file describes (its parameters at their declared values)."""
+    """The hopper a model file describes (its parameters at their declared values).
+
+    The file gives the Model's fields in its units (``k`` = k̃, ``g`` = g̃, angles in rad,
+    foot offsets in L0, prescribed rest lengths in L0 over a duration in L0/v0), one
+    ``[[legs]]`` table per leg and optional named ``[parameters]``; unknown keys are errors.
+
+    Parameters
+    ----------
+    path : str or path-like
+        The model file (TOML, UTF-8).
+
+    Returns
+    -------
+    Model
+        The hopper.
+
+    Raises
+    ------
+    ModelFileError
+        If the file cannot be read or is malformed; the message names the file, the field
+        and what is allowed.
+
+    Examples
+    --------
+    >>> import pathlib, tempfile
+    >>> import hopperlab as hl
+    >>> m = hl.preset("kangaroo", D=0.3)
+    >>> path = pathlib.Path(tempfile.mkdtemp()) / "kangaroo.toml"
+    >>> _ = path.write_text(hl.model_toml(m))
+    >>> hl.load_model(path) == m
+    True
+    """
     return load_family(path).model()
 
 
@@ -235,8 +271,31 @@ def _leg(data: dict, where: str, params: dict) -> Leg:
 
 
 def model_toml(model: Model) -> str:
-    """The model as a TOML file that :func:`load_model` reads back to an equal model (written
-    by tomli-w, so every name, quotes and newlines included, round-trips)."""
+    """The model as a TOML file that ``load_model`` reads back to an equal model (written
+    by tomli-w, so every name, quotes and newlines included, round-trips).
+
+    Parameters
+    ----------
+    model : Model
+        The hopper.
+
+    Returns
+    -------
+    str
+        The file's text: every scalar field, then one ``[[legs]]`` table per leg (foot,
+        stiffness share, rest-length law).
+
+    Raises
+    ------
+    ValueError
+        If ``model`` is not a Model.
+
+    Examples
+    --------
+    >>> import hopperlab as hl
+    >>> print(hl.model_toml(hl.preset("slip3d")).splitlines()[:3])
+    ['name = "slip3d"', 'k = 10.0', 'g = 0.4']
+    """
     import tomli_w
 
     if not isinstance(model, Model):
