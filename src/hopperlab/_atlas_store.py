@@ -24,7 +24,7 @@ from ._atlas import BLOCKS, KINDS, NO_GAIT, SLOTS, STATUS, Grid, block_arrays, m
 from ._atomic import OutputError, write_atomic
 
 NOT_COMPUTED = -1  # status of a point whose block has not been written yet
-TARGET_POINTS_PER_BLOCK = 2000  # about 4–10 s of work per block (docs/scaling.md)
+TARGET_POINTS_PER_BLOCK = 2000  # about 4–10 s of work per block (docs/performance.md, "The block size")
 
 
 def spec(grid: Grid) -> dict:
