@@ -66,7 +66,7 @@ def atlas(model, axes: dict, branches: Sequence[str] = BRANCH_NAMES, *, fixed: d
     fixed : dict, optional
         Values of other parameters (and the flags ``stance_gravity``, ``liftoff``,
         ``alternate``) held for the whole grid.
-    out : str or path-like, optional
+    out : str or os.PathLike, optional
         A directory for the Zarr store; None (the default) computes in memory.
     workers : int
         0 (the default): compute in this process; N: a ``LocalCluster`` of N worker
@@ -166,7 +166,7 @@ def open_atlas(out):
 
     Parameters
     ----------
-    out : str or path-like
+    out : str or os.PathLike
         The directory ``atlas`` wrote into (it holds ``atlas.zarr``).
 
     Returns

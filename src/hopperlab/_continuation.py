@@ -821,9 +821,9 @@ def follow(model, param: str, p_from: float, p_to: float, *, branch: str = "lowe
     kangaroo's D, a model file's declared parameters). A
     parameter that breaks mirror symmetry (β1, or any parameter of an asymmetric hopper)
     frees δ1; otherwise the branch stays on the sagittal plane exactly. Every row's full
-    residual is at most ``ROW_RESIDUAL``; ``Branch.stops`` says why each end is where it is;
-    ``Branch.half`` labels the rows by their side of the folds, counted from the start gait's
-    side, so the labels do not depend on the direction of continuation.
+    residual is at most ``ROW_RESIDUAL`` (1e-10); ``Branch.stops`` says why each end is where
+    it is; ``Branch.half`` labels the rows by their side of the folds, counted from the start
+    gait's side, so the labels do not depend on the direction of continuation.
 
     The roach (by name) is evaluated along the 3D-SLIP branch it is built from (paper
     §III-C): each point's roach retraces that point's 3D-SLIP gait.

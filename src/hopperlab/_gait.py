@@ -218,7 +218,8 @@ class Gait:
     def full_stride(self) -> tuple[np.ndarray, ...]:
         """For an alternating hopper (``Model.alternate``), whose stride map is the half-stride
         M ∘ P: the eigenvalues of the full stride (M ∘ P)² at the gait, J_b J_a for every pair
-        (a, b) of the half-stride's pieces, largest modulus first (one piece: the squares)."""
+        (a, b) of the half-stride's pieces, largest modulus first (one piece: the squares):
+        P² complex arrays of shape (d,) for P pieces."""
         return tuple(by_modulus(np.linalg.eigvals(b.jacobian @ a.jacobian).astype(complex))
                      for a in self.stability for b in self.stability)
 

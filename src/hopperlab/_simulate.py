@@ -105,7 +105,7 @@ class Simulation:
         -------
         xarray.Dataset
             ``position``, ``velocity``, ``stance``, ``stride``, ``leg_forces``, ``feet`` and
-            ``touchdowns``, with ``units`` attributes.
+            ``touchdowns`` (position, forces and time with ``units`` attributes).
         """
         from ._tables import simulation_dataset
 
@@ -157,7 +157,7 @@ def simulate(model: Model, x0, strides: int = 10, *, points: int = 40,
     >>> sim = hl.simulate(gait.model, gait.x + [0.01, 0.0], strides=5)
     >>> sim.position.shape, sim.leg_forces.shape, sim.touchdowns.shape, sim.failure
     ((395, 3), (395, 3, 3), (6, 2), None)
-    >>> (1e3 * sim.touchdowns[:, 0]).round(2)  # δ1 in mrad, back towards the gait's 0
+    >>> (1e3 * sim.touchdowns[:, 0]).round(2)  # δ1 in mrad, back to 0
     array([10.  , -3.67,  1.35, -0.49,  0.18, -0.07])
     """
     if not (isinstance(strides, (int, np.integer)) and 1 <= strides <= MAX_STRIDES):

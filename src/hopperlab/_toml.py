@@ -62,7 +62,7 @@ def load_model(path) -> Model:
 
     Parameters
     ----------
-    path : str or path-like
+    path : str or os.PathLike
         The model file (TOML, UTF-8).
 
     Returns
