@@ -30,6 +30,7 @@ theme:
     - navigation.footer
     - content.code.copy
     - toc.follow
+    - toc.integrate  # the page's contents in the left sidebar: a wider column for code and output
   palette:
     - scheme: default
       primary: indigo

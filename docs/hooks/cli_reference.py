@@ -85,7 +85,9 @@ def render(parser: argparse.ArgumentParser | None = None) -> str:
 
         parser = make_parser()
     subcommands = list(_subcommands(parser))
-    lines = [f"`{parser.prog}` {_escape(parser.description or '')}", ""]
+    lines = ["## Commands", ""]
+    if parser.description:
+        lines += [f"`{parser.prog}`: {_escape(parser.description)}", ""]
     lines += ["| command | what it does |", "|---|---|"]
     lines += [f"| [`{name}`](#{name}) | {_escape(summary)} |" for name, summary, _ in subcommands]
     lines += [""]
