@@ -14,11 +14,20 @@ window.MathJax = {
   svg: { fontCache: "global" },
 };
 
+// MathJax typesets the first page by itself; this re-typesets a page the theme swapped in
+// without a reload (navigation.instant), once MathJax has started.
+let firstPage = true;
 document$.subscribe(() => {
-  if (window.MathJax && MathJax.typesetPromise) {
-    MathJax.startup.output.clearCache();
+  if (firstPage || !window.MathJax || !MathJax.startup || !MathJax.startup.promise) {
+    firstPage = false;
+    return;
+  }
+  MathJax.startup.promise.then(() => {
+    const output = MathJax.startup.output;
+    if (output.clearFontCache) output.clearFontCache();  // SVG output
+    if (output.clearCache) output.clearCache();  // CHTML output
     MathJax.typesetClear();
     MathJax.texReset();
-    MathJax.typesetPromise();
-  }
+    return MathJax.typesetPromise();
+  });
 });
