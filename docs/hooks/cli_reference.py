@@ -35,8 +35,6 @@ def _help(parser: argparse.ArgumentParser, action: argparse.Action) -> str:
         choices = ", ".join(str(c) for c in action.choices)
         if choices not in text:
             text = f"{text} (one of: {choices})" if text else f"one of: {choices}"
-    if action.required and action.option_strings:
-        text = f"required. {text}" if text else "required"
     return text
 
 
@@ -57,7 +55,9 @@ def _arguments(parser: argparse.ArgumentParser, with_help: bool = True) -> list[
             continue
         if isinstance(action, argparse._HelpAction) and not with_help:
             continue
-        rows.append(f"| `{_invocation(parser, action)}` | {_escape(_help(parser, action))} |")
+        required = "**required**: " if action.required and action.option_strings else ""
+        rows.append(f"| `{_invocation(parser, action)}` | {required}"
+                    f"{_escape(_help(parser, action))} |")
     if not rows:
         return []
     return ["| argument | meaning |", "|---|---|", *rows, ""]
