@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import argparse
 import re
+import sys
+from pathlib import Path
 
 MARKER = "<!-- cli-reference -->"
 WIDTH = 88  # usage lines wrap here, whatever the terminal of the build
@@ -102,6 +104,14 @@ def render(parser: argparse.ArgumentParser | None = None) -> str:
         if sub.epilog:
             lines += [_escape(sub.epilog), ""]
     return "\n".join(lines)
+
+
+def on_config(config):
+    """Import hopperlab from this repository's src/, as mkdocstrings does (`paths: [src]`)."""
+    src = str(Path(config.config_file_path).resolve().parent / "src")
+    if src not in sys.path:
+        sys.path.insert(0, src)
+    return config
 
 
 def on_page_markdown(markdown: str, page, config, files) -> str:
