@@ -73,7 +73,7 @@ def test_gait_json_shape_and_fixed_point(capsys, model, branch):
     ref, _, _ = stride_scipy(hl.preset(model, **({"branch": branch} if model == "roach" else {})),
                              x, **TIGHT)
     assert np.max(np.abs(ref - x)) <= 1e-9
-    # the paper's verdicts at k = 10 (Figs. 3–4) and the README's for the roach's lower half
+    # the paper's verdicts at k = 10 (Figs. 3–4) and the documentation's for the roach's lower half
     expected_stable = {("kangaroo", "lower"), ("rhex", "lower"), ("roach", "upper")}
     assert obj["stable"] == ((model, branch) in expected_stable)
 

@@ -1,13 +1,15 @@
-"""The README's headline numbers, pinned.
+"""The documentation's headline numbers, pinned.
 
-Each number is written here as the README prints it and checked two ways:
+Each number is written here as the documentation prints it (``docs/index.md``,
+``docs/hoppers.md``; ``test_the_pages_print_the_pinned_numbers`` checks that they still do)
+and checked two ways:
 
 - against an independent route computed in the test where that is cheap: the Appendix map
   and eq. (20) (3D-SLIP, and RHex, whose sagittal dynamics are 3D-SLIP's: three coincident
   legs of k/3, the hip spring idle at x = 0), or brentq on finite differences of scipy's
   solve_ivp (``hopperlab.reference``) for the kangaroo, RHex's out-of-plane flips and the roach;
 - as a regression of hopperlab's own continuation (``hl.follow``), whose located points are
-  compared by kind with the README to ~1e-7.
+  compared by kind with the documentation to ~1e-7.
 """
 
 import numpy as np
@@ -24,7 +26,7 @@ BETA2 = 2 * np.pi / 5
 TARGET = np.pi - 2 * BETA2  # sagittal fixed points: Δψ(β2 − δ2, k) = π − 2β2
 TIGHT = dict(rtol=1e-13, atol=1e-13)
 
-# ---------------------------------------------------------------- the README, as printed
+# ---------------------------------------------------------------- the documentation, as printed
 
 SLIP_FLIP, SLIP_FOLD = 7.2179008518, 13.1867929452  # 3D-SLIP and RHex
 KANGAROO_FLIP, KANGAROO_FOLD, KANGAROO_PLUS1_UPPER = 7.1398154978, 13.1519098927, 9.0167687
@@ -37,7 +39,7 @@ STABLE = {  # stable k-intervals in [5, 14], lower and upper half
 }
 GAIN_WINDOW_LOWER = (1.0147156, 18.1372898)  # 3D-SLIP at k = 10 with lateral foot placement
 GAIN_WINDOW_UPPER_OUT_OF_PLANE = (1.3506, 4.5787)  # |λ_out| < 1 there; λ_in stays 1.6754
-K10_TABLE = {  # (model, branch): delta2, in-plane, out-of-plane, rho (README, k = 10)
+K10_TABLE = {  # (model, branch): delta2, in-plane, out-of-plane, rho (k = 10, as the docs print)
     ("slip3d", "lower"): (0.170513, 0.035003, 1.118524, 1.118524),
     ("slip3d", "upper"): (0.737134, 1.675377, 1.836790, 1.836790),
     ("kangaroo", "lower"): (0.174384, 0.055559, 0.829881, 0.829881),
@@ -209,7 +211,7 @@ def test_roach_branch(branches):
     assert upper[1][1] == pytest.approx(STABLE["roach"][1][1][1], abs=1e-6)
     # the second upper interval begins where the unstable piece (leg 0 first, after its law's
     # end) ceases to exist. route: the Appendix gait's geometry, brentq on leg 0's extension
-    # rate (13.1736686464), printed in the README to six decimals
+    # rate (13.1736686464), printed in the documentation to six decimals
     k_gone = brentq(_roach_leg0_extension_at_liftoff, 13.0, SLIP_FOLD - 1e-6, xtol=1e-12)
     assert k_gone == pytest.approx(STABLE["roach"][1][1][0], abs=1e-6)
     assert upper[1][0] == pytest.approx(k_gone, abs=1e-8)
@@ -257,7 +259,7 @@ def test_roach_interval_ends_by_solve_ivp_rays(branches, k, kind, piece):
 
 
 def test_verdicts_and_the_roach_verdict(branches):
-    """README: 3D-SLIP, kangaroo, RHex and the decoupling reproduced; the roach partly (stable on
+    """The documentation: 3D-SLIP, kangaroo, RHex and the decoupling reproduced; the roach partly (stable on
     most of the upper half, not below k ≈ 7.25 nor between 12.43 and 13.18)."""
     out = conclusions(branches)
     assert [c["status"] for c in out] == ["reproduced"] * 3 + ["partly reproduced", "reproduced"]
@@ -305,7 +307,7 @@ def test_k10_table(model, branch):
     d2, lam_in, lam_out, rho = K10_TABLE[model, branch]
     m = hl.preset(model, branch=branch) if model == "roach" else hl.preset(model)
     gait = hl.find_gait(m) if model == "roach" else hl.find_gait(m, branch=branch)
-    # regression of hopperlab's gaits, to the README's six decimals
+    # regression of hopperlab's gaits, to the documentation's six decimals
     assert gait.delta2 == pytest.approx(d2, abs=5e-7)
     assert gait.spectral_radius == pytest.approx(rho, abs=5e-7)
     if lam_in is not None:
@@ -319,3 +321,37 @@ def test_k10_table(model, branch):
             assert lam_in == pytest.approx(eigenvalues_eq20(d, 10.0)[1], abs=5e-7)
         if model == "slip3d":
             assert lam_out == pytest.approx(eigenvalues_eq20(d, 10.0)[0], abs=5e-7)
+
+
+def test_the_pages_print_the_pinned_numbers():
+    """The k = 10 tables of the home page and the hoppers page, and the special points and
+    stable intervals of the hoppers page, are the numbers pinned above (which the tests in
+    this file check by independent routes): a page cannot drift from what is checked."""
+    from pathlib import Path
+
+    docs = Path(__file__).resolve().parents[1] / "docs"
+    home, hoppers = ((docs / n).read_text(encoding="utf-8") for n in ("index.md", "hoppers.md"))
+    names = {"3D-SLIP": "slip3d", "kangaroo": "kangaroo", "RHex": "rhex", "roach": "roach"}
+    rows = {}
+    for line in hoppers.splitlines():
+        cells = [c.strip() for c in line.strip("|").split("|")]
+        if len(cells) == 7 and cells[0] in names and cells[1] in ("lower", "upper"):
+            rows[names[cells[0]], cells[1]] = cells[2:6]
+    text = {}
+    for line in home.splitlines():
+        cells = line.split()
+        if len(cells) >= 8 and cells[0] in names.values() and cells[1] in ("lower", "upper"):
+            text[cells[0], cells[1]] = [cells[3], cells[4], cells[5], cells[6]]
+    assert set(rows) == set(text) == set(K10_TABLE)
+    for key, (d2, lin, lout, rho) in K10_TABLE.items():
+        want = [f"{d2:.6f}", "mixed" if lin is None else f"{lin:+.6f}",
+                "mixed" if lout is None else f"{lout:+.6f}", f"{rho:.6f}"]
+        assert text[key] == want, key
+        assert [c.replace("−", "-") for c in rows[key]] == want, key
+    for value in (SLIP_FLIP, SLIP_FOLD, KANGAROO_FLIP, KANGAROO_FOLD):
+        assert f"{value:.10f}" in hoppers
+    assert f"{KANGAROO_PLUS1_UPPER:.7f}" in hoppers
+    assert all(f"{v:.7f}" in hoppers for v in RHEX_OUT_FLIPS_UPPER)
+    for lower, upper in STABLE.values():
+        for a, b in lower + upper:
+            assert f"[{a:.6f}, {b:.6f}]" in hoppers

@@ -567,8 +567,8 @@ def test_leg_beyond_rest_length_at_touchdown(model, x, short):
     (0.98734, 0, 0.14557). With jacobian=True the same stride fails as "grazing", so
     P(x) succeeds where P.jacobian(x) fails. (With liftoff = "each" the leg was silently
     dropped at t ≈ 0 instead; the scipy route kept it, pulling in tension.) The decision now
-    (README): a leg longer than its rest length at touchdown would pull on the ground, so it
-    does not load: "no_load" under eq. (5), left out of the stance under "each"."""
+    (docs/conventions.md): a leg longer than its rest length at touchdown would pull on the
+    ground, so it does not load: "no_load" under eq. (5), left out of the stance under "each"."""
     r0, _ = _touchdown(model, x)
     legs_ = list(model.legs)
     z0 = float(np.linalg.norm(r0 - np.array(legs_[0].foot)))

@@ -17,9 +17,9 @@ TIGHT = dict(rtol=1e-13, atol=1e-13)
 BETA2 = 2 * np.pi / 5
 SLIP_LOWER, SLIP_UPPER = sagittal_fixed_points(10.0)  # the Appendix's sagittal gaits at k = 10
 
-# README: 3D-SLIP at k = 10 with lateral foot placement is stable on its lower gait for
-# 1.0147156 < G < 18.1372898 — checked below by brentq on the scipy route's eigenvalue
-README_GAIN_WINDOW = (1.0147156, 18.1372898)
+# docs/conventions.md: 3D-SLIP at k = 10 with lateral foot placement is stable on its lower
+# gait for 1.0147156 < G < 18.1372898 — checked below by brentq on the scipy route's eigenvalue
+DOCS_GAIN_WINDOW = (1.0147156, 18.1372898)
 
 
 def _scipy_orbit(model, x0, strides):
@@ -175,7 +175,7 @@ def test_kangaroo_contraction_matches_its_pieces():
 def test_roach_contraction_is_near_its_spectral_radius():
     """Six pieces (each leg first, before or after its law ends, ρ 0.70–0.73): a kicked orbit
     visits several, so the measured rate is a mixture, not one piece's ρ. Regression: 0.7232
-    against the worst piece's 0.7301 (README)."""
+    against the worst piece's 0.7301 (docs/hoppers.md)."""
     gait = hl.find_gait(hl.preset("roach"))
     r = hl.perturbation_response(gait, [0.0, 1e-3, 5e-4], strides=20)
     assert r.simulation.failure is None and r.distance[-1] < r.distance[0]
@@ -232,8 +232,8 @@ def gain_window():
 
 def test_gain_window_of_the_readme(gain_window):
     # route: scipy finite differences + brentq (1.0147156032, 18.1372897703 here)
-    assert gain_window[0] == pytest.approx(README_GAIN_WINDOW[0], abs=1e-7)
-    assert gain_window[1] == pytest.approx(README_GAIN_WINDOW[1], abs=1e-7)
+    assert gain_window[0] == pytest.approx(DOCS_GAIN_WINDOW[0], abs=1e-7)
+    assert gain_window[1] == pytest.approx(DOCS_GAIN_WINDOW[1], abs=1e-7)
 
 
 def test_gain_window_ends_are_unit_circle_crossings(gain_window):

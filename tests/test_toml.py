@@ -166,6 +166,6 @@ def test_examples_run(tmp_path, script, args):
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip()
     if script == "sweep_gain.py":
-        # the README's gain window, which test_simulate checks by the scipy route and
+        # the documentation's gain window, which test_simulate checks by the scipy route and
         # test_headline by the Appendix map
         assert "1.0147156" in out.stdout and "18.137289" in out.stdout
