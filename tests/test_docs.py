@@ -50,3 +50,19 @@ def test_cli_reference_replaces_its_marker_only():
     rendered = hook.on_page_markdown(page, None, None, None)
     assert hook.MARKER not in rendered and rendered.startswith("# Command line")
     assert hook.on_page_markdown("# Other\n", None, None, None) == "# Other\n"
+
+
+def test_every_test_a_page_cites_exists():
+    """The validation, performance and other pages name the test that pins each number as
+    ``test_file.py::test_name``: each must be a test function of that file."""
+    pages = sorted((ROOT / "docs").rglob("*.md"))
+    cited = {(f, name) for page in pages
+             for f, name in re.findall(r"(test_[a-z_0-9]+\.py)::([A-Za-z_0-9]+)",
+                                       page.read_text(encoding="utf-8"))}
+    assert len(cited) > 50
+    missing = []
+    for f, name in sorted(cited):
+        path = ROOT / "tests" / f
+        if not path.exists() or not re.search(rf"^def {name}\(", path.read_text(encoding="utf-8"), re.M):
+            missing.append(f"{f}::{name}")
+    assert not missing, f"pages cite tests that do not exist: {missing}"
