@@ -302,7 +302,7 @@ def test_simulate_basin_shows_progress_on_a_terminal_one_line_otherwise(tmp_path
     from terminal import stderr_on_a_terminal
 
     _, tty = stderr_on_a_terminal([sys.executable, "-m", "hopperlab", *argv])
-    assert "\rsimulate: basin stride " in tty  # the basin's bar, redrawn in place
+    assert "\rsimulate: basin stride 1/80" in tty  # the basin's bar, redrawn in place
     assert tty.rstrip().splitlines()[-1].split("\r")[-1].startswith("hopperlab simulate: ")
     assert main(argv) == 0
     err = [ln for ln in capsys.readouterr().err.splitlines() if ln.strip()]

@@ -272,7 +272,7 @@ def test_progress_on_a_terminal_one_line_otherwise(atlas_dir, tmp_path):
     argv = [sys.executable, "-m", "hopperlab", "explore", str(atlas_dir), "--paths", "2",
             "--out", str(out)]
     code, tty = stderr_on_a_terminal(argv)
-    assert code == 0 and "\rexplore: paths " in tty
+    assert code == 0 and "\rexplore: paths 1/8" in tty
     assert tty.rstrip().splitlines()[-1].split("\r")[-1].startswith("hopperlab explore: ")
     run = subprocess.run(argv, capture_output=True, text=True)
     assert run.returncode == 0 and run.stderr.startswith("hopperlab explore: ")

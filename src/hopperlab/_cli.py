@@ -202,6 +202,8 @@ class _Progress:
             self.bar.set_description_str(f"{self.command}: {' '.join(msg.split())[:70]}",
                                          refresh=False)
             self.bar.update(1)
+            if self.bar.n == 1:  # the first step is always drawn; later ones as tqdm paces them
+                self.bar.refresh()
 
     def done(self, summary: str) -> None:
         if self.bar is not None:
