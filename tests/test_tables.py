@@ -31,6 +31,14 @@ def test_branch_dataframe_has_a_row_per_point_and_per_special_point(branch):
         assert df.point.iloc[i - 1] == "regular" or df["after_row"].iloc[i - 1] == row
     assert set(df.point) >= {"regular", "fold", "flip", "+1"}
     assert df.attrs["param"] == "k"
+    # stable: a nullable boolean, true where every eigenvalue column of the row lies inside the
+    # unit circle, missing on the special points' rows
+    assert str(df["stable"].dtype) == "boolean" and str(df["segment"].dtype) == "Int64"
+    re_ = regular.filter(regex=r"_ev\d_re$").to_numpy()
+    im_ = regular.filter(regex=r"_ev\d_im$").to_numpy()
+    inside = np.nanmax(np.hypot(re_, im_), axis=1) < 1
+    assert np.array_equal(regular["stable"].to_numpy(dtype=bool), inside)
+    assert df.loc[df.point != "regular", "stable"].isna().all()
 
 
 def test_branch_dataset_dimensions(branch):

@@ -16,7 +16,8 @@ import numpy as np
 def branch_dataframe(branch):
     """One row per point, in arclength order, with the CSV's columns (``_branch_csv``): the
     special points as rows of their own (``point`` = fold, flip, +1, torus, piece) after the
-    row they follow; eigenvalues as ``_re`` / ``_im`` columns."""
+    row they follow; eigenvalues as ``_re`` / ``_im`` columns; ``stable``, ``segment`` and
+    ``after_row`` as nullable boolean / integer columns (missing on the rows that have none)."""
     import pandas as pd
 
     from ._branch_csv import branch_csv
@@ -26,6 +27,8 @@ def branch_dataframe(branch):
     order = np.where(regular, np.cumsum(regular) - 1,
                      pd.to_numeric(df["after_row"], errors="coerce") + 0.5)
     df = df.iloc[np.argsort(order, kind="stable")].reset_index(drop=True)
+    # flags and counts as pandas' nullable types: a special point's row has none of its own
+    df = df.astype({"stable": "boolean", "segment": "Int64", "after_row": "Int64"})
     df.attrs.update(model=branch.model, param=branch.param, stops=list(branch.stops),
                     period=branch.period, origin=branch.origin)
     return df
