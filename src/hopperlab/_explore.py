@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from ._atlas import BLOCKS, KINDS, NO_GAIT, STATUS
+from ._atlas_figure import _shown
 from ._atlas_store import NOT_COMPUTED, grid_of
 from ._atomic import write_atomic
 
@@ -31,15 +32,6 @@ RADIUS_COLORS = ("#2166ac", "#92c5de", "#f7f7f7", "#f4a582", "#b2182b")  # RdBu 
 MARKERS = {"fold": ("triangle-up", "black"), "+1": ("circle-open", "#1b7837"),
            "flip": ("square-open", "#762a83"), "torus": ("diamond", "#e08214"),
            "piece": ("line-ns-open", "#333333"), "edge": ("x-thin-open", "#1a1a1a")}
-
-
-def _shown(ds, name):
-    """An axis as drawn: angles in degrees, with its label."""
-    v = np.asarray(ds[name].values, dtype=float)
-    units = ds[name].attrs.get("units", "")
-    if units == "rad":
-        return np.degrees(v), f"{name} (deg)"
-    return v, name if units in ("", "1") else f"{name} ({units})"
 
 
 def _number(z: complex) -> str:
