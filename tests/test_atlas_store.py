@@ -197,7 +197,7 @@ def test_progress_line_and_outputs(tmp_path, reference):
                         "D=0.2,0.35", "--out", str(out), "--workers", "0"], capture_output=True,
                        text=True, env=ENV, timeout=300)
     assert r.returncode == 0, r.stderr
-    assert r.stderr.strip().splitlines()[-1].startswith("atlas: 6 of 6 points")
+    assert r.stderr.strip().splitlines()[-1].startswith("hopperlab atlas: 6 of 6 points")
     s = json.loads((out / "summary.json").read_text())
     assert s["points"] == 6 and s["gait_analyses"] == 12
     assert s["stable"] + s["unstable"] + s["no_gait"] + s["failed"] == 12

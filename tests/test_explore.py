@@ -48,6 +48,17 @@ def ds(atlas_dir):
     return xr.open_zarr(atlas_dir / "atlas.zarr").load()
 
 
+def _array(v):
+    """A trace's array as Plotly writes it: a list, or a typed array {dtype, bdata, shape}."""
+    if isinstance(v, dict) and "bdata" in v:
+        import base64
+
+        a = np.frombuffer(base64.b64decode(v["bdata"]), dtype=v["dtype"])
+        shape = v.get("shape")
+        return a.reshape([int(n) for n in str(shape).split(",")]) if shape else a
+    return np.array(v, dtype=float)
+
+
 def _data(page):
     text = page.read_text(encoding="utf-8")
     m = re.search(r'<script type="application/json" id="atlas-data">(.*?)</script>', text, re.S)
@@ -94,7 +105,7 @@ def test_page_carries_the_stored_numbers(page, ds):
     (["explore", "/nonexistent-atlas"], "no atlas here"),
     (["explore", "{atlas}", "--paths", "30"], "--paths 30"),
     (["explore", "{atlas}", "--out", "x.png"], "give FILE.html"),
-    (["explore", "{atlas}", "--at", "D=0.3"], "--at D"),
+    (["explore", "{atlas}", "--at", "D=0.3"], "D is not an axis after the atlas's first two"),
     (["explore", "{atlas}", "--at", "nonsense"], "NAME=VALUE"),
 ])
 def test_bad_input_is_one_line(atlas_dir, args, words):
@@ -279,3 +290,128 @@ def test_progress_on_a_terminal_one_line_otherwise(atlas_dir, tmp_path):
     assert len(run.stderr.strip().splitlines()) == 1
     run = subprocess.run(argv + ["--quiet"], capture_output=True, text=True)
     assert run.returncode == 0 and run.stderr == ""
+
+
+# ---- stores as an interrupted or damaged run leaves them -----------------------------------
+
+def _explore(*args):
+    return subprocess.run([sys.executable, "-m", "hopperlab", "explore", *map(str, args)],
+                          capture_output=True, text=True)
+
+
+def _one_error(run, words):
+    lines = run.stderr.strip().splitlines()
+    assert run.returncode == 2, run.stderr
+    assert len(lines) == 1 and lines[0].startswith("hopperlab: error:") and words in lines[0], lines
+
+
+def test_an_interrupted_atlas_shows_its_points_not_computed(tmp_path):
+    from hopperlab._atlas import make_grid
+    from hopperlab._atlas_store import blocks, compute_block, mark_done, prepare, spec
+
+    # what an interrupted run leaves: the whole store made, one block of rows written and marked
+    grid = make_grid(hl.family("kangaroo"), {"k": [6.0, 8.0, 10.0], "beta2": [1.2, 1.25, 1.3]})
+    out = tmp_path / "part"
+    prepare(out, grid, 1)
+    compute_block(spec(grid), str(out), 1, 1)
+    mark_done(out, blocks(grid, 1)[1])
+    run = _explore(out, "--paths", "2")
+    assert run.returncode == 0, run.stderr
+    data, text = _data(out / "explore.html"), (out / "explore.html").read_text(encoding="utf-8")
+    assert "(3 of 9 points of the store computed)" in text
+    for b in ("lower", "upper"):
+        words = data["points"][b]["status"]
+        assert [words[j][i] == "not computed" for j in range(3) for i in range(3)] == \
+            [j != 1 for j in range(3) for i in range(3)]  # only beta2 = 1.25 (block 1) computed
+        nc = next(t for t in data["maps"][b]["data"] if t.get("name") == "not computed" and t["type"] == "heatmap")
+        assert (np.isfinite(_array(nc["z"])) == np.array([[j != 1] * 3 for j in range(3)])).all()
+
+
+@pytest.mark.parametrize("damage, words", [
+    ("chunk", "cannot be read as a hopperlab atlas"),
+    ("metadata", "cannot be read as a hopperlab atlas"),
+    ("variable", "is damaged: block 0 is marked done"),
+])
+def test_a_damaged_store_is_one_line(atlas_dir, tmp_path, damage, words):
+    bad = tmp_path / "bad"
+    shutil.copytree(atlas_dir, bad)
+    (bad / "explore.html").unlink(missing_ok=True)
+    store = bad / "atlas.zarr"
+    if damage == "chunk":
+        chunk = next(p for p in (store / "spectral_radius").rglob("*") if p.is_file() and p.name != "zarr.json")
+        chunk.write_bytes(b"junk")
+    elif damage == "metadata":
+        (store / "zarr.json").write_text("garbage")
+    else:  # the variable's chunks gone: its points read back as the fill value, not computed
+        for p in (store / "status" / "c").rglob("*"):
+            if p.is_file():
+                p.unlink()
+    run = _explore(bad)
+    _one_error(run, words)
+    assert "Traceback" not in run.stderr and not (bad / "explore.html").exists()
+
+
+def test_one_colour_scale_and_outlines_along_cell_edges(page, ds):
+    data = _data(page)
+    tops = {b: next(t for t in data["maps"][b]["data"] if t.get("name") == "gaits")["zmax"]
+            for b in data["branches"]}
+    rho = ds.spectral_radius.values
+    assert len(set(tops.values())) == 1  # both maps on one scale, up to the largest radius (≤ 4)
+    assert tops["lower"] == pytest.approx(min(4.0, max(1.5, np.nanmax(rho))))
+    # every segment of the outline separates a stable cell from one that is not (or from the
+    # border), and there is one per such pair of cells: counted here with numpy from the store
+    xs, ys = np.array(data["x"]), np.array(data["y"])
+    xe = np.concatenate([[1.5 * xs[0] - 0.5 * xs[1]], (xs[1:] + xs[:-1]) / 2, [1.5 * xs[-1] - 0.5 * xs[-2]]])
+    ye = np.concatenate([[1.5 * ys[0] - 0.5 * ys[1]], (ys[1:] + ys[:-1]) / 2, [1.5 * ys[-1] - 0.5 * ys[-2]]])
+    stable = ds.stable.sel(branch="lower").transpose("beta2", "k").values
+    padded = np.pad(stable, 1)
+    pairs = int(np.sum(padded[:, 1:] != padded[:, :-1]) + np.sum(padded[1:] != padded[:-1]))
+    line = next(t for t in data["maps"]["lower"]["data"] if t.get("name") == "stable cells")
+    segs = [(line["x"][n], line["y"][n], line["x"][n + 1], line["y"][n + 1])
+            for n in range(0, len(line["x"]), 3)]
+    assert len(segs) == pairs > 0
+    for x0, y0, x1, y1 in segs:
+        assert any(np.isclose(x0, xe)) and any(np.isclose(y0, ye))
+        mx, my = (x0 + x1) / 2, (y0 + y1) / 2
+        if x0 == x1:  # a vertical edge: the cells left and right of it
+            i = int(np.argmin(np.abs(xe - x0)))
+            j = int(np.searchsorted(ye, my)) - 1
+            assert padded[j + 1, i] != padded[j + 1, i + 1]
+        else:
+            j = int(np.argmin(np.abs(ye - y0)))
+            i = int(np.searchsorted(xe, mx)) - 1
+            assert padded[j, i + 1] != padded[j + 1, i + 1]
+
+
+def test_no_paths_and_a_later_axis_value_as_printed(tmp_path):
+    out = tmp_path / "three"
+    hl.atlas("kangaroo", {"k": [8.0, 10.0], "beta2": [1.2, 1.3], "g": list(np.linspace(0.3, 0.5, 4))},
+             out=out, workers=0)
+    run = _explore(out, "--paths", "0", "--at", "g=0.366667")  # printed to six digits
+    assert run.returncode == 0, run.stderr
+    text = (out / "explore.html").read_text(encoding="utf-8")
+    assert "no paths precomputed" in text and "g = 0.366667" in text
+    assert _data(out / "explore.html")["paths"] == {"lower": [], "upper": []}
+    _one_error(_explore(out, "--at", "g=0.4"), "0.3666666667")  # not on the axis: its values
+
+
+def test_a_click_on_a_boundary_marker_selects_the_cell_under_it(browser, ds):
+    from selenium.webdriver.common.action_chains import ActionChains
+
+    trace = browser.execute_script("const d = document.getElementById('map-lower')._fullData;"
+                                   " const t = d.find(t => t.name === 'fold');"
+                                   " return [Array.from(t.x), Array.from(t.y)];")
+    n = len(trace[0]) // 2
+    px, py = trace[0][n], trace[1][n]  # a fold located on its row (k exact, beta2 in degrees)
+    xy = browser.execute_script("""
+        const gd = document.getElementById('map-lower'), L = gd._fullLayout, r = gd.getBoundingClientRect();
+        return [r.left + L._size.l + L.xaxis.l2p(arguments[0]), r.top + L._size.t + L.yaxis.l2p(arguments[1]),
+                r.left + r.width / 2, r.top + r.height / 2];""", px, py)
+    gd = browser.find_element("id", "map-lower")
+    ActionChains(browser).move_to_element_with_offset(gd, int(round(xy[0] - xy[2])),
+                                                      int(round(xy[1] - xy[3]))).click().perform()
+    sel = _wait(browser, "const t = document.getElementById('map-lower').data.find(t => t.name === 'selected');"
+                         " return t.x.length ? [t.x[0], t.y[0]] : null;")
+    k, beta2 = ds.k.values, np.degrees(ds.beta2.values)
+    assert sel[0] == pytest.approx(k[np.argmin(np.abs(k - px))])
+    assert sel[1] == pytest.approx(beta2[np.argmin(np.abs(beta2 - py))])

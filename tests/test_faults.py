@@ -41,7 +41,7 @@ def _errors(stderr: str) -> list[str]:
     """stderr lines that are not progress (compiling, summary lines)."""
     progress = ("  ... ", "hopperlab: compiling the stride kernels", "hopperlab: compiled in",
                 "hopperlab branch: ", "hopperlab boundary: ", "hopperlab paper: ",
-                "hopperlab simulate: ", "hopperlab explore: ")
+                "hopperlab simulate: ", "hopperlab explore: ", "hopperlab atlas: ")
     return [ln for ln in stderr.splitlines() if ln.strip() and not ln.startswith(progress)]
 
 

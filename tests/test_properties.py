@@ -764,7 +764,7 @@ RANGES = {"k": (5.0, 13.0), "g": (0.0, 1.0), "beta2": (0.9, 1.45), "beta1": (-0.
           "kappa_h": (0.0, 20.0), "D": (0.0, 0.5), "bogus": (0.0, 1.0)}
 PROGRESS = ("  ... ", "hopperlab: compiling", "hopperlab: compiled",  # and summary lines
             "hopperlab branch: ", "hopperlab boundary: ", "hopperlab paper: ",
-            "hopperlab simulate: ", "hopperlab explore: ")
+            "hopperlab simulate: ", "hopperlab explore: ", "hopperlab atlas: ")
 
 
 @st.composite

@@ -260,7 +260,7 @@ def _reporter(progress, total: int):
     tty = sys.stderr.isatty()
     width = os.get_terminal_size(sys.stderr.fileno()).columns if tty else 0
     bar = tqdm(total=total, unit="pt", file=sys.stderr, ncols=width or 80, smoothing=0.1,
-               disable=not tty)
+               disable=not tty, leave=False, desc="atlas")
     t0 = time.perf_counter()
     state = {"done": 0}
 
@@ -269,7 +269,8 @@ def _reporter(progress, total: int):
             bar.close()
             if not sys.stderr.isatty():
                 dt = time.perf_counter() - t0
-                print(f"atlas: {state['done']} of {total} points in {dt:.1f} s", file=sys.stderr)
+                print(f"hopperlab atlas: {state['done']} of {total} points in {dt:.1f} s",
+                      file=sys.stderr)
             return
         state["done"] += n
         bar.update(n)

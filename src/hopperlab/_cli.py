@@ -187,9 +187,9 @@ class _Progress:
         if not quiet and sys.stderr.isatty():
             from tqdm import tqdm
 
-            self.bar = tqdm(total=total, file=sys.stderr, unit="step", leave=False,
-                            bar_format="{desc} {n_fmt}" + ("/{total_fmt}" if total else "")
-                            + " [{elapsed}]")
+            # the steps' own messages carry their counts ([5/9], 20 points, paths 2/50)
+            self.bar = tqdm(total=total, file=sys.stderr, leave=False,
+                            desc=f"{command}: starting", bar_format="{desc} [{elapsed}]")
             _Progress.open_bars.append(self.bar)
 
     @classmethod
@@ -541,7 +541,9 @@ def _atlas(args) -> int:
         for b, c in per.items():
             print(f"{b:>6}: {c['stable']} stable, {c['unstable']} unstable, {c['no_gait']} no "
                   f"gait, {c['failed']} failed (stable fraction {c['stable_fraction']:.3f})")
-        print(f"{grid.size} points x {len(grid.branches)} branches ({summary['points_computed']}"
+        nb = len(grid.branches)
+        print(f"{grid.size} points x {nb} branch{'' if nb == 1 else 'es'} "
+              f"({summary['points_computed']}"
               f" computed now) in {seconds:.1f} s ({summary['points_per_second']:.0f} points/s) "
               f"-> {out}/ (atlas.zarr, atlas.png, atlas.svg, summary.json)")
     return 0

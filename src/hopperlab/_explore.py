@@ -2,11 +2,12 @@
 atlas directory.
 
 For each branch the page draws the stability map over the atlas's first two axes (the
-spectral radius as colour, white at 1, no gait grey, failures dark grey, the stable region
-outlined) with the rows' exact boundary points on top; hovering a cell shows its parameters,
+spectral radius as colour on one scale for every branch, white at 1, no gait grey, failures
+dark grey, points not yet computed sand, the stable cells outlined along their edges) with the
+rows' exact boundary points on top; hovering a cell shows its parameters,
 δ2, eigenvalues, spectral radius and status. Clicking a cell draws its eigenvalues in the
-complex plane with the unit circle, and the gait's path over ``STRIDES`` strides of the
-nearest point of a coarser path grid (simulated when the page is written). Later axes are
+complex plane with the unit circle and, where the cell has a gait, the path over ``STRIDES``
+strides of the nearest gait of a coarser path grid (simulated when the page is written). Later axes are
 fixed at one value each (``at``). Plotly's JavaScript is inlined, so the page opens offline
 from a file.
 """
@@ -28,6 +29,7 @@ from ._atomic import write_atomic
 STRIDES = 3  # strides of each precomputed path
 PATH_POINTS = 24  # samples per stance and per flight of a path
 NO_GAIT_COLOR, FAILED_COLOR = "#dbdbdb", "#737373"  # as the PNG atlases (_atlas_figure)
+NOT_COMPUTED_COLOR = "#f3e3b3"  # a block of the store not yet computed (an interrupted run)
 RADIUS_COLORS = ("#2166ac", "#92c5de", "#f7f7f7", "#f4a582", "#b2182b")  # RdBu reversed
 MARKERS = {"fold": ("triangle-up", "black"), "+1": ("circle-open", "#1b7837"),
            "flip": ("square-open", "#762a83"), "torus": ("diamond", "#e08214"),
@@ -50,6 +52,15 @@ def _piece_name(leg: int, side: int) -> str:
     return f"leg {leg}" + (f", side {side:+d}" if side else "")
 
 
+def _status_word(status: int, stable: bool) -> str:
+    if status == 0:
+        return "stable" if stable else "unstable"
+    if status == NOT_COMPUTED:
+        return "not computed"
+    word = STATUS.get(status, str(status)).replace("_", " ")
+    return word if status == NO_GAIT else f"failed ({word})"
+
+
 def _colorscale(top: float) -> list:
     """Spectral radius 0 … top, white at 1 (stable blue, unstable red)."""
     one = 1.0 / top
@@ -58,25 +69,93 @@ def _colorscale(top: float) -> list:
 
 
 def _selection(ds, names, at: dict | None) -> dict:
-    """Each axis after the second at one value: ``at`` or the first."""
+    """Each axis after the second at one value: ``at``'s (the axis value nearest it, within
+    1e-5 relative: a value as printed to six digits is found) or the first."""
     at = dict(at or {})
     sel = {}
     for name in names[2:]:
         values = np.asarray(ds[name].values, dtype=float)
+        units = ds[name].attrs.get("units", "")
         if name in at:
-            v = float(at.pop(name))
-            hit = np.nonzero(np.isclose(values, v, rtol=1e-9, atol=1e-12))[0]
-            if hit.size == 0:
-                raise ValueError(f"--at {name}={v:g} is not on the atlas's {name} axis: its "
-                                 f"values are {', '.join(f'{x:g}' for x in values)}")
-            sel[name] = float(values[hit[0]])
+            v = at.pop(name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                raise ValueError(f"{name} = {v!r} (a value for an axis after the first two): "
+                                 "give a finite number")
+            k = int(np.argmin(np.abs(values - v)))
+            if abs(values[k] - v) > 1e-5 * max(abs(values[k]), 1e-7):
+                raise ValueError(f"{name} = {v!r} is not on the atlas's {name} axis: its "
+                                 f"values are {', '.join(f'{x:.10g}' for x in values)}"
+                                 + (f" ({units})" if units not in ("", "1") else ""))
+            sel[name] = float(values[k])
         else:
             sel[name] = float(values[0])
     if at:
         name = sorted(at)[0]
-        raise ValueError(f"--at {name}: the atlas's axes after its first two are "
-                         f"{', '.join(names[2:]) or 'none'}")
+        raise ValueError(f"{name} is not an axis after the atlas's first two (those are "
+                         f"{', '.join(names[2:]) or 'none'}; the first two are "
+                         f"{', '.join(names[:2])})")
     return sel
+
+
+def _fixed_text(ds, sel: dict) -> str:
+    """The later axes' values as the page names them (angles in degrees and rad)."""
+    out = []
+    for n, v in sel.items():
+        units = ds[n].attrs.get("units", "")
+        if units == "rad":
+            out.append(f"{n} = {math.degrees(v):.6g}° ({v:.6g} rad)")
+        else:
+            out.append(f"{n} = {v:.6g}" + (f" {units}" if units not in ("", "1") else ""))
+    return ", ".join(out)
+
+
+def _load(directory: Path):
+    """The atlas Dataset and its Grid, or one ValueError that names the damaged store."""
+    from ._atlas_run import open_atlas
+    from ._atlas_store import blocks, stored_rows_per_block
+
+    store = directory / "atlas.zarr"
+    try:
+        ds = open_atlas(directory).load()
+        grid = grid_of(json.loads(ds.attrs["hopperlab_grid"]))
+    except Exception as e:  # zarr, numcodecs, json and xarray each raise their own kinds
+        raise ValueError(f"{store} cannot be read as a hopperlab atlas (damaged, or not made by "
+                         f"hopperlab atlas): {' '.join(str(e).split())[:160]}") from None
+    rpb, marks = stored_rows_per_block(directory), directory / ".blocks"
+    if rpb is not None and marks.is_dir():
+        done = {int(p.name) for p in marks.iterdir() if p.name.isdigit()}
+        status = ds.status.values.reshape(grid.shape[0], -1, len(grid.branches))
+        for b in blocks(grid, rpb):
+            if b.index in done and np.any(status[:, list(b.rows)] == NOT_COMPUTED):
+                raise ValueError(f"{store} is damaged: block {b.index} is marked done in {marks} "
+                                 "but its points read back as not computed; run hopperlab "
+                                 "atlas again into a new directory")
+    return ds, grid
+
+
+def _outline(stable: np.ndarray, xe: np.ndarray, ye: np.ndarray):
+    """The edges between stable and other cells (and the grid's border), as one polyline
+    with None between segments: cells that touch only at a corner stay apart."""
+    ny, nx = stable.shape
+    xs, ys = [], []
+
+    def seg(x0, y0, x1, y1):
+        xs.extend((float(x0), float(x1), None))
+        ys.extend((float(y0), float(y1), None))
+
+    for j in range(ny):
+        for i in range(nx):
+            if not stable[j, i]:
+                continue
+            if i == 0 or not stable[j, i - 1]:
+                seg(xe[i], ye[j], xe[i], ye[j + 1])
+            if i == nx - 1 or not stable[j, i + 1]:
+                seg(xe[i + 1], ye[j], xe[i + 1], ye[j + 1])
+            if j == 0 or not stable[j - 1, i]:
+                seg(xe[i], ye[j], xe[i + 1], ye[j])
+            if j == ny - 1 or not stable[j + 1, i]:
+                seg(xe[i], ye[j + 1], xe[i + 1], ye[j + 1])
+    return xs, ys
 
 
 def _path_indices(n: int, m: int) -> list[int]:
@@ -120,9 +199,12 @@ def _path(grid, values: dict, x: np.ndarray) -> dict | None:
             "feet": [feet[:, 0].tolist(), feet[:, 1].tolist()]}
 
 
-def _map_figure(ds, sub, branch, names, xs, ys, labels, design):
-    """The Plotly figure (as plain data) of one branch's stability map."""
+def _map_figure(ds, sub, branch, names, xs, ys, labels, design, top):
+    """The Plotly figure (as plain data) of one branch's stability map, spectral radius
+    coloured from 0 to ``top``."""
     import plotly.graph_objects as go
+
+    from ._atlas_figure import _edges
 
     a0, a1 = names[0], names[1] if len(names) > 1 else None
     order = (a1, a0) if a1 else (a0,)
@@ -147,29 +229,33 @@ def _map_figure(ds, sub, branch, names, xs, ys, labels, design):
                     lines.append(f"{_piece_name(leg[j, i, n], side[j, i, n])}: "
                                  + ", ".join(_number(z) for z in eig[j, i, n]))
             else:
-                lines.append("status: " + ("not computed" if s == NOT_COMPUTED
-                                           else STATUS.get(s, str(s)).replace("_", " ")))
+                lines.append("status: " + _status_word(s, False))
             row.append("<br>".join(lines))
         text.append(row)
-    finite = rho[np.isfinite(rho)]
-    top = float(np.clip(finite.max(), 1.5, 4.0)) if finite.size else 2.0
     y_axis = ys if a1 else [0.0]
     traces = [go.Heatmap(x=xs, y=y_axis, z=np.where(status == 0, np.minimum(rho, top), np.nan),
                          zmin=0.0, zmax=top, colorscale=_colorscale(top), name="gaits",
                          text=text, hovertemplate="%{text}<extra></extra>", hoverongaps=True,
                          colorbar={"title": {"text": "spectral<br>radius"}, "len": 0.9})]
     failed = (status != 0) & (status != NO_GAIT) & (status != NOT_COMPUTED)
-    if failed.any():
-        traces.append(go.Heatmap(x=xs, y=y_axis, z=np.where(failed, 1.0, np.nan), showscale=False,
-                                 colorscale=[[0, FAILED_COLOR], [1, FAILED_COLOR]], name="failed",
-                                 text=text, hovertemplate="%{text}<extra></extra>",
-                                 hoverongaps=False))
-    if a1 and stable.any() and not stable.all() and len(xs) > 1 and len(ys) > 1:
-        traces.append(go.Contour(x=xs, y=ys, z=stable.astype(float), showscale=False,
-                                 contours={"start": 0.5, "end": 0.5, "size": 1, "coloring": "none"},
-                                 line={"color": "black", "width": 2, "smoothing": 0},
-                                 name="stable region",
-                                 hoverinfo="skip", showlegend=True))
+    for what, mask, color in (("failed", failed, FAILED_COLOR),
+                              ("not computed", status == NOT_COMPUTED, NOT_COMPUTED_COLOR)):
+        if mask.any():
+            traces.append(go.Heatmap(x=xs, y=y_axis, z=np.where(mask, 1.0, np.nan),
+                                     showscale=False, colorscale=[[0, color], [1, color]],
+                                     name=what, text=text, hoverongaps=False,
+                                     hovertemplate="%{text}<extra></extra>"))
+    for what, color, shown in (("no gait", NO_GAIT_COLOR, (status == NO_GAIT).any()),
+                               ("failed", FAILED_COLOR, failed.any()),
+                               ("not computed", NOT_COMPUTED_COLOR, (status == NOT_COMPUTED).any())):
+        if shown:  # a legend entry for each colour that is not the spectral radius
+            traces.append(go.Scatter(x=[None], y=[None], mode="markers", name=what,
+                                     marker={"symbol": "square", "size": 12, "color": color,
+                                             "line": {"color": "#999", "width": 1}}))
+    if stable.any():
+        ox, oy = _outline(stable, _edges(xs), _edges(y_axis))
+        traces.append(go.Scatter(x=ox, y=oy, mode="lines", name="stable cells",
+                                 line={"color": "black", "width": 2}, hoverinfo="skip"))
     kinds = sub.boundary_kind.values.reshape(len(y_axis), -1)
     ps = sub.boundary_p.values.reshape(len(y_axis), -1)
     bd2 = sub.boundary_delta2.values.reshape(len(y_axis), -1)
@@ -211,6 +297,8 @@ def _map_figure(ds, sub, branch, names, xs, ys, labels, design):
                   for n in range(int(npieces[j, i]))] for i in range(len(xs))] for j in range(len(ys))],
         "pieces": [[[_piece_name(leg[j, i, n], side[j, i, n]) for n in range(int(npieces[j, i]))]
                     for i in range(len(xs))] for j in range(len(ys))],
+        "status": [[_status_word(int(status[j, i]), bool(stable[j, i])) for i in range(len(xs))]
+                   for j in range(len(ys))],
         "text": text}
 
 
@@ -227,8 +315,9 @@ def explore(directory, out=None, *, at: dict | None = None, paths: int = 5,
     out : str or Path, optional
         Where to write the page; default ``directory/explore.html``.
     at : dict, optional
-        The value of each axis after the first two (``{"kappa_h": 4.0}``); it must be one
-        of the axis's values. Default: each one's first value.
+        The value of each axis after the first two (``{"kappa_h": 4.0}``), in the axis's
+        own units (angles in rad); it must be one of the axis's values (to 1e-5 relative,
+        so a value printed to six digits is found). Default: each one's first value.
     paths : int, default 5
         ``paths × paths`` points of each branch, spread evenly over the first two axes,
         whose gait paths over three strides are simulated now (0 to 20; 0: none).
@@ -243,11 +332,16 @@ def explore(directory, out=None, *, at: dict | None = None, paths: int = 5,
     Raises
     ------
     ValueError
-        No atlas in ``directory``, an ``at`` value not on its axis, or ``paths`` out of range.
+        No atlas in ``directory``, a damaged store, an ``at`` value not on its axis, or
+        ``paths`` out of range.
+    ImportError
+        Without plotly (the ``explore`` extra).
     """
-    import plotly.offline
-
-    from ._atlas_run import open_atlas
+    try:
+        import plotly.offline
+    except ImportError:
+        raise ImportError("explore draws with plotly, which is not installed: pip install "
+                          "'hopperlab[explore]' (or pip install plotly)") from None
 
     directory = Path(directory)
     if not (directory / "atlas.zarr").is_dir():
@@ -255,8 +349,7 @@ def explore(directory, out=None, *, at: dict | None = None, paths: int = 5,
                          f"make one with hopperlab atlas MODEL --axis ... --out {directory}")
     if isinstance(paths, bool) or not isinstance(paths, int) or not 0 <= paths <= 20:
         raise ValueError(f"paths = {paths!r} must be a whole number from 0 to 20")
-    ds = open_atlas(directory).load()
-    grid = grid_of(json.loads(ds.attrs["hopperlab_grid"]))
+    ds, grid = _load(directory)
     names = list(grid.names)
     sel = _selection(ds, names, at)
     xs, xl = _shown(ds, names[0])
@@ -270,12 +363,16 @@ def explore(directory, out=None, *, at: dict | None = None, paths: int = 5,
         if min(xs) <= d[0] <= max(xs) and min(ys) <= d[1] <= max(ys):
             design = d
     maps, points, path_data = {}, {}, {}
-    pi, pj = _path_indices(len(xs), paths), _path_indices(len(ys), paths) if paths else []
+    pi, pj = (_path_indices(len(xs), paths), _path_indices(len(ys), paths)) if paths else ([], [])
+    rho = ds.spectral_radius.sel(**sel).values
+    finite = rho[np.isfinite(rho)]  # one colour scale for every branch
+    top = float(np.clip(finite.max(), 1.5, 4.0)) if finite.size else 2.0
     todo = len(pi) * len(pj) * len(grid.branches)
     done = 0
     for branch in grid.branches:
         sub = ds.sel(branch=branch, **sel)
-        maps[branch], points[branch] = _map_figure(ds, sub, branch, names, xs, ys, (xl, yl), design)
+        maps[branch], points[branch] = _map_figure(ds, sub, branch, names, xs, ys, (xl, yl),
+                                                   design, top)
         found = []
         for j in pj:
             for i in pi:
@@ -296,15 +393,20 @@ def explore(directory, out=None, *, at: dict | None = None, paths: int = 5,
                     found.append({"i": i, "j": j, **p})
         path_data[branch] = found
     title = f"Stability atlas of {grid.family.name}"
-    fixed = ", ".join(f"{n} = {v:g}" for n, v in sel.items())
+    fixed = _fixed_text(ds, sel)
+    status = ds.status.values
+    computed = int(np.sum(np.all(status != NOT_COMPUTED, axis=-1)))
+    count = (f"{len(xs)} × {len(ys)} points" if len(names) > 1 else f"{len(xs)} points") + (
+        f" ({computed} of {grid.size} points of the store computed)" if computed < grid.size else "")
     data = {"branches": list(grid.branches), "x": xs.tolist(), "y": np.asarray(ys).tolist(),
             "labels": [xl, yl], "maps": maps, "points": points, "paths": path_data,
             "strides": STRIDES}
     page = _PAGE.format(
         title=html.escape(title), plotly=plotly.offline.get_plotlyjs(),
-        subtitle=html.escape(f"{len(xs)} × {len(ys)} points, branches "
-                             f"{', '.join(grid.branches)}" + (f"; {fixed}" if fixed else "")
-                             + f"; paths precomputed on {len(pi)} × {len(pj)} points per branch"),
+        subtitle=html.escape(f"{count}, branches {', '.join(grid.branches)}"
+                             + (f"; {fixed}" if fixed else "")
+                             + (f"; paths precomputed on {len(pi)} × {len(pj)} points per branch"
+                                if paths else "; no paths precomputed")),
         maps="\n".join(f'<div class="map" id="map-{html.escape(b)}"></div>' for b in grid.branches),
         data=json.dumps(data, separators=(",", ":"), allow_nan=False).replace("</", "<\\/"),
         app=_APP)
@@ -348,6 +450,12 @@ for (let n = 0; n <= 200; n++) { CIRCLE.x.push(Math.cos(2 * Math.PI * n / 200));
 const SYMBOLS = ["circle-open", "x-thin-open", "square-open", "diamond-open", "triangle-up-open", "cross-thin-open"];
 const TITLE = text => ({text: text, x: 0.01, xanchor: "left", font: {size: 14}});
 
+function nearest(values, v) {
+  let k = 0;
+  values.forEach((u, n) => { if (Math.abs(u - v) < Math.abs(values[k] - v)) k = n; });
+  return k;
+}
+
 function nearestPath(branch, i, j) {
   let best = null, dist = Infinity;
   for (const p of D.paths[branch]) {
@@ -372,21 +480,28 @@ function show(branch, j, i) {
     x: piece.map(z => z[0]), y: piece.map(z => z[1]), mode: "markers", name: names[n],
     marker: {size: 13, symbol: SYMBOLS[n % SYMBOLS.length], line: {width: 2}},
     hovertemplate: "λ = %{x:.6f} %{y:+.6f}i<extra>%{fullData.name}</extra>"}));
-  const title = eig.length ? "eigenvalues" : "no gait here";
+  const title = eig.length ? "eigenvalues" : P.status[j][i] + ": no eigenvalues";
   Plotly.react("eig", traces, {title: TITLE(title), height: 400,
     xaxis: {title: {text: "Re λ"}, zeroline: true}, yaxis: {title: {text: "Im λ"}, scaleanchor: "x", scaleratio: 1},
     margin: {l: 55, r: 10, t: 45, b: 45}, legend: {orientation: "h", y: -0.2}}, DETAIL);
-  const p = nearestPath(branch, i, j);
-  if (!p) { Plotly.purge("path"); document.getElementById("path").textContent = "No path precomputed on this branch."; return; }
+  const p = eig.length ? nearestPath(branch, i, j) : null;
+  if (!p) {
+    Plotly.purge("path");
+    document.getElementById("path").textContent = eig.length ? "No path precomputed on this branch."
+                                                             : "No path: " + P.status[j][i] + ".";
+    return;
+  }
   document.getElementById("path").textContent = "";
   const at = D.labels[0] + " = " + D.x[p.i].toPrecision(4) + (D.labels[1] ? ", " + D.labels[1] + " = " + D.y[p.j].toPrecision(4) : "");
+  const which = (p.i === i && p.j === j) ? "path over " + D.strides + " strides at "
+                                         : "nearest precomputed gait's path, at ";
   const line = (part, color, name, axes, c) => ({x: part[1], y: part[c], mode: "lines", name: name,
     line: {color: color, width: 2}, xaxis: axes[0], yaxis: axes[1], showlegend: c === 0, legendgroup: name, hoverinfo: "skip"});
   Plotly.react("path", [
     line(p.stance, "black", "stance", ["x", "y"], 0), line(p.flight, "#999", "flight", ["x", "y"], 0),
     {x: p.feet[1], y: p.feet[0], mode: "markers", name: "feet", marker: {symbol: "triangle-up", color: "#6a3d9a", size: 9}, xaxis: "x", yaxis: "y", hoverinfo: "skip"},
     line(p.stance, "black", "stance", ["x2", "y2"], 2), line(p.flight, "#999", "flight", ["x2", "y2"], 2)],
-    {title: TITLE("path over " + D.strides + " strides at " + at), height: 400, showlegend: true,
+    {title: TITLE(which + at), height: 400, showlegend: true,
      xaxis: {anchor: "y", domain: [0, 1], showticklabels: false}, yaxis: {domain: [0.58, 1], title: {text: "x (lateral)"}, scaleanchor: "x"},
      xaxis2: {anchor: "y2", domain: [0, 1], matches: "x", title: {text: "y (forward)"}}, yaxis2: {domain: [0, 0.46], title: {text: "z"}, scaleanchor: "x2"},
      margin: {l: 60, r: 10, t: 45, b: 45}, legend: {orientation: "h", y: -0.25}}, DETAIL);
@@ -397,9 +512,12 @@ for (const b of D.branches) {
   Plotly.newPlot(gd, D.maps[b].data, D.maps[b].layout, CONFIG);
   gd.on("plotly_click", ev => {
     const pt = ev.points[0];
-    if (pt.data.type !== "heatmap") return;
-    const [j, i] = Array.isArray(pt.pointNumber) ? pt.pointNumber : [0, pt.pointNumber];
-    show(b, j, i);
+    if (pt.data.type === "heatmap") {
+      const [j, i] = Array.isArray(pt.pointNumber) ? pt.pointNumber : [0, pt.pointNumber];
+      show(b, j, i);
+    } else if (pt.x !== null && pt.x !== undefined) {  // a marker: the cell under it
+      show(b, D.labels[1] ? nearest(D.y, pt.y) : 0, nearest(D.x, pt.x));
+    }
   });
 }
 window.hopperlab = {data: D, show: show};
