@@ -282,30 +282,22 @@ def test_exit_status_of_the_process():
     assert len(out.stderr.strip().splitlines()) == 1 and "spider" in out.stderr
 
 
-def test_progress_bar_on_a_terminal_one_line_otherwise_none_when_quiet(tmp_path, capsys):
-    argv = ["branch", "slip3d", "--param", "k", "--from", "5", "--to", "14",
-            "--out", str(tmp_path / "b.csv")]
+@pytest.mark.parametrize("argv, bar, summary", [
+    (["branch", "slip3d", "--param", "k", "--from", "5", "--to", "14", "--out", "{tmp}/b.csv"],
+     "\rbranch: 20 points, at ", "hopperlab branch: "),
+    (["simulate", "kangaroo", "--k", "10", "--strides", "3", "--plot", "{tmp}/p"],
+     "\rsimulate: basin stride 1/80", "hopperlab simulate: pictures and basin written"),
+])
+def test_progress_bar_on_a_terminal_one_line_otherwise_none_when_quiet(tmp_path, capsys, argv,
+                                                                       bar, summary):
     from terminal import stderr_on_a_terminal
 
+    argv = [a.replace("{tmp}", str(tmp_path)) for a in argv]
     _, tty = stderr_on_a_terminal([sys.executable, "-m", "hopperlab", *argv])
-    assert "\rbranch: " in tty and "points, at" in tty  # the bar, redrawn in place
-    assert tty.rstrip().splitlines()[-1].split("\r")[-1].startswith("hopperlab branch: ")
+    assert bar in tty  # the bar's first step, redrawn in place after it
+    assert tty.rstrip().splitlines()[-1].split("\r")[-1].startswith(summary.split(":")[0] + ": ")
     assert main(argv) == 0
     err = [ln for ln in capsys.readouterr().err.splitlines() if ln.strip()]
-    assert len(err) == 1 and err[0].startswith("hopperlab branch: ")
-    assert main(argv + ["--quiet"]) == 0
-    assert capsys.readouterr().err == ""
-
-
-def test_simulate_basin_shows_progress_on_a_terminal_one_line_otherwise(tmp_path, capsys):
-    argv = ["simulate", "kangaroo", "--k", "10", "--strides", "3", "--plot", str(tmp_path / "p")]
-    from terminal import stderr_on_a_terminal
-
-    _, tty = stderr_on_a_terminal([sys.executable, "-m", "hopperlab", *argv])
-    assert "\rsimulate: basin stride 1/80" in tty  # the basin's bar, redrawn in place
-    assert tty.rstrip().splitlines()[-1].split("\r")[-1].startswith("hopperlab simulate: ")
-    assert main(argv) == 0
-    err = [ln for ln in capsys.readouterr().err.splitlines() if ln.strip()]
-    assert len(err) == 1 and err[0].startswith("hopperlab simulate: pictures and basin written")
+    assert len(err) == 1 and err[0].startswith(summary)
     assert main(argv + ["--quiet"]) == 0
     assert capsys.readouterr().err == ""
