@@ -168,9 +168,9 @@ def test_mirror_pair_of_beta1():
     ds = atlas("kangaroo", {"beta1": [-0.1, 0.1], "k": [8.0, 10.0]})
     for k in (8.0, 10.0):
         a, b = ds.sel(beta1=-0.1, k=k), ds.sel(beta1=0.1, k=k)
-        assert np.allclose(a.delta2.values, b.delta2.values, atol=1e-10, equal_nan=True)
-        assert np.allclose(a.delta1.values, -b.delta1.values, atol=1e-10, equal_nan=True)
-        assert np.allclose(a.spectral_radius.values, b.spectral_radius.values, atol=1e-8,
+        assert np.allclose(a.delta2.values, b.delta2.values, rtol=0, atol=1e-10, equal_nan=True)
+        assert np.allclose(a.delta1.values, -b.delta1.values, rtol=0, atol=1e-10, equal_nan=True)
+        assert np.allclose(a.spectral_radius.values, b.spectral_radius.values, rtol=0, atol=1e-8,
                            equal_nan=True)
 
 

@@ -46,8 +46,9 @@ def test_kangaroo_pieces_are_mirror_images(gaits):
     assert len(G.stability) == 2 and {p.leg for p in G.stability} == {0, 1}
     a, b = (p.jacobian for p in G.stability)
     M = np.diag([-1.0, 1.0])
-    assert np.allclose(M @ a @ M, b, atol=1e-10)
-    assert np.allclose(np.sort(a.diagonal()), np.sort(G.stability[0].eigenvalues.real), atol=1e-10)
+    assert np.allclose(M @ a @ M, b, rtol=0, atol=1e-10)
+    assert np.allclose(np.sort(a.diagonal()), np.sort(G.stability[0].eigenvalues.real), rtol=0,
+                       atol=1e-10)
 
 
 def test_roach_retraces_its_target(gaits):

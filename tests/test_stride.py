@@ -129,7 +129,8 @@ def test_sagittal_fixed_point_lifts_off_in_the_mirror_of_touchdown(models, slip_
     reversal): r_LO = (0, cos β2, sin β2)."""
     for d in slip_fixed_points:
         s = hl.StrideMap(models["slip3d"]).evaluate(np.array([0.0, d]))
-        assert np.allclose(s.liftoff_state[:3], [0, np.cos(BETA2), np.sin(BETA2)], atol=1e-11)
+        assert np.allclose(s.liftoff_state[:3], [0, np.cos(BETA2), np.sin(BETA2)], rtol=0,
+                           atol=1e-11)
         assert s.leg == 0
 
 
