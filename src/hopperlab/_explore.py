@@ -216,20 +216,19 @@ def _map_figure(ds, sub, branch, names, xs, ys, labels, design, top):
     leg = sub.piece_leg.transpose(*order, "piece").values.reshape(len(ys), len(xs), -1)
     side = sub.piece_side.transpose(*order, "piece").values.reshape(len(ys), len(xs), -1)
     npieces = sub.n_pieces.transpose(*order).values.reshape(len(ys), len(xs))
-    text = []
+    words = [[_status_word(int(status[j, i]), bool(stable[j, i])) for i in range(len(xs))]
+             for j in range(len(ys))]
+    text = []  # the hover text of each cell, which the page's panel shows on a click too
     for j in range(len(ys)):
         row = []
         for i in range(len(xs)):
-            s = int(status[j, i])
             lines = [f"{labels[0]} = {xs[i]:.6g}"] + ([f"{labels[1]} = {ys[j]:.6g}"] if a1 else [])
-            if s == 0:
-                lines += [f"δ2 = {d2[j, i]:.6f} rad", f"spectral radius = {rho[j, i]:.6f}",
-                          "status: " + ("stable" if stable[j, i] else "unstable")]
-                for n in range(int(npieces[j, i])):
-                    lines.append(f"{_piece_name(leg[j, i, n], side[j, i, n])}: "
-                                 + ", ".join(_number(z) for z in eig[j, i, n]))
-            else:
-                lines.append("status: " + _status_word(s, False))
+            if status[j, i] == 0:
+                lines += [f"δ2 = {d2[j, i]:.6f} rad", f"spectral radius = {rho[j, i]:.6f}"]
+            lines.append(f"status: {words[j][i]}")
+            for n in range(int(npieces[j, i]) if status[j, i] == 0 else 0):
+                lines.append(f"{_piece_name(leg[j, i, n], side[j, i, n])}: "
+                             + ", ".join(_number(z) for z in eig[j, i, n]))
             row.append("<br>".join(lines))
         text.append(row)
     y_axis = ys if a1 else [0.0]
@@ -238,20 +237,18 @@ def _map_figure(ds, sub, branch, names, xs, ys, labels, design, top):
                          text=text, hovertemplate="%{text}<extra></extra>", hoverongaps=True,
                          colorbar={"title": {"text": "spectral<br>radius"}, "len": 0.9})]
     failed = (status != 0) & (status != NO_GAIT) & (status != NOT_COMPUTED)
-    for what, mask, color in (("failed", failed, FAILED_COLOR),
+    for what, mask, color in (("no gait", status == NO_GAIT, NO_GAIT_COLOR),
+                              ("failed", failed, FAILED_COLOR),
                               ("not computed", status == NOT_COMPUTED, NOT_COMPUTED_COLOR)):
-        if mask.any():
-            traces.append(go.Heatmap(x=xs, y=y_axis, z=np.where(mask, 1.0, np.nan),
-                                     showscale=False, colorscale=[[0, color], [1, color]],
-                                     name=what, text=text, hoverongaps=False,
-                                     hovertemplate="%{text}<extra></extra>"))
-    for what, color, shown in (("no gait", NO_GAIT_COLOR, (status == NO_GAIT).any()),
-                               ("failed", FAILED_COLOR, failed.any()),
-                               ("not computed", NOT_COMPUTED_COLOR, (status == NOT_COMPUTED).any())):
-        if shown:  # a legend entry for each colour that is not the spectral radius
-            traces.append(go.Scatter(x=[None], y=[None], mode="markers", name=what,
-                                     marker={"symbol": "square", "size": 12, "color": color,
-                                             "line": {"color": "#999", "width": 1}}))
+        if not mask.any():
+            continue
+        if what != "no gait":  # no gait is the plot's background; the others are drawn over
+            traces.append(go.Heatmap(x=xs, y=y_axis, z=np.where(mask, 1.0, np.nan),  # it, and
+                                     showscale=False, colorscale=[[0, color], [1, color]],  # the
+                                     name=what, hoverinfo="skip"))  # gaits' trace hovers there
+        traces.append(go.Scatter(x=[None], y=[None], mode="markers", name=what,  # the legend
+                                 marker={"symbol": "square", "size": 12, "color": color,
+                                         "line": {"color": "#999", "width": 1}}))
     if stable.any():
         ox, oy = _outline(stable, _edges(xs), _edges(y_axis))
         traces.append(go.Scatter(x=ox, y=oy, mode="lines", name="stable cells",
@@ -297,9 +294,7 @@ def _map_figure(ds, sub, branch, names, xs, ys, labels, design, top):
                   for n in range(int(npieces[j, i]))] for i in range(len(xs))] for j in range(len(ys))],
         "pieces": [[[_piece_name(leg[j, i, n], side[j, i, n]) for n in range(int(npieces[j, i]))]
                     for i in range(len(xs))] for j in range(len(ys))],
-        "status": [[_status_word(int(status[j, i]), bool(stable[j, i])) for i in range(len(xs))]
-                   for j in range(len(ys))],
-        "text": text}
+        "status": words}
 
 
 def explore(directory, out=None, *, at: dict | None = None, paths: int = 5,
@@ -473,7 +468,8 @@ function show(branch, j, i) {
     Plotly.restyle(gd, {x: [b === branch ? [D.x[i]] : []], y: [b === branch ? [D.labels[1] ? D.y[j] : 0] : []]}, [k]);
   }
   const eig = P.eig[j][i], names = P.pieces[j][i];
-  document.getElementById("info").innerHTML = "<b>" + branch + " branch</b><br>" + P.text[j][i];
+  const gaits = document.getElementById("map-" + branch).data.find(t => t.name === "gaits");
+  document.getElementById("info").innerHTML = "<b>" + branch + " branch</b><br>" + gaits.text[j][i];
   const traces = [{x: CIRCLE.x, y: CIRCLE.y, mode: "lines", name: "unit circle",
                    line: {color: "#888", dash: "dot"}, hoverinfo: "skip"}];
   eig.forEach((piece, n) => traces.push({
