@@ -63,19 +63,17 @@ def _check(args) -> None:
     """What the command line says that can be checked without compiled code, checked before
     the kernels compile (a first run compiles for about 25 s)."""
     if args.command == "explore":
-        if not (Path(args.dir) / "atlas.zarr").is_dir():
-            raise UsageError(f"{args.dir}: no atlas here ({Path(args.dir) / 'atlas.zarr'} is "
-                             f"missing); make one with hopperlab atlas MODEL --axis ... --out DIR")
+        from ._explore import check
+
+        try:
+            check(args.dir)
+        except ImportError as e:
+            raise UsageError(str(e)) from None
         if not 0 <= args.paths <= 20:
             raise UsageError(f"--paths {args.paths}: must be from 0 to 20")
         if args.out is not None and Path(args.out).suffix.lower() not in (".html", ".htm"):
             raise UsageError(f"--out {args.out!r}: the page is HTML: give FILE.html")
         _explore_at(args.at)
-        try:
-            import plotly  # noqa: F401
-        except ImportError:
-            raise UsageError("explore draws with plotly, which is not installed: pip install "
-                             "'hopperlab[explore]' (or pip install plotly)") from None
     if args.command in ("gait", "simulate"):
         if args.branch is not None and args.delta2 is not None:
             raise UsageError("give --branch or --delta2, not both")

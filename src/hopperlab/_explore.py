@@ -297,6 +297,20 @@ def _map_figure(ds, sub, branch, names, xs, ys, labels, design, top):
         "status": words}
 
 
+def check(directory) -> None:
+    """What ``explore`` needs before any work: plotly (ImportError) and an atlas store in
+    ``directory`` (ValueError); the CLI checks it before the kernels compile."""
+    try:
+        import plotly  # noqa: F401
+    except ImportError:
+        raise ImportError("explore draws with plotly, which is not installed: pip install "
+                          "'hopperlab[explore]' (or pip install plotly)") from None
+    directory = Path(directory)
+    if not (directory / "atlas.zarr").is_dir():
+        raise ValueError(f"{directory}: no atlas here ({directory / 'atlas.zarr'} is missing); "
+                         f"make one with hopperlab atlas MODEL --axis ... --out {directory}")
+
+
 def explore(directory, out=None, *, at: dict | None = None, paths: int = 5,
             progress=None) -> Path:
     """Write the explorer page of an atlas: one self-contained HTML file.
@@ -332,16 +346,10 @@ def explore(directory, out=None, *, at: dict | None = None, paths: int = 5,
     ImportError
         Without plotly (the ``explore`` extra).
     """
-    try:
-        import plotly.offline
-    except ImportError:
-        raise ImportError("explore draws with plotly, which is not installed: pip install "
-                          "'hopperlab[explore]' (or pip install plotly)") from None
+    import plotly.offline
 
     directory = Path(directory)
-    if not (directory / "atlas.zarr").is_dir():
-        raise ValueError(f"{directory}: no atlas here ({directory / 'atlas.zarr'} is missing); "
-                         f"make one with hopperlab atlas MODEL --axis ... --out {directory}")
+    check(directory)
     if isinstance(paths, bool) or not isinstance(paths, int) or not 0 <= paths <= 20:
         raise ValueError(f"paths = {paths!r} must be a whole number from 0 to 20")
     ds, grid = _load(directory)
