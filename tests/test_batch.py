@@ -175,6 +175,6 @@ def test_gait_batch_refuses_the_flights_apex_as_find_gait_does():
     m = hl.preset("slip3d", k=10)
     x0 = [-0.40497820947432306, -0.16513181009765043]
     b = hl.gait_batch(m, [x0])
-    with pytest.raises(hl.GaitNotFound, match="does not descend"):
+    with pytest.raises(hl.GaitNotFound, match="a graze at the apex of the flight"):
         hl.find_gait(m, guess=x0)
     assert b.status[0] != 0 and np.all(np.isnan(b.x[0]))

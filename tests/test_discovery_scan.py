@@ -91,14 +91,24 @@ def test_gaits_hugging_the_ends_of_the_scan_match_the_appendix(k, beta2):
 
 def test_a_hopper_without_mirror_symmetry_gets_its_gaits_off_the_heading():
     """Two legs at (±0.3, 0, 0) with the feet turned by β1 = 0.3: four forward gaits, each a
-    fixed point of the scipy route; the scan at the heading alone brackets two of them."""
+    fixed point of the scipy route; the scan at the heading alone brackets two of them.
+    ``lower`` / ``upper`` are the sagittal gaits at β1 = 0 followed in β1 (here by the test's
+    own small steps of gait_batch), the two that touch down almost sideways at the flight's
+    apex are ``askew``."""
     from hopperlab.reference import stride_scipy
     legs = (hl.Leg((0.3, 0.0, 0.0), 0.5), hl.Leg((-0.3, 0.0, 0.0), 0.5))
     m = hl.Model(legs=legs, k=10.0, beta1=0.3, name="two")
     gaits = hl.find_gaits(m)
-    assert len(gaits) == 4 and [g.branch for g in gaits] == ["lower", "middle", "middle", "upper"]
+    assert len(gaits) == 4 and [g.branch for g in gaits] == ["askew", "lower", "upper", "askew"]
     for g in gaits:
         x_next = stride_scipy(m, g.x, rtol=1e-12, atol=1e-12)[0]
         assert np.max(np.abs(x_next - g.x)) <= 1e-9
+    for g0 in hl.find_gaits(m.with_(beta1=0.0)):  # natural continuation in β1, 300 steps
+        x = g0.x
+        for b1 in np.linspace(0.0, 0.3, 301)[1:]:
+            x = hl.gait_batch(m, [x], params={"beta1": [b1]}).x[0]
+        assert np.all(np.isfinite(x))
+        same = [g for g in gaits if np.max(np.abs(g.x - x)) <= 1e-8]
+        assert [g.branch for g in same] == [g0.branch]
     from hopperlab._gait import sagittal_scan
     assert len(sagittal_scan(hl.StrideMap(m)).roots) < 4  # the heading's scan alone misses some

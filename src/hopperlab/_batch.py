@@ -14,7 +14,7 @@ import numpy as np
 from ._jit import njit, prange
 
 from ._model import Model
-from ._newton import ACCEPT_TOL, BACKTRACKS, DELTA2_MIN, MAX_ITER, NEWTON_TOL
+from ._newton import ACCEPT_TOL, BACKTRACKS, GRAZE, GRAZE_REL, MAX_ITER, NEWTON_TOL, RISE_MIN
 from ._status import NEWTON as NEWTON_FAILED
 from ._status import OK, REASONS
 from ._stride import (DEFAULT_ATOL, DEFAULT_RTOL, DEFAULT_TIME_CAP, MAX_SPEED, check_tolerances,
@@ -180,8 +180,9 @@ def newton(x0, free, shares, feet, law_T, cheb, chebd, breaks, par, stance_gravi
         code = NEWTON_FAILED if norm > ACCEPT_TOL else OK
         if code == OK:
             why = 0
-    if code == OK and x[2] <= DELTA2_MIN:  # the flight's apex at touchdown height: no gait
-        code, why = NEWTON_FAILED, APEX
+    if code == OK and not ((x[0] * math.sin(x[2])) ** 2 > 2.0 * par[1] * RISE_MIN
+                           and res[1] > GRAZE and norm <= GRAZE_REL * x[2]):
+        code, why = NEWTON_FAILED, APEX  # a graze at the flight's apex, not a gait (_newton)
     return code, norm, it, (res[4] if code == OK else 0), res[1], res[2], res[3], why, failed
 
 

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import math
 
@@ -11,6 +11,7 @@ import numpy as np
 from ._discovery import Scan, scan
 from ._eigen import by_modulus, decoupled
 from ._model import Model
+from ._newton import GRAZE, GRAZE_REL, RISE_MIN
 from ._stride import DEFAULT_ATOL, DEFAULT_RTOL, Piece, Stride, StrideMap
 
 BRANCHES = ("lower", "upper")
@@ -18,6 +19,7 @@ LABELS = ("lower", "upper", "middle", "askew", "design")
 SAME_GAIT = 1e-8  # gaits closer than this (max norm, rad) are one gait
 ASKEW_MIN = 1e-6  # |δ1| above this is not a sagittal gait
 # δ2 of the Newton starts off the sagittal plane, geometric towards grazing touchdowns
+START_DELTA1 = np.linspace(-1.2, 1.2, 17)  # about the heading β1, for asymmetric hoppers
 START_DELTA2 = np.concatenate([np.geomspace(1e-4, 1e-2, 4), np.linspace(0.03, 1.5, 14)])
 
 
@@ -26,7 +28,7 @@ class GaitNotFound(ValueError):
 
     The message says what was searched: the scan's sign changes and closest approach, or
     why Newton stopped (a failing first stride, a singular Jacobian, no decrease, too many
-    iterations, a touchdown that does not descend).
+    iterations, a graze at the apex of the flight).
 
     Parameters
     ----------
@@ -258,9 +260,12 @@ def _solve(P: StrideMap, x0: np.ndarray):
     sv = P.solver
     code, norm, _, n_pieces, t_lo, t_f, leg, why, failed = sv.run(full, None, free)
     if why == APEX:
-        raise GaitNotFound(f"Newton from {x0.tolist()} ended at δ2 = {sv._x[2]:.3g}, a touchdown "
-                           "that does not descend (the apex of the flight at touchdown height), "
-                           "not a gait", norm)
+        raise GaitNotFound(f"Newton from {x0.tolist()} ended at δ1 = {sv._x[1]:.4g}, δ2 = "
+                           f"{sv._x[2]:.3g} with stance time {t_lo:.3g} and residual "
+                           f"{norm:.2g}: a graze at the apex of the flight, not a gait (a "
+                           f"flight rising at most {RISE_MIN:g} L0 above touchdown height, a "
+                           f"stance time at most {GRAZE:g}, or a residual above {GRAZE_REL:g} "
+                           "δ2)", norm)
     if code != OK:
         trials = ("trial states leave the map's domain (v in (0, 1000], δ2 in (−π/2, π/2))"
                   if failed == OUTSIDE else f"trial strides fail: {REASONS.get(failed, '')}")
@@ -327,31 +332,175 @@ def sagittal_scan(P: StrideMap) -> Scan:
     return scan(residual, 0.0, math.pi / 2, many=many)
 
 
-def _sagittal_gaits(P: StrideMap) -> tuple[list[Gait], Scan]:
-    """Every gait started from a root of the scan, each checked to end on its own root."""
+def _sagittal_gaits(P: StrideMap, *, listing: bool = False) -> tuple[list[Gait], Scan]:
+    """The labelled gaits of the scan (a mirror-symmetric hopper) or of their continuation
+    (a hopper without mirror symmetry, see ``_asymmetric_gaits``); with ``listing``, an
+    asymmetric hopper's other gaits too (a grid of Newton starts, labelled ``askew``)."""
+    if not P.model.mirror_symmetric:
+        return _asymmetric_gaits(P, listing)
     sc = sagittal_scan(P)
-    d1 = _heading(P.model)
     found: list[Gait] = []
     for i, d2 in enumerate(sc.roots):
         gap = min([abs(d2 - r) for j, r in enumerate(sc.roots) if j != i] + [math.inf])
         try:
-            x, s, res = _solve(P, _state(P.model, P.dim, d2, d1))
+            x, s, res = _solve(P, _state(P.model, P.dim, d2))
         except GaitNotFound:
             continue
-        # Newton polishes a sagittal root in place; off the plane (no mirror symmetry, the
-        # scan at δ1 = β1) it may move, but must stay nearer its own root than any other
-        allowed = 0.5 * gap if not P.model.mirror_symmetric else min(0.5 * gap, 1e-6)
-        if abs(x[-1] - d2) > allowed:  # Newton walked to another root
+        if abs(x[-1] - d2) > min(0.5 * gap, 1e-6):  # Newton walked to another root
             raise GaitNotFound(f"Newton started at the root δ2 = {d2:.10g} of the scan ended at "
                                f"δ2 = {x[-1]:.10g}, too far from it to be its gait (another "
                                "root lies nearer, or the integration tolerance is too loose "
                                "to separate them)", res)
         if all(np.max(np.abs(x - g.x)) > SAME_GAIT for g in found):
             found.append(_gait(P, x, s, res, None))
-    if not P.model.mirror_symmetric:
-        found = _general_gaits(P, found)
     found.sort(key=lambda g: g.delta2)
     return _label(found), sc
+
+
+def _relative(model: Model) -> Model | None:
+    """The mirror-symmetric hopper that ``model`` turns into at β1 = 0, if there is one."""
+    try:
+        m0 = model.with_(beta1=0.0)
+    except ValueError:
+        return None
+    return m0 if m0.mirror_symmetric else None
+
+
+def _asymmetric_gaits(P: StrideMap, listing: bool) -> tuple[list[Gait], Scan]:
+    """A hopper without mirror symmetry has no sagittal plane to scan: its fixed points need
+    not lie on the scan's slice δ1 = β1, and Newton from a root of that slice can end far
+    from it (at a touchdown sliding sideways, |δ1 − β1| > ``SIDEWAYS``, which is not taken).
+
+    Where the hopper is a mirror-symmetric one turned by β1 (``_relative``), its ``lower`` /
+    ``upper`` gaits are first the sagittal gaits of that hopper (found by the exact scan)
+    followed in β1 from 0 (``_continue``). Then the gaits Newton reaches from the slice's
+    roots: one that is new (a branch whose fold has moved past this point as β1 grew) takes
+    the label of its side of the fold, sign det(J − I) against that of the relative's lower
+    gait (the side rule of a lone gait where the relative has none), or ``askew`` where that
+    label is taken. Other hoppers (asymmetric feet) label the slice's gaits by δ2, as a
+    symmetric hopper's. With ``listing``, the gaits a grid of Newton starts reaches besides
+    them are added as ``askew``."""
+    model = P.model
+    m0 = _relative(model)
+    found: list[Gait] = []
+    lower_sign = None  # sign det(J − I) on the lower side of the fold
+    if m0 is not None:
+        base, _ = _sagittal_gaits(StrideMap(m0, rtol=P.rtol, atol=P.atol, time_cap=P.time_cap))
+        for g in base:
+            if g.branch in BRANCHES:
+                s = _det_sign(g)
+                lower_sign = s if g.branch == "lower" else -s
+            x = _continue(P, g.x)
+            if x is None:
+                continue
+            try:
+                xs, st, res = _solve(P, x)
+            except GaitNotFound:
+                continue
+            if _new(xs, found):
+                found.append(_gait(P, xs, st, res, g.branch))
+    sc = sagittal_scan(P)
+    more: list[Gait] = []
+    for x0 in [_state(model, P.dim, d2, model.beta1) for d2 in sc.roots] + _grid_gaits(P):
+        try:
+            x, st, res = _solve(P, x0)
+        except GaitNotFound:
+            continue
+        if abs(x[-2] - model.beta1) <= SIDEWAYS and _new(x, found + more):
+            more.append(_gait(P, x, st, res, None))
+    more.sort(key=lambda g: g.delta2)
+    if m0 is None:
+        found = _label(more)
+    else:
+        for g in more:
+            side = (_side(g) if lower_sign is None
+                    else "lower" if _det_sign(g) == lower_sign else "upper")
+            taken = any(f.branch == side for f in found)
+            found.append(replace(g, branch="askew" if taken else side))
+    found.sort(key=lambda g: g.delta2)
+    if listing:  # the sideways ones too
+        for x0 in _grid_gaits(P):
+            try:
+                x, st, res = _solve(P, x0)
+            except GaitNotFound:
+                continue
+            if _new(x, found):
+                found.append(_gait(P, x, st, res, "askew"))
+    return found, sc
+
+
+def _grid_gaits(P: StrideMap) -> list[np.ndarray]:
+    """The distinct fixed points the compiled Newton reaches from the starts
+    ``START_DELTA1`` (about the heading) × ``START_DELTA2``, in one batch call."""
+    from ._batch import gaits
+
+    d1s = np.clip(P.model.beta1 + START_DELTA1, -1.45, 1.45)
+    X0 = np.array([_state(P.model, P.dim, float(d2), float(d1)) for d1 in d1s
+                   for d2 in START_DELTA2])
+    b = gaits(P.model, X0, rtol=P.rtol, atol=P.atol, time_cap=P.time_cap, parallel=False)
+    out: list[np.ndarray] = []
+    for x, code in zip(b.x, b.status):
+        if code == 0 and all(np.max(np.abs(x - y)) > SAME_GAIT for y in out):
+            out.append(np.array(x))
+    return out
+
+
+SIDEWAYS = math.pi / 4  # rad: a gait of an asymmetric hopper this far from its heading is askew
+
+
+def _new(x: np.ndarray, gaits: list[Gait]) -> bool:
+    return all(np.max(np.abs(x - g.x)) > SAME_GAIT for g in gaits)
+
+
+def _det_sign(g: Gait) -> float:
+    """sign det(J − I) of the gait's own piece: it changes where a real eigenvalue crosses +1,
+    as at a fold."""
+    J = g.stability[0].jacobian
+    return float(np.sign(np.linalg.det(J - np.eye(J.shape[0]))))
+
+
+CONTINUE_STEPS = 8  # first step of the β1 continuation: β1 / CONTINUE_STEPS
+CONTINUE_MIN = 1e-7  # the smallest step, relative to max(1, |β1|): a fold in β1 below it
+
+
+def _continue(P: StrideMap, x0: np.ndarray) -> np.ndarray | None:
+    """The gait x0 of the hopper at β1 = 0 followed in β1 to the model's β1 by the compiled
+    Newton (secant predictor, steps halved where Newton fails, jumps farther than
+    ``_atlas.JUMP`` from its prediction, or crosses a fold: sign det(J − I) changes), as a
+    start for ``_solve``; None where the steps shrink below ``CONTINUE_MIN`` (the branch
+    folds, or its strides fail, before β1)."""
+    from ._batch import Solver
+    from ._status import OK
+
+    target = P.model.beta1
+    sv = Solver(P.model, P.rtol, P.atol, P.time_cap)
+    full = np.concatenate([[1.0], x0]) if x0.size == 2 else np.array(x0, dtype=float)
+    sl = slice(3 - P.dim, 3)
+
+    def side(pieces):
+        J = pieces[0][2][sl, sl]
+        return np.sign(np.linalg.det(J - np.eye(P.dim)))
+
+    code, x, _, pieces = sv.solve(full, sv.params(beta1=0.0))
+    if code != OK:
+        return None
+    b, prev = 0.0, None
+    sgn = side(pieces)
+    h = target / CONTINUE_STEPS
+    h_min = CONTINUE_MIN * max(1.0, abs(target))
+    while b != target:
+        b_try = target if abs(target - b) <= abs(h) * (1 + 1e-12) else b + h
+        pred = x if prev is None else x + (x - prev[1]) * (b_try - b) / (b - prev[0])
+        code, xn, _, pieces = sv.solve(pred, sv.params(beta1=b_try))
+        if (code == OK and np.max(np.abs(xn - pred)) <= 0.05 and pieces
+                and side(pieces) == sgn):
+            prev, b, x = (b, x), b_try, xn
+            h *= 1.5
+        else:
+            h *= 0.5
+            if abs(h) < h_min:
+                return None
+    return x[sl].copy()
 
 
 def _grid_search(P: StrideMap, d1_values, found: list[Gait], *, askew: bool) -> list[Gait]:
@@ -387,13 +536,6 @@ def _askew_gaits(P: StrideMap) -> list[Gait]:
                   key=lambda g: (g.delta2, g.delta1))
 
 
-def _general_gaits(P: StrideMap, found: list[Gait]) -> list[Gait]:
-    """A hopper without mirror symmetry: the scan's gaits at its heading and those Newton
-    reaches from a 17 × 18 grid of (δ1, δ2) starts about the heading β1."""
-    d1_values = np.clip(P.model.beta1 + np.linspace(-1.2, 1.2, 17), -1.45, 1.45)
-    return _grid_search(P, d1_values, found, askew=False)
-
-
 def _design_label(model: Model, x: np.ndarray) -> str | None:
     """``design`` for the gait a model was built around (v = 1, δ2 = design_delta2, to 1e-6);
     None for another gait of it (say at another k, where the laws no longer retrace)."""
@@ -425,8 +567,12 @@ def find_gaits(model: Model, *, askew: bool = False, rtol: float = DEFAULT_RTOL,
     ``askew=True`` and a mirror-symmetric hopper, then the askew gaits (δ1 ≠ 0, in mirror
     pairs), labelled ``askew``. Empty when there is none; ``find_gait`` says why.
 
-    For a hopper without mirror symmetry the scan runs at δ1 = β1, Newton frees δ1, and a
-    grid of Newton starts off the heading adds what it finds. A model built around a design
+    A hopper without mirror symmetry that is a mirror-symmetric one turned by β1 (the
+    presets) labels ``lower`` / ``upper`` the gaits that continue, in β1 from 0, the sagittal
+    gaits of that hopper; other asymmetric hoppers label the gaits Newton reaches from the
+    roots of the scan at δ1 = β1. A grid of Newton starts about the heading then adds what
+    else it finds, labelled ``askew``. Fixed points that only graze the ground at the
+    flight's apex are not gaits (``GaitNotFound`` says so when Newton ends at one). A model built around a design
     gait (prescribed rest lengths) gives that gait alone, labelled ``design``.
 
     Parameters
@@ -463,7 +609,7 @@ def find_gaits(model: Model, *, askew: bool = False, rtol: float = DEFAULT_RTOL,
     P = _stride_map(model, None, rtol, atol)
     if model.design_delta2 is not None:
         return (find_gait(model, stride_map=P),)
-    gaits, _ = _sagittal_gaits(P)
+    gaits, _ = _sagittal_gaits(P, listing=True)
     if askew and model.mirror_symmetric:
         gaits = gaits + _askew_gaits(P)
     return tuple(gaits)
@@ -573,16 +719,20 @@ def find_gait(model: Model, *, branch: str | None = None, delta2: float | None =
         if len(gaits) == 1:
             return gaits[0]
         branch = "lower"
+    hit = [g for g in gaits if g.branch == branch]
+    if hit:
+        return hit[0]
     kind = "sagittal gait" if model.mirror_symmetric else "gait"
+    searched = sc.describe()
+    if not model.mirror_symmetric and _relative(model) is not None:
+        searched = (f"the {branch} gait of the same hopper at beta1 = 0, followed in beta1, "
+                    f"does not reach beta1 = {model.beta1:g} (it folds, or there is none at "
+                    "beta1 = 0), and Newton from the roots of the slice delta1 = beta1 and "
+                    f"from a grid of starts reaches no other gait on the {branch} side of the "
+                    f"fold ({searched})")
     if not gaits:
-        raise GaitNotFound(f"no {kind} of {_describe(model)}: {sc.describe()}"
-                           + ("" if model.mirror_symmetric else
-                              "; Newton from a grid of (δ1, δ2) starts found none either"),
-                           sc.closest[0])
-    if len(gaits) == 1 and gaits[0].branch != branch:
-        g = gaits[0]
-        raise GaitNotFound(
-            f"no {branch} gait of {_describe(model)}: the only {kind}, δ2 = "
-            f"{g.delta2:.10g}, is on the {g.branch} side of the fold (in-plane eigenvalue "
-            f"{'below' if g.branch == 'lower' else 'above'} 1); {sc.describe()}", 0.0)
-    return gaits[0] if branch == "lower" else gaits[-1]
+        raise GaitNotFound(f"no {kind} of {_describe(model)}: {searched}", sc.closest[0])
+    g = gaits[0]
+    raise GaitNotFound(
+        f"no {branch} gait of {_describe(model)}: the only {kind}, δ2 = "
+        f"{g.delta2:.10g}, is on the {g.branch} side of the fold; {searched}", 0.0)

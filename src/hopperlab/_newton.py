@@ -18,7 +18,18 @@ NEWTON_TOL = 1e-12  # max-norm residual at which an iteration has converged
 ACCEPT_TOL = 1e-9  # the largest residual still called a solution when iterations run out
 MAX_ITER = 40
 BACKTRACKS = 12  # step halvings tried when a full step fails or does not reduce the residual
-DELTA2_MIN = 1e-10  # a touchdown must descend: δ2 at or below this is the flight's apex
+# A fixed point is a gait only if it touches down from a flight. Strides that touch down at
+# the flight's apex and graze the leg (δ2 → 0, often sliding sideways with |δ1| near π/2)
+# map onto themselves to rounding without being strides: a near-continuum of false fixed
+# points with an eigenvalue near +1 and another of modulus in the thousands. A converged
+# point is rejected when its flight rises less than RISE_MIN above touchdown height
+# ((v sin δ2)² / 2g, in L0: 100 times the stance integrator's tolerance, so the touchdown
+# cannot be told from a graze), when its stance time is at rounding scale (≤ GRAZE), or when
+# its residual is not small against δ2 (> GRAZE_REL · δ2: not resolved in the coordinate
+# that defines it).
+RISE_MIN = 1e-10  # L0
+GRAZE = 1e-8  # L0 / v0
+GRAZE_REL = 1e-3
 
 
 @dataclass(frozen=True)
