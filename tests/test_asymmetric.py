@@ -83,3 +83,38 @@ def test_no_listed_gait_is_a_graze(name, beta1):
         rise = np.sin(g.delta2) ** 2 / (2 * g.model.g)  # the flight's rise above touchdown
         assert rise > 1e-10 and g.stride.stance_time > 1e-8
         assert g.residual <= 1e-3 * g.delta2
+
+
+def _cells(ds, names):
+    ds = ds.transpose(*names, "branch", ...)
+    return {v: ds[v].values for v in ("delta1", "delta2", "spectral_radius", "status")}
+
+
+def _assert_same_cells(a, b, names):
+    ca, cb = _cells(a, names), _cells(b, names)
+    for v in ca:
+        A, B = ca[v], cb[v]
+        if A.dtype.kind == "f":
+            assert np.array_equal(np.isnan(A), np.isnan(B)), v
+            assert np.nanmax(np.abs(A - B), initial=0.0) <= 1e-8, v
+        else:
+            assert np.array_equal(A, B), v
+
+
+def test_an_atlas_of_an_asymmetric_hopper_does_not_depend_on_its_axes_order():
+    ks, b1s = np.linspace(6, 14, 5), [0.0, 0.05, 0.1]
+    a = hl.atlas("rhex", {"k": ks, "beta1": b1s})
+    b = hl.atlas("rhex", {"beta1": b1s, "k": ks})
+    _assert_same_cells(a, b, ("k", "beta1"))
+    # route: the continuation of the sagittal lower gait, by the test's own steps
+    for i, k in enumerate(ks[:4]):
+        x = _continued(hl.preset("rhex", k=k, beta1=0.1), "lower", steps=50)
+        assert a["delta2"].sel(branch="lower").values[i, 2] == pytest.approx(x[-1], abs=1e-9)
+
+
+def test_an_atlas_of_an_asymmetric_hopper_does_not_depend_on_its_axis_direction():
+    ks = np.linspace(5, 14, 37)
+    a = hl.atlas("kangaroo", {"k": ks}, fixed={"beta1": 0.1})
+    b = hl.atlas("kangaroo", {"k": ks[::-1]}, fixed={"beta1": 0.1}).reindex(k=ks)
+    _assert_same_cells(a, b, ("k",))
+    assert (a["status"].sel(branch="lower").values == 0).sum() == len(ks)  # lower everywhere

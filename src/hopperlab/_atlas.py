@@ -281,6 +281,10 @@ def fill_row(grid: Grid, row: int) -> tuple[dict[str, list[Point]], dict[str, li
             found[j] = r.discover(j)
         return found[j]
 
+    # without mirror symmetry a gait's name is its own discovery's (``_gait._asymmetric_gaits``):
+    # a branch continued along the row may change its name, so every point is named where it
+    # is, and the atlas does not depend on the order or direction of its axes
+    named = not r.model(r.ps[0]).mirror_symmetric
     traced = {}
     for b in grid.branches:
         pts: list[Point] = []
@@ -299,6 +303,8 @@ def fill_row(grid: Grid, row: int) -> tuple[dict[str, list[Point]], dict[str, li
                 # Newton failed or went elsewhere, and the label still names a gait here (a
                 # big step, or a fold between and another gait): follow the branch
                 point, turn, last = _follow(r, j, prev)
+            if point is not None and named and not _same(point, discovered(j)[b]):
+                point = None  # a continued gait that the point's own discovery names otherwise
             if point is None:
                 point = discovered(j)[b]
                 if prev is not None:  # the gait followed from j − 1 ends before j
@@ -311,6 +317,10 @@ def fill_row(grid: Grid, row: int) -> tuple[dict[str, list[Point]], dict[str, li
         points = traced
     bounds = {b: _boundaries(r, traced[b], points[b]) for b in grid.branches}
     return points, bounds
+
+
+def _same(a: Point, b: Point) -> bool:
+    return a.status == OK and b.status == OK and np.max(np.abs(a.x - b.x)) <= 1e-8
 
 
 def _predict(ps, pts: list[Point], j: int) -> np.ndarray:
