@@ -194,17 +194,20 @@ def test_bad_branches():
 
 
 def test_a_gait_that_ends_between_two_points_is_a_boundary():
-    # kangaroo with unequal shares (no mirror symmetry: askew gaits, δ1 up to 1 rad). The
-    # upper gait followed from D = 0.5 is, at D = 0.6, one of four gaits the discovery finds
-    # (route: find_gaits at that point); it ends before D = 0.7, where the discovery's upper
-    # gait is another one: the row records where the followed gait ended
-    ds = atlas("kangaroo", {"D": [0.4, 0.5, 0.6, 0.7, 0.8], "share1": [0.4]})
+    # kangaroo with unequal shares (no mirror symmetry: askew gaits, δ1 up to 1 rad). Every
+    # cell holds the gait its own discovery names (route: find_gaits at that point), so the
+    # atlas does not depend on the axis's direction; the upper gait at D = 0.4 turns askew
+    # (its heading more than 45° off the feet's) before D = 0.5, where the discovery names no
+    # upper gait: the row records where the followed gait ended
+    Ds = [0.4, 0.5, 0.6, 0.7, 0.8]
+    ds = atlas("kangaroo", {"D": Ds, "share1": [0.4]})
     up = ds.sel(share1=0.4, branch="upper")
-    at06 = [g.delta2 for g in hl.find_gaits(hl.preset("kangaroo", D=0.6, share1=0.4))]
-    assert len(at06) == 4
-    assert min(abs(float(up.sel(D=0.6).delta2) - d) for d in at06) <= 1e-10
-    at07 = {g.branch: g.delta2 for g in hl.find_gaits(hl.preset("kangaroo", D=0.7, share1=0.4))}
-    assert abs(float(up.sel(D=0.7).delta2) - at07["upper"]) <= 1e-10
+    for D in Ds:
+        named = {g.branch: g for g in hl.find_gaits(hl.preset("kangaroo", D=D, share1=0.4))}
+        if "upper" in named:
+            assert abs(float(up.sel(D=D).delta2) - named["upper"].delta2) <= 1e-10
+        else:
+            assert np.isnan(float(up.sel(D=D).delta2))
     kinds, ps = up.boundary_kind.values, up.boundary_p.values
-    between = [(k, p) for k, p in zip(kinds, ps) if k >= 0 and 0.6 < p < 0.7]
+    between = [(k, p) for k, p in zip(kinds, ps) if k >= 0 and 0.4 < p < 0.5]
     assert between, (kinds, ps)

@@ -153,3 +153,16 @@ def test_cli_period2_and_askew(tmp_path, capsys):
     assert main(["branch", "slip3d", "--param", "k", "--from", "8", "--to", "12",
                  "--period", "2"]) == 2
     assert "no flip" in capsys.readouterr().err.splitlines()[-1]
+
+
+def test_period2_branch_ends_exactly_where_a_touchdown_grazes(period2):
+    """The end is located, as folds are, at the parameter where the orbit's lowest touchdown
+    δ2 reaches 0; route: an independent scipy solve_ivp continuation of the period-2 orbit
+    to the graze gave k = 7.547333412 (the rows themselves stop at δ2 < 0.001, k ≈ 7.5415)."""
+    import re
+    (stop,) = period2.stops
+    m = re.search(r"ends at k = ([0-9.]+) \(± ([0-9.e+-]+)\)", stop)
+    assert m, stop
+    assert float(m.group(1)) == pytest.approx(7.547333412, abs=2e-9)
+    assert float(m.group(2)) <= 1e-8
+    assert period2.p.max() < float(m.group(1))  # no row beyond the end

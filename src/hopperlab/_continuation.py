@@ -435,10 +435,8 @@ def trace(problem: Problem, s0: float, x0, *, direction: int = 1, stability=None
         if why:
             return points, rows, why
         if problem.embed(u[:-1])[-1] < GRAZING_DELTA2:
-            return points, rows, (f"the {problem.noun} ends near {problem.where(u)}, where its "
-                                  f"touchdowns graze (δ2 < {GRAZING_DELTA2:g} rad: the flight's "
-                                  "apex at touchdown height, beside strides that never come "
-                                  "back down)")
+            return points, rows, graze_stop(problem, points, lambda w: problem.embed(w[:-1])[-1],
+                                            f"the {problem.noun}", "its touchdowns graze")
         creeping = creeping + 1 if h < CREEP_STEP else 0
         if creeping >= CREEP_POINTS:
             return points, rows, (f"the {problem.noun} ends near {problem.where(u)}: its last "
@@ -524,6 +522,71 @@ def _correct_at(problem, u, s):
         return F, Fx
     r = newton(fun, u[:-1], tol=CORRECTOR_TOL, max_iter=12, accept=ROW_RESIDUAL)
     return r.converged, np.append(r.x, s)
+
+
+GRAZES = "grazes"  # a stop function's reason: the orbit's smallest δ2 is below GRAZING_DELTA2
+
+
+def graze_stop(problem: Problem, points: list, low: Callable, noun: str, what: str,
+               name: str = "") -> str:
+    """The stop reason of a branch whose touchdowns come to graze, with its end located
+    (``graze_end``) where that succeeds."""
+    u = points[-1]
+    found = graze_end(problem, points[-2], u, low) if len(points) >= 2 else None
+    if found is None:
+        return (f"{noun} ends near {problem.where(u)}, where {what} (δ2 = {low(u):.2g} < "
+                f"{GRAZING_DELTA2:g} rad: the flight's apex at touchdown height)")
+    p, err = found
+    return (f"{noun} ends at {name}{p:.10g} (± {max(err, 1e-12):.1g}), where {what} (δ2 reaches 0: "
+            "the flight's apex at touchdown height; its last row has δ2 = "
+            f"{low(u):.2g} rad)")
+
+
+def graze_end(problem: Problem, before: np.ndarray, u: np.ndarray,
+              low: Callable[[np.ndarray], float]):
+    """Where a branch whose touchdowns come to graze ends: the parameter at which the
+    smallest touchdown δ2 of its orbit, ``low``, reaches 0 beyond the branch's last points
+    ``before`` and ``u`` (where it fell below ``GRAZING_DELTA2``). The branch is corrected at
+    fixed parameter (it does not fold here) where ``low`` is u's over 2, 4, 8 and 16 (secant
+    iterations on the parameter); the parameter at low = 0 is the cubic through those five
+    points (inverse interpolation: the parameter is smooth in δ2 through the graze), its
+    error the cubic's difference from the quadratic through the last four. Returns (p at the
+    graze, error estimate) or None where a correction fails."""
+    pairs = [(low(u), float(u[-1]))]
+    older = (low(before), float(before[-1]))
+    cur = u
+    for target in (pairs[0][0] / 2 ** i for i in range(1, 5)):
+        (l_a, s_a), (l_b, s_b) = pairs[-1], older
+        for _ in range(30):
+            if l_a == l_b:
+                return None
+            s_new = s_a + (target - l_a) * (s_b - s_a) / (l_b - l_a)
+            conv, w = _correct_at(problem, cur, s_new)
+            if not conv:
+                return None
+            l_b, s_b, l_a, s_a = l_a, s_a, low(w), s_new
+            cur = w
+            if abs(l_a - target) <= 1e-6 * target:
+                break
+        else:
+            return None
+        older = pairs[-1]
+        pairs.append((l_a, s_a))
+    ls = np.array([q[0] for q in pairs])
+    ss = np.array([q[1] for q in pairs])
+
+    def at_zero(l, s_):  # Lagrange's form at low = 0
+        total = 0.0
+        for i in range(len(l)):
+            w = 1.0
+            for j in range(len(l)):
+                if j != i:
+                    w *= l[j] / (l[j] - l[i])
+            total += w * s_[i]
+        return total
+
+    s_star = at_zero(ls, ss)
+    return problem.p_of(s_star), abs(s_star - at_zero(ls[1:], ss[1:])) * problem.span
 
 
 def analyse(name: str, param: str, problem: Problem, points: list[np.ndarray], rows: list,

@@ -23,8 +23,8 @@ from dataclasses import replace
 
 import numpy as np
 
-from ._continuation import (GRAZING_DELTA2, Branch, Problem, SpecialPoint, _stability_of,
-                            analyse, trace)
+from ._continuation import (GRAZES, GRAZING_DELTA2, Branch, Problem, SpecialPoint,
+                            _stability_of, analyse, graze_stop, trace)
 from ._newton import newton
 
 EPSILON = (1e-3, 3e-4, 1e-4)  # m(x) of the first point, tried in turn
@@ -78,11 +78,12 @@ def switch(parent: Problem, sp: SpecialPoint, *, name: str, param: str, max_poin
         if np.sign(measure(u)) != sign:
             return (f"the {what} branch returns to the period-1 branch near "
                     f"{param} = {problem.p_of(u[-1]):.8g}")
-        low = float(np.min(problem.orbit(u)[:, -1]))
-        if low < GRAZING_DELTA2:
-            return (f"the {what} branch ends near {param} = {problem.p_of(u[-1]):.8g}, where "
-                    f"one of its touchdowns grazes (δ2 = {low:.2g} < {GRAZING_DELTA2:g} rad)")
+        if _low(u) < GRAZING_DELTA2:
+            return GRAZES
         return ""
+
+    def _low(u):
+        return float(np.min(problem.orbit(u)[:, -1]))
 
     stability = _stability_of(problem)
     if progress:
@@ -92,6 +93,9 @@ def switch(parent: Problem, sp: SpecialPoint, *, name: str, param: str, max_poin
                               stop=back, h0=1e-3)  # small first steps: rows beside the crossing
     if why.startswith(f"the {what} branch returns"):
         points, rows = points[:-1], rows[:-1]  # the last point is past the old branch
+    if why == GRAZES:
+        why = graze_stop(problem, points, _low, f"the {what} branch",
+                         "one of its touchdowns grazes", f"{param} = ")
     branch = analyse(name, param, problem, points, rows, stability, stops=(why,),
                      start_half=half, progress=progress)
     orbit = np.array([problem.orbit(u) for u in points])
