@@ -88,7 +88,7 @@ class PieceStability:
     out_of_plane: complex | None  # the δ1 eigenvalue, where it decouples
 
     @classmethod
-    def of(cls, leg, side, jacobian, i_delta1):
+    def of(cls, leg, side, jacobian, i_delta1, split=None):
         """The decomposition of one Jacobian: ``_eigen.spectrum``'s split, for one matrix
         (the in-plane block's eigenvalues from the block itself, where it decouples).
 
@@ -102,6 +102,10 @@ class PieceStability:
             The piece's Jacobian at the gait.
         i_delta1 : int
             The index of δ1 in the state (0 for (δ1, δ2), 1 for (v, δ1, δ2)).
+        split : bool, optional
+            Whether the Jacobian splits into in-plane and out-of-plane blocks by structure
+            (a mirror-symmetric hopper on a sagittal gait); None: where the δ1 row vanishes
+            off the diagonal (``_eigen.decoupled``).
 
         Returns
         -------
@@ -112,7 +116,7 @@ class PieceStability:
         order = np.argsort(-np.abs(w), kind="stable")
         w, vec = w[order], vec[:, order]
         in_plane = out_of_plane = None
-        if decoupled(jacobian, i_delta1):
+        if decoupled(jacobian, i_delta1) if split is None else split:
             others = [j for j in range(jacobian.shape[0]) if j != i_delta1]
             if len(others) == 1:
                 inp = jacobian[others[0], others]
@@ -292,7 +296,9 @@ def _solve(P: StrideMap, x0: np.ndarray):
 
 def _gait(P: StrideMap, x: np.ndarray, s: Stride, residual: float, branch) -> Gait:
     i_delta1 = P.dim - 2
-    pieces = tuple(PieceStability.of(p.leg, p.side, p.jacobian, i_delta1) for p in s.pieces)
+    split = P.model.mirror_symmetric and x[i_delta1] == 0.0  # by structure, never a threshold
+    pieces = tuple(PieceStability.of(p.leg, p.side, p.jacobian, i_delta1, split)
+                   for p in s.pieces)
     return Gait(model=P.model, x=x, stride=s, stability=pieces, residual=residual, branch=branch)
 
 

@@ -247,6 +247,8 @@ def basin(gait: Gait, d1, d2, *, max_strides: int = 40, tolerance: float = 1e-6,
         bad = idx[~valid]
         out[bad], alive[bad], reasons[bad] = -1, False, "state out of range"
         idx = idx[valid]
+        if idx.size == 0:  # every cell still going left the map's domain
+            break
         r = stride_batch(gait.model, x[idx])
         failed = idx[~r.ok]
         out[failed], alive[failed] = -1, False

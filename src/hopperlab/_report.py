@@ -40,6 +40,12 @@ def _full_stride(gait: Gait) -> dict:
             "spectral_radius": float(max(abs(z) for w in ev for z in w))}
 
 
+def _given(x: float) -> str:
+    """A parameter as given: the shortest decimal that reads back as the same float."""
+    s = repr(float(x))
+    return s[:-2] if s.endswith(".0") else s
+
+
 def _fmt(z) -> str:
     z = complex(z)
     if abs(z.imag) < 1e-12:
@@ -50,7 +56,8 @@ def _fmt(z) -> str:
 def gait_text(gait: Gait) -> str:
     m = gait.model
     lines = [
-        f"{m.name}  k = {m.k:g}  g = {m.g:g}  beta2 = {m.beta2:.6f}  branch = {gait.branch or '-'}",
+        f"{m.name}  k = {_given(m.k)}  g = {_given(m.g)}  beta2 = {m.beta2:.6f}"
+        + (f"  beta1 = {_given(m.beta1)}" if m.beta1 else "") + f"  branch = {gait.branch or '-'}",
         f"  fixed point   v = {gait.v:.12f}  delta1 = {gait.delta1:+.3e}  delta2 = {gait.delta2:.12f} rad",
         f"  stance time   {gait.stride.stance_time:.9f}   residual {gait.residual:.1e}",
     ]
