@@ -118,3 +118,42 @@ def test_an_atlas_of_an_asymmetric_hopper_does_not_depend_on_its_axis_direction(
     b = hl.atlas("kangaroo", {"k": ks[::-1]}, fixed={"beta1": 0.1}).reindex(k=ks)
     _assert_same_cells(a, b, ("k",))
     assert (a["status"].sel(branch="lower").values == 0).sum() == len(ks)  # lower everywhere
+
+
+def test_results_are_read_only_and_compare_after_a_pickle_round_trip():
+    import pickle
+    g = hl.find_gait(hl.preset("kangaroo", k=10))
+    with pytest.raises(ValueError):
+        g.x[0] = 1.0
+    h = pickle.loads(pickle.dumps(g))
+    assert (h == g) is False and h == h  # identity, never an array's ambiguous truth value
+    assert np.array_equal(h.x, g.x)
+    b = hl.follow("slip3d", "k", 9.0, 10.0)
+    with pytest.raises(ValueError):
+        b.p[0] = 0.0
+    assert pickle.loads(pickle.dumps(b)) != b
+
+
+def test_model_names_and_leg_counts_are_checked():
+    with pytest.raises(ValueError, match="Model.name = 5 must be a non-empty string"):
+        hl.Model(legs=(hl.Leg((0.0, 0.0, 0.0), 1.0),), name=5)
+    legs = tuple(hl.Leg((0.0, 0.0, 0.0), 1.0 / 65) for _ in range(65))
+    with pytest.raises(ValueError, match="65 legs: at most 64"):
+        hl.Model(legs=legs)
+
+
+def test_a_single_off_centre_leg_is_not_split_into_in_plane_and_out_of_plane():
+    m = hl.Model(legs=(hl.Leg((0.3, 0.0, 0.0), 1.0),), k=10.0, name="offset")
+    for g in hl.find_gaits(m):
+        assert g.in_plane is None and g.out_of_plane is None
+
+
+def test_basin_with_every_cell_out_of_range():
+    g = hl.find_gait(hl.preset("rhex", k=10))
+    b = hl.basin(g, [0.0, 0.1], [1.5])
+    assert np.all(b.strides == -1) and set(b.reasons.ravel()) == {"state out of range"}
+
+
+def test_the_gait_header_prints_k_as_given():
+    from hopperlab._report import gait_text
+    assert "k = 13.18679 " in gait_text(hl.find_gait(hl.preset("slip3d", k=13.18679)))

@@ -222,7 +222,7 @@ class SpecialPoint:
     residual: float
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Branch:
     """A branch of gaits as data: one row per point, in arclength order.
 
@@ -282,6 +282,12 @@ class Branch:
     period: int = 1  # gaits of period 2 are fixed points of P ∘ P (``hopperlab._switch``)
     orbit: np.ndarray | None = None  # (n, period, d) every touchdown of the gait, x first
     origin: str = ""  # where a branch switched onto from another one began
+
+    def __post_init__(self):  # a result: its arrays are read-only
+        for a in (self.p, self.x, self.segment, self.eigenvalues, self.in_plane,
+                  self.out_of_plane, self.half, self.residual, self.orbit):
+            if isinstance(a, np.ndarray):
+                a.flags.writeable = False
 
     @property
     def piece_radius(self) -> np.ndarray:

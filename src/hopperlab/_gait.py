@@ -127,7 +127,7 @@ class PieceStability:
         return cls(leg, side, jacobian, w, vec, float(np.max(np.abs(w))), in_plane, out_of_plane)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Gait:
     """A periodic gait: fixed point x* = P(x*) of the stride map and its stability.
 
@@ -161,6 +161,9 @@ class Gait:
     stability: tuple[PieceStability, ...]  # each smooth piece's eigen-decomposition
     residual: float  # max |P(x) − x| over every coordinate
     branch: str | None = None  # "lower", "upper", "middle", "askew", "design" or None
+
+    def __post_init__(self):
+        self.x.flags.writeable = False  # a result: read-only (compare gaits by their x)
 
     @property
     def v(self) -> float:

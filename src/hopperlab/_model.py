@@ -23,6 +23,7 @@ MAX_GAIN = 1e3  # a foot placed 1000 rad per unit lateral speed: far past any st
 MAX_COEFFICIENTS = 1000  # of a prescribed law (the roach's laws need about 30)
 MIN_G = 1e-9  # below it (but not 0) a flight lasts over 1e9 leg lengths / speed
 MAX_K = 1e6
+MAX_LEGS = 64  # legs of one hopper (a millipede's pairs are beyond what the point mass models)
 MIRROR_TOL = 1e-12  # feet and stiffness shares this close to mirror images are mirror images
 
 
@@ -321,8 +322,13 @@ class Model:
         if not isinstance(self.legs, (tuple, list)):
             raise ValueError(f"Model.legs = {_short(self.legs)} must be a tuple of Legs")
         legs = tuple(self.legs)
+        if not (isinstance(self.name, str) and self.name.strip()):
+            raise ValueError(f"Model.name = {self.name!r} must be a non-empty string")
         if not legs:
             raise ValueError("Model.legs is empty: a hopper needs at least one leg")
+        if len(legs) > MAX_LEGS:
+            raise ValueError(f"Model.legs has {len(legs)} legs: at most {MAX_LEGS} are allowed "
+                             "(every stride integrates each leg and tests its liftoff)")
         for i, leg in enumerate(legs):
             if not isinstance(leg, Leg):
                 raise ValueError(f"Model.legs[{i}] = {leg!r} is not a Leg")
