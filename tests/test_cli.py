@@ -4,6 +4,7 @@ shape of its JSON, and exit status 2 with one line on stderr for bad input."""
 
 import json
 import subprocess
+from pathlib import Path
 import sys
 
 import numpy as np
@@ -251,7 +252,7 @@ def test_paper_writes_figures_data_and_summary(tmp_path, capsys):
 
 BAD = [
     ["gait", "spider", "--k", "10"], ["gait", "slip3d"], ["gait", "slip3d", "--k", "-2"],
-    ["gait", "slip3d", "--k", "nan"], ["gait", "slip3d", "--k", "60", "--branch", "upper"],
+    ["gait", "slip3d", "--k", "nan"],
     ["gait", "slip3d", "--k", "10", "--beta2", "2"], ["gait", "slip3d", "--k", "10", "--branch", "x"],
     [],
     ["simulate", "slip3d", "--k", "10", "--perturb", "delta1=abc"],
@@ -260,7 +261,6 @@ BAD = [
     ["simulate", "rhex", "--k", "10", "--perturb", "delta2=2"],
     ["simulate", "roach", "--k", "10", "--perturb", "v=-2"],
     ["gait", "slip3d", "--k", "10", "--placement-gain", "1e308"],
-    ["gait", "slip3d", "--k", "1e-9"],
     ["branch", "slip3d", "--param", "k", "--from", "5", "--to", "5"],
     ["branch", "spider", "--param", "k", "--from", "5", "--to", "6"],
     ["gait", "missing.toml"],
@@ -301,3 +301,29 @@ def test_progress_bar_on_a_terminal_one_line_otherwise_none_when_quiet(tmp_path,
     assert len(err) == 1 and err[0].startswith(summary)
     assert main(argv + ["--quiet"]) == 0
     assert capsys.readouterr().err == ""
+
+
+@pytest.mark.parametrize("argv", [
+    # route: the kangaroo's upper gait at β1 = 0 folds in β1 before 0.1 (test_asymmetric)
+    ["gait", "kangaroo", "--k", "10", "--beta1", "0.1", "--branch", "upper"],
+    # route: 3D-SLIP's branches fold below k = 60 (the Appendix map's fixed points)
+    ["gait", "slip3d", "--k", "60", "--branch", "upper"],
+    ["gait", "slip3d", "--k", "1e-9"],
+])
+def test_no_gait_here_exits_1_with_its_reason(capsys, argv):
+    assert main(argv) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("hopperlab: no gait: no ")
+
+
+@pytest.mark.parametrize("argv, says", [
+    (["paper", "--out", "/proc/hopperlab"], "cannot write in /proc"),
+    (["branch", "slip3d", "--param", "k", "--from", "9", "--to", "10", "--out", "-"],
+     "never standard output"),
+    (["gait", "slip3d", "--k", "-inf"], "'-inf' is not a finite number"),
+])
+def test_outputs_and_negative_values_are_checked_before_any_work(capsys, argv, says):
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert says in err and len(err.strip().splitlines()) == 1
+    assert not Path("-").exists()

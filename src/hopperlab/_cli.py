@@ -7,6 +7,7 @@ import csv
 import io
 import json
 import math
+import re
 import sys
 import time
 from pathlib import Path
@@ -59,9 +60,38 @@ def _one_gait(args):
     return preset_gaits(args.model, args.branch, delta2=args.delta2, **_model_params(args))[0]
 
 
+def _writable(option: str, text: str, directory: bool) -> None:
+    """Refuse an output that cannot be written, before any work: ``-`` (not standard
+    output), or a place where no file or folder can be made (probed with a temporary
+    folder in the nearest existing parent, removed at once)."""
+    import tempfile
+
+    if text == "-":
+        raise UsageError(f"{option} -: outputs are files, never standard output: give a "
+                         + ("directory" if directory else "file name"))
+    path = Path(text)
+    if directory and path.exists() and not path.is_dir():
+        raise UsageError(f"{option} {text}: it exists and is not a directory")
+    base = path if directory else (path if text.endswith(("/", "\\")) else path.parent)
+    while not base.exists() and base != base.parent:
+        base = base.parent
+    if not base.is_dir():
+        raise UsageError(f"{option} {text}: {base} is not a directory")
+    try:
+        tempfile.TemporaryDirectory(dir=base, prefix=".hopperlab-probe-").cleanup()
+    except OSError as e:
+        raise UsageError(f"{option} {text}: cannot write in {base} ({e.strerror or e}): give "
+                         "a writable location") from None
+
+
 def _check(args) -> None:
     """What the command line says that can be checked without compiled code, checked before
     the kernels compile (a first run compiles for about 25 s)."""
+    for option, attr, directory in (("--out", "out", args.command in ("atlas", "paper")),
+                                    ("--plot", "plot", True), ("--animate", "animate", False)):
+        text = getattr(args, attr, None)
+        if text:
+            _writable(option, text, directory)
     if args.command == "explore":
         from ._explore import check
 
@@ -753,10 +783,26 @@ def make_parser() -> argparse.ArgumentParser:
     return p
 
 
+_NEGATIVE = re.compile(r"-(inf|infinity|nan|\d+(\.\d*)?([eE][-+]?\d+)?|\.\d+([eE][-+]?\d+)?)$",
+                       re.IGNORECASE)
+
+
+def _joined(argv: list[str]) -> list[str]:
+    """``--k -inf`` as ``--k=-inf``: a negative value after an option is its value (argparse
+    takes "-inf" or "-1e3" for an option), and is then checked like any other."""
+    out: list[str] = []
+    for tok in argv:
+        if (out and out[-1].startswith("--") and "=" not in out[-1] and _NEGATIVE.match(tok)):
+            out[-1] = f"{out[-1]}={tok}"
+        else:
+            out.append(tok)
+    return out
+
+
 def main(argv=None) -> int:
     try:
         np.seterr(all="ignore")  # overflow in a failing stride is its failure, not a warning
-        args = make_parser().parse_args(argv)
+        args = make_parser().parse_args(_joined(sys.argv[1:] if argv is None else argv))
         _check(args)
         from ._warmup import warm_up
 
@@ -766,7 +812,11 @@ def main(argv=None) -> int:
         _Progress.close_all()
         print(f"hopperlab: error: {e}", file=sys.stderr)
         return 2
-    except (ValueError, GaitNotFound, StrideFailure) as e:
+    except GaitNotFound as e:  # a valid question without an answer: status 1, with why
+        _Progress.close_all()
+        print(f"hopperlab: no gait: {' '.join(str(e).split())}", file=sys.stderr)
+        return 1
+    except (ValueError, StrideFailure) as e:
         _Progress.close_all()
         print(f"hopperlab: error: {' '.join(str(e).split())}", file=sys.stderr)
         return 2

@@ -22,6 +22,13 @@ def rest_length_laws(target_map: StrideMap, x_target, feet, stiffness) -> tuple[
     k = target_map.model.k
     feet = np.asarray(feet, dtype=float)
     kleg = k * np.asarray(stiffness, dtype=float)
+    for i in range(len(feet)):
+        for j in range(i):
+            if np.max(np.abs(feet[i] - feet[j])) <= 1e-9:
+                raise ValueError(
+                    f"feet {j + 1} and {i + 1} coincide at {tuple(round(float(c), 9) for c in feet[i])}: "
+                    "the rest-length laws that make the legs' net force the target's (eqs. "
+                    "10-12) need the feet at distinct points (each leg's own direction)")
 
     def laws_at(t):
         """l(t) for every leg at the sorted times t: (len(t), N)."""
