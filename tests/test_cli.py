@@ -327,3 +327,19 @@ def test_outputs_and_negative_values_are_checked_before_any_work(capsys, argv, s
     err = capsys.readouterr().err
     assert says in err and len(err.strip().splitlines()) == 1
     assert not Path("-").exists()
+
+
+@pytest.mark.parametrize("argv, says", [
+    (["simulate", "slip3d", "--k", "10", "--perturb", "v=-1", "--strides", "2"],
+     "--perturb v=-1: the gait's touchdown speed 1 perturbed by -1 is 0"),
+])
+def test_options_are_named_as_given(capsys, argv, says):
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and says in err
+
+
+def test_explore_at_given_twice_is_refused():
+    from hopperlab._cli import UsageError, _explore_at
+    with pytest.raises(UsageError, match="k is given twice"):
+        _explore_at(["k=1", "k=2"])

@@ -381,6 +381,9 @@ def _boundary(args) -> int:
 def _perturbation(items, gait) -> np.ndarray:
     """--perturb name=value (v, delta1, delta2) as a change of the touchdown state."""
     d = _perturb_values(items)
+    if not gait.v + d["v"] > 0.0:
+        raise UsageError(f"--perturb v={d['v']:g}: the gait's touchdown speed {gait.v:g} "
+                         f"perturbed by {d['v']:g} is {gait.v + d['v']:g}: it must stay above 0")
     if gait.x.size == 2 and d["v"] == 0.0:
         return np.array([d["delta1"], d["delta2"]])
     return np.array([d["v"], d["delta1"], d["delta2"]])
@@ -583,6 +586,9 @@ def _explore_at(items) -> dict:
         name, sep, value = item.partition("=")
         if not sep or not name.strip():
             raise UsageError(f"--at {item!r}: give NAME=VALUE (an axis after the atlas's first two)")
+        if name.strip() in at:
+            raise UsageError(f"--at {item!r}: {name.strip()} is given twice; give each axis "
+                             "at most once")
         try:
             at[name.strip()] = _finite_float(value)
         except argparse.ArgumentTypeError as e:
