@@ -3,7 +3,7 @@
 Everything here is closed form or a smooth quadrature, independent of the stance
 integrator, so that the simulation can be tested against it.
 
-Conventions (SPEC §3): the δ1 that comes out of the printed R (eq. 18) has the opposite
+Conventions (conventions: Appendix): the δ1 that comes out of the printed R (eq. 18) has the opposite
 sign to eq. (7); :func:`appendix_map` returns δ1 in the convention of eq. (7) unless
 ``printed_sign=True``. The printed n_xy exponent −1/2 is a misprint for +1/2.
 """
@@ -97,7 +97,7 @@ def _appendix(delta1, delta2, k, g, beta1, beta2, exact, printed_sign):
     nx = sb2 * cd2 * np.cos(delta1) - cb2 * np.cos(beta1) * sd2
     ny = sb2 * cd2 * np.sin(delta1) - cb2 * np.sin(beta1) * sd2
     nz = -cb2 * cd2 * np.sin(beta1 - delta1)
-    nxy = np.sqrt(nx * nx + ny * ny)  # printed with exponent −1/2: a misprint (SPEC §3)
+    nxy = np.sqrt(nx * nx + ny * ny)  # printed with exponent −1/2: a misprint (conventions: Appendix)
     phi1 = np.arctan2(ny, nx)
     phi2 = -np.arctan(nz / nxy)
     # P_2D, eq. (17)
@@ -132,7 +132,7 @@ def eigenvalues_eq20(delta2, k, g=0.4, beta2=2 * np.pi / 5, printed_sign=False):
     """Eq. (20) at a sagittal fixed point: (λ1 out of plane, λ2 in plane).
 
     With δ1 measured by eq. (7) at both touchdowns λ1 = +sin(β+δ)/sin(β−δ); the printed form
-    (``printed_sign=True``) carries a minus sign (SPEC §3).
+    (``printed_sign=True``) carries a minus sign (conventions: Appendix).
     """
     beta, delta = beta2, delta2
     lam1 = np.sin(beta + delta) / np.sin(beta - delta)

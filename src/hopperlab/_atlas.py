@@ -6,7 +6,7 @@ fixed; rows are independent, so the atlas is the same however rows are grouped i
 Along a row each branch is filled by continuation: every point starts the compiled Newton
 from the row's gaits extrapolated (``_predict``), and a point is accepted only when Newton
 converges, lands within ``JUMP`` of the prediction and on the same side of the fold (the sign
-of det(∂F/∂x − I), in-plane where it decouples: SPEC §7). Where it is not, the branch is
+of det(∂F/∂x − I), in-plane where it decouples: conventions: branches). Where it is not, the branch is
 followed by pseudo-arclength continuation from the point before (``_follow``). The full gait
 discovery (the adaptive scan of ``_discovery.py``) runs at the start of a row, where the
 followed gait ends, and wherever there is no gait, and labels its gaits lower / upper.

@@ -244,7 +244,7 @@ class Boundary:
     stops : tuple of str
         Why each end of the curve is where it is (``"range"``: on a bound of ``interval``).
     half : ndarray of shape (n,) or None
-        ``"lower"`` / ``"upper"``: the side of the fold (SPEC §7).
+        ``"lower"`` / ``"upper"``: the side of the fold (conventions: branches).
     """
 
     model: str
@@ -260,7 +260,7 @@ class Boundary:
     eigenvalues: np.ndarray  # (n, m) complex, the followed piece's, by modulus
     special: tuple[CurvePoint, ...] = ()
     stops: tuple[str, ...] = ()
-    half: np.ndarray | None = None  # (n,) "lower" / "upper": the side of the fold (SPEC §7)
+    half: np.ndarray | None = None  # (n,) "lower" / "upper": the side of the fold (conventions: branches)
 
     def __len__(self):
         return self.p.shape[0]
@@ -684,7 +684,7 @@ def _analyse(name, kind, block, curve: Curve, points, rows, stops, progress) -> 
 
 
 def _side(J, free) -> str:
-    """The side of the fold a gait lies on (SPEC §7): the real eigenvalue nearest +1 of the
+    """The side of the fold a gait lies on (conventions: branches): the real eigenvalue nearest +1 of the
     traced map on the branch's coordinates is below 1 on the lower side, above on the upper."""
     lam = np.linalg.eigvals(J[np.ix_(free, free)])
     real = [z.real for z in lam if abs(z.imag) < 1e-9] or [0.0]

@@ -17,7 +17,7 @@ from typing import Callable
 from ._model import Model
 
 MODEL_FIELDS = ("k", "g", "beta1", "beta2", "kappa_h", "placement_gain")
-# long names and units (CF attributes); "1": nondimensional (SPEC §7: k̃ = k L0²/(m v²), ...)
+# long names and units (CF attributes); "1": nondimensional (conventions: units: k̃ = k L0²/(m v²), ...)
 DESCRIPTIONS = {
     "k": ("leg stiffness k L0^2/(m v^2)", "1"),
     "g": ("gravity g L0/v^2", "1"),
@@ -159,7 +159,7 @@ class Family:
         long_name : str
             What the parameter is, e.g. ``"leg stiffness k L0^2/(m v^2)"``.
         units : str
-            CF-style units: ``"1"`` (nondimensional, SPEC §7), ``"rad"`` or ``"L0"`` (leg
+            CF-style units: ``"1"`` (nondimensional, conventions: units), ``"rad"`` or ``"L0"`` (leg
             lengths); a model file's own parameters are ``"1"``.
         """
         return DESCRIPTIONS.get(name, (f"model file parameter {name}", "1"))

@@ -9,7 +9,8 @@ from ._jit import njit
 def touchdown_state(x, beta1, beta2, gain, y0, dy0):
     """(r, ṙ) at touchdown from x = (v, δ1, δ2), eqs. (6), (7); ``dy0`` = ∂y0/∂x (6×3).
 
-    Lateral foot placement (SPEC §6): β1 = beta1 − gain · v_x, with v_x = −v cos δ2 sin δ1 the
+    Lateral foot placement (conventions: foot placement): β1 = beta1 − gain · v_x, with
+    v_x = −v cos δ2 sin δ1 the
     lateral velocity at touchdown, which flight leaves equal to that at the previous liftoff.
     Returns β1."""
     v, d1, d2 = x[0], x[1], x[2]

@@ -132,7 +132,7 @@ class Gait:
     """A periodic gait: fixed point x* = P(x*) of the stride map and its stability.
 
     Made by ``find_gait`` and ``find_gaits``. Where several legs lift off at once the map is
-    only piecewise smooth (SPEC §4): ``stability`` holds every piece, and a gait is
+    only piecewise smooth (conventions: pieces): ``stability`` holds every piece, and a gait is
     ``stable`` only if every piece is; ``eigenvalues`` and the blocks are the least stable
     piece's.
 
@@ -306,7 +306,7 @@ def _gait(P: StrideMap, x: np.ndarray, s: Stride, residual: float, branch) -> Ga
 
 
 def _side(gait: Gait) -> str:
-    """The side of the fold a lone gait lies on (SPEC §7): its in-plane eigenvalue nearest
+    """The side of the fold a lone gait lies on (conventions: branches): its in-plane eigenvalue nearest
     +1 is below 1 on the lower side, above 1 on the upper."""
     lam = gait.in_plane if gait.in_plane is not None else gait.eigenvalues
     real = [z.real for z in np.atleast_1d(lam) if abs(complex(z).imag) < 1e-9] or [0.0]

@@ -1,4 +1,4 @@
-"""A hopper as plain, validated, immutable data (paper §II, SPEC §1).
+"""A hopper as plain, validated, immutable data (paper §II, docs/hoppers.md).
 
 Nothing here integrates anything: a :class:`Model` says what the hopper is; the stride map,
 gaits and everything else are functions of it.
@@ -15,7 +15,7 @@ import numpy as np
 from numpy.polynomial import chebyshev
 
 LIFTOFF_RULES = ("first", "each")
-# Limits on the nondimensional parameters (k̃ = k L0²/(m v²), g̃ = g L0/v², SPEC §7): g̃ = 1000
+# Limits on the nondimensional parameters (k̃ = k L0²/(m v²), g̃ = g L0/v², conventions: units): g̃ = 1000
 # is a 1 m leg at 0.1 m/s, k̃ = 1e6 a stance a thousandth of a leg-length/speed long; beyond
 # them the integrator's tolerances no longer mean what they say.
 MAX_G = 1e3
@@ -71,7 +71,7 @@ class Passive:
 @dataclass(frozen=True)
 class Prescribed:
     """Rest length prescribed in time since touchdown, ``l(t)``, as a Chebyshev series on
-    [0, ``duration``]; after ``duration`` it keeps its last value (SPEC §2).
+    [0, ``duration``]; after ``duration`` it keeps its last value (conventions: roach).
 
     The roach's legs have such laws (paper §III-C, eqs. 10–12); ``fit`` and ``fit_many``
     make one from any smooth function of time.
@@ -245,7 +245,7 @@ class Model:
     Lengths in units of the touchdown leg length L0, time in units of leg length /
     touchdown speed (L0/v0), mass 1, so forces in m v0²/L0; angles in rad. A hopper of
     mass m, stiffness k (N/m), rest length L0 and touchdown speed v0 has k̃ = k L0²/(m v0²)
-    and g̃ = g L0/v0² (SPEC §7). Every field is checked on construction; ``with_`` makes a
+    and g̃ = g L0/v0² (conventions: units). Every field is checked on construction; ``with_`` makes a
     changed copy.
 
     Feet stand on the ground (z = 0) and the mass touches down at height sin β2 > 0, so no
@@ -266,10 +266,10 @@ class Model:
         Touchdown leg angle β2 above the ground (eq. 6), in rad, in (0, π/2); the angle of
         attack from the vertical is π/2 − β2.
     kappa_h : float
-        Lateral hip spring −κ_h x e_x in stance (eq. 13, SPEC §2), ≥ 0, nondimensional like
+        Lateral hip spring −κ_h x e_x in stance (eq. 13, conventions: hip spring), ≥ 0, nondimensional like
         ``k`` (m v0²/L0²).
     placement_gain : float
-        Lateral foot placement (SPEC §6): at touchdown β1 = beta1 − gain·v_x, v_x the
+        Lateral foot placement (conventions: foot placement): at touchdown β1 = beta1 − gain·v_x, v_x the
         lateral velocity at the previous liftoff; a positive gain puts the foot out toward
         the side the body drifts to. 0: the fixed placement of the paper. In rad per v0, in
         [−1000, 1000].
@@ -280,7 +280,8 @@ class Model:
         (each leg leaves on its own; flight starts when the last has left).
     alternate : bool
         Each stance on the mirror image (x → −x) of the last one's feet, as hexapods
-        alternate tripods (the paper's half-stride remark, SPEC §7). The stride map is then
+        alternate tripods (the paper's half-stride remark, conventions: alternating legs).
+        The stride map is then
         the half-stride M ∘ P, M: δ1 → −δ1, each touchdown state measured in the frame of
         the feet it lands on.
     name : str
@@ -368,7 +369,8 @@ class Model:
         return self.placed_touchdown_position((1.0, 0.0, 0.0))
 
     def placed_touchdown_position(self, x) -> tuple[float, float, float]:
-        """r_TD for touchdown state x = (v, δ1, δ2) under the placement law (eq. 6, SPEC §6).
+        """r_TD for touchdown state x = (v, δ1, δ2) under the placement law (eq. 6,
+        conventions: foot placement).
 
         Parameters
         ----------

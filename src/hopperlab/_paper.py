@@ -1,5 +1,5 @@
 """The paper's results from branch data: stable intervals, special points and verdicts on each
-conclusion of SPEC §5. Everything here is computed from :class:`Branch` objects; nothing is
+conclusion of docs/index.md. Everything here is computed from :class:`Branch` objects; nothing is
 written by hand."""
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""The paper's four hoppers (paper §III, SPEC §2), as functions returning a Model."""
+"""The paper's four hoppers (paper §III, docs/hoppers.md), as functions returning a Model."""
 
 from __future__ import annotations
 
@@ -77,7 +77,7 @@ def roach(branch: str = "upper", target_delta2: float | None = None, foot_radius
 
 
 PRESETS = {"slip3d": slip3d, "kangaroo": kangaroo, "rhex": rhex, "roach": roach}
-"""The paper's four hoppers by name (paper §III, SPEC §2): each a function of its parameters
+"""The paper's four hoppers by name (paper §III, docs/hoppers.md): each a function of its parameters
 returning a Model; ``preset`` calls them, with its checks on the parameters' names."""
 
 
@@ -86,7 +86,7 @@ def preset(name: str, **overrides) -> Model:
     ``preset("kangaroo", k=12, D=0.3)``.
 
     Every preset defaults to the paper's k = 10, g = 0.4, β1 = 0, β2 = 2π/5 and no gravity
-    in stance (paper §III, SPEC §2):
+    in stance (paper §III, docs/hoppers.md):
 
     - ``slip3d``: one leg, foot at the virtual foot, stiffness k.
     - ``kangaroo``: two splayed legs, feet (±D, 0, 0), D = 0.35 L0 (the paper's b), stiffness

@@ -3,7 +3,7 @@
 Along the target stance trajectory r(t), choose l(t) so that the legs together push with the
 target's net force f_d(t) = k (1/|r| − 1) r: with A = [q_i/ζ_i] (eq. 11) and leg stiffness
 k·s_i, solve A diag(k s_i) l = f_d + Σ k s_i q_i (eqs. 10, 12; with s_i = 1/N this is
-A l = (N/k) f_d + Σ q_i as in SPEC §2).
+A l = (N/k) f_d + Σ q_i as in conventions: roach).
 """
 
 from __future__ import annotations

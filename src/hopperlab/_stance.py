@@ -13,7 +13,7 @@ The model reaches this module as arrays (see ``_stride.compile_model``):
 
 ``law_T[i] < 0`` marks a passive leg (rest length = leg length at touchdown); otherwise
 leg i's rest length is the Chebyshev series ``cheb[i]`` on [0, law_T[i]] and keeps its
-last value after that (SPEC §2).
+last value after that (conventions: roach).
 
 Speed: the vector field reads every leg's rest length from a table ``L`` (a row per stage,
 filled once per step attempt where a law is prescribed) and writes its result into a row of

@@ -13,7 +13,7 @@ NO_LOAD = 3  # a leg is extending or longer than its rest length at touchdown: n
 STEP_UNDERFLOW = 4  # the integrator's step size fell below rounding
 NONFINITE = 5  # the state became non-finite
 NO_TOUCHDOWN = 6  # the flight never comes back down to touchdown height
-REVERSAL = 7  # a touchdown or liftoff velocity points backwards (SPEC §7)
+REVERSAL = 7  # a touchdown or liftoff velocity points backwards (conventions: forward strides)
 GRAZING = 8  # liftoff tangent to the rest-length surface: the map has no derivative there
 NEWTON = 9  # a gait solve that did not converge
 

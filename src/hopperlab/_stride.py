@@ -3,7 +3,7 @@
 P = flight ∘ stance ∘ touchdown. The Jacobian is the closed-form derivative of flight times
 the stance's sensitivity Φ·∂y0/∂x (variational equations started from the closed-form
 derivative of the touchdown state) corrected by the saltation term at the liftoff surface. Where several legs reach
-their rest lengths at once (SPEC §4) the map is only piecewise smooth and every piece's
+their rest lengths at once (conventions: pieces) the map is only piecewise smooth and every piece's
 Jacobian is returned.
 """
 
@@ -35,7 +35,8 @@ class StrideFailure(RuntimeError):
 
     Raised by ``StrideMap`` and everything built on it when a stance or a flight does
     not end in a forward touchdown: the mass reaches the ground, no leg unloads before the
-    time cap, a leg never loads, the body bounces back along its leg (a reversal, SPEC §7),
+    time cap, a leg never loads, the body bounces back along its leg (a reversal,
+    conventions: forward strides),
     the leg grazes its liftoff surface, the flight never comes down, the state becomes
     non-finite.
 
@@ -83,7 +84,7 @@ class CompiledModel:
     beta2: float
     gain: float
     rule: int
-    alternate: bool  # the next stance on the feet's mirror image (M ∘ P, SPEC §7)
+    alternate: bool  # the next stance on the feet's mirror image (M ∘ P, conventions: alternating legs)
     shares: np.ndarray  # each leg's share of k (the batches scale them by each element's k)
     par: np.ndarray  # (k, g, beta1, beta2, kappa_h, placement_gain): a batch's defaults
 
@@ -155,7 +156,7 @@ def stride_kernel(x, want_jac, feet, kleg, law_T, cheb, chebd, breaks, kappa_h, 
     b1 = touchdown_state(x, beta1, beta2, gain, y0, dy0)
     if not np.isfinite(b1):  # a placement law that sends the foot nowhere
         return NONFINITE, 0.0, -1.0, -1, 0, 0
-    if y0[4] <= 0.0:  # touching down while moving backwards (SPEC §7)
+    if y0[4] <= 0.0:  # touching down while moving backwards (conventions: forward strides)
         return REVERSAL, 0.0, -1.0, -1, 0, 0
     rest = np.zeros(n)
     # ∂l_i/∂x of passive rest lengths (through the foot placement); a prescribed law depends
@@ -176,13 +177,13 @@ def stride_kernel(x, want_jac, feet, kleg, law_T, cheb, chebd, breaks, kappa_h, 
         atol, t_cap, breaks, t_eval, y_eval, y_lo, sens, f_lo, roots, active)
     if status != OK:
         return status, t_lo, -1.0, leg, 0, n_eval
-    if y_lo[4] <= 0.0:  # lifting off backwards: a bounce back, not a stride (SPEC §7)
+    if y_lo[4] <= 0.0:  # lifting off backwards: a bounce back, not a stride (conventions: forward strides)
         return REVERSAL, t_lo, -1.0, leg, 0, n_eval
     dfl = np.zeros((3, 6))
     t_f = flight(y_lo, g, beta2, x_next, dfl)
     if t_f < 0.0:
         return NO_TOUCHDOWN, t_lo, -1.0, leg, 0, n_eval
-    if alternate:  # the next stance on the feet's mirror image: δ1 → −δ1 (M ∘ P, SPEC §7)
+    if alternate:  # the next stance on the feet's mirror image: δ1 → −δ1 (M ∘ P)
         x_next[1] = -x_next[1]
         for c in range(6):
             dfl[1, c] = -dfl[1, c]
@@ -284,7 +285,7 @@ class Piece:
 
     Leg ``leg`` ends stance (on ``side`` −1/+1 of a prescribed law's end when liftoff
     coincides with it). Where several legs reach their rest lengths at the same instant
-    (SPEC §4), which one lifts first depends on the direction of the perturbation: each
+    (conventions: pieces), which one lifts first depends on the direction of the perturbation: each
     gives a piece of its own, with the exact Jacobian of that leg's liftoff surface.
 
     Attributes
@@ -389,7 +390,7 @@ class StrideMap:
     liftoff surface (with the variational equations when a Jacobian is asked for), the
     flight in closed form. The Jacobian is the closed-form derivative of flight times the
     stance's sensitivity, corrected by the saltation term at liftoff; where several legs
-    reach their rest lengths at once (SPEC §4) every smooth piece's Jacobian is given.
+    reach their rest lengths at once (conventions: pieces) every smooth piece's Jacobian is given.
 
     States: v in units of v0 (the reference touchdown speed), δ1 and δ2 in rad (eq. 7),
     with 0 < v ≤ 1000 and −π/2 < δ2 < π/2; the speed at the next touchdown of a reduced
@@ -624,7 +625,7 @@ class StrideMap:
 
     def pieces(self, x) -> tuple[Piece, ...]:
         """Every smooth piece of the map at ``x``: one where the map is smooth, one per leg
-        that reaches its rest length at the liftoff instant otherwise (SPEC §4).
+        that reaches its rest length at the liftoff instant otherwise (conventions: pieces).
 
         Parameters
         ----------

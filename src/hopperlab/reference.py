@@ -14,7 +14,7 @@ from ._model import Model, Passive
 def touchdown(model: Model, x):
     """(r, ṙ) at touchdown, eqs. (6), (7)."""
     v, d1, d2 = x
-    b1 = model.beta1 + model.placement_gain * v * np.cos(d2) * np.sin(d1)  # SPEC §6
+    b1 = model.beta1 + model.placement_gain * v * np.cos(d2) * np.sin(d1)  # eq. 6
     b2 = model.beta2
     r = np.array([np.cos(b2) * np.sin(b1), -np.cos(b2) * np.cos(b1), np.sin(b2)])
     u = v * np.array([-np.cos(d2) * np.sin(d1), np.cos(d2) * np.cos(d1), -np.sin(d2)])
