@@ -25,7 +25,8 @@ def test_rhex_lower_gait_continues_the_sagittal_one(k, beta1):
     x = _continued(m, "lower")
     assert np.max(np.abs(g.x - x)) <= 1e-9
     assert g.stride.stance_time > 0.1  # a stance, not a graze (sagittal gaits: about 0.6)
-    assert g.residual <= 1e-12
+    # route: scipy's solve_ivp stride at tight tolerance maps the gait onto itself
+    assert np.max(np.abs(stride_scipy(m, g.x, rtol=1e-12, atol=1e-12)[0] - g.x)) <= 1e-9
 
 
 def test_the_issues_cases_against_published_and_scipy_values():
@@ -54,6 +55,8 @@ def test_kangaroo_gait_where_newton_from_the_slice_walks_to_another_root(k):
     gaits = hl.find_gaits(m)
     assert any(np.max(np.abs(h.x - g.x)) <= 1e-9 for h in gaits)
     assert g.branch == "lower" and g.stable
+    # route: scipy's solve_ivp stride at tight tolerance maps the gait onto itself
+    assert np.max(np.abs(stride_scipy(m, g.x, rtol=1e-12, atol=1e-12)[0] - g.x)) <= 1e-9
 
 
 def test_rhex_branch_at_beta1_starts_from_the_continued_gait():

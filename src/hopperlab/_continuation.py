@@ -543,8 +543,8 @@ def graze_stop(problem: Problem, points: list, low: Callable, noun: str, what: s
         return (f"{noun} ends near {problem.where(u)}, where {what} (δ2 = {low(u):.2g} < "
                 f"{GRAZING_DELTA2:g} rad: the flight's apex at touchdown height)")
     p, err = found
-    return (f"{noun} ends at {name}{p:.10g} (± {max(err, 1e-12):.1g}), where {what} (δ2 reaches 0: "
-            "the flight's apex at touchdown height; its last row has δ2 = "
+    return (f"{noun} ends at {name}{p:.10g} (± {max(err, 1e-12):.1g}), where {what} (δ2 "
+            "reaches 0: the flight's apex at touchdown height; its last row has δ2 = "
             f"{low(u):.2g} rad)")
 
 
@@ -578,21 +578,13 @@ def graze_end(problem: Problem, before: np.ndarray, u: np.ndarray,
             return None
         older = pairs[-1]
         pairs.append((l_a, s_a))
+    from scipy.interpolate import BarycentricInterpolator
+
     ls = np.array([q[0] for q in pairs])
     ss = np.array([q[1] for q in pairs])
-
-    def at_zero(l, s_):  # Lagrange's form at low = 0
-        total = 0.0
-        for i in range(len(l)):
-            w = 1.0
-            for j in range(len(l)):
-                if j != i:
-                    w *= l[j] / (l[j] - l[i])
-            total += w * s_[i]
-        return total
-
-    s_star = at_zero(ls, ss)
-    return problem.p_of(s_star), abs(s_star - at_zero(ls[1:], ss[1:])) * problem.span
+    s_star = float(BarycentricInterpolator(ls, ss)(0.0))
+    s_quad = float(BarycentricInterpolator(ls[1:], ss[1:])(0.0))
+    return problem.p_of(s_star), abs(s_star - s_quad) * problem.span
 
 
 def analyse(name: str, param: str, problem: Problem, points: list[np.ndarray], rows: list,

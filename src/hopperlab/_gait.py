@@ -360,7 +360,7 @@ def _sagittal_gaits(P: StrideMap, *, listing: bool = False) -> tuple[list[Gait],
                                f"δ2 = {x[-1]:.10g}, too far from it to be its gait (another "
                                "root lies nearer, or the integration tolerance is too loose "
                                "to separate them)", res)
-        if all(np.max(np.abs(x - g.x)) > SAME_GAIT for g in found):
+        if _new(x, found):
             found.append(_gait(P, x, s, res, None))
     found.sort(key=lambda g: g.delta2)
     return _label(found), sc
@@ -397,7 +397,7 @@ def _asymmetric_gaits(P: StrideMap, listing: bool) -> tuple[list[Gait], Scan]:
         base, _ = _sagittal_gaits(StrideMap(m0, rtol=P.rtol, atol=P.atol, time_cap=P.time_cap))
         for g in base:
             if g.branch in BRANCHES:
-                s = _det_sign(g)
+                s = _det_sign(g.stability[0].jacobian)
                 lower_sign = s if g.branch == "lower" else -s
             x = _continue(P, g.x)
             if x is None:
@@ -409,8 +409,9 @@ def _asymmetric_gaits(P: StrideMap, listing: bool) -> tuple[list[Gait], Scan]:
             if _new(xs, found):
                 found.append(_gait(P, xs, st, res, g.branch))
     sc = sagittal_scan(P)
+    grid = _grid_gaits(P)
     more: list[Gait] = []
-    for x0 in [_state(model, P.dim, d2, model.beta1) for d2 in sc.roots] + _grid_gaits(P):
+    for x0 in [_state(model, P.dim, d2, model.beta1) for d2 in sc.roots] + grid:
         try:
             x, st, res = _solve(P, x0)
         except GaitNotFound:
@@ -423,12 +424,13 @@ def _asymmetric_gaits(P: StrideMap, listing: bool) -> tuple[list[Gait], Scan]:
     else:
         for g in more:
             side = (_side(g) if lower_sign is None
-                    else "lower" if _det_sign(g) == lower_sign else "upper")
+                    else "lower" if _det_sign(g.stability[0].jacobian) == lower_sign
+                    else "upper")
             taken = any(f.branch == side for f in found)
             found.append(replace(g, branch="askew" if taken else side))
     found.sort(key=lambda g: g.delta2)
     if listing:  # the sideways ones too
-        for x0 in _grid_gaits(P):
+        for x0 in grid:
             try:
                 x, st, res = _solve(P, x0)
             except GaitNotFound:
@@ -461,21 +463,20 @@ def _new(x: np.ndarray, gaits: list[Gait]) -> bool:
     return all(np.max(np.abs(x - g.x)) > SAME_GAIT for g in gaits)
 
 
-def _det_sign(g: Gait) -> float:
-    """sign det(J − I) of the gait's own piece: it changes where a real eigenvalue crosses +1,
-    as at a fold."""
-    J = g.stability[0].jacobian
+def _det_sign(J: np.ndarray) -> float:
+    """sign det(J − I): it changes where a real eigenvalue of J crosses +1, as at a fold."""
     return float(np.sign(np.linalg.det(J - np.eye(J.shape[0]))))
 
 
 CONTINUE_STEPS = 8  # first step of the β1 continuation: β1 / CONTINUE_STEPS
 CONTINUE_MIN = 1e-7  # the smallest step, relative to max(1, |β1|): a fold in β1 below it
+CONTINUE_JUMP = 0.05  # rad: a step that lands farther from its prediction is refused
 
 
 def _continue(P: StrideMap, x0: np.ndarray) -> np.ndarray | None:
     """The gait x0 of the hopper at β1 = 0 followed in β1 to the model's β1 by the compiled
     Newton (secant predictor, steps halved where Newton fails, jumps farther than
-    ``_atlas.JUMP`` from its prediction, or crosses a fold: sign det(J − I) changes), as a
+    ``CONTINUE_JUMP`` from its prediction, or crosses a fold: sign det(J − I) changes), as a
     start for ``_solve``; None where the steps shrink below ``CONTINUE_MIN`` (the branch
     folds, or its strides fail, before β1)."""
     from ._batch import Solver
@@ -487,8 +488,7 @@ def _continue(P: StrideMap, x0: np.ndarray) -> np.ndarray | None:
     sl = slice(3 - P.dim, 3)
 
     def side(pieces):
-        J = pieces[0][2][sl, sl]
-        return np.sign(np.linalg.det(J - np.eye(P.dim)))
+        return _det_sign(pieces[0][2][sl, sl])
 
     code, x, _, pieces = sv.solve(full, sv.params(beta1=0.0))
     if code != OK:
@@ -501,7 +501,7 @@ def _continue(P: StrideMap, x0: np.ndarray) -> np.ndarray | None:
         b_try = target if abs(target - b) <= abs(h) * (1 + 1e-12) else b + h
         pred = x if prev is None else x + (x - prev[1]) * (b_try - b) / (b - prev[0])
         code, xn, _, pieces = sv.solve(pred, sv.params(beta1=b_try))
-        if (code == OK and np.max(np.abs(xn - pred)) <= 0.05 and pieces
+        if (code == OK and np.max(np.abs(xn - pred)) <= CONTINUE_JUMP and pieces
                 and side(pieces) == sgn):
             prev, b, x = (b, x), b_try, xn
             h *= 1.5
@@ -512,36 +512,35 @@ def _continue(P: StrideMap, x0: np.ndarray) -> np.ndarray | None:
     return x[sl].copy()
 
 
-def _grid_search(P: StrideMap, d1_values, found: list[Gait], *, askew: bool) -> list[Gait]:
-    """``found`` and the new gaits Newton reaches, in every coordinate, from the starts
-    d1_values × START_DELTA2 (δ2 spaced geometrically towards grazing touchdowns). With
-    ``askew`` (a mirror-symmetric hopper): only gaits off the sagittal plane, each with its
-    mirror image, labelled ``askew``. A search, not a proof: what it does not start near it
-    can miss."""
-    out = list(found)
+def _grid_search(P: StrideMap, d1_values) -> list[Gait]:
+    """The gaits off the sagittal plane of a mirror-symmetric hopper that Newton reaches, in
+    every coordinate, from the starts d1_values × START_DELTA2 (δ2 spaced geometrically
+    towards grazing touchdowns), each with its mirror image, labelled ``askew``. A search,
+    not a proof: what it does not start near it can miss."""
+    out: list[Gait] = []
     for d1 in d1_values:
         for d2 in START_DELTA2:
             try:
                 x, s, res = _solve(P, _state(P.model, P.dim, float(d2), float(d1)))
             except GaitNotFound:
                 continue
-            if askew and abs(x[P.dim - 2]) <= ASKEW_MIN:
+            if abs(x[P.dim - 2]) <= ASKEW_MIN:
                 continue
-            for cand in ((x, _mirror(x, P.dim)) if askew else (x,)):
-                if any(np.max(np.abs(cand - g.x)) <= SAME_GAIT for g in out):
+            for cand in (x, _mirror(x, P.dim)):
+                if not _new(cand, out):
                     continue
                 try:
                     xc, sc, rc = (x, s, res) if cand is x else _solve(P, cand)
                 except GaitNotFound:
                     continue
-                out.append(_gait(P, xc, sc, rc, "askew" if askew else None))
+                out.append(_gait(P, xc, sc, rc, "askew"))
     return out
 
 
 def _askew_gaits(P: StrideMap) -> list[Gait]:
     """Gaits of a mirror-symmetric hopper with δ1 ≠ 0 (running steadily at an angle to the
     feet's line), in mirror pairs, from an 8 × 18 grid of starts with δ1 > 0."""
-    return sorted(_grid_search(P, np.linspace(0.05, 1.2, 8), [], askew=True),
+    return sorted(_grid_search(P, np.linspace(0.05, 1.2, 8)),
                   key=lambda g: (g.delta2, g.delta1))
 
 
@@ -581,8 +580,9 @@ def find_gaits(model: Model, *, askew: bool = False, rtol: float = DEFAULT_RTOL,
     gaits of that hopper; other asymmetric hoppers label the gaits Newton reaches from the
     roots of the scan at δ1 = β1. A grid of Newton starts about the heading then adds what
     else it finds, labelled ``askew``. Fixed points that only graze the ground at the
-    flight's apex are not gaits (``GaitNotFound`` says so when Newton ends at one). A model built around a design
-    gait (prescribed rest lengths) gives that gait alone, labelled ``design``.
+    flight's apex are not gaits (``GaitNotFound`` says so when Newton ends at one). A model
+    built around a design gait (prescribed rest lengths) gives that gait alone, labelled
+    ``design``.
 
     Parameters
     ----------
@@ -741,7 +741,11 @@ def find_gait(model: Model, *, branch: str | None = None, delta2: float | None =
                     f"fold ({searched})")
     if not gaits:
         raise GaitNotFound(f"no {kind} of {_describe(model)}: {searched}", sc.closest[0])
-    g = gaits[0]
-    raise GaitNotFound(
-        f"no {branch} gait of {_describe(model)}: the only {kind}, δ2 = "
-        f"{g.delta2:.10g}, is on the {g.branch} side of the fold; {searched}", 0.0)
+    if len(gaits) == 1 and gaits[0].branch in BRANCHES:
+        g = gaits[0]
+        raise GaitNotFound(f"no {branch} gait of {_describe(model)}: the only {kind}, δ2 = "
+                           f"{g.delta2:.10g}, is on the {g.branch} side of the fold; {searched}",
+                           0.0)
+    here = ", ".join(f"{g.branch} (δ2 = {g.delta2:.10g})" for g in gaits)
+    raise GaitNotFound(f"no {branch} gait of {_describe(model)}: the {kind}s here are {here}; "
+                       f"{searched}", 0.0)

@@ -74,6 +74,9 @@ def switch(parent: Problem, sp: SpecialPoint, *, name: str, param: str, max_poin
     direction = _away(problem, measure, u0)
     what = "period-2" if flip else "askew"
 
+    def _low(u):
+        return float(np.min(problem.orbit(u)[:, -1]))
+
     def back(u):
         if np.sign(measure(u)) != sign:
             return (f"the {what} branch returns to the period-1 branch near "
@@ -81,9 +84,6 @@ def switch(parent: Problem, sp: SpecialPoint, *, name: str, param: str, max_poin
         if _low(u) < GRAZING_DELTA2:
             return GRAZES
         return ""
-
-    def _low(u):
-        return float(np.min(problem.orbit(u)[:, -1]))
 
     stability = _stability_of(problem)
     if progress:
