@@ -12,6 +12,9 @@ locator of its own (installed before any kernel is decorated):
 - **Wherever numba may cache.** The directory is made under ``NUMBA_CACHE_DIR`` when the user
   sets it, else under the package's ``__pycache__`` when writable, else under the user's cache
   directory (``$XDG_CACHE_HOME`` or ``~/.cache``): a read-only install works.
+- **Keyed by what was compiled.** A kernel module imported after the digest was taken is
+  checked against it when its kernels are decorated; if its file changed in between, this
+  process compiles its kernels into a private directory of its own, removed when it exits.
 - **Checked before it is trusted.** After numba saves a kernel, the SHA-256 of its index and
   data files is written beside them; before a load they are compared, and a file that differs,
   is missing or cannot be read is treated as absent: it is removed and the kernel recompiled,
@@ -47,7 +50,33 @@ def source_digest(here: Path = HERE) -> str:
     return h.hexdigest()
 
 
+def _file_digests(here: Path = HERE) -> dict[str, str]:
+    return {name: hashlib.sha256((here / name).read_bytes()).hexdigest()
+            for name in KERNEL_SOURCES}
+
+
+def _imported() -> set[str]:
+    return {name for name in KERNEL_SOURCES if f"{__package__}.{name[:-3]}" in sys.modules}
+
+
 DIGEST = source_digest()
+_DIGESTED = _file_digests()  # each kernel source as DIGEST saw it
+_IMPORTED_FIRST = _imported()  # kernel modules this process had imported before that
+
+
+def as_digested(here: Path = HERE, digested: dict | None = None,
+                names: set | None = None) -> bool:
+    """Whether the kernel sources ``names`` (default: those this process imported after
+    DIGEST was taken) are still the ones DIGEST was taken from. A module edited in between is
+    compiled by this process from its new source, which must not be cached under DIGEST (nor
+    served to other processes); a module imported before runs its old code."""
+    digested = _DIGESTED if digested is None else digested
+    names = _imported() - _IMPORTED_FIRST if names is None else names
+    try:
+        now = _file_digests(here)
+    except OSError:
+        return False
+    return all(now[name] == digested[name] for name in names)
 
 
 def _writable(path: Path) -> bool:
@@ -143,6 +172,14 @@ class _Files:
                 p.unlink(missing_ok=True)
 
 
+def intact(cache) -> bool:
+    """Whether one kernel's cache entry matches its checksums (the check made before a load)."""
+    try:
+        return _Files(cache).intact()
+    except Exception:  # noqa: BLE001 - an unreadable entry is not intact
+        return False
+
+
 def _ours(cache) -> bool:
     return isinstance(getattr(cache._impl, "locator", None), KernelCacheLocator)
 
@@ -214,11 +251,30 @@ try:
         def from_function(cls, py_func, py_file):
             if cls._dir is None or not getattr(py_func, "__module__", "").startswith("hopperlab."):
                 return None
+            if not as_digested():  # sources edited while this process imported them
+                cls._dir = _scratch()
             return super().from_function(py_func, py_file)
 
     _AVAILABLE = True
 except (ImportError, AttributeError):  # another numba: its own caching applies
     _AVAILABLE = False
+
+
+_SCRATCH: Path | None = None
+
+
+def _scratch() -> Path:
+    """A private cache directory for a process whose kernel sources changed under it (removed
+    when it exits): its kernels are compiled from what it imported and shared with nobody."""
+    global _SCRATCH
+    if _SCRATCH is None:
+        import atexit
+
+        _SCRATCH = Path(tempfile.mkdtemp(prefix="hopperlab-kernels-"))
+        atexit.register(shutil.rmtree, _SCRATCH, True)
+        _say("the kernel sources changed while this process imported them: its kernels are "
+             "compiled for it alone, not cached")
+    return _SCRATCH
 
 
 def install() -> Path | None:

@@ -19,9 +19,14 @@ def _kernels():
 
 
 def cached() -> bool:
-    """True when every kernel has a compiled copy on disk."""
+    """True when every kernel has a compiled copy on disk that matches its checksum (a
+    damaged entry is recompiled here, before an atlas hands work to other processes, which
+    must only load: a worker that compiles a parallel kernel can fail)."""
+    from ._cache import intact
+
     try:
-        return all(os.path.exists(k._cache._cache_file._index_path) for k in _kernels())
+        return all(os.path.exists(k._cache._cache_file._index_path) and intact(k._cache)
+                   for k in _kernels())
     except AttributeError:  # a numba without this cache layout: assume nothing is cached
         return False
 
