@@ -248,3 +248,34 @@ def test_no_scheduler_is_one_line_and_no_output(tmp_path):
                        capture_output=True, text=True, env=ENV, timeout=120)
     assert r.returncode == 2 and "--scheduler" in r.stderr and len(r.stderr.splitlines()) == 1
     assert not (tmp_path / "j").exists()
+
+
+def _chunk(store: Path, name: str, block: int) -> Path:
+    """Variable ``name``'s chunk of block ``block`` (one row of beta2 per block: chunk
+    coordinates (0, block, 0, ...) in zarr's default key encoding)."""
+    return next(p for p in (store / name / "c" / "0" / str(block)).rglob("*") if p.is_file())
+
+
+def test_a_resumed_store_recomputes_the_blocks_whose_chunks_were_damaged(tmp_path):
+    # route: the in-process atlas of the same grid, computed without any store
+    axes = {"k": [8.0, 10.0, 12.0], "beta2": [1.2, 1.25, 1.3, 1.35]}
+    ref = atlas("slip3d", axes)
+    out = tmp_path / "a"
+    atlas("slip3d", axes, out=out, rows_per_block=1)
+    store = out / "atlas.zarr"
+    damaged = _chunk(store, "delta2", 1)
+    damaged.write_bytes(damaged.read_bytes()[:-3])  # truncated: it fails to decode
+    _chunk(store, "residual", 2).unlink()  # gone: it would read back as NaN
+    ds = atlas("slip3d", axes, out=out)
+    assert ds.attrs["blocks_damaged"] == 2 and ds.attrs["blocks_computed"] == 2
+    for v in ("delta2", "residual", "spectral_radius", "status"):
+        np.testing.assert_array_equal(ds[v].values, ref[v].values)
+    # a byte changed in place keeps the size: only --verify reads it (zstd's checksum fails)
+    flipped = _chunk(store, "spectral_radius", 3)
+    data = bytearray(flipped.read_bytes())
+    data[len(data) // 2] ^= 0xFF
+    flipped.write_bytes(bytes(data))
+    assert atlas("slip3d", axes, out=out).attrs["blocks_damaged"] == 0
+    ds = atlas("slip3d", axes, out=out, verify=True)
+    assert ds.attrs["blocks_damaged"] == 1
+    np.testing.assert_array_equal(ds.spectral_radius.values, ref.spectral_radius.values)

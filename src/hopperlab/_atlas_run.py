@@ -32,7 +32,7 @@ def atlas(model, axes: dict, branches: Sequence[str] = BRANCH_NAMES, *, fixed: d
           out=None, workers: int = 0, scheduler: str | None = None,
           rows_per_block: int | None = None, rtol: float = DEFAULT_RTOL,
           atol: float = DEFAULT_ATOL, boundaries: str = "all",
-          progress: bool | Callable | None = None):
+          progress: bool | Callable | None = None, verify: bool = False):
     """The stability atlas of ``model`` (a preset name, a model file, a Model or a Family)
     over the product of ``axes`` ({name: values}, any design parameter; rows run along the
     first) on ``branches``, as an ``xarray.Dataset``.
@@ -48,8 +48,10 @@ def atlas(model, axes: dict, branches: Sequence[str] = BRANCH_NAMES, *, fixed: d
     changes stability) or "none".
 
     With ``out`` (a directory) the atlas is the Zarr store ``out/atlas.zarr``, resumed if it
-    exists for the same grid. ``progress``: True for a bar on stderr, or a callable
-    ``(done_points, total_points)``.
+    exists for the same grid: a block marked done is skipped only if its chunk files are
+    those its writer recorded (presence and size; with ``verify``, every value read back
+    against the recorded SHA-256), else computed again (``attrs["blocks_damaged"]``).
+    ``progress``: True for a bar on stderr, or a callable ``(done_points, total_points)``.
 
     Parameters
     ----------
@@ -84,6 +86,9 @@ def atlas(model, axes: dict, branches: Sequence[str] = BRANCH_NAMES, *, fixed: d
         ``"all"``, ``"stability"`` or ``"none"``.
     progress : bool or callable, optional
         True for a bar on stderr; a callable ``progress(done_points, total_points)``.
+    verify : bool
+        On a resumed store, read every value of the blocks marked done and compare it with
+        the digest recorded when the block was written (default: presence and sizes only).
 
     Returns
     -------
@@ -140,7 +145,8 @@ def atlas(model, axes: dict, branches: Sequence[str] = BRANCH_NAMES, *, fixed: d
         return _in_memory(grid, bl, rpb, _reporter(progress, grid.size))
     out = Path(out)
     client = _client(scheduler) if scheduler is not None else None  # fails before any output
-    done = store.prepare(out, grid, rpb)
+    marked = store.prepare(out, grid, rpb)
+    done = store.sound(out, grid, rpb, marked, verify=verify)
     todo = [b for b in bl if b.index not in done]
     report = _reporter(progress, grid.size)
     report(sum(len(b.rows) for b in bl if b.index in done) * grid.shape[0])
@@ -156,7 +162,7 @@ def atlas(model, axes: dict, branches: Sequence[str] = BRANCH_NAMES, *, fixed: d
     report(None)
     ds = open_atlas(out)
     ds.attrs.update(seconds=time.perf_counter() - t0, blocks_total=len(bl),
-                    blocks_computed=len(todo),
+                    blocks_computed=len(todo), blocks_damaged=len(marked - done),
                     points_computed=sum(len(b.rows) for b in todo) * grid.shape[0])
     return ds
 

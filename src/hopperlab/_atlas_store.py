@@ -7,10 +7,19 @@ block runs; ``DIR/.blocks/grid.json`` (what the store holds: model, grid, tolera
 size, version) is written after it, and ``DIR/.blocks/<n>`` after block n's data are written.
 A rerun skips the blocks marked done and recomputes the rest; a store made for another grid
 is an error and is left untouched.
+
+A block's writer also records, in ``DIR/.blocks/<n>.sum``, the size of every chunk file it
+wrote (or that there is none: zarr writes no chunk that holds only the fill value) and the
+SHA-256 of the block's values as read back from the store. Before a rerun skips a block it
+checks that record against the files (cheap: their presence and sizes), and with ``verify``
+reads every value back against the digest; a block that fails is computed again. The chunks
+are compressed by zstd with its own checksums, so a damaged chunk fails to decode instead of
+reading as other numbers.
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 import shutil
@@ -281,7 +290,11 @@ def prepare(out: Path, grid: Grid, rows_per_block: int) -> set[int]:
         marks.mkdir(parents=True, exist_ok=True)
         write_atomic(creating, "")
         ds = dataset(grid, lazy_chunks=rows_per_block)
-        encoding = {name: {"fill_value": _layout(grid)[name][2]} for name in ds.data_vars}
+        from zarr.codecs import ZstdCodec
+
+        encoding = {name: {"fill_value": _layout(grid)[name][2],
+                           "compressors": [ZstdCodec(level=0, checksum=True)]}
+                    for name in ds.data_vars}
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             ds.to_zarr(store, mode="w-", compute=False, zarr_format=3, consolidated=True,
@@ -297,23 +310,89 @@ def prepare(out: Path, grid: Grid, rows_per_block: int) -> set[int]:
     return set()
 
 
+def _regions(grid: Grid, block: Block):
+    """(name, region in the stored array) of every variable's part in ``block``."""
+    for name in _layout(grid):
+        point = not name.startswith("boundary_")
+        yield name, ((slice(None),) if point else ()) + tuple(
+            r if isinstance(r, slice) else slice(r, r + 1) for r in block.region)
+
+
 def write_block(out: Path, grid: Grid, block: Block, arrays: dict) -> None:
-    """Block ``block``'s values into the store (its own chunks only)."""
+    """Block ``block``'s values into the store (its own chunks only), then its record."""
     import zarr
 
     g = zarr.open_group(str(out / "atlas.zarr"), mode="r+")
     lead = (block.region[0].stop - block.region[0].start,) + (1,) * (len(block.region) - 1) \
         if block.region else ()
-    for name, arr in _point_vars(arrays, grid).items():
-        point = not name.startswith("boundary_")
-        val = _to_grid_order(arr, lead, point)
-        region = ((slice(None),) if point else ()) + tuple(
-            r if isinstance(r, slice) else slice(r, r + 1) for r in block.region)
-        g[name][region] = val
+    values = _point_vars(arrays, grid)
+    for name, region in _regions(grid, block):
+        g[name][region] = _to_grid_order(values[name], lead, not name.startswith("boundary_"))
+    write_atomic(_record_path(out, block), json.dumps(_record(out, grid, block, g)))
+
+
+def _record_path(out: Path, block: Block) -> Path:
+    return out / ".blocks" / f"{block.index}.sum"
+
+
+def _chunk_paths(out: Path, grid: Grid, block: Block, g) -> dict[str, Path]:
+    """Each variable's one chunk file of ``block``, by its path inside the store."""
+    paths = {}
+    for name, region in _regions(grid, block):
+        arr = g[name]
+        coords = [(r.start or 0) // c for r, c in zip(region, arr.chunks)]
+        coords += [0] * (arr.ndim - len(coords))
+        key = f"{name}/{arr.metadata.encode_chunk_key(tuple(coords))}"
+        paths[key] = out / "atlas.zarr" / key
+    return paths
+
+
+def _digest(grid: Grid, block: Block, g) -> str:
+    h = hashlib.sha256()
+    for name, region in _regions(grid, block):
+        h.update(name.encode() + b"\0" + np.ascontiguousarray(g[name][region]).tobytes())
+    return h.hexdigest()
+
+
+def _record(out: Path, grid: Grid, block: Block, g) -> dict:
+    sizes = {key: (p.stat().st_size if p.exists() else None)
+             for key, p in _chunk_paths(out, grid, block, g).items()}
+    return {"chunks": sizes, "sha256": _digest(grid, block, g)}
 
 
 def mark_done(out: Path, block: Block) -> None:
     write_atomic(out / ".blocks" / str(block.index), "")
+
+
+def sound(out: Path, grid: Grid, rows_per_block: int, done: set[int], *,
+          verify: bool = False) -> set[int]:
+    """The blocks of ``done`` whose record matches the store: every chunk file present with
+    its recorded size (absent where none was written) and, with ``verify``, the values read
+    back hashing to the recorded digest. The marks of the others are removed."""
+    import zarr
+
+    if not done:
+        return set()
+    g = zarr.open_group(str(out / "atlas.zarr"), mode="r")
+    kept = set()
+    for block in blocks(grid, rows_per_block):
+        if block.index not in done:
+            continue
+        try:
+            rec = json.loads(_record_path(out, block).read_text())
+            paths = _chunk_paths(out, grid, block, g)
+            ok = set(rec["chunks"]) == set(paths) and all(
+                (p.stat().st_size if p.exists() else None) == rec["chunks"][key]
+                for key, p in paths.items())
+            if ok and verify:
+                ok = _digest(grid, block, g) == rec["sha256"]
+        except Exception:  # noqa: BLE001 - a record or chunk that cannot be read: not sound
+            ok = False
+        if ok:
+            kept.add(block.index)
+        else:
+            (out / ".blocks" / str(block.index)).unlink(missing_ok=True)
+    return kept
 
 
 def compute_block(s: dict, out: str | None, index: int, rows_per_block: int):

@@ -544,7 +544,8 @@ def _atlas(args) -> int:
     t0 = time.perf_counter()
     ds = atlas(grid.family, dict(grid.axes), grid.branches, out=out, workers=args.workers or 0,
                scheduler=args.scheduler, rows_per_block=args.rows_per_block,
-               boundaries=grid.boundaries, progress=not (args.json or args.quiet))
+               boundaries=grid.boundaries, progress=not (args.json or args.quiet),
+               verify=args.verify)
     seconds = time.perf_counter() - t0
     status, stable = ds.status.values, ds.stable.values
     per = {}
@@ -562,6 +563,7 @@ def _atlas(args) -> int:
                "boundary_points": int(np.sum(ds.boundary_kind.values >= 0)),
                "blocks_total": ds.attrs["blocks_total"],
                "blocks_computed": ds.attrs["blocks_computed"],
+               "blocks_damaged": ds.attrs["blocks_damaged"],
                "store": str(out / "atlas.zarr")}
     design = {k: v for k, v in grid.family.defaults.items()}
     atlas_figure(ds, out, design)
@@ -575,7 +577,10 @@ def _atlas(args) -> int:
         nb = len(grid.branches)
         print(f"{grid.size} points x {nb} branch{'' if nb == 1 else 'es'} "
               f"({summary['points_computed']}"
-              f" computed now) in {seconds:.1f} s ({summary['points_per_second']:.0f} points/s) "
+              f" computed now"
+              + (f", {summary['blocks_damaged']} damaged block(s) of the store recomputed"
+                 if summary["blocks_damaged"] else "")
+              + f") in {seconds:.1f} s ({summary['points_per_second']:.0f} points/s) "
               f"-> {out}/ (atlas.zarr, atlas.png, atlas.svg, summary.json)")
     return 0
 
@@ -757,6 +762,9 @@ def make_parser() -> argparse.ArgumentParser:
                    "(default: one per core; 0: in this process)")
     a.add_argument("--scheduler", metavar="ADDRESS",
                    help="run on an existing Dask cluster, e.g. tcp://host:8786")
+    a.add_argument("--verify", action="store_true",
+                   help="on a resumed store, read every value of the blocks marked done "
+                        "against the checksum written with it (default: presence and sizes)")
     a.add_argument("--rows-per-block", type=int, help="rows per task and chunk (default: "
                    "about 2000 points per block)")
     a.add_argument("--boundaries", choices=("all", "stability", "none"), default="all",
