@@ -279,3 +279,23 @@ def test_a_resumed_store_recomputes_the_blocks_whose_chunks_were_damaged(tmp_pat
     ds = atlas("slip3d", axes, out=out, verify=True)
     assert ds.attrs["blocks_damaged"] == 1
     np.testing.assert_array_equal(ds.spectral_radius.values, ref.spectral_radius.values)
+
+
+def test_two_runs_started_together_into_one_new_directory(tmp_path):
+    """The store is made under the directory's lock: the second run finds it whole (an
+    unlocked creation lost 1 run in 8 to "'delta2' not found in consolidated metadata", and
+    every later run on that directory with it). Route: the in-process atlas of the grid."""
+    ref = atlas("slip3d", {"k": [8.0, 10.0, 12.0], "beta2": [1.2, 1.25, 1.3]})
+    cmd = [HOPPERLAB, "atlas", "slip3d", "--axis", "k=8:12:3", "--axis", "beta2=1.2:1.3:3",
+           "--rows-per-block", "1", "--workers", "0", "--quiet", "--out"]
+    for trial in range(4):
+        out = tmp_path / f"t{trial}"
+        runs = [subprocess.Popen(cmd + [str(out)], stdout=subprocess.DEVNULL,
+                                 stderr=subprocess.PIPE, text=True, env=ENV) for _ in range(2)]
+        for r in runs:
+            _, err = r.communicate(timeout=600)
+            assert r.returncode == 0, err
+        ds = xr.open_zarr(out / "atlas.zarr")
+        np.testing.assert_array_equal(ds.delta2.values, ref.delta2.values)
+    again = subprocess.run(cmd + [str(out)], capture_output=True, text=True, env=ENV, timeout=600)
+    assert again.returncode == 0, again.stderr

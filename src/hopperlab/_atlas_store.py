@@ -30,7 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from ._atlas import BLOCKS, KINDS, NO_GAIT, SLOTS, STATUS, Grid, block_arrays, make_grid
-from ._atomic import OutputError, write_atomic
+from ._atomic import OutputError, lock, write_atomic
 
 NOT_COMPUTED = -1  # status of a point whose block has not been written yet
 TARGET_POINTS_PER_BLOCK = 2000  # about 4–10 s of work per block (docs/performance.md, "The block size")
@@ -257,11 +257,22 @@ def _read_meta(meta: Path) -> dict:
 
 
 def prepare(out: Path, grid: Grid, rows_per_block: int) -> set[int]:
-    """Make (or check) the store under ``out``; the indices of the blocks already done.
+    """Make (or check) the store under ``out``, under the directory's lock (runs started
+    together make it one after the other: the second finds it whole); the indices of the
+    blocks already done.
 
     ``.blocks/creating`` is written before the store is made and removed after
     ``grid.json``: a store found with it is one this program began and never finished (made
     again); a store found with neither is someone else's (an error, left alone)."""
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise OutputError(e.filename or out, e.strerror or str(e)) from None
+    with lock(out):
+        return _prepare(out, grid, rows_per_block)
+
+
+def _prepare(out: Path, grid: Grid, rows_per_block: int) -> set[int]:
     store, marks = out / "atlas.zarr", out / ".blocks"
     want = {**spec(grid), "rows_per_block": rows_per_block}
     meta, creating = marks / "grid.json", marks / "creating"

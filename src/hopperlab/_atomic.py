@@ -14,7 +14,6 @@
 
 from __future__ import annotations
 
-import fcntl
 import os
 import secrets
 import shutil
@@ -148,6 +147,17 @@ def _alive(pid: int) -> bool:
     return True
 
 
+LOCK_NAME = ".hopperlab.lock"
+
+
+def lock(directory: Path):
+    """An exclusive lock on ``directory`` between processes (filelock: any OS), held while a
+    run publishes into it or makes a store in it; the lock file stays, named ``LOCK_NAME``."""
+    from filelock import FileLock
+
+    return FileLock(str(Path(directory) / LOCK_NAME))
+
+
 class Staging:
     """A run-private directory inside ``out`` whose files are published together.
 
@@ -191,13 +201,9 @@ class Staging:
             names.remove(manifest)
             names.append(manifest)
         try:
-            fd = os.open(self.out, os.O_RDONLY)  # the lock is the directory's own: no file
-            try:
-                fcntl.flock(fd, fcntl.LOCK_EX)
+            with lock(self.out):
                 for name in names:
                     os.replace(self.dir / name, self.out / name)
-            finally:
-                os.close(fd)  # releases the lock
         except OSError as e:
             raise OutputError(self.out, _reason(e)) from None
         return [self.out / n for n in names]
