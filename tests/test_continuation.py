@@ -148,7 +148,9 @@ def test_branch_command(tmp_path, capsys):
     obj = json.loads(capsys.readouterr().out)
     assert {sp["kind"] for sp in obj["special_points"]} == {"fold", "flip"}
     assert main(["branch", "slip3d", "--param", "mass", "--from", "1", "--to", "2"]) == 2
-    assert main(["branch", "slip3d", "--param", "k", "--from", "30", "--to", "40"]) == 2
+    # no gait to start from (3D-SLIP's branches fold below 30: the Appendix map has no fixed
+    # point there): a valid question without an answer
+    assert main(["branch", "slip3d", "--param", "k", "--from", "30", "--to", "40"]) == 1
     err = capsys.readouterr().err
     assert err.count("\n") == 2 and "Traceback" not in err
 

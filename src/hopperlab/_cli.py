@@ -801,12 +801,19 @@ _NEGATIVE = re.compile(r"-(inf|infinity|nan|\d+(\.\d*)?([eE][-+]?\d+)?|\.\d+([eE
                        re.IGNORECASE)
 
 
-def _joined(argv: list[str]) -> list[str]:
-    """``--k -inf`` as ``--k=-inf``: a negative value after an option is its value (argparse
-    takes "-inf" or "-1e3" for an option), and is then checked like any other."""
+def _joined(argv: list[str], parser: argparse.ArgumentParser) -> list[str]:
+    """``--k -inf`` as ``--k=-inf``: a negative value after an option that takes one value is
+    that value (argparse takes "-inf" or "-1e3" for an option), and is then checked like any
+    other."""
+    single = set()
+    for sub in [parser] + [a for act in parser._actions
+                           if isinstance(act, argparse._SubParsersAction)
+                           for a in act.choices.values()]:
+        single |= {opt for act in sub._actions if act.nargs is None and act.option_strings
+                   for opt in act.option_strings}
     out: list[str] = []
     for tok in argv:
-        if (out and out[-1].startswith("--") and "=" not in out[-1] and _NEGATIVE.match(tok)):
+        if out and out[-1] in single and _NEGATIVE.match(tok):
             out[-1] = f"{out[-1]}={tok}"
         else:
             out.append(tok)
@@ -816,7 +823,8 @@ def _joined(argv: list[str]) -> list[str]:
 def main(argv=None) -> int:
     try:
         np.seterr(all="ignore")  # overflow in a failing stride is its failure, not a warning
-        args = make_parser().parse_args(_joined(sys.argv[1:] if argv is None else argv))
+        parser = make_parser()
+        args = parser.parse_args(_joined(sys.argv[1:] if argv is None else argv, parser))
         _check(args)
         from ._warmup import warm_up
 
