@@ -37,7 +37,8 @@ def _wait(cond, timeout, what, run=None):
     t0 = time.monotonic()
     while not cond():
         if run is not None and run.poll() is not None:
-            raise AssertionError(f"the run ended (status {run.returncode}) before {what}")
+            err = run.stderr.read() if run.stderr else ""
+            raise AssertionError(f"the run ended (status {run.returncode}) before {what}: {err}")
         if time.monotonic() - t0 > timeout:
             raise AssertionError(f"timed out waiting for {what}")
         time.sleep(0.02)
@@ -299,3 +300,37 @@ def test_two_runs_started_together_into_one_new_directory(tmp_path):
         np.testing.assert_array_equal(ds.delta2.values, ref.delta2.values)
     again = subprocess.run(cmd + [str(out)], capture_output=True, text=True, env=ENV, timeout=600)
     assert again.returncode == 0, again.stderr
+
+
+def test_a_cluster_without_workers_is_reported_and_resumed(cluster, tmp_path, reference):
+    """Every worker killed mid-run: the client says so within --worker-wait (not silently
+    for ever), exits 3 with how to resume, and the same command completes the store once a
+    worker is back. Route: the in-process atlas of the grid."""
+    addr, workers = cluster
+    out = tmp_path / "c"
+    cmd = [HOPPERLAB, "atlas", "kangaroo", *AXES, "--rows-per-block", "1", "--scheduler", addr,
+           "--out", str(out), "--json", "--worker-wait", "5"]
+    run = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=ENV,
+                           text=True)
+    _wait(lambda: _done(out) >= 2, 120, "two blocks", run)
+    for w in workers:
+        w.send_signal(signal.SIGKILL)
+    t0 = time.monotonic()
+    _, stderr = run.communicate(timeout=120)
+    assert run.returncode == 3, stderr
+    assert time.monotonic() - t0 < 60
+    lines = stderr.strip().splitlines()
+    assert len(lines) == 1 and "no worker for 5 s" in lines[0] and "run the same command" \
+        in lines[0]
+    log = open(tmp_path / "worker.log", "w")
+    back = subprocess.Popen([str(BIN / "dask"), "worker", addr, "--nthreads", "1",
+                             "--no-nanny", "--no-dashboard", "--host", "127.0.0.1"],
+                            stdout=log, stderr=log, env=ENV)
+    try:
+        again = subprocess.run(cmd, capture_output=True, text=True, env=ENV, timeout=300)
+        assert again.returncode == 0, again.stderr
+    finally:
+        back.kill()
+        back.wait()
+        log.close()
+    _same(out, reference)

@@ -32,7 +32,8 @@ def atlas(model, axes: dict, branches: Sequence[str] = BRANCH_NAMES, *, fixed: d
           out=None, workers: int = 0, scheduler: str | None = None,
           rows_per_block: int | None = None, rtol: float = DEFAULT_RTOL,
           atol: float = DEFAULT_ATOL, boundaries: str = "all",
-          progress: bool | Callable | None = None, verify: bool = False):
+          progress: bool | Callable | None = None, verify: bool = False,
+          worker_wait: float = 60.0):
     """The stability atlas of ``model`` (a preset name, a model file, a Model or a Family)
     over the product of ``axes`` ({name: values}, any design parameter; rows run along the
     first) on ``branches``, as an ``xarray.Dataset``.
@@ -89,6 +90,10 @@ def atlas(model, axes: dict, branches: Sequence[str] = BRANCH_NAMES, *, fixed: d
     verify : bool
         On a resumed store, read every value of the blocks marked done and compare it with
         the digest recorded when the block was written (default: presence and sizes only).
+    worker_wait : float
+        Seconds a Dask cluster may go without any worker before the atlas stops with
+        ``ClusterLost`` (the store keeps the blocks done; the same call resumes); ``inf``
+        waits for ever. Default 60.
 
     Returns
     -------
@@ -131,6 +136,10 @@ def atlas(model, axes: dict, branches: Sequence[str] = BRANCH_NAMES, *, fixed: d
                               or not lo <= v <= 10**9):
             raise ValueError(f"{name} = {v!r} must be a whole number ≥ {lo}")
     workers = int(workers)
+    if (isinstance(worker_wait, bool) or not isinstance(worker_wait, (int, float, np.floating))
+            or not worker_wait > 0):
+        raise ValueError(f"worker_wait = {worker_wait!r} must be a number of seconds > 0 "
+                         "(inf: wait for ever)")
     if rows_per_block is None and out is not None:  # a rerun resumes with the store's blocks
         rows_per_block = store.stored_rows_per_block(Path(out))
     rpb = store.clamp_rows(grid, int(rows_per_block or store.block_rows(grid)))
@@ -158,7 +167,8 @@ def atlas(model, axes: dict, branches: Sequence[str] = BRANCH_NAMES, *, fixed: d
             store.mark_done(out, b)
             report(len(b.rows) * grid.shape[0])
     else:
-        _on_dask(grid, out, todo, rpb, min(workers, max(1, len(todo))), client, report)
+        _on_dask(grid, out, todo, rpb, min(workers, max(1, len(todo))), client, report,
+                 worker_wait)
     report(None)
     ds = open_atlas(out)
     ds.attrs.update(seconds=time.perf_counter() - t0, blocks_total=len(bl),
@@ -223,8 +233,16 @@ def _client(address: str):
     return client
 
 
-def _on_dask(grid, out: Path, todo, rpb, workers, client, report):
-    from distributed import Client, LocalCluster, as_completed
+POLL = 1.0  # s between looks at the cluster while no block finishes
+
+
+class ClusterLost(RuntimeError):
+    """The cluster had no worker for longer than the atlas may wait; the store keeps what is
+    done, and the same call resumes it."""
+
+
+def _on_dask(grid, out: Path, todo, rpb, workers, client, report, worker_wait):
+    from distributed import Client, LocalCluster, wait
 
     logging.getLogger("distributed").setLevel(logging.CRITICAL)
     cluster = None
@@ -238,11 +256,28 @@ def _on_dask(grid, out: Path, todo, rpb, workers, client, report):
         s = store.spec(grid)
         futures = {client.submit(store.compute_block, s, str(out.resolve()), b.index, rpb,
                                  pure=False, retries=3): b for b in todo}
-        for fut in as_completed(futures):
-            fut.result()
-            b = futures[fut]
-            store.mark_done(out, b)
-            report(len(b.rows) * grid.shape[0])
+        pending = set(futures)
+        alone_since = None  # when the cluster was last seen without a worker
+        while pending:
+            try:
+                done, pending = wait(pending, timeout=POLL, return_when="FIRST_COMPLETED")
+            except TimeoutError:  # nothing finished within POLL
+                done = set()
+            for fut in done:
+                fut.result()
+                b = futures[fut]
+                store.mark_done(out, b)
+                report(len(b.rows) * grid.shape[0])
+            if done or client.scheduler_info().get("workers"):
+                alone_since = None
+            elif alone_since is None:
+                alone_since = time.monotonic()
+            elif time.monotonic() - alone_since > worker_wait:
+                raise ClusterLost(
+                    f"the Dask cluster has had no worker for {worker_wait:g} s, with "
+                    f"{len(pending)} of {len(todo)} blocks still to do: start workers "
+                    f"(dask worker {client.scheduler.address}) and run the same command again "
+                    "to resume from the blocks done (or give a longer --worker-wait)")
     finally:
         client.close()
         if cluster is not None:

@@ -545,7 +545,7 @@ def _atlas(args) -> int:
     ds = atlas(grid.family, dict(grid.axes), grid.branches, out=out, workers=args.workers or 0,
                scheduler=args.scheduler, rows_per_block=args.rows_per_block,
                boundaries=grid.boundaries, progress=not (args.json or args.quiet),
-               verify=args.verify)
+               verify=args.verify, worker_wait=args.worker_wait)
     seconds = time.perf_counter() - t0
     status, stable = ds.status.values, ds.stable.values
     per = {}
@@ -762,6 +762,10 @@ def make_parser() -> argparse.ArgumentParser:
                    "(default: one per core; 0: in this process)")
     a.add_argument("--scheduler", metavar="ADDRESS",
                    help="run on an existing Dask cluster, e.g. tcp://host:8786")
+    a.add_argument("--worker-wait", type=float, default=60.0, metavar="SECONDS",
+                   help="how long the atlas waits while its Dask cluster has no worker before "
+                        "it stops (the store keeps what is done; run again to resume); inf "
+                        "waits for ever (default 60)")
     a.add_argument("--verify", action="store_true",
                    help="on a resumed store, read every value of the blocks marked done "
                         "against the checksum written with it (default: presence and sizes)")
@@ -842,6 +846,14 @@ def main(argv=None) -> int:
         _Progress.close_all()
         print(f"hopperlab: error: {' '.join(str(e).split())}", file=sys.stderr)
         return 2
+    except RuntimeError as e:  # an atlas whose cluster lost every worker: status 3
+        from ._atlas_run import ClusterLost
+
+        if not isinstance(e, ClusterLost):
+            raise
+        _Progress.close_all()
+        print(f"hopperlab: error: {e}", file=sys.stderr)
+        return 3
     except BrokenPipeError:  # the reader (head, less) left: not an error of ours
         import os
 
