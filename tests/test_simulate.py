@@ -349,3 +349,28 @@ def test_path_pictures_keep_equal_data_aspect_and_few_ticks():
     lo, hi = sim.feet[..., 0].min(), sim.feet[..., 0].max()
     assert ax.get_xlim()[0] < lo and hi < ax.get_xlim()[1]  # both feet of the splay in view
     plt.close(fig)
+
+
+def test_plot_sets_carry_a_manifest_and_never_mix_with_an_earlier_set(tmp_path, capsys):
+    """Two simulate --plot runs into one directory: a kangaroo with a stance (trajectory and
+    forces drawn) and then a 3D-SLIP kicked so hard that its first stride fails (no
+    trajectory): the second set's manifest lists exactly the files beside it, with their
+    SHA-256 (route: hashlib on the files as read back), and the first set's trajectory is
+    gone. An animation that cannot be made is said so, never reported as written."""
+    import hashlib
+    import json
+
+    from hopperlab._cli import main
+    where = tmp_path / "p"
+    assert main(["simulate", "kangaroo", "--k", "10", "--strides", "2", "--plot", str(where),
+                 "--quiet"]) == 0
+    assert (where / "trajectory.png").exists()
+    gif = tmp_path / "a.gif"
+    assert main(["simulate", "slip3d", "--k", "10", "--strides", "2", "--perturb",
+                 "delta2=1.4", "--plot", str(where), "--animate", str(gif)]) == 0
+    files = json.loads((where / "manifest.json").read_text())["files"]
+    beside = {p.name for p in where.iterdir() if not p.name.startswith(".")} - {"manifest.json"}
+    assert set(files) == beside and "trajectory.png" not in beside
+    for name, digest in files.items():
+        assert hashlib.sha256((where / name).read_bytes()).hexdigest() == digest
+    assert not gif.exists() and "no animation" in capsys.readouterr().err

@@ -147,6 +147,25 @@ def _alive(pid: int) -> bool:
     return True
 
 
+def staged_files(directory: Path) -> dict[str, str]:
+    """Every file in ``directory`` with its SHA-256: the ``"files"`` of a manifest."""
+    import hashlib
+
+    return {p.name: hashlib.sha256(p.read_bytes()).hexdigest()
+            for p in sorted(Path(directory).iterdir()) if p.is_file()}
+
+
+def _listed(manifest: Path) -> set[str]:
+    """The plain file names a published manifest lists (none if it is absent or damaged)."""
+    import json
+
+    try:
+        files = json.loads(manifest.read_text()).get("files", {})
+    except (OSError, ValueError, AttributeError):
+        return set()
+    return {n for n in files if isinstance(n, str) and n == Path(n).name and n}
+
+
 LOCK_NAME = ".hopperlab.lock"
 
 
@@ -195,14 +214,21 @@ class Staging:
 
     def publish(self, manifest: str | None = None) -> list[Path]:
         """Move every staged file into ``out`` (``manifest`` last) under an exclusive lock, so
-        that concurrent runs publish one after the other."""
+        that concurrent runs publish one after the other. With ``manifest`` (a JSON file whose
+        ``"files"`` lists the set), the files the previous set's manifest listed that this set
+        does not have are removed before the new manifest lands: what lies beside a manifest
+        is always its own set."""
         names = sorted(p.name for p in self.dir.iterdir() if p.is_file())
         if manifest in names:
             names.remove(manifest)
             names.append(manifest)
         try:
             with lock(self.out):
+                stale = _listed(self.out / manifest) - set(names) if manifest else set()
                 for name in names:
+                    if name == manifest:
+                        for old in sorted(stale):
+                            (self.out / old).unlink(missing_ok=True)
                     os.replace(self.dir / name, self.out / name)
         except OSError as e:
             raise OutputError(self.out, _reason(e)) from None

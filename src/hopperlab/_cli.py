@@ -414,7 +414,7 @@ def _perturb_values(items) -> dict:
 def _plots(where: Path, gait, resp, basin, progress) -> None:
     """The pictures and basin data of ``simulate --plot``, published as one set."""
     from . import _pictures as pic
-    from ._atomic import Staging
+    from ._atomic import Staging, staged_files
 
     sim, d = resp.simulation, resp.distance
     b = basin(gait, np.linspace(-0.3, 0.3, 25), np.linspace(-0.15, 0.15, 25), max_strides=80,
@@ -436,7 +436,11 @@ def _plots(where: Path, gait, resp, basin, progress) -> None:
             np.broadcast_to(b.d2[:, None], b.strides.shape).ravel(),
             b.strides.ravel(), b.reasons.ravel()))
         write_atomic(st / "basin.csv", rows.getvalue())
-        st.publish()
+        write_atomic(st / "manifest.json", json.dumps({
+            "model": gait.model.name, "k": gait.model.k, "branch": gait.branch,
+            "gait": gait.x.tolist(), "strides": len(d) - 1, "files": staged_files(st.dir)},
+            indent=2) + "\n")
+        st.publish(manifest="manifest.json")
 
 
 def _simulate(args) -> int:
@@ -453,11 +457,15 @@ def _simulate(args) -> int:
         progress = _Progress("simulate", args.quiet or args.json)
         if args.plot:
             _plots(Path(args.plot), gait, resp, basin, progress)
+        written = [f"pictures and basin written to {args.plot}"] if args.plot else []
         if animation is not None and len(sim.feet):
             progress("animation")
             pic.animate(sim, animation)
-        progress.done(", ".join(f"{what} written to {where}" for what, where in (
-            ("pictures and basin", args.plot), ("animation", animation)) if where))
+            written.append(f"animation written to {animation}")
+        elif animation is not None:
+            written.append(f"no animation ({animation} not written): the first stride fails "
+                           f"({sim.failure[2] if sim.failure else 'no stance'})")
+        progress.done(", ".join(written))
     full = sim.touchdowns if sim.touchdowns.shape[1] == 3 else \
         np.column_stack([np.ones(len(sim.touchdowns)), sim.touchdowns])
     failure = None if sim.failure is None else {"reason": sim.failure[0], "stride": sim.failure[1],

@@ -363,13 +363,12 @@ def run_paper(out, progress=None, atlas_points: int = FIG5_POINTS) -> dict:
     ``summary.json``, published last, lists every file of the run with its SHA-256). Returns
     the summary (with the gait table as text under ``"table"``); prints nothing."""
     import csv
-    import hashlib
     import io
     import json
     import time
     from pathlib import Path
 
-    from ._atomic import Staging, write_atomic
+    from ._atomic import Staging, staged_files, write_atomic
     from ._boundary import boundary_csv
     from ._branch_csv import branch_csv
     from ._continuation import follow
@@ -430,8 +429,7 @@ def run_paper(out, progress=None, atlas_points: int = FIG5_POINTS) -> dict:
         seconds = time.perf_counter() - t0
         summary["seconds"] = seconds
         write_atomic(st / "summary.md", summary_markdown(summary, seconds))
-        summary["files"] = {p.name: hashlib.sha256(p.read_bytes()).hexdigest()
-                            for p in sorted(st.dir.iterdir())}
+        summary["files"] = staged_files(st.dir)
         write_atomic(st / "summary.json", json.dumps(summary, indent=2) + "\n")
         st.publish(manifest="summary.json")
     summary["table"] = gait_table(gaits)
