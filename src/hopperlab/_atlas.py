@@ -29,6 +29,7 @@ import numpy as np
 from . import _eigen
 from ._batch import PARAMS, Solver
 from ._family import Family, family
+from ._checks import numbers_array
 from ._model import _short
 from ._status import CODES, NEWTON, OK, REASONS
 from ._stride import DEFAULT_ATOL, DEFAULT_RTOL, StrideFailure, StrideMap
@@ -121,12 +122,10 @@ def make_grid(model, axes: dict, branches: Sequence[str] = BRANCH_NAMES, *,
                              f"are {', '.join(fam.parameters)}")
         if fixed and name in fixed:
             raise ValueError(f"axis {name}: it is also fixed to {fixed[name]!r}")
-        try:
-            if any(isinstance(v, (bool, np.bool_)) for v in np.atleast_1d(np.asarray(values, dtype=object))):
-                raise TypeError
-            vals = np.asarray(values, dtype=float)
-        except (TypeError, ValueError):
-            raise ValueError(f"axis {name}: {_short(values)} must be numbers") from None
+        vals = numbers_array(values)
+        if vals is None:
+            raise ValueError(f"axis {name}: {_short(values)} must be numbers (no bools or "
+                             "strings)")
         if vals.ndim > 1:
             raise ValueError(f"axis {name}: give a flat list of values, not shape {vals.shape}")
         vals = vals.ravel()

@@ -283,11 +283,11 @@ class BatchResult:
 def _prepare(model: Model, X, params: dict | None, compiled=None):
     if not isinstance(model, Model):
         raise ValueError(f"model = {model!r} must be a hopperlab Model")
-    try:
-        given = np.asarray(X, dtype=float)
-    except (TypeError, ValueError):
-        raise ValueError("states must be real numbers in an array of shape (n, 2) or (n, 3)"
-                         ) from None
+    from ._checks import numbers_array
+
+    given = numbers_array(X)
+    if given is None:
+        raise ValueError("states must be real numbers in an array of shape (n, 2) or (n, 3)")
     X = np.atleast_2d(given)
     if X.ndim != 2 or X.shape[1] not in (2, 3) or X.shape[0] == 0:
         raise ValueError(f"states must have shape (n, 2) or (n, 3) with n ≥ 1, got {given.shape}")
@@ -309,10 +309,11 @@ def _prepare(model: Model, X, params: dict | None, compiled=None):
         if unknown:
             raise ValueError(f"unknown batch parameter(s) {sorted(unknown)}: allowed are "
                              f"{PARAMS}")
+        from ._checks import numbers_array
+
         for name, values in params.items():
-            try:
-                col = np.asarray(values, dtype=float) if values is not None else np.empty(0)
-            except (TypeError, ValueError):
+            col = numbers_array(values) if values is not None else np.empty(0)
+            if col is None:
                 col = np.empty((0, 0))
             if col.ndim > 1 or col.size == 0:
                 raise ValueError(f"batch parameter {name} = {values!r} must be a number or a "
@@ -493,7 +494,9 @@ def gaits(model: Model, X0, *, params: dict | None = None, tol: float = NEWTON_T
     array([1.0797, 1.1185, 1.1852])
     """
     check_tolerances("gait_batch", rtol, atol, time_cap)
-    if not (isinstance(tol, (int, float)) and math.isfinite(tol) and 0 < tol <= ACCEPT_TOL):
+    from ._checks import is_number
+
+    if not (is_number(tol) and math.isfinite(tol) and 0 < tol <= ACCEPT_TOL):
         raise ValueError(f"gait_batch tol = {tol!r} must be a number in (0, {ACCEPT_TOL:g}]")
     if not (isinstance(max_iter, int) and 1 <= max_iter <= 10_000):
         raise ValueError(f"gait_batch max_iter = {max_iter!r} must be an integer from 1 to 10000")

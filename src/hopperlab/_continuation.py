@@ -21,6 +21,7 @@ import numpy as np
 
 from . import _eigen
 from ._gait import PieceStability
+from ._checks import flag, is_number
 from ._model import Model
 from ._newton import newton
 from ._stride import DEFAULT_ATOL, DEFAULT_RTOL, StrideFailure, StrideMap
@@ -953,7 +954,7 @@ def follow(model, param: str, p_from: float, p_to: float, *, branch: str = "lowe
         raise ValueError(f"follow: {param} is the parameter continued, so it cannot also be "
                          f"fixed (fixed[{param!r}] = {fixed[param]!r})")
     for label, value in (("p_from", p_from), ("p_to", p_to)) + ((("start", start),) if start is not None else ()):
-        if not (isinstance(value, (int, float, np.floating)) and math.isfinite(value)):
+        if not (is_number(value) and math.isfinite(value)):
             raise ValueError(f"follow {label} = {value!r} must be a finite number")
     p_min, p_max = sorted((float(p_from), float(p_to)))
     if not p_min < p_max:
@@ -965,6 +966,7 @@ def follow(model, param: str, p_from: float, p_to: float, *, branch: str = "lowe
         raise ValueError(f"follow: max_points = {max_points!r} must be an integer ≥ 2")
     if period not in (1, 2) or isinstance(period, bool):
         raise ValueError(f"follow: period = {period!r} must be 1 or 2")
+    askew = flag("follow", "askew", askew)
     if period == 2 and askew:
         raise ValueError("follow: give period=2 (gaits from a flip) or askew=True (gaits from "
                          "an out-of-plane +1), not both")

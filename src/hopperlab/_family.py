@@ -14,6 +14,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Callable
 
+from ._checks import is_number
 from ._model import Model
 
 MODEL_FIELDS = ("k", "g", "beta1", "beta2", "kappa_h", "placement_gain")
@@ -139,7 +140,7 @@ class Family:
         if name not in self.defaults:
             raise ValueError(f"{name} is not a design parameter of {self.name}: its design "
                              f"parameters are {', '.join(self.defaults)}")
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        if not is_number(value) or not math.isfinite(value):
             raise ValueError(f"{name} = {value!r} is not a finite number")
         if self.retraces is not None and name in MODEL_FIELDS:
             family(self.retraces).model(**{name: value})  # the target's checks (no gait search)

@@ -615,6 +615,9 @@ def find_gaits(model: Model, *, askew: bool = False, rtol: float = DEFAULT_RTOL,
     >>> [(g.branch, round(g.delta2, 4)) for g in hl.find_gaits(hl.preset("slip3d", k=10))]
     [('lower', 0.1705), ('upper', 0.7371)]
     """
+    from ._checks import flag
+
+    askew = flag("find_gaits", "askew", askew)
     P = _stride_map(model, None, rtol, atol)
     if model.design_delta2 is not None:
         return (find_gait(model, stride_map=P),)
@@ -699,11 +702,19 @@ def find_gait(model: Model, *, branch: str | None = None, delta2: float | None =
         raise ValueError("give at most one of branch, delta2 and guess")
     if guess is not None or delta2 is not None:
         if guess is not None:
-            x0 = np.asarray(guess, dtype=float)
+            from ._checks import numbers_array
+
+            x0 = numbers_array(guess)
+            if x0 is None:
+                raise ValueError(f"guess = {guess!r} must be real numbers (no bools or strings)")
             if x0.shape != (dim,):
                 raise ValueError(f"guess must have {dim} components for this model, "
                                  f"got shape {x0.shape}")
         else:
+            from ._checks import is_number
+
+            if not is_number(delta2):
+                raise ValueError(f"delta2 = {delta2!r} must be a number (rad)")
             x0 = _state(model, dim, float(delta2), _heading(model))
         x, s, res = _solve(P, x0)
         if model.design_delta2 is not None:

@@ -12,6 +12,8 @@ from dataclasses import dataclass, field, replace
 from typing import Callable
 
 import numpy as np
+
+from ._checks import flag, is_number
 from numpy.polynomial import chebyshev
 
 LIFTOFF_RULES = ("first", "each")
@@ -39,7 +41,7 @@ def _short(value) -> str:
 def _finite(owner: str, name: str, value, low=-math.inf, high=math.inf, *, open_low=False,
             open_high=False, allowed: str | None = None) -> float:
     """Check one scalar field; raise ValueError naming field, value and allowed range."""
-    if isinstance(value, (bool, str, bytes)):
+    if not is_number(value):
         raise ValueError(f"{owner}.{name} = {_short(value)} is not a number")
     try:
         x = float(value)
@@ -352,10 +354,9 @@ class Model:
         object.__setattr__(self, "placement_gain", _finite(
             "Model", "placement_gain", self.placement_gain, -MAX_GAIN, MAX_GAIN,
             allowed=f"a gain in [-{MAX_GAIN:g}, {MAX_GAIN:g}]"))
-        if not isinstance(self.stance_gravity, bool):
-            raise ValueError(f"Model.stance_gravity = {self.stance_gravity!r} must be True or False")
-        if not isinstance(self.alternate, bool):
-            raise ValueError(f"Model.alternate = {self.alternate!r} must be True or False")
+        object.__setattr__(self, "stance_gravity", flag("Model", "stance_gravity",
+                                                        self.stance_gravity))
+        object.__setattr__(self, "alternate", flag("Model", "alternate", self.alternate))
         if self.liftoff not in LIFTOFF_RULES:
             raise ValueError(f"Model.liftoff = {self.liftoff!r} must be one of {LIFTOFF_RULES}")
         if self.design_delta2 is not None:

@@ -18,8 +18,12 @@ def slip3d(**params) -> Model:
 
 def _shape(owner: str, name: str, value, low: float, high: float, what: str) -> float:
     """A shape parameter of a preset, checked: a finite number in [low, high]."""
-    if not (isinstance(value, (int, float)) and not isinstance(value, bool)
-            and math.isfinite(value) and low <= value <= high):
+    from ._checks import is_number
+
+    if not is_number(value):
+        raise ValueError(f"{owner} {name} = {value!r} is not a number: it must be {what} in "
+                         f"[{low:g}, {high:g}]")
+    if not (math.isfinite(value) and low <= value <= high):
         raise ValueError(f"{owner} {name} = {value!r} must be {what} in [{low:g}, {high:g}]")
     return float(value)
 

@@ -372,12 +372,14 @@ class Stride:
 def check_tolerances(owner: str, rtol, atol, time_cap) -> None:
     """The integration tolerances every route accepts: 1e-15 ≤ rtol ≤ 1e-3, 0 < atol ≤ 1e-3,
     a finite time cap > 0."""
+    from ._checks import is_number
+
     for name, value, low in (("rtol", rtol, 1e-15), ("atol", atol, 0.0)):
-        if not (isinstance(value, (int, float, np.floating)) and math.isfinite(value)
+        if not (is_number(value) and math.isfinite(value)
                 and low <= value <= MAX_TOL and value > 0):
             raise ValueError(f"{owner}.{name} = {value!r} must be a number in "
                              f"[{low:g}, {MAX_TOL:g}]" + (" (and > 0)" if low == 0 else ""))
-    if not (isinstance(time_cap, (int, float, np.floating)) and math.isfinite(time_cap)
+    if not (is_number(time_cap) and math.isfinite(time_cap)
             and time_cap > 0):
         raise ValueError(f"{owner}.time_cap = {time_cap!r} must be a finite number > 0")
 
@@ -476,7 +478,14 @@ class StrideMap:
 
     def _full_state(self, x) -> tuple[np.ndarray, bool]:
         """(v, δ1, δ2) from a reduced or full touchdown state, validated."""
-        x = np.asarray(x, dtype=float)
+        if not (isinstance(x, np.ndarray) and x.dtype == np.float64):  # else: the hot path
+            from ._checks import numbers_array
+
+            arr = numbers_array(x)
+            if arr is None:
+                raise ValueError(f"touchdown state {x!r} must be real numbers (no bools or "
+                                 "strings)")
+            x = arr
         if x.shape == (2,):
             d1, d2 = x.tolist()
             v = 1.0
