@@ -334,3 +334,20 @@ def test_a_cluster_without_workers_is_reported_and_resumed(cluster, tmp_path, re
         back.wait()
         log.close()
     _same(out, reference)
+
+
+def test_local_workers_print_no_dashboard_warning_when_its_port_is_taken(tmp_path):
+    holder = socket.socket()
+    try:
+        holder.bind(("127.0.0.1", 8787))  # Dask's usual dashboard port, taken
+        holder.listen()
+    except OSError:
+        pass  # already taken by another process: the same condition
+    try:
+        r = subprocess.run([HOPPERLAB, "atlas", "slip3d", "--axis", "k=8:12:3", "--axis",
+                            "beta2=1.2:1.3:2", "--workers", "2", "--out", str(tmp_path / "w"),
+                            "--json"], capture_output=True, text=True, env=ENV, timeout=300)
+    finally:
+        holder.close()
+    assert r.returncode == 0, r.stderr
+    assert [ln for ln in r.stderr.splitlines() if ln.strip()] == [], r.stderr

@@ -36,3 +36,25 @@ def test_numpy_scalars_are_numbers_everywhere():
 def test_bools_and_strings_are_refused_with_one_clear_error(call):
     with pytest.raises(ValueError, match="number|True or False"):
         call()
+
+
+def test_a_model_file_with_a_rising_design_touchdown_names_the_file_and_field(tmp_path):
+    f = tmp_path / "up.toml"
+    f.write_text('name = "up"\nk = 10.0\ng = 0.4\nbeta2 = 1.2566370614359172\n'
+                 'design_delta2 = -1.0\n[[legs]]\nfoot = [0.0, 0.0, 0.0]\nstiffness = 1.0\n')
+    with pytest.raises(ValueError, match=r"up.toml: Model.design_delta2 = -1.0 is out of range"):
+        hl.load_model(f)
+
+
+@pytest.mark.parametrize("spec, fixed", [("kangaroo", {"k": 12.0}), ("roach", {}),
+                                         ("roach.toml", {})])
+def test_families_survive_a_pickle_round_trip(spec, fixed):
+    import pickle
+    from pathlib import Path
+    if spec.endswith(".toml"):
+        spec = str(Path(__file__).parents[1] / "examples" / "models" / spec)
+    f = hl.family(spec, **fixed)
+    g = pickle.loads(pickle.dumps(f))
+    # route: the hopper each builds at the same values, compared field by field
+    assert g.parameters == f.parameters and g.defaults == f.defaults
+    assert g.model() == f.model()

@@ -248,7 +248,7 @@ def _on_dask(grid, out: Path, todo, rpb, workers, client, report, worker_wait):
     cluster = None
     if client is None:
         cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                               dashboard_address=None, silence_logs=logging.CRITICAL,
+                               dashboard_address=":0", silence_logs=logging.CRITICAL,
                                env={"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1",
                                     "NUMBA_NUM_THREADS": "1"})
         client = Client(cluster)

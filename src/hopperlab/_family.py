@@ -72,6 +72,9 @@ class Family:
     kind: str = "toml"
     fixed: dict = field(default_factory=dict, compare=False)
 
+    def __reduce__(self):  # pickled as its text, rebuilt in the other process (Dask, pools)
+        return (_rebuilt, (self.kind, self.source, dict(self.fixed)))
+
     @property
     def parameters(self) -> tuple[str, ...]:
         """The design parameters' names, in order (those of ``defaults``)."""
@@ -224,6 +227,17 @@ def family(spec, **fixed) -> Family:
     defaults = {**base.defaults, **{k: v for k, v in fixed.items() if k in base.defaults}}
     return Family(base.name, defaults, lambda **v: base.build(**{**fixed, **v}), base.source,
                   base.retraces, base.kind, {**base.fixed, **fixed})
+
+
+def _rebuilt(kind: str, source: str, fixed: dict) -> Family:
+    """The family a pickle holds: a preset by name, a model file by its text, then fixed."""
+    if kind == "preset":
+        base = _preset_family(source)
+    else:
+        from ._toml import family_from_text
+
+        base = family_from_text(source)
+    return family(base, **fixed)
 
 
 def _model_family(model: Model) -> Family:

@@ -361,8 +361,10 @@ class Model:
             raise ValueError(f"Model.liftoff = {self.liftoff!r} must be one of {LIFTOFF_RULES}")
         if self.design_delta2 is not None:
             object.__setattr__(self, "design_delta2", _finite(
-                "Model", "design_delta2", self.design_delta2, -math.pi / 2, math.pi / 2,
-                open_low=True, open_high=True, allowed="an angle in (−π/2, π/2) rad or None"))
+                "Model", "design_delta2", self.design_delta2, 0.0, math.pi / 2,
+                open_low=True, open_high=True,
+                allowed="a descending touchdown angle in (0, π/2) rad, or None"))
+
     @property
     def touchdown_position(self) -> tuple[float, float, float]:
         """r_TD, eq. (6), at β1 = beta1 (δ1 = 0 under a placement law): (x, y, z) of the
