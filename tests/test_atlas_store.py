@@ -351,3 +351,26 @@ def test_local_workers_print_no_dashboard_warning_when_its_port_is_taken(tmp_pat
         holder.close()
     assert r.returncode == 0, r.stderr
     assert [ln for ln in r.stderr.splitlines() if ln.strip()] == [], r.stderr
+
+
+def test_the_largest_grid_prepares_its_store_within_6_gb(tmp_path):
+    """A 10⁹-point grid (the documented maximum): its store is made without a task per
+    block (route: zarr's own view of the store it made), under a 6 GB address-space limit."""
+    script = f"""
+import resource, numpy as np
+from pathlib import Path
+resource.setrlimit(resource.RLIMIT_AS, (6 * 2**30, 6 * 2**30))
+from hopperlab._atlas import make_grid
+from hopperlab._family import family
+from hopperlab import _atlas_store as st
+grid = make_grid(family("kangaroo"), {{"k": np.linspace(5, 14, 1000),
+                 "beta2": np.linspace(1.1, 1.4, 1000), "D": np.linspace(0.2, 0.5, 1000)}})
+assert grid.size == 10**9
+st.prepare(Path({str(tmp_path / 'big')!r}), grid, st.clamp_rows(grid, st.block_rows(grid)))
+"""
+    r = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                       env=ENV, timeout=600)
+    assert r.returncode == 0, r.stderr
+    import zarr
+    g = zarr.open_group(str(tmp_path / "big" / "atlas.zarr"), mode="r")
+    assert g["delta2"].shape == (1000, 1000, 1000, 2) and g["delta2"].chunks == (1000, 2, 1, 2)

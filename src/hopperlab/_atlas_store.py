@@ -199,12 +199,12 @@ def _model_toml(grid: Grid) -> str:
 
 def dataset(grid: Grid, arrays: dict | None = None, *, lazy_chunks: int | None = None):
     """The atlas Dataset from all rows' arrays, or (``lazy_chunks``) an empty lazy template
-    chunked by blocks of that many rows."""
+    and each variable's store chunks (blocks of that many rows)."""
     import xarray as xr
 
     lead = grid.shape[1:]
     layout = _layout(grid)
-    data_vars = {}
+    data_vars, encodings = {}, {}
     names = list(grid.names)
     values = _point_vars(arrays, grid) if lazy_chunks is None else None
     for name, (tail, dtype, fill, attrs) in layout.items():
@@ -220,9 +220,13 @@ def dataset(grid: Grid, arrays: dict | None = None, *, lazy_chunks: int | None =
                  "in_plane_mode": grid.dim - 1, "slot": SLOTS}[t] for t in tail)
             lead_chunks = (lazy_chunks,) + (1,) * (len(lead) - 1) if lead else ()
             chunks = ((grid.shape[0],) if point else ()) + lead_chunks + shape[len(dims) - len(tail):]
-            arr = da.full(shape, fill, dtype=dtype, chunks=chunks)
+            # one dask chunk per variable (the store's chunks are its encoding): a graph of a
+            # task per block would not fit in memory for the largest grids
+            arr = da.full(shape, fill, dtype=dtype, chunks=-1)
+            encodings[name] = tuple(int(c) for c in chunks)
         data_vars[name] = xr.Variable(dims, arr, attrs)
-    return xr.Dataset(data_vars, coords=_coords(grid), attrs=_attrs(grid))
+    ds = xr.Dataset(data_vars, coords=_coords(grid), attrs=_attrs(grid))
+    return ds if lazy_chunks is None else (ds, encodings)
 
 
 # ---- the store ----------------------------------------------------------------------------
@@ -300,10 +304,10 @@ def _prepare(out: Path, grid: Grid, rows_per_block: int) -> set[int]:
                     p.unlink()
         marks.mkdir(parents=True, exist_ok=True)
         write_atomic(creating, "")
-        ds = dataset(grid, lazy_chunks=rows_per_block)
+        ds, chunks = dataset(grid, lazy_chunks=rows_per_block)
         from zarr.codecs import ZstdCodec
 
-        encoding = {name: {"fill_value": _layout(grid)[name][2],
+        encoding = {name: {"fill_value": _layout(grid)[name][2], "chunks": chunks[name],
                            "compressors": [ZstdCodec(level=0, checksum=True)]}
                     for name in ds.data_vars}
         with warnings.catch_warnings():
