@@ -138,7 +138,7 @@ def test_results_are_read_only_and_compare_after_a_pickle_round_trip():
 
 
 def test_model_names_and_leg_counts_are_checked():
-    with pytest.raises(ValueError, match="Model.name = 5 must be a non-empty string"):
+    with pytest.raises(ValueError, match="Model.name = 5 must be a string"):
         hl.Model(legs=(hl.Leg((0.0, 0.0, 0.0), 1.0),), name=5)
     legs = tuple(hl.Leg((0.0, 0.0, 0.0), 1.0 / 65) for _ in range(65))
     with pytest.raises(ValueError, match="65 legs: at most 64"):

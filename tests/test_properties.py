@@ -834,10 +834,10 @@ def test_cli_exit_status(capsys, argv):
     note(f"argv = {argv!r}\nrc = {rc}\nstderr = {cap.err!r}\nstdout[:300] = {cap.out[:300]!r}")
     assert "Traceback" not in cap.err
     errors = [line for line in cap.err.splitlines() if not line.startswith(PROGRESS)]
-    assert rc in (0, 2)
-    if rc == 2:
+    assert rc in (0, 1, 2)  # 1: a valid question without an answer (no gait here)
+    if rc in (1, 2):
         assert len(errors) == 1, errors
-        assert errors[0].startswith("hopperlab: error: ")
+        assert errors[0].startswith("hopperlab: error: " if rc == 2 else "hopperlab: no gait: ")
         assert cap.out == ""  # nothing half-written on stdout
     else:
         assert errors == [], errors

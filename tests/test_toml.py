@@ -7,6 +7,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -27,7 +29,20 @@ def test_round_trip_and_shipped_files(tmp_path, name):
     path = tmp_path / f"{name}.toml"
     path.write_text(hl.model_toml(m))
     assert hl.load_model(path) == m
-    assert hl.load_model(MODELS / f"{name}.toml") == m  # the shipped file is the preset
+    shipped = hl.load_model(MODELS / f"{name}.toml")  # the shipped file is the preset
+    # a preset with fitted rest-length laws (the roach) refits them at import: on another
+    # CPU its stance integration rounds differently (numba compiles for the host's vector
+    # units), so the fit may differ from the file in the last bits, never by more than 1e-14
+    laws = [(a.rest_length, b.rest_length) for a, b in zip(shipped.legs, m.legs)]
+    if any(isinstance(a, hl.Prescribed) for a, _ in laws):
+        for (a, b), la, lb in zip(laws, shipped.legs, m.legs):
+            assert a.duration == pytest.approx(b.duration, rel=1e-14, abs=0)
+            assert np.allclose(a.coefficients, b.coefficients, rtol=0, atol=1e-14)
+            assert np.allclose(la.foot, lb.foot, rtol=0, atol=1e-14)  # z_m: the midstance
+            assert la.stiffness == lb.stiffness
+        assert shipped.design_delta2 == pytest.approx(m.design_delta2, rel=0, abs=1e-14)
+        shipped = replace(shipped, legs=m.legs, design_delta2=m.design_delta2)
+    assert shipped == m
 
 
 def test_slip3d_file_gaits_are_the_appendix_gaits():

@@ -325,8 +325,8 @@ class Model:
         if not isinstance(self.legs, (tuple, list)):
             raise ValueError(f"Model.legs = {_short(self.legs)} must be a tuple of Legs")
         legs = tuple(self.legs)
-        if not (isinstance(self.name, str) and self.name.strip()):
-            raise ValueError(f"Model.name = {self.name!r} must be a non-empty string")
+        if not isinstance(self.name, str):
+            raise ValueError(f"Model.name = {self.name!r} must be a string")
         if not legs:
             raise ValueError("Model.legs is empty: a hopper needs at least one leg")
         if len(legs) > MAX_LEGS:
