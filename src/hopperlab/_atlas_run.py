@@ -25,6 +25,7 @@ import numpy as np
 
 from . import _atlas_store as store
 from ._atlas import BRANCH_NAMES, make_grid
+from ._checks import is_number
 from ._stride import DEFAULT_ATOL, DEFAULT_RTOL
 
 
@@ -136,8 +137,7 @@ def atlas(model, axes: dict, branches: Sequence[str] = BRANCH_NAMES, *, fixed: d
                               or not lo <= v <= 10**9):
             raise ValueError(f"{name} = {v!r} must be a whole number ≥ {lo}")
     workers = int(workers)
-    if (isinstance(worker_wait, bool) or not isinstance(worker_wait, (int, float, np.floating))
-            or not worker_wait > 0):
+    if not (is_number(worker_wait) and worker_wait > 0):
         raise ValueError(f"worker_wait = {worker_wait!r} must be a number of seconds > 0 "
                          "(inf: wait for ever)")
     if rows_per_block is None and out is not None:  # a rerun resumes with the store's blocks

@@ -228,7 +228,8 @@ class Staging:
                 for name in names:
                     if name == manifest:
                         for old in sorted(stale):
-                            (self.out / old).unlink(missing_ok=True)
+                            if (self.out / old).is_file():
+                                (self.out / old).unlink()
                     os.replace(self.dir / name, self.out / name)
         except OSError as e:
             raise OutputError(self.out, _reason(e)) from None

@@ -165,8 +165,6 @@ def _check(args) -> None:
     if args.command == "atlas":
         if not args.out:
             raise UsageError("--out is empty: give a directory")
-        if Path(args.out).exists() and not Path(args.out).is_dir():
-            raise UsageError(f"--out {args.out}: it exists and is not a directory")
         if args.workers is not None and args.scheduler is not None:
             raise UsageError("give --workers or --scheduler, not both")
         if args.workers is not None and not 0 <= args.workers <= 1024:
@@ -182,8 +180,6 @@ def _check(args) -> None:
         raise UsageError(f"--atlas-points {args.atlas_points}: must be from 2 to 400")
     if args.command == "paper" and not args.out:
         raise UsageError("--out is empty: give a directory")
-    if args.command == "paper" and Path(args.out).exists() and not Path(args.out).is_dir():
-        raise UsageError(f"--out {args.out}: it exists and is not a directory")
 
 
 def _gait(args) -> int:
