@@ -166,15 +166,17 @@ def _listed(manifest: Path) -> set[str]:
     return {n for n in files if isinstance(n, str) and n == Path(n).name and n}
 
 
-LOCK_NAME = ".hopperlab.lock"
-
-
 def lock(directory: Path):
-    """An exclusive lock on ``directory`` between processes (filelock: any OS), held while a
-    run publishes into it or makes a store in it; the lock file stays, named ``LOCK_NAME``."""
+    """An exclusive lock on ``directory`` between the processes of this machine (filelock:
+    any OS), held while a run publishes into it or makes a store in it. Its file lives in the
+    system's temporary directory, named after the directory's resolved path, so that nothing
+    is left in the output."""
+    import hashlib
+
     from filelock import FileLock
 
-    return FileLock(str(Path(directory) / LOCK_NAME))
+    key = hashlib.sha256(str(Path(directory).resolve()).encode()).hexdigest()[:32]
+    return FileLock(str(Path(tempfile.gettempdir()) / f"hopperlab-{key}.lock"))
 
 
 class Staging:
