@@ -21,8 +21,8 @@ from pathlib import Path
 import numpy as np
 
 import hopperlab as hl
-from hopperlab._atlas import NO_GAIT, make_grid, _Row, _predict, Point
-from hopperlab._atlas_run import atlas
+from hopperlab.atlases.grid import NO_GAIT, make_grid, _Row, _predict, Point
+from hopperlab.atlases.run import atlas
 
 AXES = {"k": np.linspace(5.0, 14.0, 200), "beta2": np.radians(np.linspace(62.0, 82.0, 200))}
 SLICE = {"k": np.linspace(5.0, 14.0, 200), "beta2": np.radians(np.linspace(70.0, 82.0, 50))}

@@ -29,7 +29,7 @@ from scipy.integrate import quad
 from scipy.optimize import root
 
 import hopperlab as hl
-from hopperlab._appendix import appendix_map, sagittal_fixed_points
+from hopperlab.kernels.appendix import appendix_map, sagittal_fixed_points
 from hopperlab.reference import stride_scipy
 
 TARGET_ERROR = 1e-10
@@ -143,9 +143,9 @@ def interleaved(fns, *, repeats=7, min_time=0.2):
 
 def hopperlab_steps(model, X, tol):
     """Stance steps of hopperlab's integrator per full state (v, δ1, δ2) in X."""
-    from hopperlab._flight import touchdown_state
-    from hopperlab._stance import integrate_stance
-    from hopperlab._stride import compile_model
+    from hopperlab.kernels.flight import touchdown_state
+    from hopperlab.kernels.stance import integrate_stance
+    from hopperlab.kernels.stride import compile_model
 
     c = compile_model(model)
     n = len(model.legs)
@@ -260,7 +260,7 @@ def main(argv=None):
     say("stride map with its Jacobian")
     base_jac = timeit(lambda: fd_jacobian(base, X[3]), repeats=reps, min_time=1.0)
     lower = sagittal_fixed_points(K)[0]
-    from hopperlab._appendix import eigenvalues_eq20
+    from hopperlab.kernels.appendix import eigenvalues_eq20
     lam = np.array(eigenvalues_eq20(lower, K))
     x_fp = np.array([0.0, lower])
     err_jac = float(np.max(np.abs(np.diag(P.jacobian(x_fp)) - lam)))
@@ -408,7 +408,7 @@ def main(argv=None):
 
 def appendix_by_quad(x):
     """P_a with Δψ by scipy's adaptive quad on the singular integrand, as usually written."""
-    import hopperlab._appendix as ap
+    import hopperlab.kernels.appendix as ap
 
     beta2 = 2 * np.pi / 5
     d1, d2 = x
@@ -417,7 +417,7 @@ def appendix_by_quad(x):
     zb = ap._turning_point(s * s, K)
     dpsi = quad(lambda z: 2 * s / (z * np.sqrt(max((1 - K * (1 - z) ** 2) * z * z - s * s, 1e-300))),
                 zb, 1.0, limit=200)[0]
-    # the rest of the map as in hopperlab._appendix, with this Δψ
+    # the rest of the map as in hopperlab.kernels.appendix, with this Δψ
     return _appendix_with(d1, d2, dpsi, theta)
 
 

@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 
 import hopperlab as hl
-from hopperlab._figures import figure4
+from hopperlab.plots.figures import figure4
 
 out = Path(sys.argv[1] if len(sys.argv) > 1 else "out/examples")
 k_from, k_to = (float(v) for v in sys.argv[2:4]) if len(sys.argv) > 3 else (5.0, 14.0)

@@ -9,8 +9,8 @@ from pathlib import Path
 import numpy as np
 
 import hopperlab as hl
-from hopperlab._analysis import stable_intervals
-from hopperlab._pictures import gain
+from hopperlab.analysis.summary import stable_intervals
+from hopperlab.plots.pictures import gain
 
 out = Path(sys.argv[1] if len(sys.argv) > 1 else "out/examples")
 out.mkdir(parents=True, exist_ok=True)

@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 import hopperlab as hl
-from hopperlab._appendix import sagittal_fixed_points
+from hopperlab.kernels.appendix import sagittal_fixed_points
 
 
 @pytest.fixture(scope="session")

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 import hopperlab as hl
-from hopperlab._appendix import eigenvalues_eq20
-from hopperlab._cli import main
+from hopperlab.kernels.appendix import eigenvalues_eq20
+from hopperlab.cli.main import main
 
 M = np.diag([1.0, -1.0, 1.0])  # (v, δ1, δ2) → (v, −δ1, δ2)
 

@@ -1,4 +1,4 @@
-"""The analytic route of the Appendix (``hopperlab._appendix``) against routes that share
+"""The analytic route of the Appendix (``hopperlab.kernels.appendix``) against routes that share
 nothing with it: the compiled stride map and scipy's solve_ivp (which integrate eq. 2),
 scipy's adaptive quad with an algebraic weight (for Δψ), and finite differences (for ∂Δψ/∂θ
 and eq. 20)."""
@@ -8,8 +8,8 @@ import pytest
 from scipy.integrate import quad
 
 import hopperlab as hl
-from hopperlab._appendix import (appendix_map, eigenvalues_eq20, sagittal_fixed_points,
-                                 sweep_angle, sweep_angle_dtheta)
+from hopperlab.kernels.appendix import (appendix_map, eigenvalues_eq20, sagittal_fixed_points,
+                                        sweep_angle, sweep_angle_dtheta)
 from hopperlab.reference import stride_scipy
 from conftest import deflated_turning_quartic
 

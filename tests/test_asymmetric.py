@@ -158,6 +158,6 @@ def test_basin_with_every_cell_out_of_range():
 
 
 def test_the_gait_header_prints_k_as_given():
-    from hopperlab._report import gait_text
+    from hopperlab.io.report import gait_text
     assert "k = 13.18679 " in gait_text(hl.find_gait(hl.preset("slip3d", k=13.18679)))
 

@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 
 import hopperlab as hl
-from hopperlab._analysis import stable_intervals
-from hopperlab._appendix import eigenvalues_eq20, sagittal_fixed_points
-from hopperlab._atlas import NO_GAIT, make_grid
-from hopperlab._atlas_run import atlas
+from hopperlab.analysis.summary import stable_intervals
+from hopperlab.kernels.appendix import eigenvalues_eq20, sagittal_fixed_points
+from hopperlab.atlases.grid import NO_GAIT, make_grid
+from hopperlab.atlases.run import atlas
 
 B72 = 2 * math.pi / 5
 

@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from hopperlab._atlas_run import atlas
+from hopperlab.atlases.run import atlas
 
 BIN = Path(sys.executable).parent
 HOPPERLAB = str(BIN / "hopperlab")
@@ -360,9 +360,9 @@ def test_the_largest_grid_prepares_its_store_within_6_gb(tmp_path):
 import resource, numpy as np
 from pathlib import Path
 resource.setrlimit(resource.RLIMIT_AS, (6 * 2**30, 6 * 2**30))
-from hopperlab._atlas import make_grid
-from hopperlab._family import family
-from hopperlab import _atlas_store as st
+from hopperlab.atlases.grid import make_grid
+from hopperlab.hoppers.family import family
+from hopperlab.atlases import store as st
 grid = make_grid(family("kangaroo"), {{"k": np.linspace(5, 14, 1000),
                  "beta2": np.linspace(1.1, 1.4, 1000), "D": np.linspace(0.2, 0.5, 1000)}})
 assert grid.size == 10**9

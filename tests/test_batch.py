@@ -69,8 +69,9 @@ def test_batch_gaits_keep_every_piece():
 
 
 def test_importing_compiles_nothing():
-    code = ("import hopperlab, hopperlab._stride as s, hopperlab._batch as b;"
-            "print(len(s.stride_kernel.signatures) + len(b._strides.signatures))")
+    code = ("import hopperlab, hopperlab.kernels.stride as s, hopperlab.kernels.batch as b;"
+            "import hopperlab.maps.batch, hopperlab.maps.gait;"
+            "print(len(s.stride_kernel.signatures) + len(b.strides_kernel.signatures))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "0"
 
@@ -80,9 +81,8 @@ def test_kernel_cache_is_keyed_by_every_kernel_source(tmp_path):
     cache directory and stamp are the digest of all kernel sources, so any edit moves them."""
     import shutil
 
-    from hopperlab import _cache
-
-    src = Path(hl.__file__).parent
+    from hopperlab.kernels import cache as _cache
+    src = Path(_cache.__file__).parent
     for f in _cache.KERNEL_SOURCES:
         shutil.copy(src / f, tmp_path / f)
     before = _cache.source_digest(tmp_path)
@@ -93,25 +93,30 @@ def test_kernel_cache_is_keyed_by_every_kernel_source(tmp_path):
         shutil.copy(src / f, tmp_path / f)
     assert _cache.source_digest(tmp_path) == before
     # the running kernels are cached under that digest
-    from hopperlab._stride import stride_kernel
+    from hopperlab.kernels.stride import stride_kernel
     assert _cache.DIGEST[:24] in stride_kernel._cache.cache_path
 
 
 
 def test_kernel_sources_cover_every_module_a_kernel_reads():
     """A kernel module's imports from the package are kernel sources too (their constants
-    and functions are compiled in), except the model's data classes."""
+    and functions are compiled in), except the model's data classes and the decorator; and
+    every module in kernels/ with a kernel is a kernel source."""
     import re
 
-    from hopperlab import _cache
-
-    src = Path(hl.__file__).parent
+    from hopperlab.kernels import cache as _cache
+    src = Path(_cache.__file__).parent
     for f in _cache.KERNEL_SOURCES:
         text = (src / f).read_text()
         mods = re.findall(r"^from \.(\w+) import", text, flags=re.M) + re.findall(
             r"^from \. import (\w+)", text, flags=re.M)
         for mod in mods:
-            assert f"{mod}.py" in _cache.KERNEL_SOURCES or mod in ("_model", "_jit"), (f, mod)
+            assert f"{mod}.py" in _cache.KERNEL_SOURCES or mod == "jit", (f, mod)
+        outside = re.findall(r"^from \.\.(\w+)\.(\w+) import", text, flags=re.M)
+        assert set(outside) <= {("model", "model")}, (f, outside)
+    for f in src.glob("*.py"):
+        if "@njit" in f.read_text():
+            assert f.name in _cache.KERNEL_SOURCES, f.name
 
 
 def test_compiled_models_are_shared_safely_between_threads():
@@ -120,8 +125,7 @@ def test_compiled_models_are_shared_safely_between_threads():
     leg's share, against the cached leg stiffness)."""
     import threading
 
-    from hopperlab import _stride
-
+    from hopperlab.kernels import stride as _stride
     base = hl.preset("slip3d")
     models = [base.with_(k=5 + 0.05 * i) for i in range(150)]  # more than the cache holds
     errors = []

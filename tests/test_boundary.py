@@ -11,10 +11,10 @@ import pytest
 from scipy.optimize import brentq, minimize_scalar
 
 import hopperlab as hl
-from hopperlab._atlas import KINDS as ATLAS_KINDS
-from hopperlab._appendix import eigenvalues_eq20, sagittal_fixed_points, sweep_angle
-from hopperlab._boundary import boundary, boundary_csv
-from hopperlab._cli import main
+from hopperlab.atlases.grid import KINDS as ATLAS_KINDS
+from hopperlab.kernels.appendix import eigenvalues_eq20, sagittal_fixed_points, sweep_angle
+from hopperlab.analysis.boundary import boundary, boundary_csv
+from hopperlab.cli.main import main
 
 BETAS = (1.15, 1.2, 1.25, 1.3, 1.35)
 

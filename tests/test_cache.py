@@ -5,9 +5,9 @@ import hashlib
 import json
 from types import SimpleNamespace
 
-from hopperlab import _cache, _warmup
+from hopperlab.kernels import cache as _cache
 
-
+from hopperlab.maps import warmup as _warmup
 def test_a_kernel_source_edited_between_digest_and_import_is_not_cached_under_the_digest(
         tmp_path):
     """The digest's sources against the files as they are when a later module is imported
@@ -17,10 +17,10 @@ def test_a_kernel_source_edited_between_digest_and_import_is_not_cached_under_th
     digested = _cache._file_digests(tmp_path)
     later = set(_cache.KERNEL_SOURCES)  # as if every kernel module came after the digest
     assert _cache.as_digested(tmp_path, digested, later)
-    (tmp_path / "_batch.py").write_text("# edited\n")
+    (tmp_path / "batch.py").write_text("# edited\n")
     assert not _cache.as_digested(tmp_path, digested, later)
     # a module imported before the digest runs its old code: an edit to it changes nothing
-    assert _cache.as_digested(tmp_path, digested, later - {"_batch.py"})
+    assert _cache.as_digested(tmp_path, digested, later - {"batch.py"})
 
 
 def _entry(tmp_path):

@@ -12,8 +12,8 @@ import pytest
 from scipy.optimize import brentq
 
 import hopperlab as hl
-from hopperlab._appendix import eigenvalues_eq20, sagittal_fixed_points, sweep_angle
-from hopperlab._cli import main
+from hopperlab.kernels.appendix import eigenvalues_eq20, sagittal_fixed_points, sweep_angle
+from hopperlab.cli.main import main
 from hopperlab.reference import stride_scipy
 
 KEYS = {"model", "k", "g", "beta2", "branch", "v", "delta1", "delta2", "eigenvalues",
@@ -136,7 +136,7 @@ def test_stance_gravity_option(capsys):
 def _appendix_fold_and_flip(k_lo=5.0, k_hi=14.0, beta2=BETA2, g=0.4):
     """3D-SLIP's fold (the two sagittal fixed points of the Appendix merge: Δψ = π − 2β2 and
     ∂Δψ/∂θ = 0) and the lower branch's flip (eq. 20's λ2 = −1)."""
-    from hopperlab._appendix import sweep_angle_dtheta
+    from hopperlab.kernels.appendix import sweep_angle_dtheta
     target = np.pi - 2 * beta2
 
     def turning(k):  # δ2 where ∂Δψ/∂θ (θ = β2 − δ2) vanishes
@@ -340,6 +340,6 @@ def test_options_are_named_as_given(capsys, argv, says):
 
 
 def test_explore_at_given_twice_is_refused():
-    from hopperlab._cli import UsageError, _explore_at
+    from hopperlab.cli.main import UsageError, _explore_at
     with pytest.raises(UsageError, match="k is given twice"):
         _explore_at(["k=1", "k=2"])

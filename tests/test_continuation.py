@@ -6,12 +6,12 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq, minimize_scalar
 
-from hopperlab._appendix import eigenvalues_eq20, sagittal_fixed_points, sweep_angle
-from hopperlab._branch_csv import branch_csv, read_branch_csv
-from hopperlab._cli import main
-from hopperlab._continuation import follow
-from hopperlab._analysis import stable_intervals
-from hopperlab._paper import conclusions
+from hopperlab.kernels.appendix import eigenvalues_eq20, sagittal_fixed_points, sweep_angle
+from hopperlab.analysis.branch import branch_csv, read_branch_csv
+from hopperlab.cli.main import main
+from hopperlab.analysis.follow import follow
+from hopperlab.analysis.summary import stable_intervals
+from hopperlab.cli.paper import conclusions
 import hopperlab as hl
 
 BETA2 = 2 * np.pi / 5
@@ -157,7 +157,7 @@ def test_branch_command(tmp_path, capsys):
 
 def test_torus_test_function_vanishes_for_a_complex_pair_on_the_circle():
     """det(B ⊙ B − I) = Π_{i<j} (λ_i λ_j − 1): zero exactly when a pair has λ_i λ_j = 1."""
-    from hopperlab._eigen import bialternate_minus_identity as _bialternate_minus_identity
+    from hopperlab.maps.eigen import bialternate_minus_identity as _bialternate_minus_identity
     rng = np.random.default_rng(5)
     for m in (2, 3):
         B = rng.normal(size=(m, m))

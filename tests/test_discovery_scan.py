@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 import hopperlab as hl
-from hopperlab._discovery import EDGE_TOL, scan
-from hopperlab._stride import StrideFailure
+from hopperlab.maps.discovery import EDGE_TOL, scan
+from hopperlab.kernels.status import StrideFailure
 
 
 def test_two_roots_inside_one_grid_cell():
@@ -81,7 +81,7 @@ def test_a_backward_bounce_is_a_failure_not_a_stride():
 def test_gaits_hugging_the_ends_of_the_scan_match_the_appendix(k, beta2):
     """Gaits within one grid cell of δ2 = 0 or of π/2 (the Appendix map's fixed points:
     δ2 = 0.00506 at k = 0.5, 0.00120 at β2 = 1.5; 1.56902 at β2 = 1.57)."""
-    from hopperlab._appendix import sagittal_fixed_points
+    from hopperlab.kernels.appendix import sagittal_fixed_points
     expected = sagittal_fixed_points(k, beta2=beta2)
     found = hl.find_gaits(hl.preset("slip3d", k=k, beta2=beta2))
     assert len(found) == len(expected)
@@ -110,5 +110,5 @@ def test_a_hopper_without_mirror_symmetry_gets_its_gaits_off_the_heading():
         assert np.all(np.isfinite(x))
         same = [g for g in gaits if np.max(np.abs(g.x - x)) <= 1e-8]
         assert [g.branch for g in same] == [g0.branch]
-    from hopperlab._gait import sagittal_scan
+    from hopperlab.maps.gait import sagittal_scan
     assert len(sagittal_scan(hl.StrideMap(m)).roots) < 4  # the heading's scan alone misses some

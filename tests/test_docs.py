@@ -31,7 +31,7 @@ def test_readme_links_resolve_and_it_names_the_setup_commands():
 def test_cli_reference_covers_every_subcommand_and_option():
     import argparse
 
-    from hopperlab._cli import make_parser
+    from hopperlab.cli.main import make_parser
 
     parser = make_parser()
     page = _hook().render(parser)

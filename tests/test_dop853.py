@@ -4,9 +4,7 @@ and error estimate behave as a Dormand–Prince 8(5,3) pair does."""
 import numpy as np
 from scipy.integrate._ivp import dop853_coefficients as scipy_dop
 
-from hopperlab import _dop853 as dop
-
-
+from hopperlab.kernels import dop853 as dop
 def test_tableau_is_scipys_bit_for_bit():
     # route: scipy.integrate's own coefficient module, compared exactly
     assert dop.N_STAGES == scipy_dop.N_STAGES

@@ -306,8 +306,8 @@ def _one_error(run, words):
 
 
 def test_an_interrupted_atlas_shows_its_points_not_computed(tmp_path):
-    from hopperlab._atlas import make_grid
-    from hopperlab._atlas_store import blocks, compute_block, mark_done, prepare, spec
+    from hopperlab.atlases.grid import make_grid
+    from hopperlab.atlases.store import blocks, compute_block, mark_done, prepare, spec
 
     # what an interrupted run leaves: the whole store made, one block of rows written and marked
     grid = make_grid(hl.family("kangaroo"), {"k": [6.0, 8.0, 10.0], "beta2": [1.2, 1.25, 1.3]})

@@ -21,7 +21,7 @@ from pathlib import Path
 import pytest
 
 import hopperlab as hl
-from hopperlab._appendix import sagittal_fixed_points
+from hopperlab.kernels.appendix import sagittal_fixed_points
 
 SRC = Path(hl.__file__).parent
 
@@ -52,7 +52,7 @@ def test_a_read_only_install_survives_a_corrupt_cache_and_an_edit(tmp_path):
     from the old cache."""
     pkg = tmp_path / "site" / "hopperlab"
     shutil.copytree(SRC, pkg, ignore=shutil.ignore_patterns("__pycache__"))
-    (pkg / "__pycache__").write_text("not a directory")  # nothing can be cached in the install
+    (pkg / "kernels" / "__pycache__").write_text("not a directory")  # nothing cached in the install
     xdg = tmp_path / "xdg"
     env = _env(PYTHONPATH=str(tmp_path / "site"), XDG_CACHE_HOME=str(xdg),
                PYTHONDONTWRITEBYTECODE="1")
@@ -75,7 +75,7 @@ def test_a_read_only_install_survives_a_corrupt_cache_and_an_edit(tmp_path):
     assert len(warnings) == 1 and "recompiling" in warnings[0]
 
     # an edit in a file the stride kernel inlines: every next touchdown 1e-3 rad steeper
-    flight = pkg / "_flight.py"
+    flight = pkg / "kernels" / "flight.py"
     text = flight.read_text()
     assert text.count("x_next[2] = np.arctan2(s, rho)") == 1
     flight.write_text(text.replace("x_next[2] = np.arctan2(s, rho)",

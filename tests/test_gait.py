@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import hopperlab as hl
-from hopperlab._appendix import eigenvalues_eq20, sagittal_fixed_points
+from hopperlab.kernels.appendix import eigenvalues_eq20, sagittal_fixed_points
 
 
 def test_slip3d_gaits_are_the_analytic_fixed_points(gaits, slip_fixed_points):
@@ -129,7 +129,7 @@ def test_a_lone_gait_is_labelled_by_its_side_of_the_fold():
 
 def test_gait_command_lists_every_gait_and_refuses_branches_of_a_design_model(capsys):
     import json
-    from hopperlab._cli import main
+    from hopperlab.cli.main import main
     assert main(["gait", "slip3d", "--k", "10", "--branch", "all", "--json"]) == 0
     rows = json.loads(capsys.readouterr().out)
     lo, up = sagittal_fixed_points(10.0)  # the Appendix map's two fixed points

@@ -17,9 +17,10 @@ import pytest
 from scipy.optimize import brentq, minimize_scalar
 
 import hopperlab as hl
-from hopperlab._analysis import stable_intervals
-from hopperlab._appendix import appendix_map, eigenvalues_eq20, sweep_angle, sweep_angle_dtheta
-from hopperlab._paper import conclusions
+from hopperlab.analysis.summary import stable_intervals
+from hopperlab.kernels.appendix import (appendix_map, eigenvalues_eq20, sweep_angle,
+                                        sweep_angle_dtheta)
+from hopperlab.cli.paper import conclusions
 from hopperlab.reference import stride_scipy
 
 BETA2 = 2 * np.pi / 5

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import hopperlab as hl
-from hopperlab._appendix import eigenvalues_eq20
+from hopperlab.kernels.appendix import eigenvalues_eq20
 from hopperlab.reference import stride_scipy
 from conftest import central_difference
 

@@ -48,7 +48,7 @@ Each test, its example count, and what it checks ([FOUND A BUG]: see the end):
 15. test_toml_round_trip_any_name (200): the same with ANY name: quotes, backslashes,
     newlines, tabs, control characters (failed before model_toml wrote through tomli-w; the
     failing names are kept as explicit examples).
-16. test_cli_exit_status (300): hopperlab._cli.main for gait / branch / simulate with random
+16. test_cli_exit_status (300): hopperlab.cli.main.main for gait / branch / simulate with random
     options: exit 0 or 2; on 2 one non-progress line on stderr and nothing on stdout; on 0 no
     error line and, with --json, one strict JSON document; never a traceback.
 
@@ -71,8 +71,8 @@ from hypothesis import HealthCheck, assume, event, example, given, note, setting
 from hypothesis import strategies as st
 
 import hopperlab as hl
-from hopperlab._model import MIN_G
-from hopperlab._status import REASONS
+from hopperlab.model.model import MIN_G
+from hopperlab.kernels.status import REASONS
 
 FAIL_REASONS = set(REASONS.values()) - {"ok"}
 HALF_PI = math.pi / 2
@@ -666,8 +666,7 @@ def any_laws(draw):
 
 
 def _limit(name, default=1e300):
-    from hopperlab import _model
-
+    from hopperlab.model import model as _model
     return getattr(_model, name, default)
 
 
@@ -825,7 +824,7 @@ def cli_argv(draw):
 @_settings(300)
 @given(argv=cli_argv())
 def test_cli_exit_status(capsys, argv):
-    from hopperlab._cli import main
+    from hopperlab.cli.main import main
 
     capsys.readouterr()
     rc = main(argv)

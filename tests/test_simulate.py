@@ -9,8 +9,8 @@ import pytest
 from scipy.optimize import brentq
 
 import hopperlab as hl
-from hopperlab._appendix import eigenvalues_eq20, sagittal_fixed_points
-from hopperlab._cli import main
+from hopperlab.kernels.appendix import eigenvalues_eq20, sagittal_fixed_points
+from hopperlab.cli.main import main
 from hopperlab.reference import stride_scipy
 
 TIGHT = dict(rtol=1e-13, atol=1e-13)
@@ -193,7 +193,7 @@ def test_contraction_is_not_measurable_without_a_perturbation():
 def test_contraction_window_on_known_sequences():
     """measured_contraction on sequences with a known ratio: geometric decay that reaches a
     round-off floor (only strides above 1e-9 d_0 count), growth, a window shorter than tail."""
-    from hopperlab._perturb import measured_contraction
+    from hopperlab.analysis.perturb import measured_contraction
     n = np.arange(101)
     decay = np.maximum(1e-3 * 0.37**n, 3e-16)  # below 1e-9 d_0 from stride 21, a floor from 29
     # route: the closed-form ratio of the sequence
@@ -335,7 +335,7 @@ def test_path_pictures_keep_equal_data_aspect_and_few_ticks():
     data spans; the short lateral side carries two tick labels, not a row that runs together."""
     import matplotlib.pyplot as plt
 
-    from hopperlab._pictures import frame_3d
+    from hopperlab.plots.pictures import frame_3d
 
     g = hl.find_gait(hl.preset("kangaroo"), branch="lower")
     sim = hl.simulate(g.model, g.x, strides=5)
@@ -360,7 +360,7 @@ def test_plot_sets_carry_a_manifest_and_never_mix_with_an_earlier_set(tmp_path, 
     import hashlib
     import json
 
-    from hopperlab._cli import main
+    from hopperlab.cli.main import main
     where = tmp_path / "p"
     assert main(["simulate", "kangaroo", "--k", "10", "--strides", "2", "--plot", str(where),
                  "--quiet"]) == 0

@@ -9,7 +9,7 @@ import pytest
 from scipy.integrate import quad, solve_ivp
 
 import hopperlab as hl
-from hopperlab._appendix import appendix_map, sweep_angle
+from hopperlab.kernels.appendix import appendix_map, sweep_angle
 from hopperlab.reference import stride_scipy
 from conftest import deflated_turning_quartic
 

@@ -7,9 +7,9 @@ import pytest
 from scipy.optimize import brentq
 
 import hopperlab as hl
-from hopperlab._appendix import appendix_map, eigenvalues_eq20, sagittal_fixed_points
-from hopperlab._branch_csv import branch_csv, read_branch_csv
-from hopperlab._cli import main
+from hopperlab.kernels.appendix import appendix_map, eigenvalues_eq20, sagittal_fixed_points
+from hopperlab.analysis.branch import branch_csv, read_branch_csv
+from hopperlab.cli.main import main
 
 BETA2 = 2 * np.pi / 5
 

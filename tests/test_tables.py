@@ -6,7 +6,7 @@ import pandas as pd
 import pytest
 
 import hopperlab as hl
-from hopperlab._cli import main
+from hopperlab.cli.main import main
 
 
 @pytest.fixture(scope="module")

@@ -13,8 +13,8 @@ import numpy as np
 import pytest
 
 import hopperlab as hl
-from hopperlab._appendix import eigenvalues_eq20, sagittal_fixed_points
-from hopperlab._cli import main
+from hopperlab.kernels.appendix import eigenvalues_eq20, sagittal_fixed_points
+from hopperlab.cli.main import main
 from hopperlab.reference import stride_scipy
 
 EXAMPLES = Path(__file__).parent.parent / "examples"

@@ -79,12 +79,12 @@ def dist(scratch, tracked):
     for f in tracked:
         (tree / f).parent.mkdir(parents=True, exist_ok=True)
         shutil.copy2(ROOT / f, tree / f)
-    leftovers = tree / "src" / NAME / "__pycache__"
+    leftovers = tree / "src" / NAME / "kernels" / "__pycache__"
     kernels = leftovers / "hopperlab-kernels" / ("0" * 24)
     kernels.mkdir(parents=True)
-    (leftovers / "_cli.cpython-311.pyc").write_bytes(b"\0")
+    (leftovers / "stride.cpython-311.pyc").write_bytes(b"\0")
     for suffix in (".nbi", ".1.nbc"):
-        (kernels / f"_stride.stride_kernel-1.py311{suffix}").write_bytes(b"\0")
+        (kernels / f"stride.stride_kernel-1.py311{suffix}").write_bytes(b"\0")
     # No build isolation: the setuptools of this environment (the test extra carries the
     # build-system's bound, and build refuses to run if it is not met) builds without a
     # download, so this works offline and on a fresh machine after `make test`'s install.
@@ -184,7 +184,7 @@ def test_wheel_and_sdist_pass_twine_and_carry_the_package_only(dist, tracked):
     meta = zipfile.ZipFile(wheel).read(info + "METADATA").decode()
     assert "License-Expression: MIT" in meta and "Classifier: Intended Audience" in meta
     assert "Description-Content-Type: text/markdown" in meta
-    assert "hopperlab = hopperlab._cli:main" in zipfile.ZipFile(wheel).read(
+    assert "hopperlab = hopperlab.cli.main:main" in zipfile.ZipFile(wheel).read(
         info + "entry_points.txt").decode()
 
     top = f"{NAME}-{VERSION}/"
@@ -258,7 +258,7 @@ def test_installed_gait_matches_eq20_and_the_quadrature(gait_runs):
 def test_read_only_install_caches_kernels_in_numba_cache_dir_and_loads_them(gait_runs):
     before, after = gait_runs["after_first"], gait_runs["after_second"]
     kernels = {Path(p).name.split("-")[0] for p in before}
-    assert {"_stride.stride_kernel", "_batch.newton", "_stance.integrate_stance"} <= kernels
+    assert {"stride.stride_kernel", "batch.newton_kernel", "stance.integrate_stance"} <= kernels
     assert all(p.startswith("hopperlab-kernels/") for p in before)
     assert not _kernel_files(gait_runs["site"])  # nothing in the installed package
     assert not _kernel_files(gait_runs["home"])  # nor in the user's cache: NUMBA_CACHE_DIR wins
@@ -277,7 +277,7 @@ def test_without_numba_cache_dir_kernels_cache_in_the_user_cache(scratch, venv, 
     extra = {"XDG_CACHE_HOME": home / "xdg"} if where == "XDG_CACHE_HOME" else {}
     expected = home / "xdg" / "hopperlab" if extra else home / ".cache" / "hopperlab"
     r = _run(unprivileged + [env_dir / "bin" / "python", "-c",
-                             "from hopperlab._appendix import sweep_angle; "
+                             "from hopperlab.kernels.appendix import sweep_angle; "
                              "print(repr(sweep_angle(0.3, 10.0)))"],
              cwd=_user_dir(scratch / "work"), env=_env(env_dir, home, **extra))
     # route: scipy's quad (the value is right, wherever it was compiled)

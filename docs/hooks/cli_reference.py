@@ -1,7 +1,7 @@
 """MkDocs hook: the command-line reference, rendered from hopperlab's own argument parser.
 
 `docs/cli.md` holds the marker below; at build time it is replaced by one section per
-subcommand of `hopperlab._cli.make_parser()` (its one-line help, usage and every argument), so
+subcommand of `hopperlab.cli.main.make_parser()` (its one-line help, usage and every argument), so
 a new subcommand or option appears on the page without editing it.
 """
 
@@ -83,7 +83,7 @@ def _subcommands(parser: argparse.ArgumentParser):
 def render(parser: argparse.ArgumentParser | None = None) -> str:
     """The reference as Markdown: the program, then each subcommand in the parser's order."""
     if parser is None:
-        from hopperlab._cli import make_parser
+        from hopperlab.cli.main import make_parser
 
         parser = make_parser()
     subcommands = list(_subcommands(parser))

@@ -19,6 +19,7 @@ The public surface, all in one place::
     simulate(model, x0, strides)                the hybrid trajectory, forces and events
     perturbation_response(gait, delta), basin(gait, d1, d2)
     load_model(path), model_toml(model)         hoppers as TOML files
+    Status, StrideFailure                       how a stride, a solve or an atlas point ends
 """
 
 import importlib as _importlib
@@ -26,22 +27,25 @@ import importlib as _importlib
 # where each public name lives: imported on first use (PEP 562), so that ``import hopperlab``
 # costs a tenth of a second and numba, scipy, xarray and Dask load only when a part needs them
 _WHERE = {
-    "atlas": "_atlas_run", "open_atlas": "_atlas_run",
-    "BATCH_REASONS": "_batch", "BatchResult": "_batch",
-    "gait_batch": ("_batch", "gaits"), "stride_batch": ("_batch", "strides"),
-    "Boundary": "_boundary", "CurvePoint": "_boundary", "boundary": "_boundary",
-    "Branch": "_continuation", "SpecialPoint": "_continuation", "follow": "_continuation",
-    "explore": "_explore",
-    "Family": "_family", "family": "_family",
-    "Gait": "_gait", "GaitNotFound": "_gait", "PieceStability": "_gait", "find_gait": "_gait",
-    "find_gaits": "_gait",
-    "Leg": "_model", "Model": "_model", "Passive": "_model", "Prescribed": "_model",
-    "PRESETS": "_presets", "preset": "_presets",
-    "Basin": "_perturb", "Response": "_perturb", "basin": "_perturb",
-    "perturbation_response": "_perturb",
-    "Simulation": "_simulate", "simulate": "_simulate",
-    "Piece": "_stride", "Stride": "_stride", "StrideFailure": "_stride", "StrideMap": "_stride",
-    "ModelFileError": "_toml", "load_model": "_toml", "model_toml": "_toml",
+    "atlas": "atlases.run", "open_atlas": "atlases.run",
+    "BATCH_REASONS": "maps.batch", "BatchResult": "maps.batch",
+    "gait_batch": ("maps.batch", "gaits"), "stride_batch": ("maps.batch", "strides"),
+    "Boundary": "analysis.boundary", "CurvePoint": "analysis.boundary",
+    "boundary": "analysis.boundary",
+    "Branch": "analysis.branch", "SpecialPoint": "analysis.branch", "follow": "analysis.follow",
+    "explore": "plots.explore",
+    "Family": "hoppers.family", "family": "hoppers.family",
+    "Gait": "maps.gait", "GaitNotFound": "maps.gait", "PieceStability": "maps.gait",
+    "find_gait": "maps.gait", "find_gaits": "maps.gait",
+    "Leg": "model.model", "Model": "model.model", "Passive": "model.model",
+    "Prescribed": "model.model",
+    "PRESETS": "hoppers.presets", "preset": "hoppers.presets",
+    "Basin": "analysis.perturb", "Response": "analysis.perturb", "basin": "analysis.perturb",
+    "perturbation_response": "analysis.perturb",
+    "Simulation": "maps.simulate", "simulate": "maps.simulate",
+    "Piece": "maps.stride", "Stride": "maps.stride", "StrideMap": "maps.stride",
+    "Status": "kernels.status", "StrideFailure": "kernels.status",
+    "ModelFileError": "model.toml", "load_model": "model.toml", "model_toml": "model.toml",
 }
 
 __all__ = sorted(_WHERE)

@@ -8,7 +8,7 @@ import numpy as np
 from numpy.polynomial import chebyshev
 from scipy.integrate import solve_ivp
 
-from ._model import Model, Passive
+from .model.model import Model, Passive
 
 
 def touchdown(model: Model, x):

@@ -1,0 +1,1 @@
+"""Command line: ``hopperlab <command>`` (``main``) and the paper's whole job (``paper``)."""

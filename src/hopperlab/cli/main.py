@@ -1,0 +1,877 @@
+"""The command line: ``hopperlab gait`` and ``hopperlab paper``."""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import io
+import json
+import math
+import re
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from ..hoppers.presets import PRESETS, build_model, preset_gaits
+from ..io.report import gait_record, gait_table, gait_text
+from ..kernels.status import StrideFailure
+from ..maps.gait import BRANCHES, GaitNotFound
+from ..util.atomic import output_file, write_atomic
+
+MAX_STRIDES = 10_000  # with 40 path samples per phase: within the library's sample limit
+PERTURB_LIMITS = {"v": 10.0, "delta1": 1.5, "delta2": 1.5}
+ALTERNATE = ("each stance on the mirror image of the last one's feet (alternating tripods): "
+             "the stride is the half-stride M o P")
+
+
+class UsageError(Exception):
+    pass
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # one line, exit status 2, no usage dump
+        raise UsageError(message)
+
+
+def _finite_float(text: str) -> float:
+    try:
+        x = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not math.isfinite(x):
+        raise argparse.ArgumentTypeError(f"{text!r} is not a finite number")
+    return x
+
+
+def _model_params(args) -> dict:
+    if not args.model.lower().endswith(".toml") and args.model not in PRESETS:
+        raise UsageError(f"unknown model {args.model!r}: give a preset ({', '.join(PRESETS)}) or "
+                         "a model file ending in .toml")
+    if args.k is None and not args.model.lower().endswith(".toml"):
+        raise UsageError(f"--k is required for the preset {args.model!r} (a model file carries its own k)")
+    return dict(k=args.k, g=args.g, beta1=args.beta1, beta2=args.beta2,
+                stance_gravity=args.stance_gravity, placement_gain=args.placement_gain,
+                alternate=args.alternate)
+
+
+def _one_gait(args):
+    return preset_gaits(args.model, args.branch, delta2=args.delta2, **_model_params(args))[0]
+
+
+def _writable(option: str, text: str, directory: bool) -> None:
+    """Refuse an output that cannot be written, before any work: ``-`` (not standard
+    output), or a place where no file or folder can be made (probed with a temporary
+    folder in the nearest existing parent, removed at once)."""
+    import tempfile
+
+    if text == "-":
+        raise UsageError(f"{option} -: outputs are files, never standard output: give a "
+                         + ("directory" if directory else "file name"))
+    path = Path(text)
+    if directory and path.exists() and not path.is_dir():
+        raise UsageError(f"{option} {text}: it exists and is not a directory")
+    base = path if directory else (path if text.endswith(("/", "\\")) else path.parent)
+    while not base.exists() and base != base.parent:
+        base = base.parent
+    if not base.is_dir():
+        raise UsageError(f"{option} {text}: {base} is not a directory")
+    try:
+        tempfile.TemporaryDirectory(dir=base, prefix=".hopperlab-probe-").cleanup()
+    except OSError as e:
+        raise UsageError(f"{option} {text}: cannot write in {base} ({e.strerror or e}): give "
+                         "a writable location") from None
+
+
+def _check(args) -> None:
+    """What the command line says that can be checked without compiled code, checked before
+    the kernels compile (a first run compiles for about 25 s)."""
+    for option, attr, directory in (("--out", "out", args.command in ("atlas", "paper")),
+                                    ("--plot", "plot", True), ("--animate", "animate", False)):
+        text = getattr(args, attr, None)
+        if text:
+            _writable(option, text, directory)
+    if args.command == "explore":
+        from ..plots.explore import check
+
+        try:
+            check(args.dir)
+        except ImportError as e:
+            raise UsageError(str(e)) from None
+        if not 0 <= args.paths <= 20:
+            raise UsageError(f"--paths {args.paths}: must be from 0 to 20")
+        if args.out is not None and Path(args.out).suffix.lower() not in (".html", ".htm"):
+            raise UsageError(f"--out {args.out!r}: the page is HTML: give FILE.html")
+        _explore_at(args.at)
+    if args.command in ("gait", "simulate"):
+        if args.branch is not None and args.delta2 is not None:
+            raise UsageError("give --branch or --delta2, not both")
+        # the model's values (the roach's are its 3D-SLIP target's)
+        build_model("slip3d" if args.model == "roach" else args.model, **_model_params(args))
+    if args.command == "simulate":
+        if args.branch == "all":
+            raise UsageError("--branch all lists gaits; simulate follows one: lower or upper")
+        if not 1 <= args.strides <= MAX_STRIDES:
+            raise UsageError(f"--strides {args.strides}: must be from 1 to {MAX_STRIDES}")
+        if args.plot is not None and not args.plot:
+            raise UsageError("--plot is empty: give a directory")
+        if args.animate is not None and output_file(args.animate, "animation.gif").suffix != ".gif":
+            raise UsageError(f"--animate {args.animate!r}: the animation is a GIF: give FILE.gif "
+                             "or a directory")
+        _perturb_values(args.perturb)
+    if args.command == "branch":
+        if args.period == 2 and args.askew:
+            raise UsageError("give --period 2 (gaits from a flip) or --askew (gaits from an "
+                             "out-of-plane +1), not both")
+        if args.out is not None and output_file(args.out, "branch.csv").suffix == ".parquet":
+            try:
+                import pyarrow  # noqa: F401
+            except ImportError:
+                raise UsageError(f"--out {args.out}: writing Parquet needs pyarrow (pip install "
+                                 "'hopperlab[data]'); or give a .csv file") from None
+        fam = _family(args, ignore=(args.param,))
+        if args.param not in fam.parameters:
+            raise UsageError(f"--param {args.param}: {fam.name} has no such parameter; its "
+                             f"parameters are {', '.join(fam.parameters)}")
+        given = getattr(args, args.param, None)
+        if given is not None or any(item.partition("=")[0].strip() == args.param
+                                    for item in args.set or ()):
+            raise UsageError(f"{args.param} is the parameter continued (--param {args.param}): "
+                             "give its range with --from and --to, and --start for where to "
+                             "begin, not a value of its own")
+        _valid(fam, args.param, args.p_from, "--from")  # both ends are valid hoppers
+        _valid(fam, args.param, args.p_to, "--to")
+    if args.command == "boundary":
+        if args.out is not None:
+            output_file(args.out, "boundary.csv")
+        fam = _family(args, ignore=(args.along,))
+        for label, name in (("--along", args.along), ("--across", args.across)):
+            if name not in fam.parameters:
+                raise UsageError(f"{label} {name}: {fam.name} has no such parameter; its "
+                                 f"parameters are {', '.join(fam.parameters)}")
+        if args.along == args.across:
+            raise UsageError(f"--along and --across are both {args.along}: give two parameters")
+        if not args.p_from < args.p_to:
+            raise UsageError(f"--from {args.p_from:g} --to {args.p_to:g}: need A < B")
+        _valid(fam, args.across, args.p_from, "--from")
+        _valid(fam, args.across, args.p_to, "--to")
+        for option in ("--search", "--within"):
+            values = _range(getattr(args, option[2:]), option)
+            for v in values or ():
+                _valid(fam, args.along, v, option)
+        if not 4 <= args.max_points <= 100_000:
+            raise UsageError(f"--max-points {args.max_points}: must be from 4 to 100000")
+    if args.command == "atlas":
+        if not args.out:
+            raise UsageError("--out is empty: give a directory")
+        if args.workers is not None and args.scheduler is not None:
+            raise UsageError("give --workers or --scheduler, not both")
+        if args.workers is not None and not 0 <= args.workers <= 1024:
+            raise UsageError(f"--workers {args.workers}: must be from 0 (this process) to 1024")
+        if args.rows_per_block is not None and args.rows_per_block < 1:
+            raise UsageError(f"--rows-per-block {args.rows_per_block}: must be at least 1")
+        if args.workers is None and args.scheduler is None:
+            import os
+
+            args.workers = os.cpu_count() or 1
+        _atlas_grid(args)
+    if args.command == "paper" and not 2 <= args.atlas_points <= 400:
+        raise UsageError(f"--atlas-points {args.atlas_points}: must be from 2 to 400")
+    if args.command == "paper" and not args.out:
+        raise UsageError("--out is empty: give a directory")
+
+
+def _gait(args) -> int:
+    gaits = preset_gaits(args.model, args.branch, delta2=args.delta2, **_model_params(args))
+    if args.json:
+        records = [gait_record(g) for g in gaits]
+        print(json.dumps(records if args.branch == "all" else records[0]))
+    elif args.branch == "all":
+        print(gait_table(gaits))
+    else:
+        print(gait_text(gaits[0]))
+    return 0
+
+
+def _count(n: int, noun: str) -> str:
+    return f"{n} {noun}{'' if n == 1 else 's'}"
+
+
+class _Progress:
+    """A long command's progress on stderr: a tqdm bar naming the current step while stderr
+    is a terminal, nothing while it runs otherwise; then one summary line (``done``), unless
+    ``--quiet``."""
+
+    open_bars: list = []  # closed before an error line is printed
+
+    def __init__(self, command: str, quiet: bool = False, total: int | None = None):
+        self.command, self.quiet, self.t0 = command, quiet, time.perf_counter()
+        self.bar = None
+        if not quiet and sys.stderr.isatty():
+            from tqdm import tqdm
+
+            # the steps' own messages carry their counts ([5/9], 20 points, paths 2/50)
+            self.bar = tqdm(total=total, file=sys.stderr, leave=False,
+                            desc=f"{command}: starting", bar_format="{desc} [{elapsed}]")
+            _Progress.open_bars.append(self.bar)
+
+    @classmethod
+    def close_all(cls) -> None:
+        while cls.open_bars:
+            cls.open_bars.pop().close()
+
+    def __call__(self, msg: str) -> None:
+        if self.bar is not None:
+            self.bar.set_description_str(f"{self.command}: {' '.join(msg.split())[:70]}",
+                                         refresh=False)
+            self.bar.update(1)
+            if self.bar.n == 1:  # the first step is always drawn; later ones as tqdm paces them
+                self.bar.refresh()
+
+    def done(self, summary: str) -> None:
+        if self.bar is not None:
+            self.bar.close()
+            _Progress.open_bars.remove(self.bar)
+        if not self.quiet:
+            print(f"hopperlab {self.command}: {summary} in {time.perf_counter() - self.t0:.1f} s",
+                  file=sys.stderr, flush=True)
+
+
+def _fixed(args, exclude=(), ignore=()) -> dict:
+    """The design parameters the command line sets: --k, --g, ... and every --set NAME=VALUE;
+    one of ``exclude`` is an error, ``ignore``d ones are left out (a branch's parameter)."""
+    fixed = {key: val for key, val in (("k", args.k), ("g", args.g), ("beta1", args.beta1),
+                                       ("beta2", args.beta2),
+                                       ("kappa_h", getattr(args, "kappa_h", None)),
+                                       ("placement_gain", args.placement_gain))
+             if val is not None}
+    for item in args.set or ():
+        name, sep, text = item.partition("=")
+        if not sep or not name:
+            raise UsageError(f"--set {item!r}: give NAME=VALUE")
+        if name.strip() in fixed:
+            raise UsageError(f"--set {item}: {name.strip()} is set twice")
+        try:
+            fixed[name.strip()] = _finite_float(text)
+        except argparse.ArgumentTypeError as e:
+            raise UsageError(f"--set {item}: {e}") from None
+    clash = sorted(set(fixed) & set(exclude))
+    if clash:
+        raise UsageError(f"{clash[0]} is varied, so it cannot also be set to one value")
+    return {k: v for k, v in fixed.items() if k not in ignore}
+
+
+def _family(args, exclude=(), ignore=()):
+    """The model's family with the command line's fixed values checked and set."""
+    from ..hoppers.family import family
+
+    if not args.model.lower().endswith(".toml") and args.model not in PRESETS:
+        raise UsageError(f"unknown model {args.model!r}: give a preset ({', '.join(PRESETS)}) "
+                         "or a model file ending in .toml")
+    fam = family(args.model)
+    fixed = _fixed(args, exclude, ignore)
+    for name, value in fixed.items():
+        fam.check(name, value)
+    if args.stance_gravity:
+        fixed["stance_gravity"] = True
+    if args.alternate:
+        fixed["alternate"] = True
+    return family(fam, **fixed)
+
+
+def _branch(args) -> int:
+    from ..analysis.branch import branch_csv
+    from ..analysis.follow import follow
+
+    fam = _family(args)
+    name = fam.name
+    out = None if args.out is None else output_file(args.out, f"branch_{name}_{args.param}.csv")
+    progress = _Progress("branch", args.quiet or args.json)
+    branch = follow(fam, args.param, args.p_from, args.p_to, branch=args.branch or "lower",
+                    start=args.start, period=args.period, askew=args.askew, progress=progress)
+    if out is not None:
+        from ..io.tables import write_branch
+
+        write_branch(branch, out)
+    progress.done(f"{_count(len(branch), 'point')}, "
+                  f"{_count(len(branch.special), 'special point')}")  # once written
+    if args.json:
+        from ..analysis.summary import hopper_summary
+        print(json.dumps(hopper_summary(branch)))
+    else:
+        if out is None:
+            print(branch_csv(branch), end="")
+        else:
+            print(f"{_count(len(branch), 'point')}, "
+                  f"{_count(len(branch.special), 'special point')} -> {out}")
+            if branch.origin:
+                print(f"  {branch.origin}")
+            for end in branch.stops:
+                print(f"  end: {' '.join(end.split())}")
+            for sp in branch.special:
+                lam = ("unbounded (a piece ends)" if np.isnan(sp.eigenvalue) else
+                       f"{sp.eigenvalue.real:+.6f}{sp.eigenvalue.imag:+.6f}i")
+                print(f"  {sp.kind:<5} {sp.block:<13} {args.param} = {sp.p:.10f}  "
+                      f"delta2 = {sp.x[-1]:.6f}  lambda = {lam}")
+    return 0
+
+
+def _range(values, option):
+    """An option's LO HI, checked: LO < HI."""
+    if values is not None and not values[0] < values[1]:
+        raise UsageError(f"{option} {values[0]:g} {values[1]:g}: need LO < HI")
+    return None if values is None else tuple(values)
+
+
+def _valid(fam, name, value, option) -> None:
+    """``fam.check`` with the option named in its message."""
+    try:
+        fam.check(name, value)
+    except ValueError as e:
+        raise UsageError(f"{option} {value:g}: {' '.join(str(e).split())}") from None
+
+
+def _boundary(args) -> int:
+    from ..analysis.boundary import boundary, boundary_csv
+
+    fam = _family(args, ignore=(args.along,))  # --k with --along k: where the search centres
+    start = {} if getattr(args, args.along, None) is None else {args.along: getattr(args, args.along)}
+    name = fam.name
+    out = None if args.out is None else output_file(
+        args.out, f"boundary_{name}_{args.kind}_{args.along}_{args.across}.csv")
+    progress = _Progress("boundary", args.quiet or args.json)
+    bd = boundary(fam, args.kind, args.along, args.across, (args.p_from, args.p_to),
+                  branch=args.branch or "lower", piece=args.piece,
+                  search=_range(args.search, "--search"), fixed=start, at=args.at or (),
+                  within=_range(args.within, "--within"), max_points=args.max_points,
+                  progress=progress)
+    text = boundary_csv(bd)
+    if out is not None:
+        write_atomic(out, text)
+    progress.done(f"{_count(len(bd), 'point')}, {_count(len(bd.special), 'special point')}")
+    if args.json:
+        print(json.dumps({
+            "model": bd.model, "kind": bd.kind, "block": bd.block, "piece": list(bd.piece),
+            "along": bd.along, "across": bd.across, "points": len(bd),
+            "ends": [dict(zip((bd.along, bd.across), map(float, bd.p[i]))) for i in (0, -1)],
+            "stops": list(bd.stops), "max_test": float(np.max(np.abs(bd.test))),
+            "max_residual": float(np.max(bd.residual)),
+            "special": [{"kind": c.kind, bd.along: c.p[0], bd.across: c.p[1], "note": c.note}
+                        for c in bd.special],
+            "out": None if out is None else str(out)}))
+    elif out is None:
+        print(text, end="")
+    else:
+        print(f"{len(bd)} points of the {bd.kind} ({bd.block}) curve of {name}, piece "
+              f"{bd.piece[0]}:{bd.piece[1]} -> {out}")
+        for i, end in zip((0, -1), bd.stops if len(bd.stops) == 2 else ("", bd.stops[0])):
+            print(f"  end: {bd.along} = {bd.p[i, 0]:.10f}, {bd.across} = {bd.p[i, 1]:.10f}"
+                  + ("" if end in ("", "range") else f" ({' '.join(end.split())})"))
+        for c in bd.special:
+            print(f"  {c.kind:<14} {bd.along} = {c.p[0]:.10f}, {bd.across} = {c.p[1]:.10f}"
+                  + (f"  ({c.note})" if c.note and c.kind not in ("edge", "stop") else ""))
+    return 0
+
+
+def _perturbation(items, gait) -> np.ndarray:
+    """--perturb name=value (v, delta1, delta2) as a change of the touchdown state."""
+    d = _perturb_values(items)
+    if not gait.v + d["v"] > 0.0:
+        raise UsageError(f"--perturb v={d['v']:g}: the gait's touchdown speed {gait.v:g} "
+                         f"perturbed by {d['v']:g} is {gait.v + d['v']:g}: it must stay above 0")
+    if gait.x.size == 2 and d["v"] == 0.0:
+        return np.array([d["delta1"], d["delta2"]])
+    return np.array([d["v"], d["delta1"], d["delta2"]])
+
+
+def _perturb_values(items) -> dict:
+    names = ("v", "delta1", "delta2")
+    d = dict.fromkeys(names, 0.0)
+    seen = set()
+    for item in items or []:
+        key, sep, value = item.partition("=")
+        if not sep or key not in names:
+            raise UsageError(f"--perturb {item!r}: use NAME=VALUE with NAME one of {', '.join(names)}")
+        if key in seen:
+            raise UsageError(f"--perturb {item!r}: {key} is perturbed twice; give each of "
+                             f"{', '.join(names)} at most once")
+        seen.add(key)
+        try:
+            d[key] = _finite_float(value)
+        except argparse.ArgumentTypeError as e:
+            raise UsageError(f"--perturb {item!r}: {e}") from None
+        limit = PERTURB_LIMITS[key]
+        if not abs(d[key]) <= limit:
+            raise UsageError(f"--perturb {item!r}: |{key}| must be at most {limit:g}")
+    return d
+
+
+def _plots(where: Path, gait, resp, basin, progress) -> None:
+    """The pictures and basin data of ``simulate --plot``, published as one set."""
+    from ..plots import pictures as pic
+    from ..util.atomic import Staging, staged_files
+
+    sim, d = resp.simulation, resp.distance
+    b = basin(gait, np.linspace(-0.3, 0.3, 25), np.linspace(-0.15, 0.15, 25), max_strides=80,
+              tolerance=1e-4, progress=progress)
+    progress("pictures")
+    with Staging(where) as st:
+        if len(sim.feet):
+            pic.trajectory(sim, st / "trajectory.png")
+            pic.forces(sim, st / "forces.png")
+        pic.eigenvalues([(f"{gait.model.name} {gait.branch or ''}", gait)], st / "eigenvalues.png")
+        if len(d) > 1:
+            pic.response(resp, st / "response.png")
+        pic.basin(b, st / "basin.png")
+        rows = io.StringIO()
+        w = csv.writer(rows, lineterminator="\n")
+        w.writerow(["delta1", "delta2", "strides", "reason"])
+        w.writerows([repr(float(a)), repr(float(c)), int(n), r] for a, c, n, r in zip(
+            np.broadcast_to(b.d1, b.strides.shape).ravel(),
+            np.broadcast_to(b.d2[:, None], b.strides.shape).ravel(),
+            b.strides.ravel(), b.reasons.ravel()))
+        write_atomic(st / "basin.csv", rows.getvalue())
+        write_atomic(st / "manifest.json", json.dumps({
+            "model": gait.model.name, "k": gait.model.k, "branch": gait.branch,
+            "gait": gait.x.tolist(), "strides": len(d) - 1, "files": staged_files(st.dir)},
+            indent=2) + "\n")
+        st.publish(manifest="manifest.json")
+
+
+def _simulate(args) -> int:
+    from ..analysis.perturb import basin, perturbation_response
+
+    animation = None if args.animate is None else output_file(args.animate, "animation.gif")
+    gait = _one_gait(args)
+    resp = perturbation_response(gait, _perturbation(args.perturb, gait), args.strides)
+    sim, d = resp.simulation, resp.distance
+    contraction = None if np.isnan(resp.contraction) else resp.contraction
+    if args.plot or animation is not None:
+        from ..plots import pictures as pic
+
+        progress = _Progress("simulate", args.quiet or args.json)
+        if args.plot:
+            _plots(Path(args.plot), gait, resp, basin, progress)
+        written = [f"pictures and basin written to {args.plot}"] if args.plot else []
+        if animation is not None and len(sim.feet):
+            progress("animation")
+            pic.animate(sim, animation)
+            written.append(f"animation written to {animation}")
+        elif animation is not None:
+            written.append(f"no animation ({animation} not written): the first stride fails "
+                           f"({sim.failure[2] if sim.failure else 'no stance'})")
+        progress.done(", ".join(written))
+    full = sim.touchdowns if sim.touchdowns.shape[1] == 3 else \
+        np.column_stack([np.ones(len(sim.touchdowns)), sim.touchdowns])
+    failure = None if sim.failure is None else {"reason": sim.failure[0], "stride": sim.failure[1],
+                                                "message": sim.failure[2]}
+    if args.json:
+        print(json.dumps({
+            "model": gait.model.name, "k": gait.model.k, "branch": gait.branch,
+            "placement_gain": gait.model.placement_gain,
+            "touchdowns": [{"v": float(v), "delta1": float(a), "delta2": float(b)} for v, a, b in full],
+            "failure": failure, "spectral_radius": gait.spectral_radius,
+            "contraction": contraction}))
+    else:
+        print(gait_text(gait))
+        print(f"\n{'stride':>6} {'v':>14} {'delta1':>14} {'delta2':>14} {'|x - x*|':>10}")
+        for n, ((v, a, b), dn) in enumerate(zip(full, d)):
+            print(f"{n:>6} {v:14.10g} {a:+14.10g} {b:14.10g} {dn:10.3e}")
+        if failure:
+            print(f"failed at stride {failure['stride']}: {failure['message']}")
+        if contraction is not None:
+            print(f"measured contraction per stride {contraction:.6f} "
+                  f"(spectral radius {gait.spectral_radius:.6f})")
+        elif len(d) < 2:
+            print("measured contraction per stride: not measurable (no stride completed)")
+        else:
+            print("measured contraction per stride: not measurable (the distance to the gait "
+                  f"is at round-off; spectral radius {gait.spectral_radius:.6f})")
+    return 0
+
+
+def _axis(text: str):
+    """NAME=START:STOP:N (N values, both ends included) or NAME=V1,V2,... or NAME=V."""
+    name, sep, spec = text.partition("=")
+    name = name.strip()
+    if not sep or not name or not spec.strip():
+        raise UsageError(f"--axis {text!r}: give NAME=START:STOP:N or NAME=V1,V2,...")
+    try:
+        if ":" in spec:
+            parts = spec.split(":")
+            if len(parts) != 3:
+                raise UsageError(f"--axis {text}: START:STOP:N has three parts")
+            a, b = _finite_float(parts[0]), _finite_float(parts[1])
+            try:
+                n = int(parts[2])
+            except ValueError:
+                raise UsageError(f"--axis {text}: N = {parts[2]!r} must be a whole number") from None
+            if n < 1:
+                raise UsageError(f"--axis {text}: N = {n} must be at least 1")
+            if n > 1_000_000:
+                raise UsageError(f"--axis {text}: N = {n} is more than 1000000 values")
+            if n == 1 and a != b:
+                raise UsageError(f"--axis {text}: one value cannot include both ends; give "
+                                 f"{name}={parts[0]}")
+            if n > 1 and a == b:
+                raise UsageError(f"--axis {text}: START and STOP are equal: the values would repeat")
+            values = list(np.linspace(a, b, n))
+        else:
+            values = [_finite_float(v) for v in spec.split(",")]
+    except argparse.ArgumentTypeError as e:
+        raise UsageError(f"--axis {text}: {e}") from None
+    return name, values
+
+
+def _atlas_grid(args):
+    from ..atlases.grid import make_grid
+
+    axes = {}
+    for item in args.axis:
+        name, values = _axis(item)
+        if name in axes:
+            raise UsageError(f"--axis {name} is given twice")
+        axes[name] = values
+    fam = _family(args, exclude=tuple(axes))
+    branches = tuple(b.strip() for b in args.branch.split(","))
+    return make_grid(fam, axes, branches, boundaries=args.boundaries)
+
+
+def _atlas(args) -> int:
+    from ..atlases.run import atlas
+    from ..atlases.store import counts
+    from ..plots.atlas_figure import atlas_figure
+
+    grid = _atlas_grid(args)
+    out = Path(args.out)
+    t0 = time.perf_counter()
+    ds = atlas(grid.family, dict(grid.axes), grid.branches, out=out, workers=args.workers or 0,
+               scheduler=args.scheduler, rows_per_block=args.rows_per_block,
+               boundaries=grid.boundaries, progress=not (args.json or args.quiet),
+               verify=args.verify, worker_wait=args.worker_wait)
+    seconds = time.perf_counter() - t0
+    status, stable = ds.status.values, ds.stable.values
+    per = {}
+    for i, b in enumerate(grid.branches):
+        c = counts(status[..., i], stable[..., i])
+        c["stable_fraction"] = c["stable"] / max(1, status[..., i].size)
+        per[b] = c
+    total = counts(status, stable)
+    n = grid.size * len(grid.branches)
+    summary = {"model": grid.family.name, "axes": {k: list(v) for k, v in grid.axes},
+               "branches": per, **total, "stable_fraction": total["stable"] / max(1, n),
+               "points": grid.size, "gait_analyses": n, "seconds": round(seconds, 3),
+               "points_computed": ds.attrs["points_computed"],
+               "points_per_second": round(ds.attrs["points_computed"] / seconds, 1),
+               "boundary_points": int(np.sum(ds.boundary_kind.values >= 0)),
+               "blocks_total": ds.attrs["blocks_total"],
+               "blocks_computed": ds.attrs["blocks_computed"],
+               "blocks_damaged": ds.attrs["blocks_damaged"],
+               "store": str(out / "atlas.zarr")}
+    design = {k: v for k, v in grid.family.defaults.items()}
+    atlas_figure(ds, out, design)
+    write_atomic(out / "summary.json", json.dumps(summary, indent=1) + "\n")
+    if args.json:
+        print(json.dumps(summary))
+    else:
+        for b, c in per.items():
+            print(f"{b:>6}: {c['stable']} stable, {c['unstable']} unstable, {c['no_gait']} no "
+                  f"gait, {c['failed']} failed (stable fraction {c['stable_fraction']:.3f})")
+        nb = len(grid.branches)
+        print(f"{grid.size} points x {nb} branch{'' if nb == 1 else 'es'} "
+              f"({summary['points_computed']}"
+              f" computed now"
+              + (f", {summary['blocks_damaged']} damaged block(s) of the store recomputed"
+                 if summary["blocks_damaged"] else "")
+              + f") in {seconds:.1f} s ({summary['points_per_second']:.0f} points/s) "
+              f"-> {out}/ (atlas.zarr, atlas.png, atlas.svg, summary.json)")
+    return 0
+
+
+def _explore_at(items) -> dict:
+    at = {}
+    for item in items or ():
+        name, sep, value = item.partition("=")
+        if not sep or not name.strip():
+            raise UsageError(f"--at {item!r}: give NAME=VALUE (an axis after the atlas's first two)")
+        if name.strip() in at:
+            raise UsageError(f"--at {item!r}: {name.strip()} is given twice; give each axis "
+                             "at most once")
+        try:
+            at[name.strip()] = _finite_float(value)
+        except argparse.ArgumentTypeError as e:
+            raise UsageError(f"--at {item}: {e}") from None
+    return at
+
+
+def _explore(args) -> int:
+    from ..plots.explore import explore
+
+    progress = _Progress("explore", args.quiet)
+    page = explore(args.dir, args.out, at=_explore_at(args.at), paths=args.paths,
+                   progress=progress)
+    progress.done(f"{page} written")
+    print(page)
+    return 0
+
+
+def _paper(args) -> int:
+    from .paper import run_paper
+
+    if not args.out:
+        raise UsageError("--out is empty: give a directory")
+    out = Path(args.out)
+    progress = _Progress("paper", args.quiet, total=9)
+    summary = run_paper(out, progress=progress, atlas_points=args.atlas_points)
+    progress.done(f"figures, data and summary written to {out}/")
+    print(summary["table"])
+    print()
+    for c in summary["conclusions"]:
+        print(f"{c['status']:>18}: {c['claim']}")
+    print(f"\nwrote {out}/ (fig3 to fig6 as PNG and SVG, branch and boundary CSVs, summary.md, summary.json) "
+          f"in {summary['seconds']:.1f} s")
+    return 0
+
+
+def _version() -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("hopperlab")
+    except PackageNotFoundError:  # run from a source tree that was never installed
+        return "unknown (not installed)"
+
+
+def make_parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="hopperlab", description="Gaits and stability of 3D point-mass hoppers.")
+    p.add_argument("--version", action="version", version=f"hopperlab {_version()}")
+    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    def model_options(q, k_required):
+        q.add_argument("model", metavar="MODEL",
+                       help=f"a preset ({', '.join(PRESETS)}) or a model file FILE.toml")
+        q.add_argument("--k", type=_finite_float, required=k_required, help="leg stiffness k (> 0)")
+        q.add_argument("--branch", choices=BRANCHES + ("all",),
+                       help="lower / upper: the smallest / largest delta2 of the sagittal gaits "
+                       "(default lower); all: every gait found, askew ones too")
+        q.add_argument("--delta2", type=_finite_float,
+                       help="Newton from the sagittal touchdown state with this delta2 (rad)")
+        q.add_argument("--g", type=_finite_float, help="gravity g (>= 0, default 0.4)")
+        q.add_argument("--beta1", type=_finite_float,
+                       help="lateral touchdown angle beta1 in rad (default 0)")
+        q.add_argument("--beta2", type=_finite_float, help="touchdown angle beta2 in rad (default 2pi/5)")
+        q.add_argument("--stance-gravity", action="store_true", help="gravity during stance too")
+        q.add_argument("--alternate", action="store_true", help=ALTERNATE)
+        q.add_argument("--placement-gain", type=_finite_float,
+                       help="lateral foot placement: beta1 = -G * v_x at touchdown (default 0)")
+        q.add_argument("--json", action="store_true", help="one JSON object on stdout")
+
+    def design_options(q, when):
+        """The design parameters a command sets to one value each (branch, boundary, atlas)."""
+        for flag, what in (("--k", "leg stiffness"), ("--g", "gravity"),
+                           ("--beta2", "touchdown angle (rad)"),
+                           ("--beta1", "lateral touchdown angle (rad)"),
+                           ("--kappa-h", "hip stiffness"),
+                           ("--placement-gain", "lateral foot placement gain")):
+            q.add_argument(flag, type=_finite_float, help=what + when)
+        q.add_argument("--stance-gravity", action="store_true", help="gravity during stance too")
+        q.add_argument("--alternate", action="store_true", help=ALTERNATE)
+        q.add_argument("--set", action="append", metavar="NAME=VALUE",
+                       help="any other design parameter, e.g. D=0.3 (repeatable)")
+
+    g = sub.add_parser("gait", help="a periodic gait and its eigenvalues")
+    model_options(g, k_required=False)
+    g.set_defaults(run=_gait)
+    sm = sub.add_parser("simulate", help="simulate strides from a perturbed gait, with pictures")
+    model_options(sm, k_required=False)
+    sm.add_argument("--perturb", action="append", metavar="NAME=VALUE",
+                    help="change the touchdown state: v=, delta1=, delta2= (repeatable)")
+    sm.add_argument("--strides", type=int, default=20, help="strides to simulate (default 20)")
+    sm.add_argument("--plot", metavar="DIR", help="write trajectory, forces, eigenvalue and "
+                    "response pictures here")
+    sm.add_argument("--animate", metavar="FILE.gif", help="write an animation")
+    sm.add_argument("--quiet", action="store_true", help="no progress bar and no summary line "
+                    "on stderr (with --plot or --animate)")
+    sm.set_defaults(run=_simulate)
+    b = sub.add_parser("branch", help="a branch of gaits by continuation in one parameter")
+    b.add_argument("model", metavar="MODEL",
+                   help=f"a preset ({', '.join(PRESETS)}) or a model file FILE.toml")
+    b.add_argument("--param", required=True,
+                   help="the parameter to vary: k, g, beta1, beta2, kappa_h, placement_gain, a "
+                   "preset's shape parameter (D, share1, foot_radius, azimuth1, ...) or a model "
+                   "file's declared parameter")
+    b.add_argument("--from", dest="p_from", type=_finite_float, required=True)
+    b.add_argument("--to", dest="p_to", type=_finite_float, required=True)
+    b.add_argument("--start", type=_finite_float, help="where to start (default --from)")
+    b.add_argument("--branch", choices=BRANCHES,
+                   help="the gait to start from (default lower)")
+    design_options(b, " when not the parameter")
+    b.add_argument("--period", type=int, choices=(1, 2), default=1,
+                   help="2: the period-2 gaits created at the branch's flip nearest --start "
+                   "(weaving ones at an out-of-plane flip)")
+    b.add_argument("--askew", action="store_true",
+                   help="the askew gaits (delta1 != 0) created at the branch's out-of-plane +1 "
+                   "nearest --start (a mirror-symmetric hopper's symmetry breaking)")
+    b.add_argument("--out", help="write the branch here: FILE.csv, or FILE.parquet (needs "
+                   "pyarrow)")
+    b.add_argument("--json", action="store_true", help="one JSON summary object on stdout")
+    b.add_argument("--quiet", action="store_true",
+                    help="no progress bar and no summary line on stderr")
+    b.set_defaults(run=_branch)
+    bd = sub.add_parser("boundary", help="a curve of folds, flips, +1 or torus points in two "
+                        "parameters")
+    bd.add_argument("model", metavar="MODEL",
+                    help=f"a preset ({', '.join(PRESETS)}) or a model file FILE.toml")
+    bd.add_argument("--kind", required=True, choices=("fold", "flip", "plus1", "torus"),
+                    help="fold, flip (any -1), plus1 (out-of-plane +1: symmetry breaking) or "
+                    "torus (a complex pair on the unit circle)")
+    bd.add_argument("--along", required=True, metavar="P1",
+                    help="the parameter the first point is located along (k, beta2, D, ...)")
+    bd.add_argument("--across", required=True, metavar="P2",
+                    help="the parameter the curve is followed across")
+    bd.add_argument("--from", dest="p_from", type=_finite_float, required=True,
+                    help="P2's lower bound A")
+    bd.add_argument("--to", dest="p_to", type=_finite_float, required=True,
+                    help="P2's upper bound B")
+    bd.add_argument("--branch", choices=BRANCHES, help="the gait's branch (default lower)")
+    bd.add_argument("--piece", type=int, help="the smooth piece's index on the branch "
+                    "(Branch.keys; default: the special point's own)")
+    bd.add_argument("--search", nargs=2, type=_finite_float, metavar=("LO", "HI"),
+                    help="where along P1 to look for the first point (default P1/4 to 4 P1)")
+    bd.add_argument("--within", nargs=2, type=_finite_float, metavar=("LO", "HI"),
+                    help="also stop the curve where P1 leaves [LO, HI] (its end located there)")
+    bd.add_argument("--max-points", type=int, default=300,
+                    help="points of the curve at most, both ways together (default 300)")
+    bd.add_argument("--at", action="append", type=_finite_float, metavar="VALUE",
+                    help="add a point located exactly at P2 = VALUE (repeatable)")
+    design_options(bd, " (when it is P1: where the search centres)")
+    bd.add_argument("--out", help="write the curve as CSV here")
+    bd.add_argument("--json", action="store_true", help="one JSON summary object on stdout")
+    bd.add_argument("--quiet", action="store_true",
+                    help="no progress bar and no summary line on stderr")
+    bd.set_defaults(run=_boundary)
+    a = sub.add_parser("atlas", help="stability over a grid of design parameters (Dask, Zarr)")
+    a.add_argument("model", metavar="MODEL",
+                   help=f"a preset ({', '.join(PRESETS)}) or a model file FILE.toml")
+    a.add_argument("--axis", action="append", required=True, metavar="NAME=START:STOP:N",
+                   help="an axis: N evenly spaced values, both ends included, or NAME=V1,V2,... "
+                   "(repeatable; rows run along the first; angles in rad)")
+    a.add_argument("--branch", default="lower,upper",
+                   help="lower, upper or lower,upper (default both)")
+    design_options(a, " when not an axis")
+    a.add_argument("--out", required=True, metavar="DIR",
+                   help="writes DIR/atlas.zarr, atlas.png, atlas.svg, summary.json; a rerun "
+                   "resumes")
+    a.add_argument("--workers", type=int, help="worker processes of a local Dask cluster "
+                   "(default: one per core; 0: in this process)")
+    a.add_argument("--scheduler", metavar="ADDRESS",
+                   help="run on an existing Dask cluster, e.g. tcp://host:8786")
+    a.add_argument("--worker-wait", type=float, default=60.0, metavar="SECONDS",
+                   help="how long the atlas waits while its Dask cluster has no worker before "
+                        "it stops (the store keeps what is done; run again to resume); inf "
+                        "waits for ever (default 60)")
+    a.add_argument("--verify", action="store_true",
+                   help="on a resumed store, read every value of the blocks marked done "
+                        "against the checksum written with it (default: presence and sizes)")
+    a.add_argument("--rows-per-block", type=int, help="rows per task and chunk (default: "
+                   "about 2000 points per block)")
+    a.add_argument("--boundaries", choices=("all", "stability", "none"), default="all",
+                   help="exact boundary points per row: every fold, crossing and piece end "
+                   "(all, default), only where stability or existence changes, or none")
+    a.add_argument("--json", action="store_true", help="one JSON summary on stdout, no progress")
+    a.add_argument("--quiet", action="store_true",
+                    help="no progress bar and no summary line on stderr")
+    a.set_defaults(run=_atlas)
+    ex = sub.add_parser("explore", help="an atlas as one self-contained HTML page: maps to "
+                        "hover, eigenvalues and paths to click")
+    ex.add_argument("dir", metavar="DIR", help="an atlas directory (hopperlab atlas --out DIR)")
+    ex.add_argument("--out", metavar="FILE.html", help="where to write the page (default "
+                    "DIR/explore.html)")
+    ex.add_argument("--at", action="append", metavar="NAME=VALUE",
+                    help="the value of an axis after the first two (default its first; "
+                    "repeatable)")
+    ex.add_argument("--paths", type=int, default=5, help="the gait paths precomputed: N x N "
+                    "points per branch, evenly spread (default 5; 0 to 20)")
+    ex.add_argument("--quiet", action="store_true",
+                    help="no progress bar and no summary line on stderr")
+    ex.set_defaults(run=_explore)
+    pp = sub.add_parser("paper", help="reproduce the paper's Figures 3 and 4 and its conclusions")
+    pp.add_argument("--out", default="out/paper", help="output folder (default out/paper)")
+    pp.add_argument("--atlas-points", type=int, default=60,
+                    help="fig5's resolution: points per axis of its (k, beta2) atlases (default 60)")
+    pp.add_argument("--quiet", action="store_true",
+                    help="no progress bar and no summary line on stderr")
+    pp.set_defaults(run=_paper)
+    return p
+
+
+_NEGATIVE = re.compile(r"-(inf|infinity|nan|\d+(\.\d*)?([eE][-+]?\d+)?|\.\d+([eE][-+]?\d+)?)$",
+                       re.IGNORECASE)
+
+
+def _joined(argv: list[str], parser: argparse.ArgumentParser) -> list[str]:
+    """``--k -inf`` as ``--k=-inf``: a negative value after an option that takes one value is
+    that value (argparse takes "-inf" or "-1e3" for an option), and is then checked like any
+    other."""
+    single = set()
+    for sub in [parser] + [a for act in parser._actions
+                           if isinstance(act, argparse._SubParsersAction)
+                           for a in act.choices.values()]:
+        single |= {opt for act in sub._actions if act.nargs is None and act.option_strings
+                   for opt in act.option_strings}
+    out: list[str] = []
+    for tok in argv:
+        if out and out[-1] in single and _NEGATIVE.match(tok):
+            out[-1] = f"{out[-1]}={tok}"
+        else:
+            out.append(tok)
+    return out
+
+
+def main(argv=None) -> int:
+    try:
+        np.seterr(all="ignore")  # overflow in a failing stride is its failure, not a warning
+        parser = make_parser()
+        args = parser.parse_args(_joined(sys.argv[1:] if argv is None else argv, parser))
+        _check(args)
+        from ..maps.warmup import warm_up
+
+        warm_up(lambda msg: print(f"hopperlab: {msg}", file=sys.stderr, flush=True))
+        return args.run(args)
+    except UsageError as e:
+        _Progress.close_all()
+        print(f"hopperlab: error: {e}", file=sys.stderr)
+        return 2
+    except GaitNotFound as e:  # a valid question without an answer: status 1, with why
+        _Progress.close_all()
+        print(f"hopperlab: no gait: {' '.join(str(e).split())}", file=sys.stderr)
+        return 1
+    except (ValueError, StrideFailure) as e:
+        _Progress.close_all()
+        print(f"hopperlab: error: {' '.join(str(e).split())}", file=sys.stderr)
+        return 2
+    except RuntimeError as e:  # an atlas whose cluster lost every worker: status 3
+        from ..atlases.run import ClusterLost
+
+        if not isinstance(e, ClusterLost):
+            raise
+        _Progress.close_all()
+        print(f"hopperlab: error: {e}", file=sys.stderr)
+        return 3
+    except BrokenPipeError:  # the reader (head, less) left: not an error of ours
+        import os
+
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
+    except OSError as e:  # any other file the command could not read or write
+        _Progress.close_all()
+        where = f"{e.filename}: " if e.filename else ""
+        print(f"hopperlab: error: {where}{(e.strerror or str(e)).lower()}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("hopperlab: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,443 @@
+"""The paper's results from branch data: stable intervals, special points and verdicts on each
+conclusion of docs/index.md. Everything here is computed from :class:`Branch` objects; nothing is
+written by hand."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..analysis.branch import Branch
+from ..analysis.summary import (
+    eig,
+    halves,
+    hopper_summary,
+    interp,
+    stable_intervals,
+    stable_intervals_of_values,
+)
+
+HOPPERS = ("slip3d", "kangaroo", "rhex", "roach")
+K_RANGE = (5.0, 14.0)
+FIG5_BETA2_DEG = (62.0, 82.0)  # around the paper's 72°
+FIG5_POINTS = 60  # per axis
+FIG6_K_WITHIN = (3.0, 16.0)  # a fig6 curve is followed until it leaves the picture's k by 2
+
+
+def paper_atlases(points: int = FIG5_POINTS, progress=None) -> dict:
+    """Figure 5's atlases: each hopper over (k, β2), k in the paper's range, β2 within 10° of
+    72°, both branches, the boundaries where stability or existence changes located exactly."""
+    from ..atlases.run import atlas
+
+    axes = {"k": np.linspace(*K_RANGE, points),
+            "beta2": np.radians(np.linspace(*FIG5_BETA2_DEG, points))}
+    return {name: atlas(name, axes, boundaries="stability") for name in HOPPERS
+            if not progress or progress(f"fig5: atlas of {name}, {points} x {points}") or True}
+
+
+def paper_boundaries(branches: dict, progress=None) -> dict:
+    """fig6's curves: from each hopper's branch in k at β2 = 72°, every fold, flip and
+    out-of-plane +1 (the roach, whose six pieces cross the unit circle eighteen times: those
+    that bound its stable intervals) followed across fig5's β2 range."""
+    from ..analysis.boundary import boundary_through
+    from ..hoppers.family import family
+
+    interval = tuple(np.radians(FIG5_BETA2_DEG))
+    curves = {}
+    for name in HOPPERS:
+        br, fam = branches[name], family(name)
+        ends = {round(v, 9) for h in ("lower", "upper") for iv in stable_intervals(br, h)
+                for v in iv}
+        chosen = [sp for sp in br.special if sp.kind in ("fold", "flip", "+1")
+                  and (sp.kind != "+1" or sp.block != "in-plane")
+                  and (not fam.retraces or round(sp.p, 9) in ends)]
+        curves[name] = []
+        for sp in chosen:
+            if progress:
+                progress(f"fig6: the {sp.kind} ({sp.block}) of {name} at k = {sp.p:.6g}")
+            curves[name].append(boundary_through(fam, br, sp, "beta2", interval, span=K_RANGE,
+                                                 within=FIG6_K_WITHIN, max_points=240))
+    return curves
+
+
+def boundary_findings(curves: dict) -> dict:
+    """Per curve: its kind, piece, where it crosses fig5's β2 bounds (or why it stops), and
+    its codimension-two points."""
+    out = {}
+    for name, bds in curves.items():
+        out[name] = [{"kind": bd.kind, "block": bd.block, "piece": list(bd.piece),
+                      "points": len(bd), "stops": list(bd.stops),
+                      "ends": [[float(bd.p[i, 0]), float(np.degrees(bd.p[i, 1]))] for i in (0, -1)],
+                      "max_residual": float(np.max(bd.residual)),
+                      "max_test": float(np.max(np.abs(bd.test))),
+                      "codim2": [{"kind": c.kind, "k": c.p[0], "beta2_deg": math.degrees(c.p[1])}
+                                 for c in bd.special if c.kind not in ("edge", "stop")]}
+                     for bd in bds]
+    return out
+
+
+def alternating_roach(plain: Branch, progress=None) -> dict:
+    """The roach with alternating tripods (half-stride M ∘ P) along the paper's branch, against
+    the paper's roach verdict (stable along the upper half)."""
+    from ..analysis.follow import follow
+
+    if progress:
+        progress("the roach with alternating tripods")
+    alt = follow("roach", "k", *K_RANGE, branch="lower", fixed={"alternate": True})
+    res = {}
+    for label, br in (("same_tripod", plain), ("alternating", alt)):
+        up = halves(br) == "upper"
+        res[label] = {"stable_intervals_upper": stable_intervals(br, "upper"),
+                      "stable_intervals_lower": stable_intervals(br, "lower"),
+                      "stable_share_of_upper_rows": float(np.mean(br.stable[up])),
+                      "min_spectral_radius_upper": float(np.min(br.rho[up]))}
+    a, b = res["same_tripod"], res["alternating"]
+    res["verdict_changes"] = bool(a["stable_intervals_upper"]) != bool(b["stable_intervals_upper"])
+    return res
+
+
+def period2_findings(br: Branch, parent: Branch) -> dict:
+    """Where 3D-SLIP's period-2 branch runs and whether it is stable in the sagittal plane."""
+    inp = np.real(br.in_plane[:, 0, 0])
+    flip = next(sp.p for sp in parent.special if sp.kind == "flip")
+    return {"flip_k": float(flip),
+            "k_range": [float(np.min(br.p)), float(np.max(br.p))], "stop": br.stops[-1],
+            "in_plane": [float(inp[0]), float(inp[-1])],
+            "in_plane_stable": bool(np.all(np.abs(inp) < 1.0))}
+
+
+def atlas_findings(atlases: dict) -> dict:
+    """From each atlas: the stable fraction per branch, and along k = 10 (the grid's nearest
+    row) the β2 interval of stable gaits containing 72° (or the nearest stable β2)."""
+    out = {}
+    for name, ds in atlases.items():
+        k = float(ds.k.values[np.argmin(np.abs(ds.k.values - 10.0))])
+        b2 = np.degrees(ds.beta2.values)
+        rec = {"k_row": k, "beta2_step_deg": float(abs(b2[1] - b2[0])) if b2.size > 1 else 0.0}
+        for b in ("lower", "upper"):
+            st = ds.stable.sel(branch=b)
+            rec[f"stable_fraction_{b}"] = float(st.values.mean())
+            row = st.sel(k=k).values
+            i72 = int(np.argmin(np.abs(b2 - 72.0)))
+            if row[i72]:
+                lo = hi = i72
+                while lo > 0 and row[lo - 1]:
+                    lo -= 1
+                while hi < row.size - 1 and row[hi + 1]:
+                    hi += 1
+                rec[f"stable_beta2_deg_at_k_row_{b}"] = [float(b2[lo]), float(b2[hi])]
+            else:
+                rec[f"stable_beta2_deg_at_k_row_{b}"] = None
+        out[name] = rec
+    return out
+
+
+def _atlas_sentences(f: dict) -> list[str]:
+    lines = []
+    for name, rec in f.items():
+        parts = []
+        for b in ("lower", "upper"):
+            iv = rec[f"stable_beta2_deg_at_k_row_{b}"]
+            where = (f"stable at k = {rec['k_row']:.4g} for β2 from {iv[0]:.1f}° to {iv[1]:.1f}°"
+                     f" (to the grid's {rec['beta2_step_deg']:.2f}°)"
+                     if iv else f"not stable at k = {rec['k_row']:.3g}, β2 = 72°")
+            parts.append(f"{b} branch {where} ({100 * rec[f'stable_fraction_{b}']:.0f} % of "
+                         "the grid stable)")
+        lines.append(f"- {name}: " + "; ".join(parts) + ".")
+    return lines
+
+
+def summarise(branches: dict[str, Branch]) -> dict:
+    """Each hopper's summary and the verdicts on the paper's conclusions, from the branches."""
+    return {"hoppers": {name: hopper_summary(B) for name, B in branches.items()},
+            "conclusions": conclusions(branches)}
+
+
+def conclusions(br: dict[str, Branch]) -> list[dict]:
+    slip, kang, rhex, roach = (br[n] for n in HOPPERS)
+    out = []
+
+    # 1. 3D-SLIP unstable everywhere through the out-of-plane eigenvalue; in-plane SLIP-like,
+    #    stable on part of the lower branch
+    min_out = float(np.min(np.abs(slip.out_of_plane[:, 0])))
+    in_lower = stable_intervals_of_values(slip, "in", "lower")
+    out.append(_verdict(
+        "3D-SLIP is unstable at every k: its out-of-plane eigenvalue has modulus above one on "
+        "both branches; its in-plane eigenvalue (SLIP's) is stable on part of the lower branch",
+        min_out > 1.0 and not np.any(slip.stable) and bool(in_lower),
+        {"min_abs_out_of_plane": min_out, "stable_rows": int(np.sum(slip.stable)),
+         "in_plane_stable_on_lower": in_lower}))
+
+    # 2. kangaroo stable on one half; out-of-plane correction slower than RHex's
+    kl, ku = stable_intervals(kang, "lower"), stable_intervals(kang, "upper")
+    p_k, out_k = eig(kang, "out", "lower")
+    p_r, out_r = eig(rhex, "out", "lower")
+    stable_k = np.array([any(lo <= p <= hi for lo, hi in kl) for p in p_k])
+    ratio = np.abs(out_k) / np.abs(interp(p_r, out_r, p_k))
+    ok = np.isfinite(ratio) & stable_k
+    out.append(_verdict(
+        "Kangaroo: stable on one half of its branch, and slower than RHex to correct "
+        "out-of-plane perturbations (|λ_out| larger)",
+        bool(kl) and not ku and bool(np.all(ratio[ok] > 1.0)),
+        {"stable_intervals_lower": kl,
+         "stable_intervals_upper": ku,
+         "min_ratio_abs_out_kangaroo_to_rhex": float(np.min(ratio[ok])) if ok.any() else None,
+         "compared_at": int(ok.sum())}))
+
+    # 3. RHex stable on one half; in-plane eigenvalue equals 3D-SLIP's
+    rl, ru = stable_intervals(rhex, "lower"), stable_intervals(rhex, "upper")
+    diffs = []
+    for h in ("lower", "upper"):
+        p_s, in_s = eig(slip, "in", h)
+        p_x, in_x = eig(rhex, "in", h)
+        if p_x.size == 0 or p_s.size == 0:
+            continue
+        # compare where the rows coincide in k (the sagittal dynamics are identical)
+        same = np.isin(np.round(p_x, 12), np.round(p_s, 12))
+        d = np.abs(in_x - interp(p_s, in_s, p_x))[same if same.any() else slice(None)]
+        if np.isfinite(d).any():
+            diffs.append(float(np.nanmax(d)))
+    diffs = diffs or [float("nan")]
+    out.append(_verdict(
+        "RHex: stable on one half of its branch; its in-plane eigenvalue matches 3D-SLIP's",
+        bool(rl) and not ru and max(diffs) < 1e-8,
+        {"stable_intervals_lower": rl,
+         "stable_intervals_upper": ru,
+         "max_abs_in_plane_difference_to_slip3d": max(diffs)}))
+
+    # 4. roach: all three eigenvalues inside the unit circle along the upper half
+    up = halves(roach) == "upper"
+    rho_up = roach.rho[up]
+    ru_iv = stable_intervals(roach, "upper")
+    out.append(_verdict(
+        "Roach: all three eigenvalues inside the unit circle along the upper half of the branch",
+        bool(up.any() and np.all(rho_up < 1.0)),
+        {"max_spectral_radius_upper": float(np.max(rho_up)) if up.any() else None,
+         "stable_share_of_upper_rows": float(np.mean(roach.stable[up])) if up.any() else None,
+         "stable_intervals_upper": ru_iv,
+         "stable_intervals_lower": stable_intervals(roach, "lower"),
+         "pieces": len(roach.keys)},
+        partial=bool(ru_iv)))
+
+    # 5. decoupling of kangaroo and RHex
+    dec = {n: bool(np.all(np.isfinite(br[n].out_of_plane))) for n in ("kangaroo", "rhex")}
+    out.append(_verdict(
+        "Kangaroo and RHex eigenvalues decouple into an in-plane (δ2) and an out-of-plane (δ1) one",
+        all(dec.values()), {"decoupled_at_every_point": dec,
+                            "roach_mixed": bool(np.all(~np.isfinite(roach.out_of_plane)))}))
+    return out
+
+
+def _verdict(claim, holds, numbers, partial=False):
+    status = "reproduced" if holds else ("partly reproduced" if partial else "not reproduced")
+    return {"claim": claim, "status": status, "numbers": numbers}
+
+
+def summary_markdown(summary: dict, seconds: float | None = None) -> str:
+    lines = ["# hopperlab: the paper's results, reproduced", "",
+             "Seipel, *The Stability of Point-mass Hoppers with Varying Morphology and Minimal "
+             "Feedback*: gravity-free stance, β1 = 0, β2 = 2π/5, g = 0.4, k from "
+             f"{K_RANGE[0]:g} to {K_RANGE[1]:g}. Every number below is computed from the branch "
+             "data written beside this file.", ""]
+    lines += ["## Conclusions", ""]
+    for c in summary["conclusions"]:
+        lines.append(f"- **{c['status']}**: {c['claim']}.")
+        for key, val in c["numbers"].items():
+            lines.append(f"  - {key.replace('_', ' ')}: {_fmt(val)}")
+    lines += ["", "## Each hopper", ""]
+    for name, h in summary["hoppers"].items():
+        lines.append(f"### {name}")
+        lines.append("")
+        for half in ("lower", "upper"):
+            iv = h["stable_intervals"][half]
+            txt = ", ".join(f"[{a:.6f}, {b:.6f}]" for a, b in iv) if iv else "none"
+            lines.append(f"- stable for k in {txt} on the {half} half "
+                         f"(spectral radius from {_fmt(h['min_spectral_radius'].get(half))} to "
+                         f"{_fmt(h['max_spectral_radius'].get(half))})")
+        for sp in h["special_points"]:
+            if sp["eigenvalue"] is None:  # where a piece ends, its eigenvalue diverges
+                lam = "unbounded (the piece ends here)"
+            else:
+                lam = _fmt(complex(*sp["eigenvalue"]))
+            lines.append(f"- {sp['kind']} ({sp['block']}, {sp['half']}) at k = {sp[h['param']]:.10f}, "
+                         f"δ2 = {sp['delta2']:.6f}, λ = {lam}, pieces {sp['pieces']}")
+        lines.append("")
+    lines += ["## Where this differs from the paper's text", "",
+              "- δ1 is measured by eq. (7) at both touchdowns; the Appendix's R returns it with "
+              "the opposite sign, so eq. (20)'s λ1 = −sin(β+δ)/sin(β−δ) < −1 appears here as "
+              "+sin(β+δ)/sin(β−δ) > 1 (same modulus, same verdict).",
+              "- 'Lower' and 'upper' are the halves of the branch below and above the fold in δ2; "
+              "the paper's 'upper curve' of eigenvalues in Fig. 3 is the in-plane one.",
+              "- At the kangaroo's and roach's fixed points several legs reach rest length at once, "
+              "so the stride map is only piecewise smooth; a gait is called stable only if every "
+              "piece is. The roach has 6 pieces (each leg first, before or after its rest-length "
+              "law ends).", ""]
+    if "atlas" in summary:
+        lines += ["## Beyond the paper: stability in (k, β2) (fig5)", "",
+                  f"Figure 5 maps the spectral radius of both branches of each hopper over k from "
+                  f"{K_RANGE[0]:g} to {K_RANGE[1]:g} and β2 from {FIG5_BETA2_DEG[0]:g}° to "
+                  f"{FIG5_BETA2_DEG[1]:g}° ({summary['atlas_points']} × "
+                  f"{summary['atlas_points']} points), the stable regions outlined and the exact "
+                  "folds and stability edges of every row marked. How far the stable bands "
+                  "reach from the paper's β2 = 72°:", ""]
+        lines += _atlas_sentences(summary["atlas"]) + [""]
+    if "boundaries" in summary:
+        lines += _boundary_sentences(summary["boundaries"], summary.get("period2"))
+    if "alternating_roach" in summary:
+        lines += _alternating_sentences(summary["alternating_roach"])
+    if seconds is not None:
+        lines.append(f"Run time of `hopperlab paper`: {seconds:.1f} s.")
+    return "\n".join(lines) + "\n"
+
+
+def _boundary_sentences(found: dict, period2: dict | None) -> list[str]:
+    lines = ["## Beyond the paper: the boundaries in two parameters (fig6)", "",
+             "Each fold, flip and out-of-plane +1 of the branches above, followed in (k, β2) "
+             f"from {FIG5_BETA2_DEG[0]:g}° to {FIG5_BETA2_DEG[1]:g}° (k at the ends, or why "
+             "the curve stops first), and the codimension-two points on it:", ""]
+    for name, curves in found.items():
+        for c in curves:
+            ends = "; ".join(f"k = {k:.6f} at β2 = {b:.4f}°" for k, b in c["ends"])
+            stop = [s for s in c["stops"] if s != "range"]
+            extra = f" (stops: {'; '.join(stop)})" if stop else ""
+            cod = ", ".join(f"{d['kind']} at k = {d['k']:.6f}, β2 = {d['beta2_deg']:.4f}°"
+                            for d in c["codim2"]) or "none"
+            lines.append(f"- {name}, {c['kind']} ({c['block']}, piece {c['piece'][0]}:"
+                         f"{c['piece'][1]}): {ends}{extra}; codimension two: {cod}")
+    if period2:
+        lines += ["", f"3D-SLIP's period-2 gaits from its flip at k = {period2['flip_k']:.10f} "
+                  f"exist for k from {period2['k_range'][0]:.6f} to {period2['k_range'][1]:.6f} "
+                  f"({period2['stop']}); in the sagittal plane they are "
+                  f"{'stable' if period2['in_plane_stable'] else 'unstable'} "
+                  f"(in-plane eigenvalue of P∘P from {period2['in_plane'][0]:.6f} to "
+                  f"{period2['in_plane'][1]:.6f}): the flip is "
+                  f"{'supercritical' if period2['in_plane_stable'] else 'subcritical'}."]
+    return lines + [""]
+
+
+def _alternating_sentences(r: dict) -> list[str]:
+    a, b = r["same_tripod"], r["alternating"]
+
+    def iv(x):
+        return ", ".join(f"[{lo:.6f}, {hi:.6f}]" for lo, hi in x) or "none"
+
+    return ["## Beyond the paper: the roach with alternating tripods", "",
+            "The paper's stride map lands on the same tripod every step. A running roach "
+            "alternates tripods, each the mirror image of the other; the stride is then the "
+            "half-stride M ∘ P (M: δ1 → −δ1), whose eigenvalues are those of M J.", "",
+            f"- same tripod: stable for k in {iv(a['stable_intervals_upper'])} on the upper half "
+            f"({a['stable_share_of_upper_rows']:.0%} of its rows), {iv(a['stable_intervals_lower'])} "
+            "on the lower",
+            f"- alternating tripods: stable for k in {iv(b['stable_intervals_upper'])} on the "
+            f"upper half ({b['stable_share_of_upper_rows']:.0%} of its rows), "
+            f"{iv(b['stable_intervals_lower'])} on the lower",
+            "- the paper's roach verdict (stable along the upper half) "
+            + ("**changes** with alternating tripods." if r["verdict_changes"] else
+               "**holds** with alternating tripods: the eigenvalues change, the stable band "
+               "moves a little."), ""]
+
+
+def _fmt(v):
+    if isinstance(v, complex):
+        return f"{v.real:+.6f}" if abs(v.imag) < 1e-12 else f"{v.real:+.6f}{v.imag:+.6f}i"
+    if isinstance(v, float):
+        return f"{v:.6g}"
+    if isinstance(v, list):
+        return "[" + ", ".join(_fmt(x) for x in v) + "]"
+    if isinstance(v, dict):
+        return ", ".join(f"{k}: {_fmt(x)}" for k, x in v.items())
+    return str(v)
+
+
+def paper_gaits(k: float = 10.0, progress=None) -> list:
+    """The sagittal gaits of the four presets on both branches at ``k``."""
+    from ..hoppers.presets import PRESETS, preset_gait
+    from ..maps.gait import BRANCHES
+
+    gaits = []
+    for name in PRESETS:
+        for branch in BRANCHES:
+            if progress:
+                progress(f"{name} {branch}")
+            gaits.append(preset_gait(name, branch, k=k))
+    return gaits
+
+
+def run_paper(out, progress=None, atlas_points: int = FIG5_POINTS) -> dict:
+    """Everything of ``hopperlab paper``: branches, Figures 3 and 4, their data, the k = 10
+    gait table and the summary, written into ``out`` as one set (``util.atomic.Staging``:
+    ``summary.json``, published last, lists every file of the run with its SHA-256). Returns
+    the summary (with the gait table as text under ``"table"``); prints nothing."""
+    import csv
+    import io
+    import json
+    import time
+    from pathlib import Path
+
+    from ..analysis.boundary import boundary_csv
+    from ..analysis.branch import branch_csv
+    from ..analysis.follow import follow
+    from ..io.report import gait_record, gait_table
+    from ..maps.simulate import simulate
+    from ..util.atomic import Staging, staged_files, write_atomic
+
+    t0 = time.perf_counter()
+    out = Path(out)
+    say = progress or (lambda msg: None)
+    branches = {}
+    for i, name in enumerate(HOPPERS, 1):
+        say(f"[{i}/9] branch of {name} in k from {K_RANGE[0]:g} to {K_RANGE[1]:g}")
+        branches[name] = follow(name, "k", *K_RANGE, branch="lower")
+    say("[5/9] gaits at k = 10 and their paths")
+    gaits = paper_gaits(10.0)
+    paths = {}
+    rows = io.StringIO()
+    w = csv.writer(rows, lineterminator="\n")
+    w.writerow(["half", "stride_phase", "x", "y", "z"])
+    for g in gaits[:2]:
+        sim = simulate(g.model, g.x, strides=3, points=60)
+        xyz, phase = sim.position, np.where(sim.stance, "stance", "flight")
+        paths[g.branch], paths[g.branch + "_delta2"] = (xyz, phase, sim.feet[:, 0]), g.delta2
+        w.writerows([g.branch, ph, repr(float(p[0])), repr(float(p[1])), repr(float(p[2]))]
+                    for ph, p in zip(phase, xyz))
+    summary = summarise(branches)
+    summary["k10_gaits"] = [gait_record(g) for g in gaits]
+    say(f"[6/9] fig5: atlases of the four hoppers over (k, beta2), {atlas_points} x "
+        f"{atlas_points}")
+    atlases = paper_atlases(atlas_points)
+    summary["atlas"] = atlas_findings(atlases)
+    summary["atlas_points"] = atlas_points
+    say("[7/9] fig6: boundaries in (k, beta2); 3D-SLIP's period-2 gaits")
+    curves = paper_boundaries(branches)
+    summary["boundaries"] = boundary_findings(curves)
+    period2 = follow("slip3d", "k", *K_RANGE, period=2)
+    summary["period2"] = period2_findings(period2, branches["slip3d"])
+    say("[8/9] the roach with alternating tripods")
+    summary["alternating_roach"] = alternating_roach(branches["roach"])
+    say("[9/9] figures and summary")
+    from ..plots.atlas_figure import figure5
+    from ..plots.boundary_figure import figure6
+    from ..plots.figures import figure3, figure4
+
+    with Staging(out) as st:
+        for name in HOPPERS:
+            write_atomic(st / f"branch_{name}.csv", branch_csv(branches[name]))
+        write_atomic(st / "fig3a_paths.csv", rows.getvalue())
+        figure3(branches["slip3d"], paths, st.dir)
+        figure4(branches, st.dir)
+        figure5(atlases, st.dir)
+        figure6(atlases, curves, branches["slip3d"], period2, st.dir)
+        write_atomic(st / "branch_slip3d_period2.csv", branch_csv(period2))
+        for name, bds in curves.items():
+            for i, bd in enumerate(bds, 1):
+                write_atomic(st / f"boundary_{name}_{i}_{bd.kind}.csv", boundary_csv(bd))
+        write_atomic(st / "gaits.json", json.dumps(summary["k10_gaits"], indent=2) + "\n")
+        seconds = time.perf_counter() - t0
+        summary["seconds"] = seconds
+        write_atomic(st / "summary.md", summary_markdown(summary, seconds))
+        summary["files"] = staged_files(st.dir)
+        write_atomic(st / "summary.json", json.dumps(summary, indent=2) + "\n")
+        st.publish(manifest="summary.json")
+    summary["table"] = gait_table(gaits)
+    return summary

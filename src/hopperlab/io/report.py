@@ -1,0 +1,94 @@
+"""Gaits as plain JSON-ready records and as readable text."""
+
+from __future__ import annotations
+
+from ..maps.gait import Gait
+
+
+def _pair(z) -> list[float]:
+    z = complex(z)
+    return [float(z.real), float(z.imag)]
+
+
+def gait_record(gait: Gait) -> dict:
+    """The gait as a JSON object; angles in radians, each eigenvalue as [re, im]."""
+    m = gait.model
+    return {
+        "model": m.name,
+        "k": m.k,
+        "g": m.g,
+        "beta2": m.beta2,
+        "branch": gait.branch,
+        "v": gait.v,
+        "delta1": gait.delta1,
+        "delta2": gait.delta2,
+        "eigenvalues": [_pair(z) for z in gait.eigenvalues],
+        "spectral_radius": gait.spectral_radius,
+        "stable": gait.stable,
+        "pieces": [{"leg": p.leg, "side": p.side,
+                    "eigenvalues": [_pair(z) for z in p.eigenvalues],
+                    "spectral_radius": p.spectral_radius} for p in gait.stability],
+        **({"alternate": True, "full_stride": _full_stride(gait)} if m.alternate else {}),
+    }
+
+
+def _full_stride(gait: Gait) -> dict:
+    """The full stride of an alternating hopper (two half-strides): each pair of pieces'
+    eigenvalues and the largest modulus among them."""
+    ev = gait.full_stride
+    return {"eigenvalues": [[_pair(z) for z in w] for w in ev],
+            "spectral_radius": float(max(abs(z) for w in ev for z in w))}
+
+
+def _given(x: float) -> str:
+    """A parameter as given: the shortest decimal that reads back as the same float."""
+    s = repr(float(x))
+    return s[:-2] if s.endswith(".0") else s
+
+
+def _fmt(z) -> str:
+    z = complex(z)
+    if abs(z.imag) < 1e-12:
+        return f"{z.real:+.6f}"
+    return f"{z.real:+.6f}{z.imag:+.6f}i"
+
+
+def gait_text(gait: Gait) -> str:
+    m = gait.model
+    lines = [
+        f"{m.name}  k = {_given(m.k)}  g = {_given(m.g)}  beta2 = {m.beta2:.6f}"
+        + (f"  beta1 = {_given(m.beta1)}" if m.beta1 else "") + f"  branch = {gait.branch or '-'}",
+        f"  fixed point   v = {gait.v:.12f}  delta1 = {gait.delta1:+.3e}  delta2 = {gait.delta2:.12f} rad",
+        f"  stance time   {gait.stride.stance_time:.9f}   residual {gait.residual:.1e}",
+    ]
+    if gait.in_plane is not None:
+        lines.append(f"  in-plane      {'  '.join(_fmt(z) for z in gait.in_plane)}")
+        lines.append(f"  out-of-plane  {_fmt(gait.out_of_plane)}")
+    for p in gait.stability:
+        tag = f"leg {p.leg}" + ({-1: ", before law end", 1: ", after law end"}.get(p.side, ""))
+        label = "eigenvalues" if gait.smooth else f"piece ({tag})"
+        lines.append(f"  {label:<13} {'  '.join(_fmt(z) for z in p.eigenvalues)}"
+                     f"   |lambda|max = {p.spectral_radius:.6f}")
+    lines.append(f"  spectral radius {gait.spectral_radius:.6f}: {'STABLE' if gait.stable else 'unstable'}")
+    if m.alternate:
+        full = _full_stride(gait)
+        lines.insert(1, "  alternating feet: the stride is the half-stride M o P")
+        lines.append(f"  full stride   {'  '.join(_fmt(z) for z in gait.full_stride[0])}"
+                     + (f"  (and {len(gait.full_stride) - 1} more piece pairs)"
+                        if len(gait.full_stride) > 1 else "")
+                     + f"   |lambda|max = {full['spectral_radius']:.6f}")
+    return "\n".join(lines)
+
+
+def gait_table(gaits: list[Gait]) -> str:
+    head = (f"{'model':<9} {'branch':<6} {'delta1':>10} {'delta2':>10} {'in-plane':>22} "
+            f"{'out-of-plane':>13} {'rho':>9}  verdict")
+    rows = [head, "-" * len(head)]
+    for G in gaits:
+        inp = "  ".join(_fmt(z) for z in G.in_plane) if G.in_plane is not None else "mixed"
+        out = _fmt(G.out_of_plane) if G.out_of_plane is not None else "mixed"
+        rows.append(f"{G.model.name:<9} {G.branch or '-':<6} {G.delta1:>+10.6f} {G.delta2:>10.6f} "
+                    f"{inp:>22} {out:>13} "
+                    f"{G.spectral_radius:>9.6f}  {'stable' if G.stable else 'unstable'}"
+                    f"{'' if G.smooth else f'  ({len(G.stability)} pieces)'}")
+    return "\n".join(rows)

@@ -1,0 +1,192 @@
+"""Every sagittal gait: an adaptive scan of the residual δ2′ − δ2 that states what it covered.
+
+A root of a function sampled on a grid can hide in three places: between two samples of the
+same sign (two roots close together, as near a fold), beside an interval where the function
+does not exist (strides that fail), and at a tangency. The scan samples δ2 on a uniform grid,
+bisects every edge between working and failing strides down to ``EDGE_TOL``, brackets every
+sign change, and refines every local minimum of |δ2′ − δ2| (a minimisation between its
+neighbours; a minimum of the other sign splits the cell into two brackets). What it did not
+find it reports: the smallest residual it saw, where, and where strides fail and why.
+The two end cells of the grid are sampled geometrically towards the ends (down to ``END_TOL``),
+so that a root hugging an end (δ2 → 0 as the touchdown grazes) is bracketed like any other.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from ..kernels.status import StrideFailure
+
+SCAN_POINTS = 300
+EDGE_TOL = 1e-9  # failing intervals are located to this, in rad
+END_TOL = 1e-11  # the scan's end cells are sampled geometrically down to this from each end
+ROOT_XTOL = 1e-14
+
+
+@dataclass(frozen=True)
+class Scan:
+    """What a scan of δ2 ∈ (lo, hi) found and how closely it looked."""
+
+    roots: tuple[float, ...]  # ascending δ2 with δ2′ = δ2
+    lo: float
+    hi: float
+    spacing: float  # of the uniform grid, rad
+    evaluations: int
+    closest: tuple[float, float]  # (smallest |δ2′ − δ2| seen, its δ2); (inf, nan) if none
+    failures: tuple[tuple[float, float, str], ...]  # [a, b] of failing strides, main reason
+
+    def describe(self) -> str:
+        """One sentence: what was scanned, at what resolution, and what was seen."""
+        parts = [f"scanned δ2 in ({self.lo:.6g}, {self.hi:.6g}) rad at "
+                 f"{self.evaluations} strides (grid spacing {self.spacing:.2g} rad, end cells "
+                 f"sampled to {END_TOL:g} rad from the ends, failing edges bisected to "
+                 f"{EDGE_TOL:g} rad, every local minimum of |δ2′ − δ2| refined)"]
+        if math.isfinite(self.closest[0]):
+            parts.append(f"smallest |δ2′ − δ2| = {self.closest[0]:.3g} at δ2 = "
+                         f"{self.closest[1]:.6g}")
+        if self.failures:
+            parts.append("strides fail for " + ", ".join(
+                f"δ2 in [{a:.6g}, {b:.6g}] ({why})" for a, b, why in self.failures))
+        return "; ".join(parts)
+
+
+def scan(residual: Callable[[float], float], lo: float, hi: float, *,
+         points: int = SCAN_POINTS, many: Callable | None = None) -> Scan:
+    """All roots of ``residual`` on (lo, hi); ``residual`` raises :class:`StrideFailure` where
+    the stride fails. ``many(d2s)``, when given, evaluates the uniform grid and the end cells
+    at once (a residual value or a failure reason for each; the same values ``residual``
+    gives, in one compiled call)."""
+    from scipy.optimize import brentq, minimize_scalar  # not at import: 0.2 s
+
+    samples: dict[float, float | str] = {}
+
+    def ev(d):
+        if d not in samples:
+            try:
+                samples[d] = float(residual(d))
+            except StrideFailure as e:
+                samples[d] = e.reason
+        return samples[d]
+
+    def ok(d):
+        return not isinstance(samples[d], str)
+
+    grid = np.linspace(lo, hi, points + 2)[1:-1]
+    step = float(grid[1] - grid[0])
+    ends = []
+    gap = step / 2
+    while gap >= END_TOL:  # the end cells, towards each end
+        ends += [lo + gap, hi - gap]
+        gap /= 2
+    first = [float(d) for d in grid] + ends
+    if many is not None:
+        samples.update(zip(first, many(first)))
+    for d in first:
+        ev(d)
+    # the edges of failing intervals (the bisection's working samples crowd the edge)
+    xs = sorted(samples)
+    for a, b in zip(xs[:-1], xs[1:]):
+        if ok(a) != ok(b):
+            good, bad = (a, b) if ok(a) else (b, a)
+            while abs(bad - good) > EDGE_TOL:
+                m = 0.5 * (good + bad)
+                if isinstance(ev(m), str):
+                    bad = m
+                else:
+                    good = m
+
+    roots: list[float] = []
+
+    def bracket(a, b):
+        fa, fb = samples[a], samples[b]
+        if fa == 0.0:
+            roots.append(a)
+        elif fa * fb < 0.0:
+            try:
+                roots.append(brentq(_finite(ev), a, b, xtol=ROOT_XTOL, rtol=4 * np.finfo(float).eps))
+            except (StrideFailure, ValueError):  # a failing stride inside: split around it
+                pass
+
+    xs = sorted(samples)
+    for a, b in zip(xs[:-1], xs[1:]):
+        if ok(a) and ok(b):
+            bracket(a, b)
+    if xs and ok(xs[-1]) and samples[xs[-1]] == 0.0:
+        roots.append(xs[-1])
+    # local minima of |f| without a sign change: a pair of roots may hide between samples
+    runs = _runs(xs, ok)
+    for run in runs:
+        for i, d in enumerate(run):
+            f = samples[d]
+            left = samples[run[i - 1]] if i > 0 else None
+            right = samples[run[i + 1]] if i + 1 < len(run) else None
+            if f == 0.0 or any(n is not None and n * f <= 0.0 for n in (left, right)):
+                continue
+            if any(n is not None and abs(n) < abs(f) for n in (left, right)):
+                continue
+            a = run[i - 1] if i > 0 else d
+            b = run[i + 1] if i + 1 < len(run) else d
+            if a == b:
+                continue
+            s = 1.0 if f > 0 else -1.0
+            m = minimize_scalar(lambda t: s * _value_or(ev, t, s), bounds=(a, b), method="bounded",
+                                options={"xatol": 1e-13})
+            xm = float(m.x)
+            fm = ev(xm)
+            if isinstance(fm, str) or fm * f > 0.0:
+                continue
+            if fm == 0.0:
+                roots.append(xm)
+            else:
+                for p, q in ((a, xm), (xm, b)):
+                    if p != q:
+                        bracket(p, q)
+    roots = sorted(roots)
+    distinct = [r for i, r in enumerate(roots) if i == 0 or r - roots[i - 1] > 1e-10]
+    values = [(abs(v), d) for d, v in samples.items() if not isinstance(v, str)]
+    closest = min(values) if values else (math.inf, math.nan)
+    return Scan(tuple(distinct), lo, hi, float(grid[1] - grid[0]), len(samples), closest,
+                _failures(sorted(samples), samples))
+
+
+def _finite(ev):
+    def f(d):
+        v = ev(d)
+        if isinstance(v, str):
+            raise StrideFailure(v, f"stride fails at δ2 = {d}")
+        return v
+    return f
+
+
+def _value_or(ev, t, s):
+    v = ev(float(t))
+    return s * math.inf if isinstance(v, str) else v
+
+
+def _runs(xs, ok):
+    runs, cur = [], []
+    for d in xs:
+        if ok(d):
+            cur.append(d)
+        elif cur:
+            runs.append(cur)
+            cur = []
+    if cur:
+        runs.append(cur)
+    return runs
+
+
+def _failures(xs, samples):
+    """Runs of failing samples with one reason each, as [first, last] sample."""
+    out, cur = [], []
+    for d in xs + [None]:
+        if cur and (d is None or samples[d] != samples[cur[0]]):
+            out.append((cur[0], cur[-1], samples[cur[0]]))
+            cur = []
+        if d is not None and isinstance(samples[d], str):
+            cur.append(d)
+    return tuple(out)

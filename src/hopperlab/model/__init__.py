@@ -1,0 +1,1 @@
+"""A hopper as plain, validated, immutable data, and as a TOML file."""

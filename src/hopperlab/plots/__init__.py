@@ -1,0 +1,1 @@
+"""Pictures: the paper's figures, paths, atlas and boundary figures, and the explorer page."""
