@@ -20,8 +20,9 @@ install: $(STAMP)
 paper: $(STAMP)
 	$(BIN)/hopperlab paper --out out/paper
 
+# on every core (pytest-xdist); the kernels are compiled once, before the workers start
 test: $(STAMP)
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n auto
 
 docs: $(STAMP)
 	NO_MKDOCS_2_WARNING=1 $(BIN)/python -m mkdocs build --strict --site-dir site

@@ -90,6 +90,7 @@ nav:
   - Getting started: getting-started.md
   - The hoppers: hoppers.md
   - Conventions and decisions: conventions.md
+  - How the code is laid out: architecture.md
   - Tutorials:
       - A gait and its eigenvalues: tutorials/gait.md
       - A branch of gaits: tutorials/branch.md

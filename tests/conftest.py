@@ -1,8 +1,27 @@
+import time
+
 import numpy as np
 import pytest
 
 import hopperlab as hl
 from hopperlab.kernels.appendix import sagittal_fixed_points
+
+
+def pytest_configure(config):
+    """Compile every kernel once, here, before pytest-xdist starts its workers: they load
+    the cache instead of each compiling the same kernels at once (about 100 s each, cold)."""
+    if hasattr(config, "workerinput"):  # a worker: the controller has compiled
+        return
+    from hopperlab.maps.warmup import compile_all
+
+    t0 = time.perf_counter()
+    compile_all()
+    config._hopperlab_compile = time.perf_counter() - t0
+
+
+def pytest_report_header(config):
+    seconds = getattr(config, "_hopperlab_compile", None)
+    return None if seconds is None else f"hopperlab kernels ready in {seconds:.1f} s"
 
 
 @pytest.fixture(scope="session")

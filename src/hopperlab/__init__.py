@@ -6,6 +6,8 @@ The public surface, all in one place::
     Model, Leg, Passive, Prescribed             build your own
     StrideMap(model)                            touchdown → touchdown, with exact Jacobians
     find_gait(model, branch=..., delta2=...)    periodic gaits and their eigenvalues
+                                                (a hopper is a Model, a preset's name, a
+                                                model file or a Family, everywhere)
     find_gaits(model, askew=False)              every gait the adaptive scan finds, labelled
     stride_batch(model, X, params=...)          many strides in one parallel compiled call
     gait_batch(model, X0, params=...)           many gait solves likewise
@@ -29,20 +31,20 @@ import importlib as _importlib
 _WHERE = {
     "atlas": "atlases.run", "open_atlas": "atlases.run",
     "BATCH_REASONS": "maps.batch", "BatchResult": "maps.batch",
-    "gait_batch": ("maps.batch", "gaits"), "stride_batch": ("maps.batch", "strides"),
+    "gait_batch": "hoppers.accept", "stride_batch": "hoppers.accept",
     "Boundary": "analysis.boundary", "CurvePoint": "analysis.boundary",
     "boundary": "analysis.boundary",
     "Branch": "analysis.branch", "SpecialPoint": "analysis.branch", "follow": "analysis.follow",
     "explore": "plots.explore",
     "Family": "hoppers.family", "family": "hoppers.family",
     "Gait": "maps.gait", "GaitNotFound": "maps.gait", "PieceStability": "maps.gait",
-    "find_gait": "maps.gait", "find_gaits": "maps.gait",
+    "find_gait": "hoppers.accept", "find_gaits": "hoppers.accept",
     "Leg": "model.model", "Model": "model.model", "Passive": "model.model",
     "Prescribed": "model.model",
     "PRESETS": "hoppers.presets", "preset": "hoppers.presets",
     "Basin": "analysis.perturb", "Response": "analysis.perturb", "basin": "analysis.perturb",
     "perturbation_response": "analysis.perturb",
-    "Simulation": "maps.simulate", "simulate": "maps.simulate",
+    "Simulation": "maps.simulate", "simulate": "hoppers.accept",
     "Piece": "maps.stride", "Stride": "maps.stride", "StrideMap": "maps.stride",
     "Status": "kernels.status", "StrideFailure": "kernels.status",
     "ModelFileError": "model.toml", "load_model": "model.toml", "model_toml": "model.toml",

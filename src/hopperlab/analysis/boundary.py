@@ -43,6 +43,7 @@ from ..maps import eigen
 from ..maps.gait import PieceStability
 from ..maps.stride import DEFAULT_ATOL, DEFAULT_RTOL, StrideMap
 from ..model.model import Model
+from ..util.progress import Progress
 from .continuation import CORRECTOR_TOL, ROW_RESIDUAL, correct_at, difference, root_on_chord, trace
 from .follow import follow
 
@@ -324,7 +325,7 @@ def boundary(model, kind: str, along: str, across: str, interval, *, branch: str
              piece: int | None = None, search=None, fixed: dict | None = None, at=(),
              within=None, rtol: float = DEFAULT_RTOL, atol: float = DEFAULT_ATOL,
              max_points: int = 300,
-             progress: Callable[[str], None] | None = None) -> Boundary:
+             progress: Progress | None = None) -> Boundary:
     """The curve of ``kind`` points (fold, flip, plus1, torus) in (``along``, ``across``).
 
     The first point is the ``kind`` point on the ``branch`` gait's branch in ``along``

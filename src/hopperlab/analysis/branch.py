@@ -140,8 +140,9 @@ class Branch:
                         np.max(np.where(np.isnan(a), -np.inf, a), axis=2))
 
     @property
-    def rho(self) -> np.ndarray:
-        """Spectral radius of the least stable piece that exists, per row.
+    def spectral_radius(self) -> np.ndarray:
+        """Spectral radius of the least stable piece that exists, per row (the name every
+        result uses; ``rho`` is the same array).
 
         Returns
         -------
@@ -152,9 +153,14 @@ class Branch:
         return np.max(np.where(np.isnan(r), -np.inf, r), axis=1)
 
     @property
+    def rho(self) -> np.ndarray:
+        """``spectral_radius``, by its short name (the CSV's column)."""
+        return self.spectral_radius
+
+    @property
     def stable(self) -> np.ndarray:
         """``rho < 1``, shape (n,) bool: every piece of the row inside the unit circle."""
-        return self.rho < 1.0
+        return self.spectral_radius < 1.0
 
     def __len__(self):
         return self.p.size
@@ -228,7 +234,7 @@ def branch_csv(branch: Branch) -> str:
         x = branch.x[i]
         row = ["regular", "", "", "", int(branch.segment[i]), str(branch.half[i]),
                _num(branch.p[i]), _num(x[0] if full else 1.0), _num(x[-2]), _num(x[-1]),
-               _num(branch.rho[i]), int(bool(branch.stable[i])), "", "",
+               _num(branch.spectral_radius[i]), int(bool(branch.stable[i])), "", "",
                _num(branch.residual[i])]
         for q in later:
             y = branch.orbit[i, q - 1]
@@ -340,7 +346,7 @@ def branch_dataset(branch):
         half=("point", np.asarray(branch.half, dtype=str)),
         segment=("point", branch.segment),
         residual=("point", branch.residual),
-        spectral_radius=("point", branch.rho),
+        spectral_radius=("point", branch.spectral_radius),
         stable=("point", branch.stable),
         eigenvalues=(("point", "piece", "mode"), branch.eigenvalues),
         in_plane=(("point", "piece", "in_plane_mode"), branch.in_plane),

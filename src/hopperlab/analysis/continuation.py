@@ -25,6 +25,7 @@ from ..maps import eigen
 from ..maps.gait import PieceStability, find_gait
 from ..maps.stride import DEFAULT_ATOL, DEFAULT_RTOL, StrideMap
 from ..model.model import Model
+from ..util.progress import Progress
 from .branch import Branch, SpecialPoint
 
 CORRECTOR_TOL = 1e-11  # residual of the corrector and the locator
@@ -192,7 +193,7 @@ def _moduli(pieces: dict) -> dict:
 
 def trace(problem: Problem, s0: float, x0, *, direction: int = 1, stability=None,
           h0: float = 0.01, h_max: float = 0.02, h_min: float = 1e-7, max_points: int = 400,
-          progress: Callable[[str], None] | None = None, until_turn: bool = False,
+          progress: Progress | None = None, until_turn: bool = False,
           stop: Callable[[np.ndarray], str] | None = None):
     """Pseudo-arclength continuation from the solution (x0, s0) while s stays in [0, 1].
 
@@ -428,7 +429,7 @@ def graze_end(problem: Problem, before: np.ndarray, u: np.ndarray,
 def analyse(name: str, param: str, problem: Problem, points: list[np.ndarray], rows: list,
             stability: Callable, *, start: int = 0, start_half: str = "lower",
             stops: tuple[str, ...] = (),
-            progress: Callable[[str], None] | None = None) -> Branch:
+            progress: Progress | None = None) -> Branch:
     """Eigenvalues of every piece at every point, the special points between them, and each
     row's side of the folds, counted from the start row (on ``start_half``)."""
     pieces = [r for _, r in rows]

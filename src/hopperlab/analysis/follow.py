@@ -5,12 +5,12 @@ folds; or the branch of period-2 or askew gaits switched onto at its flip or out
 from __future__ import annotations
 
 import math
-from typing import Callable
 
 from ..hoppers.family import family
 from ..maps.gait import find_gait
 from ..maps.stride import DEFAULT_ATOL, DEFAULT_RTOL
 from ..util.checks import flag, is_number
+from ..util.progress import Progress
 from .branch import Branch
 from .continuation import Problem, analyse, builder, retracing_stability, stability_of, trace
 from .switch import switch
@@ -19,7 +19,7 @@ from .switch import switch
 def follow(model, param: str, p_from: float, p_to: float, *, branch: str = "lower",
            start: float | None = None, fixed: dict | None = None, rtol: float = DEFAULT_RTOL,
            atol: float = DEFAULT_ATOL, max_points: int = 400, period: int = 1,
-           askew: bool = False, progress: Callable[[str], None] | None = None) -> Branch:
+           askew: bool = False, progress: Progress | None = None) -> Branch:
     """The branch of gaits through the gait on ``branch`` at ``start`` (default ``p_from``),
     continued in ``param`` both ways while it stays in [p_from, p_to], through folds.
 

@@ -98,9 +98,9 @@ def hopper_summary(B: Branch) -> dict:
             "eigenvalue": None if np.isnan(sp.eigenvalue) else [sp.eigenvalue.real, sp.eigenvalue.imag],
             "residual": sp.residual}
             for sp in B.special],
-        "max_spectral_radius": {half: float(np.max(B.rho[h == half]))
+        "max_spectral_radius": {half: float(np.max(B.spectral_radius[h == half]))
                                 for half in ("lower", "upper") if np.any(h == half)},
-        "min_spectral_radius": {half: float(np.min(B.rho[h == half]))
+        "min_spectral_radius": {half: float(np.min(B.spectral_radius[h == half]))
                                 for half in ("lower", "upper") if np.any(h == half)},
     }
 

@@ -170,7 +170,11 @@ class Point:
 
 
 @dataclass(frozen=True)
-class Boundary:
+class RowCrossing:
+    """A special point located exactly on one row of an atlas (a fold, an eigenvalue's
+    crossing, a piece's end, the edge of the map's domain): the ``boundary_*`` table's row. A
+    curve of such points in two parameters is ``analysis.boundary.Boundary``."""
+
     kind: str
     block: str
     p: float  # the first axis's value
@@ -269,7 +273,7 @@ def _fold_side(point: Point) -> float:
     return point.side
 
 
-def fill_row(grid: Grid, row: int) -> tuple[dict[str, list[Point]], dict[str, list[Boundary]]]:
+def fill_row(grid: Grid, row: int) -> tuple[dict[str, list[Point]], dict[str, list[RowCrossing]]]:
     """Every branch's gaits along one row, and the boundaries between its points."""
     r = _Row(grid, row)
     N = len(r.ps)
@@ -379,7 +383,7 @@ def _u(problem, r: _Row, j: int, point: Point):
     return np.append(point.x[list(problem.free)], (r.ps[j] - problem.p_min) / problem.span)
 
 
-def _boundaries(r: _Row, traced: list[Point], points: list[Point]) -> list[Boundary]:
+def _boundaries(r: _Row, traced: list[Point], points: list[Point]) -> list[RowCrossing]:
     """What changes between neighbours j, j + 1 of one branch, located on the branch."""
     from ..analysis.continuation import (
         fold_at,
@@ -393,7 +397,7 @@ def _boundaries(r: _Row, traced: list[Point], points: list[Point]) -> list[Bound
     if len(r.ps) < 2 or not r.moves or r.grid.boundaries == "none":
         return []
     psis = _test_functions(points)
-    out: list[Boundary] = []
+    out: list[RowCrossing] = []
     for j in range(len(r.ps) - 1):
         a, b = traced[j], traced[j + 1]
         if a.status != OK and b.status != OK:
@@ -423,10 +427,10 @@ def _boundaries(r: _Row, traced: list[Point], points: list[Point]) -> list[Bound
             lo, hi = sorted((r.ps[j], r.ps[j + 1]))
             if u is not None and lo <= problem.p_of(u[-1]) <= hi:
                 sp = fold_at(problem, u, j, block)
-                out.append(Boundary("fold", block, sp.p, float(sp.x[-1]), -1, -1, sp.eigenvalue))
+                out.append(RowCrossing("fold", block, sp.p, float(sp.x[-1]), -1, -1, sp.eigenvalue))
             elif b.status == OK and a.status == OK and b.last is not None:  # it ended there
                 x = problem.embed(b.last[:-1])
-                out.append(Boundary("edge", "mixed", problem.p_of(b.last[-1]), float(x[-1]),
+                out.append(RowCrossing("edge", "mixed", problem.p_of(b.last[-1]), float(x[-1]),
                                     -1, -1, complex(np.nan, np.nan)))
             else:
                 out.append(_edge(problem, r, k, j + 1 if k == j else j, u0))
@@ -443,12 +447,12 @@ def _boundaries(r: _Row, traced: list[Point], points: list[Point]) -> list[Bound
         for key, tf in crossings:
             sp = locate(problem, stability, ua, ub, key, tf, j)
             if sp is not None:
-                out.append(Boundary(sp.kind, sp.block, sp.p, float(sp.x[-1]), key[0], key[1],
+                out.append(RowCrossing(sp.kind, sp.block, sp.p, float(sp.x[-1]), key[0], key[1],
                                     sp.eigenvalue))
         for key in changed:
             sp = locate_piece_edge(problem, stability, ua, ub, key, j)
             if sp is not None:
-                out.append(Boundary("piece", "mixed", sp.p, float(sp.x[-1]), key[0], key[1],
+                out.append(RowCrossing("piece", "mixed", sp.p, float(sp.x[-1]), key[0], key[1],
                                     sp.eigenvalue))
     return out
 
@@ -495,7 +499,7 @@ def _test_functions(points: list[Point]) -> list[dict]:
     return out
 
 
-def _edge(problem, r: _Row, k: int, k_lost: int, u0) -> Boundary:
+def _edge(problem, r: _Row, k: int, k_lost: int, u0) -> RowCrossing:
     """Where the branch through point k is lost towards point k_lost without a fold (its
     strides start to fail): bisection in the first axis, each point corrected from the last
     one kept, to 1e-9 of the axis's span."""
@@ -515,16 +519,16 @@ def _edge(problem, r: _Row, k: int, k_lost: int, u0) -> Boundary:
         else:
             s_bad = s_mid
     x = problem.embed(u_good[:-1])
-    return Boundary("edge", "mixed", problem.p_of(s_good), float(x[-1]), -1, -1,
+    return RowCrossing("edge", "mixed", problem.p_of(s_good), float(x[-1]), -1, -1,
                     complex(np.nan, np.nan))
 
 
 # ---- arrays -------------------------------------------------------------------------------
 
-def _merged(bounds: list[Boundary]) -> list[Boundary]:
+def _merged(bounds: list[RowCrossing]) -> list[RowCrossing]:
     """In order of p, one entry per boundary: the same crossing of mirror-image pieces (the
     kangaroo's two legs) is kept once, with its first piece."""
-    out: list[Boundary] = []
+    out: list[RowCrossing] = []
     for z in sorted(bounds, key=lambda z: (z.p, z.kind, z.block, z.leg, z.side)):
         if any(o.kind == z.kind and o.block == z.block and abs(o.p - z.p) <= 1e-9
                and (np.isnan(z.eigenvalue) or abs(o.eigenvalue - z.eigenvalue) <= 1e-8)

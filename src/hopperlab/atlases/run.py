@@ -53,7 +53,8 @@ def atlas(model, axes: dict, branches: Sequence[str] = BRANCH_NAMES, *, fixed: d
     exists for the same grid: a block marked done is skipped only if its chunk files are
     those its writer recorded (presence and size; with ``verify``, every value read back
     against the recorded SHA-256), else computed again (``attrs["blocks_damaged"]``).
-    ``progress``: True for a bar on stderr, or a callable ``(done_points, total_points)``.
+    ``progress``: True for a bar on stderr, or a callable ``(message, done_points,
+    total_points)``.
 
     Parameters
     ----------
@@ -87,7 +88,8 @@ def atlas(model, axes: dict, branches: Sequence[str] = BRANCH_NAMES, *, fixed: d
     boundaries : str
         ``"all"``, ``"stability"`` or ``"none"``.
     progress : bool or callable, optional
-        True for a bar on stderr; a callable ``progress(done_points, total_points)``.
+        True for a bar on stderr; a callable ``progress(message, done_points,
+        total_points)`` (``util.progress.Progress``).
     verify : bool
         On a resumed store, read every value of the blocks marked done and compare it with
         the digest recorded when the block was written (default: presence and sizes only).
@@ -292,7 +294,7 @@ def _reporter(progress, total: int):
         def call(n):
             if n is not None:
                 done[0] += n
-                progress(done[0], total)
+                progress(f"{done[0]} of {total} points", done[0], total)
         return call
     if not progress:
         return lambda n: None

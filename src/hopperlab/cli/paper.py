@@ -91,7 +91,7 @@ def alternating_roach(plain: Branch, progress=None) -> dict:
         res[label] = {"stable_intervals_upper": stable_intervals(br, "upper"),
                       "stable_intervals_lower": stable_intervals(br, "lower"),
                       "stable_share_of_upper_rows": float(np.mean(br.stable[up])),
-                      "min_spectral_radius_upper": float(np.min(br.rho[up]))}
+                      "min_spectral_radius_upper": float(np.min(br.spectral_radius[up]))}
     a, b = res["same_tripod"], res["alternating"]
     res["verdict_changes"] = bool(a["stable_intervals_upper"]) != bool(b["stable_intervals_upper"])
     return res
@@ -208,7 +208,7 @@ def conclusions(br: dict[str, Branch]) -> list[dict]:
 
     # 4. roach: all three eigenvalues inside the unit circle along the upper half
     up = halves(roach) == "upper"
-    rho_up = roach.rho[up]
+    rho_up = roach.spectral_radius[up]
     ru_iv = stable_intervals(roach, "upper")
     out.append(_verdict(
         "Roach: all three eigenvalues inside the unit circle along the upper half of the branch",

@@ -17,8 +17,18 @@ from functools import partial
 import numpy as np
 
 from ..kernels.status import MESSAGES, NO_LOAD, OK, REASONS, StrideFailure
-from ..kernels.stride import (DEFAULT_ATOL, DEFAULT_RTOL, DEFAULT_TIME_CAP, HALF_PI, MAX_SPEED,
-                              NO_STATES, NO_TIMES, check_tolerances, compile_model, stride_kernel)
+from ..kernels.stride import (
+    DEFAULT_ATOL,
+    DEFAULT_RTOL,
+    DEFAULT_TIME_CAP,
+    HALF_PI,
+    MAX_SPEED,
+    NO_STATES,
+    NO_TIMES,
+    check_tolerances,
+    compile_model,
+    stride_kernel,
+)
 from ..model.model import Model
 
 

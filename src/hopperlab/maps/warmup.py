@@ -40,6 +40,15 @@ def warm_up(say=None) -> float | None:
     if say:
         say("compiling the stride kernels (first run only; cached afterwards) ...")
     t0 = time.perf_counter()
+    _run_kernels()
+    seconds = time.perf_counter() - t0
+    if say:
+        say(f"compiled in {seconds:.1f} s")
+    return seconds
+
+
+def _run_kernels() -> None:
+    """Call every kernel a command reaches once (numba compiles it, or loads its cache)."""
     from ..model.model import Leg, Model
     from .batch import gaits, strides
     from .gait import find_gait
@@ -48,7 +57,13 @@ def warm_up(say=None) -> float | None:
     find_gait(slip, guess=np.array([0.0, 0.17]))  # the stride and the compiled Newton
     strides(slip, np.array([[0.0, 0.17]]))  # the gait discovery's scan
     gaits(slip, np.array([[0.0, 0.17]]))  # batches of gait solves (atlases)
-    seconds = time.perf_counter() - t0
-    if say:
-        say(f"compiled in {seconds:.1f} s")
-    return seconds
+
+
+def compile_all() -> None:
+    """Compile (or load) every kernel, the Appendix's analytic map's included: what a test
+    run does once before it starts processes that must only load the cache."""
+    from ..kernels.appendix import appendix_map, sagittal_fixed_points
+
+    _run_kernels()
+    sagittal_fixed_points(10.0)
+    appendix_map(np.array([0.0, 0.17]), 10.0)
