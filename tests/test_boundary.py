@@ -86,7 +86,7 @@ def test_every_curve_point_solves_its_augmented_system(slip_curves, kangaroo_plu
     for bd in (*slip_curves.values(), kangaroo_plus1, rhex_flip):
         assert len(bd) >= 20
         assert np.max(np.abs(bd.test)) <= 1e-9
-        target = {"fold": 1.0, "plus1": 1.0, "flip": -1.0}[bd.kind]
+        target = {"fold": 1.0, "+1": 1.0, "flip": -1.0}[bd.kind]
         for (k, beta2), x in zip(bd.p, bd.x):
             P = hl.StrideMap(hl.preset(names[id(bd)], k=k, beta2=beta2))
             assert np.max(np.abs(P(x) - x)) <= 1e-10
@@ -212,7 +212,7 @@ def test_curves_pass_through_the_atlas_rows_crossings():
                        fixed={"k": 9.0}, at=rows)]
     compared = 0
     for bd in curves:
-        name = {"fold": "fold", "flip": "flip", "plus1": "+1"}[bd.kind]
+        name = bd.kind
         for beta2 in rows:
             i = np.nonzero(bd.p[:, 1] == beta2)[0][0]
             k = bd.p[i, 0]

@@ -47,9 +47,9 @@ from ..util.progress import Progress
 from .continuation import CORRECTOR_TOL, ROW_RESIDUAL, correct_at, difference, root_on_chord, trace
 from .follow import follow
 
-KINDS = ("fold", "flip", "plus1", "torus")
-_TEST = {"fold": "+1", "plus1": "+1", "flip": "flip", "torus": "torus"}
-_SPECIAL = {"fold": "fold", "plus1": "+1", "flip": "flip", "torus": "torus"}
+KINDS = ("fold", "flip", "+1", "torus")
+ALIASES = {"+1": "+1"}  # the same kind, spelt without a sign (command lines, CF flag words)
+_TEST = {"fold": "+1", "+1": "+1", "flip": "flip", "torus": "torus"}
 FD_STEP = 1e-6  # central-difference step in x (rad, speed) and in each scaled parameter
 CUSP_TANGENT = 1e-4  # at a turn of P2, |ds1/ds| below this (unit tangent): a cusp
 TURN_RESOLUTION = 1e-7  # a turn of P2 by less than this share of [A, B] is not resolved
@@ -222,7 +222,7 @@ class Boundary:
     model : str
         The hopper's name.
     kind : str
-        ``"fold"``, ``"flip"``, ``"plus1"`` or ``"torus"``.
+        ``"fold"``, ``"flip"``, ``"+1"`` (or ``"plus1"``) or ``"torus"``.
     block : str
         ``"in-plane"``, ``"out-of-plane"`` or ``"mixed"``.
     piece : tuple of int
@@ -250,7 +250,7 @@ class Boundary:
     """
 
     model: str
-    kind: str  # fold, flip, plus1 or torus
+    kind: str  # fold, flip, +1 or torus
     block: str  # in-plane, out-of-plane or mixed
     piece: tuple[int, int]
     along: str
@@ -304,7 +304,7 @@ def _classify(kind: str, test: str, tf: str, lam: np.ndarray) -> str:
     """The name of the codimension-two point where ``tf`` vanishes on a ``kind`` curve."""
     own_block, other_block = test.split(" ", 1)[1], tf.split(" ", 1)[1]
     other = tf.split(" ", 1)[0]
-    mine = "+1" if kind in ("fold", "plus1") else kind
+    mine = "+1" if kind in ("fold", "+1") else kind
     if own_block == other_block and "torus" in (mine, other):
         crossing = other if mine == "torus" else mine
         return "1:1 resonance" if crossing == "+1" else "1:2 resonance"
@@ -326,7 +326,7 @@ def boundary(model, kind: str, along: str, across: str, interval, *, branch: str
              within=None, rtol: float = DEFAULT_RTOL, atol: float = DEFAULT_ATOL,
              max_points: int = 300,
              progress: Progress | None = None) -> Boundary:
-    """The curve of ``kind`` points (fold, flip, plus1, torus) in (``along``, ``across``).
+    """The curve of ``kind`` points (fold, flip, +1, torus) in (``along``, ``across``).
 
     The first point is the ``kind`` point on the ``branch`` gait's branch in ``along``
     (searched over ``search`` = (lo, hi), default value/4 to 4·value, nearest the model's
@@ -335,7 +335,7 @@ def boundary(model, kind: str, along: str, across: str, interval, *, branch: str
     in ``interval`` = (A, B): its ends lie exactly on A and B, unless the curve ends first
     (``Boundary.stops`` says why). ``at``: values of ``across`` at which to add points
     located exactly there; ``within`` = (lo, hi): also stop where ``along`` leaves it.
-    ``plus1`` is the out-of-plane +1 (symmetry breaking) of a
+    ``+1`` is the out-of-plane +1 (symmetry breaking) of a
     mirror-symmetric hopper, ``flip`` any −1, ``torus`` a complex pair on the unit circle.
 
     Parameters
@@ -343,7 +343,7 @@ def boundary(model, kind: str, along: str, across: str, interval, *, branch: str
     model : str or Model or Family
         A preset's name, a model file (``*.toml``), a Model or a Family.
     kind : str
-        ``"fold"``, ``"flip"``, ``"plus1"`` or ``"torus"``.
+        ``"fold"``, ``"flip"``, ``"+1"`` (or ``"plus1"``) or ``"torus"``.
     along : str
         The parameter the first point is located in.
     across : str
@@ -380,7 +380,7 @@ def boundary(model, kind: str, along: str, across: str, interval, *, branch: str
     ------
     ValueError
         If ``kind``, a parameter name, a range or an option is invalid, there is no such
-        point on the branch, or a ``plus1`` is asked of a hopper without mirror symmetry.
+        point on the branch, or a ``+1`` is asked of a hopper without mirror symmetry.
     GaitNotFound
         If there is no gait on ``branch`` to start from.
 
@@ -396,8 +396,10 @@ def boundary(model, kind: str, along: str, across: str, interval, *, branch: str
     """
     from ..hoppers.family import family
 
+    kind = ALIASES.get(kind, kind)
     if kind not in KINDS:
-        raise ValueError(f"boundary kind = {kind!r} must be one of {', '.join(KINDS)}")
+        raise ValueError(f"boundary kind = {kind!r} must be one of {', '.join(KINDS)} (or "
+                         "plus1 for +1)")
     fixed = dict(fixed or {})
     fam = family(model, **fixed)
     for name, label in ((along, "along"), (across, "across")):
@@ -436,10 +438,9 @@ def boundary(model, kind: str, along: str, across: str, interval, *, branch: str
         progress(f"the {branch} branch of {fam.name} in {along} from {lo1:g} to {hi1:g}")
     br = follow(fam, along, lo1, hi1, branch=branch, start=min(max(v1, lo1), hi1), rtol=rtol,
                 atol=atol, progress=progress)
-    wanted = _SPECIAL[kind]
-    found = [sp for sp in br.special if sp.kind == wanted
-             and (kind != "plus1" or sp.block == "out-of-plane" or sp.block == "mixed")]
-    if kind == "plus1" and not fam.retraces and \
+    found = [sp for sp in br.special if sp.kind == kind
+             and (kind != "+1" or sp.block == "out-of-plane" or sp.block == "mixed")]
+    if kind == "+1" and not fam.retraces and \
             not _two(fam, along, across)(v1, v2).mirror_symmetric:
         raise ValueError(f"boundary: {fam.name} has no mirror symmetry, so no out-of-plane "
                          "eigenvalue: a +1 of its stride map is a fold (--kind fold)")
@@ -470,10 +471,10 @@ def boundary_through(fam, br, sp, across: str, interval, *, span, piece=None, at
     a, b = interval
     lo1, hi1 = span
     v2 = float(fam.defaults[across])
-    kind = {"fold": "fold", "+1": "plus1", "flip": "flip", "torus": "torus"}[sp.kind]
+    kind = sp.kind
     build = _two(fam, along, across)
     symmetric = _symmetric(fam, along, across, (a, b), (lo1, hi1))
-    if kind == "plus1" and not symmetric and not fam.retraces:
+    if kind == "+1" and not symmetric and not fam.retraces:
         raise ValueError(f"boundary: {across} or {along} breaks {fam.name}'s mirror symmetry, "
                          "so an out-of-plane +1 (a symmetry-breaking bifurcation) has no curve "
                          "across it; follow a fold, flip or torus")

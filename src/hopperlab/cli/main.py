@@ -333,13 +333,13 @@ def _valid(fam, name, value, option) -> None:
 
 
 def _boundary(args) -> int:
-    from ..analysis.boundary import boundary, boundary_csv
+    from ..analysis.boundary import boundary, boundary_csv, word
 
     fam = _family(args, ignore=(args.along,))  # --k with --along k: where the search centres
     start = {} if getattr(args, args.along, None) is None else {args.along: getattr(args, args.along)}
     name = fam.name
     out = None if args.out is None else output_file(
-        args.out, f"boundary_{name}_{args.kind}_{args.along}_{args.across}.csv")
+        args.out, f"boundary_{name}_{word(args.kind)}_{args.along}_{args.across}.csv")
     progress = _Progress("boundary", args.quiet or args.json)
     bd = boundary(fam, args.kind, args.along, args.across, (args.p_from, args.p_to),
                   branch=args.branch or "lower", piece=args.piece,
@@ -722,8 +722,8 @@ def make_parser() -> argparse.ArgumentParser:
                         "parameters")
     bd.add_argument("model", metavar="MODEL",
                     help=f"a preset ({', '.join(PRESETS)}) or a model file FILE.toml")
-    bd.add_argument("--kind", required=True, choices=("fold", "flip", "plus1", "torus"),
-                    help="fold, flip (any -1), plus1 (out-of-plane +1: symmetry breaking) or "
+    bd.add_argument("--kind", required=True, choices=("fold", "flip", "+1", "plus1", "torus"),
+                    help="fold, flip (any -1), +1 or plus1 (out-of-plane +1: symmetry breaking) or "
                     "torus (a complex pair on the unit circle)")
     bd.add_argument("--along", required=True, metavar="P1",
                     help="the parameter the first point is located along (k, beta2, D, ...)")

@@ -375,7 +375,7 @@ def run_paper(out, progress=None, atlas_points: int = FIG5_POINTS) -> dict:
     import time
     from pathlib import Path
 
-    from ..analysis.boundary import boundary_csv
+    from ..analysis.boundary import boundary_csv, word
     from ..analysis.branch import branch_csv
     from ..analysis.follow import follow
     from ..io.report import gait_record, gait_table
@@ -431,7 +431,7 @@ def run_paper(out, progress=None, atlas_points: int = FIG5_POINTS) -> dict:
         write_atomic(st / "branch_slip3d_period2.csv", branch_csv(period2))
         for name, bds in curves.items():
             for i, bd in enumerate(bds, 1):
-                write_atomic(st / f"boundary_{name}_{i}_{bd.kind}.csv", boundary_csv(bd))
+                write_atomic(st / f"boundary_{name}_{i}_{word(bd.kind)}.csv", boundary_csv(bd))
         write_atomic(st / "gaits.json", json.dumps(summary["k10_gaits"], indent=2) + "\n")
         seconds = time.perf_counter() - t0
         summary["seconds"] = seconds

@@ -17,7 +17,7 @@ from matplotlib.lines import Line2D  # noqa: E402
 from .atlas_figure import panel
 from .figures import save
 
-CURVE_COLORS = {"fold": "k", "flip": "#762a83", "plus1": "#1b7837", "torus": "#e08214"}
+CURVE_COLORS = {"fold": "k", "flip": "#762a83", "+1": "#1b7837", "torus": "#e08214"}
 CODIM2_MARKERS = {"cusp": "P", "turn": "v", "fold-flip": "X", "1:1 resonance": "*",
                   "1:2 resonance": "*", "double +1": "h", "double flip": "h",
                   "fold-torus": "d", "flip-torus": "d", "double torus": "d"}
@@ -105,7 +105,7 @@ def figure6(atlases: dict, curves: dict, period1, period2, out: Path,
                  label="spectral radius (largest |λ| over the smooth pieces)")
     _bifurcation(fig.add_subplot(grid[2, :]), period1, period2)
     handles = [Line2D([], [], color=c, lw=1.6, label={"fold": "fold curve", "flip": "flip (−1)",
-                                                      "plus1": "+1 (symmetry breaking)",
+                                                      "+1": "+1 (symmetry breaking)",
                                                       "torus": "torus"}[kind])
                for kind, c in CURVE_COLORS.items() if kind != "torus"]
     handles += [Line2D([], [], marker=m, mfc="yellow", mec="k", ls="none", label=kind)
