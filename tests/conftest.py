@@ -1,3 +1,4 @@
+import os
 import time
 
 import numpy as np
@@ -9,9 +10,17 @@ from hopperlab.kernels.appendix import sagittal_fixed_points
 
 def pytest_configure(config):
     """Compile every kernel once, here, before pytest-xdist starts its workers: they load
-    the cache instead of each compiling the same kernels at once (about 100 s each, cold)."""
+    the cache instead of each compiling the same kernels at once (about 100 s each, cold).
+    With several workers, each (and every process a test starts) runs its compiled and BLAS
+    loops on one thread: N workers on N cores, instead of N × N threads that wait for each
+    other (idle OpenMP threads spin)."""
     if hasattr(config, "workerinput"):  # a worker: the controller has compiled
         return
+    workers = getattr(config.option, "numprocesses", None)
+    if workers and workers != 1:
+        for name in ("NUMBA_NUM_THREADS", "OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS",
+                     "MKL_NUM_THREADS"):
+            os.environ.setdefault(name, "1")
     from hopperlab.maps.warmup import compile_all
 
     t0 = time.perf_counter()

@@ -6,13 +6,14 @@ import pty
 import struct
 import subprocess
 import termios
+from guards import HANG
 
 
 def stderr_on_a_terminal(cmd, **run) -> tuple[int, str]:
     """(exit status, everything the command wrote to its terminal stderr)."""
     master, slave = pty.openpty()
     fcntl.ioctl(slave, termios.TIOCSWINSZ, struct.pack("HHHH", 24, 100, 0, 0))
-    r = subprocess.run(cmd, stdout=subprocess.DEVNULL, stderr=slave, timeout=300, **run)
+    r = subprocess.run(cmd, stdout=subprocess.DEVNULL, stderr=slave, timeout=HANG, **run)
     os.close(slave)
     chunks = []
     while True:

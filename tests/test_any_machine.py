@@ -8,6 +8,7 @@ import sys
 import textwrap
 
 import numpy as np
+from guards import HANG
 
 BLOCK = textwrap.dedent('''
     import builtins
@@ -30,7 +31,7 @@ def _run(code: str, tmp_path) -> subprocess.CompletedProcess:
     script = tmp_path / "run.py"
     script.write_text(BLOCK + textwrap.dedent(code))
     return subprocess.run([sys.executable, str(script)], capture_output=True, text=True,
-                          timeout=900, cwd=tmp_path)  # a guard against a hang only
+                          timeout=HANG, cwd=tmp_path)  # a guard against a hang only
 
 
 def test_the_blocker_blocks(tmp_path):

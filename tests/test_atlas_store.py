@@ -17,6 +17,7 @@ import pytest
 import xarray as xr
 
 from hopperlab.atlases.run import atlas
+from guards import HANG
 
 BIN = Path(sys.executable).parent
 HOPPERLAB = str(BIN / "hopperlab")
@@ -80,7 +81,7 @@ def cluster(tmp_path):
     from distributed import Client
 
     with Client(addr, timeout="30s") as c:
-        c.wait_for_workers(2, timeout=60)
+        c.wait_for_workers(2, timeout=HANG)
     yield addr, procs[1:]
     for p in procs:
         if p.poll() is None:
@@ -107,7 +108,7 @@ def test_a_worker_killed_mid_run(cluster, tmp_path, reference):
     workers[0].send_signal(signal.SIGKILL)
     killed_at = _done(out)
     assert killed_at < BLOCKS, "the run ended before the worker was killed"
-    stdout, stderr = run.communicate(timeout=300)
+    stdout, stderr = run.communicate(timeout=HANG)
     assert run.returncode == 0, stderr
     summary = json.loads(stdout)
     assert summary["blocks_computed"] == BLOCKS and _done(out) == BLOCKS
@@ -131,7 +132,7 @@ def test_the_client_killed_then_run_again(tmp_path, reference, after):
     time.sleep(0.2)
     done = _done(out)
     assert done < BLOCKS, "the run ended before it was killed"
-    again = subprocess.run(cmd, capture_output=True, text=True, env=ENV, timeout=300)
+    again = subprocess.run(cmd, capture_output=True, text=True, env=ENV, timeout=HANG)
     assert again.returncode == 0, again.stderr
     summary = json.loads(again.stdout)
     assert summary["blocks_total"] == BLOCKS
@@ -145,7 +146,7 @@ def test_another_grid_or_model_is_refused_and_the_store_untouched(tmp_path):
     out = tmp_path / "c"
     base = [HOPPERLAB, "atlas", "kangaroo", "--axis", "k=8:10:3", "--out", str(out),
             "--workers", "0", "--json"]
-    assert subprocess.run(base, capture_output=True, env=ENV, timeout=300).returncode == 0
+    assert subprocess.run(base, capture_output=True, env=ENV, timeout=HANG).returncode == 0
     before = {p: p.stat().st_mtime_ns for p in out.rglob("*")}
     head, tail = base[:3], base[5:]
     for other in (["--axis", "k=8:10:4"],                       # another grid
@@ -153,12 +154,12 @@ def test_another_grid_or_model_is_refused_and_the_store_untouched(tmp_path):
                   ["--axis", "k=8:10:3", "--g", "0.3"],         # another fixed value
                   ["--axis", "k=8:10:3", "--branch", "lower"]):  # other branches
         r = subprocess.run(head + other + tail, capture_output=True, text=True, env=ENV,
-                           timeout=300)
+                           timeout=HANG)
         assert r.returncode == 2, (other, r.stderr)
         lines = r.stderr.strip().splitlines()
         assert len(lines) == 1 and "holds an atlas made with another" in lines[0], r.stderr
     other_model = base[:2] + ["rhex"] + base[3:]
-    r = subprocess.run(other_model, capture_output=True, text=True, env=ENV, timeout=300)
+    r = subprocess.run(other_model, capture_output=True, text=True, env=ENV, timeout=HANG)
     assert r.returncode == 2 and "another" in r.stderr and "model" in r.stderr
     after = {p: p.stat().st_mtime_ns for p in out.rglob("*")}
     assert after == before
@@ -184,7 +185,7 @@ def test_another_grid_or_model_is_refused_and_the_store_untouched(tmp_path):
 ])
 def test_bad_axes_one_line_exit_2(tmp_path, args, fragment):
     r = subprocess.run([HOPPERLAB, "atlas", "kangaroo", *args, "--out", str(tmp_path / "d")],
-                       capture_output=True, text=True, env=ENV, timeout=120)
+                       capture_output=True, text=True, env=ENV, timeout=HANG)
     assert r.returncode == 2
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and fragment in lines[0], r.stderr
@@ -196,7 +197,7 @@ def test_progress_line_and_outputs(tmp_path, reference):
     out = tmp_path / "e"
     r = subprocess.run([HOPPERLAB, "atlas", "kangaroo", "--axis", "k=8:10:3", "--axis",
                         "D=0.2,0.35", "--out", str(out), "--workers", "0"], capture_output=True,
-                       text=True, env=ENV, timeout=300)
+                       text=True, env=ENV, timeout=HANG)
     assert r.returncode == 0, r.stderr
     assert r.stderr.strip().splitlines()[-1].startswith("hopperlab atlas: 6 of 6 points")
     s = json.loads((out / "summary.json").read_text())
@@ -219,7 +220,7 @@ def test_progress_bar_on_a_terminal(tmp_path):
 def test_json_is_silent_on_stderr(tmp_path):
     r = subprocess.run([HOPPERLAB, "atlas", "kangaroo", "--axis", "k=8:10:3", "--out",
                         str(tmp_path / "g"), "--workers", "0", "--json"], capture_output=True,
-                       text=True, env=ENV, timeout=300)
+                       text=True, env=ENV, timeout=HANG)
     assert r.returncode == 0 and r.stderr == "", r.stderr
     assert json.loads(r.stdout)["points"] == 3
 
@@ -229,7 +230,7 @@ def test_a_store_this_program_did_not_make_is_left_alone(tmp_path):
     (out / "atlas.zarr").mkdir(parents=True)
     (out / "atlas.zarr" / "mine.txt").write_text("someone's data")
     r = subprocess.run([HOPPERLAB, "atlas", "kangaroo", "--axis", "k=9,10", "--out", str(out),
-                        "--workers", "0"], capture_output=True, text=True, env=ENV, timeout=300)
+                        "--workers", "0"], capture_output=True, text=True, env=ENV, timeout=HANG)
     assert r.returncode == 2 and "did not make" in r.stderr
     assert (out / "atlas.zarr" / "mine.txt").read_text() == "someone's data"
 
@@ -237,16 +238,16 @@ def test_a_store_this_program_did_not_make_is_left_alone(tmp_path):
 def test_a_damaged_description_is_one_line(tmp_path):
     out = tmp_path / "i"
     cmd = [HOPPERLAB, "atlas", "kangaroo", "--axis", "k=9,10", "--out", str(out), "--workers", "0"]
-    assert subprocess.run(cmd, capture_output=True, env=ENV, timeout=300).returncode == 0
+    assert subprocess.run(cmd, capture_output=True, env=ENV, timeout=HANG).returncode == 0
     (out / ".blocks" / "grid.json").write_text("[1, 2]")
-    r = subprocess.run(cmd, capture_output=True, text=True, env=ENV, timeout=300)
+    r = subprocess.run(cmd, capture_output=True, text=True, env=ENV, timeout=HANG)
     assert r.returncode == 2 and "damaged" in r.stderr and len(r.stderr.splitlines()) == 1
 
 
 def test_no_scheduler_is_one_line_and_no_output(tmp_path):
     r = subprocess.run([HOPPERLAB, "atlas", "kangaroo", "--axis", "k=9,10", "--out",
                         str(tmp_path / "j"), "--scheduler", f"tcp://127.0.0.1:{_free_port()}"],
-                       capture_output=True, text=True, env=ENV, timeout=120)
+                       capture_output=True, text=True, env=ENV, timeout=HANG)
     assert r.returncode == 2 and "--scheduler" in r.stderr and len(r.stderr.splitlines()) == 1
     assert not (tmp_path / "j").exists()
 
@@ -294,11 +295,11 @@ def test_two_runs_started_together_into_one_new_directory(tmp_path):
         runs = [subprocess.Popen(cmd + [str(out)], stdout=subprocess.DEVNULL,
                                  stderr=subprocess.PIPE, text=True, env=ENV) for _ in range(2)]
         for r in runs:
-            _, err = r.communicate(timeout=600)
+            _, err = r.communicate(timeout=HANG)
             assert r.returncode == 0, err
         ds = xr.open_zarr(out / "atlas.zarr")
         np.testing.assert_array_equal(ds.delta2.values, ref.delta2.values)
-    again = subprocess.run(cmd + [str(out)], capture_output=True, text=True, env=ENV, timeout=600)
+    again = subprocess.run(cmd + [str(out)], capture_output=True, text=True, env=ENV, timeout=HANG)
     assert again.returncode == 0, again.stderr
 
 
@@ -316,7 +317,7 @@ def test_a_cluster_without_workers_is_reported_and_resumed(cluster, tmp_path, re
     for w in workers:
         w.send_signal(signal.SIGKILL)
     t0 = time.monotonic()
-    _, stderr = run.communicate(timeout=120)
+    _, stderr = run.communicate(timeout=HANG)
     assert run.returncode == 3, stderr
     assert time.monotonic() - t0 < 60
     lines = stderr.strip().splitlines()
@@ -327,7 +328,7 @@ def test_a_cluster_without_workers_is_reported_and_resumed(cluster, tmp_path, re
                              "--no-nanny", "--no-dashboard", "--host", "127.0.0.1"],
                             stdout=log, stderr=log, env=ENV)
     try:
-        again = subprocess.run(cmd, capture_output=True, text=True, env=ENV, timeout=300)
+        again = subprocess.run(cmd, capture_output=True, text=True, env=ENV, timeout=HANG)
         assert again.returncode == 0, again.stderr
     finally:
         back.kill()
@@ -346,7 +347,7 @@ def test_local_workers_print_no_dashboard_warning_when_its_port_is_taken(tmp_pat
     try:
         r = subprocess.run([HOPPERLAB, "atlas", "slip3d", "--axis", "k=8:12:3", "--axis",
                             "beta2=1.2:1.3:2", "--workers", "2", "--out", str(tmp_path / "w"),
-                            "--json"], capture_output=True, text=True, env=ENV, timeout=300)
+                            "--json"], capture_output=True, text=True, env=ENV, timeout=HANG)
     finally:
         holder.close()
     assert r.returncode == 0, r.stderr
@@ -369,7 +370,7 @@ assert grid.size == 10**9
 st.prepare(Path({str(tmp_path / 'big')!r}), grid, st.clamp_rows(grid, st.block_rows(grid)))
 """
     r = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
-                       env=ENV, timeout=600)
+                       env=ENV, timeout=HANG)
     assert r.returncode == 0, r.stderr
     import zarr
     g = zarr.open_group(str(tmp_path / "big" / "atlas.zarr"), mode="r")

@@ -100,7 +100,8 @@ def test_kernel_cache_is_keyed_by_every_kernel_source(tmp_path):
 
 def test_kernel_sources_cover_every_module_a_kernel_reads():
     """A kernel module's imports from the package are kernel sources too (their constants
-    and functions are compiled in), except the model's data classes and the decorator; and
+    and functions are compiled in), except the model's data classes, the checks of what a
+    user gives and the decorator; and
     every module in kernels/ with a kernel is a kernel source."""
     import re
 
@@ -113,7 +114,7 @@ def test_kernel_sources_cover_every_module_a_kernel_reads():
         for mod in mods:
             assert f"{mod}.py" in _cache.KERNEL_SOURCES or mod == "jit", (f, mod)
         outside = re.findall(r"^from \.\.(\w+)\.(\w+) import", text, flags=re.M)
-        assert set(outside) <= {("model", "model")}, (f, outside)
+        assert set(outside) <= {("model", "model"), ("util", "checks")}, (f, outside)
     for f in src.glob("*.py"):
         if "@njit" in f.read_text():
             assert f.name in _cache.KERNEL_SOURCES, f.name

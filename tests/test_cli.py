@@ -15,6 +15,7 @@ import hopperlab as hl
 from hopperlab.kernels.appendix import eigenvalues_eq20, sagittal_fixed_points, sweep_angle
 from hopperlab.cli.main import main
 from hopperlab.reference import stride_scipy
+from guards import HANG
 
 KEYS = {"model", "k", "g", "beta2", "branch", "v", "delta1", "delta2", "eigenvalues",
         "spectral_radius", "stable", "pieces"}
@@ -277,7 +278,7 @@ def test_bad_input_exits_2_with_one_line(capsys, argv):
 
 def test_exit_status_of_the_process():
     out = subprocess.run([sys.executable, "-m", "hopperlab", "gait", "spider", "--k", "10"],
-                         capture_output=True, text=True, timeout=120)
+                         capture_output=True, text=True, timeout=HANG)
     assert out.returncode == 2 and out.stdout == ""
     assert len(out.stderr.strip().splitlines()) == 1 and "spider" in out.stderr
 

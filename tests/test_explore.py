@@ -148,7 +148,7 @@ def browser(page):
         shutil.rmtree(profile, ignore_errors=True)
 
 
-def _wait(driver, script, timeout=20.0):
+def _wait(driver, script, timeout=120.0):
     t0 = time.monotonic()
     while time.monotonic() - t0 < timeout:
         value = driver.execute_script(script)

@@ -22,6 +22,7 @@ import pytest
 
 import hopperlab as hl
 from hopperlab.kernels.appendix import sagittal_fixed_points
+from guards import HANG
 
 SRC = Path(hl.__file__).parent
 
@@ -32,7 +33,7 @@ def _env(**extra) -> dict:
     return env
 
 
-def _run(args, env=None, cwd=None, timeout=600):
+def _run(args, env=None, cwd=None, timeout=HANG):
     return subprocess.run([sys.executable, "-m", "hopperlab", *args], capture_output=True,
                           text=True, env=env or _env(), cwd=cwd, timeout=timeout)
 
@@ -49,11 +50,17 @@ def test_a_read_only_install_survives_a_corrupt_cache_and_an_edit(tmp_path):
     """A copy of the package whose own directory cannot hold a cache (``__pycache__`` is a
     file), so the kernels cache in the user's cache directory: a flipped byte in a cached
     kernel is recompiled with one line on stderr, and an edited physics line is never served
-    from the old cache."""
+    from the old cache. The user's cache starts as a copy of this run's compiled kernels
+    (the same sources, so the same digest): that they compile there from nothing is
+    test_wheel's check; here the faults are."""
+    from hopperlab.kernels.cache import cache_dir
+
     pkg = tmp_path / "site" / "hopperlab"
     shutil.copytree(SRC, pkg, ignore=shutil.ignore_patterns("__pycache__"))
     (pkg / "kernels" / "__pycache__").write_text("not a directory")  # nothing cached in the install
     xdg = tmp_path / "xdg"
+    warm = cache_dir()
+    shutil.copytree(warm, xdg / "hopperlab" / "hopperlab-kernels" / warm.name)
     env = _env(PYTHONPATH=str(tmp_path / "site"), XDG_CACHE_HOME=str(xdg),
                PYTHONDONTWRITEBYTECODE="1")
     lower = sagittal_fixed_points(10.0)[0]  # the Appendix map's lower gait
@@ -61,6 +68,7 @@ def test_a_read_only_install_survives_a_corrupt_cache_and_an_edit(tmp_path):
     first = _run(["gait", "slip3d", "--k", "10", "--json"], env=env)
     assert first.returncode == 0, first.stderr
     assert json.loads(first.stdout)["delta2"] == pytest.approx(lower, abs=1e-10)
+    assert not _errors(first.stderr)  # loaded, nothing to say
     cached = sorted((xdg / "hopperlab" / "hopperlab-kernels").glob("*/*stride_kernel*.nbc"))
     assert cached, "the kernels were not cached in the user's cache directory"
 
@@ -74,15 +82,19 @@ def test_a_read_only_install_survives_a_corrupt_cache_and_an_edit(tmp_path):
     warnings = _errors(second.stderr)
     assert len(warnings) == 1 and "recompiling" in warnings[0]
 
-    # an edit in a file the stride kernel inlines: every next touchdown 1e-3 rad steeper
+    # an edit in a file the stride kernel inlines: every next touchdown 1e-3 rad steeper (the
+    # stride map alone, so that only its kernel compiles anew)
     flight = pkg / "kernels" / "flight.py"
     text = flight.read_text()
     assert text.count("x_next[2] = np.arctan2(s, rho)") == 1
     flight.write_text(text.replace("x_next[2] = np.arctan2(s, rho)",
                                    "x_next[2] = np.arctan2(s, rho) + 1e-3"))
-    third = _run(["gait", "slip3d", "--k", "10", "--json"], env=env)
+    code = ("import hopperlab as hl; print(repr(float(hl.StrideMap(hl.preset('slip3d', k=10))"
+            f"([0.0, {lower!r}])[1])))")
+    third = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                           env=env, timeout=HANG)  # a guard against a hang
     assert third.returncode == 0, third.stderr
-    assert abs(json.loads(third.stdout)["delta2"] - lower) > 1e-4  # the new physics ran
+    assert float(third.stdout) - lower == pytest.approx(1e-3, abs=1e-9)  # the new physics ran
 
 
 def _check_published(out: Path) -> None:
@@ -110,7 +122,7 @@ def test_paper_killed_at_random_moments_then_run_again(tmp_path):
                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=_env())
         time.sleep(rng.uniform(0.5, 4.0))
         p.send_signal(signal.SIGKILL if trial != 1 else signal.SIGTERM)
-        p.wait(timeout=60)
+        p.wait(timeout=HANG)
         if out.exists():
             _check_published(out)
     done = _run(["paper", "--out", str(out), "--atlas-points", "12"])
@@ -126,7 +138,7 @@ def test_two_paper_runs_into_one_directory(tmp_path):
                               stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
                               env=_env()) for _ in range(2)]
     for p in procs:
-        _, err = p.communicate(timeout=300)
+        _, err = p.communicate(timeout=HANG)
         assert p.returncode == 0, err
     _check_published(out)
     assert not list(out.glob(".hopperlab-run-*"))
@@ -170,7 +182,7 @@ def test_out_means_what_a_user_means(tmp_path):
 def test_stdout_closed_early_ends_quietly():
     r = subprocess.run(f"set -o pipefail; {sys.executable} -m hopperlab gait slip3d --k 10 "
                        "--branch all | head -c 10", shell=True, capture_output=True, text=True,
-                       executable="/bin/bash", timeout=300)
+                       executable="/bin/bash", timeout=HANG)
     assert r.returncode == 0 and len(r.stdout) == 10
     assert "Traceback" not in r.stderr and "BrokenPipe" not in r.stderr
 
@@ -201,5 +213,5 @@ def test_a_model_file_that_is_not_a_file(tmp_path, kind):
         path.symlink_to("/dev/zero")
     else:
         path.mkdir()
-    r = _run(["gait", str(path)], timeout=60)
+    r = _run(["gait", str(path)], timeout=HANG)
     assert r.returncode == 2 and _errors(r.stderr) == [f"hopperlab: error: {path}: not a regular file"]

@@ -5,6 +5,7 @@ from pathlib import Path
 
 import nbformat
 from nbclient import NotebookClient
+from guards import HANG
 
 NOTEBOOK = Path(__file__).parents[1] / "examples" / "tutorial.ipynb"
 
@@ -17,7 +18,7 @@ def test_tutorial_is_stored_without_outputs():
 
 def test_tutorial_runs(tmp_path):
     nb = nbformat.read(NOTEBOOK, as_version=4)
-    NotebookClient(nb, timeout=600, kernel_name="python3",
+    NotebookClient(nb, timeout=HANG, kernel_name="python3",
                    resources={"metadata": {"path": str(tmp_path)}}).execute()
     errors = [o for c in nb.cells if c.cell_type == "code" for o in c.outputs
               if o.output_type == "error"]

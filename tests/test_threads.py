@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 import hopperlab as hl
+from guards import HANG
 
 THREADS = 4
 
@@ -59,7 +60,7 @@ def _in_threads(work, n_threads=THREADS):
     for th in threads:
         th.start()
     for th in threads:
-        th.join(timeout=600)  # a guard against a hang, not a measure of speed
+        th.join(timeout=HANG)  # a guard against a hang, not a measure of speed
     assert not any(th.is_alive() for th in threads), "a thread hung"
     assert errors == []
     return results
@@ -88,7 +89,7 @@ def test_gaits_and_batches_from_four_threads_match_the_serial_calls(models):
     (route: the same calls made serially): 4 threads × 3 × 8 calls."""
     kangaroo = models["kangaroo"]
     ks = np.linspace(8.0, 12.0, 6)
-    X = np.array([[0.0, d] for d in np.linspace(0.1, 0.6, 8)])
+    X = np.array([[0.0, d] for d in np.linspace(0.1, 0.6, len(ks))])
 
     def calls():
         out = []
@@ -96,7 +97,7 @@ def test_gaits_and_batches_from_four_threads_match_the_serial_calls(models):
             m = kangaroo.with_(k=float(k))
             g = hl.find_gait(m, branch="lower")
             out.append((g.x, *[p.jacobian for p in g.stability]))
-        r = hl.stride_batch(kangaroo, X, params={"k": ks[: len(X)]}, jacobian=True)
+        r = hl.stride_batch(kangaroo, X, params={"k": ks}, jacobian=True)
         out.append((r.x_next, r.jacobians, r.status))
         r = hl.gait_batch(kangaroo, [0.0, 0.2], params={"k": ks})
         out.append((r.x, r.jacobians, r.status, r.residual))

@@ -16,6 +16,7 @@ import hopperlab as hl
 from hopperlab.kernels.appendix import eigenvalues_eq20, sagittal_fixed_points
 from hopperlab.cli.main import main
 from hopperlab.reference import stride_scipy
+from guards import HANG
 
 EXAMPLES = Path(__file__).parent.parent / "examples"
 MODELS = EXAMPLES / "models"
@@ -177,7 +178,7 @@ def test_missing_file(capsys):
 def test_examples_run(tmp_path, script, args):
     argv = [a.format(tmp=tmp_path) for a in args]
     out = subprocess.run([sys.executable, str(EXAMPLES / script), *argv], capture_output=True,
-                         text=True, timeout=600)
+                         text=True, timeout=HANG)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip()
     if script == "sweep_gain.py":

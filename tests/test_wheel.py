@@ -23,6 +23,7 @@ import pytest
 from scipy.integrate import quad
 
 from conftest import deflated_turning_quartic
+from guards import HANG
 
 ROOT = Path(__file__).resolve().parents[1]
 PROJECT = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
@@ -32,7 +33,7 @@ STRAY = ("__pycache__", ".pyc", ".nbi", ".nbc", "hopperlab-kernels")
 G, K, BETA2 = 0.4, 10.0, 2 * np.pi / 5
 
 
-def _run(cmd, *, cwd, env=None, check=True, timeout=600, **kw):
+def _run(cmd, *, cwd, env=None, check=True, timeout=HANG, **kw):
     r = subprocess.run([str(c) for c in cmd], cwd=cwd, env=env, capture_output=True, text=True,
                        timeout=timeout, **kw)
     if check:
@@ -283,6 +284,6 @@ def test_without_numba_cache_dir_kernels_cache_in_the_user_cache(scratch, venv, 
     # route: scipy's quad (the value is right, wherever it was compiled)
     assert float(r.stdout) == pytest.approx(_sweep_by_quad(0.3, 10.0), abs=1e-12)
     files = _kernel_files(expected)
-    assert any("_appendix.sweep_angle" in p for p in files)
+    assert any("appendix.sweep_angle" in p for p in files)
     assert len(_kernel_files(home)) == len(files)  # nowhere else in the user's home
     assert not _kernel_files(site)

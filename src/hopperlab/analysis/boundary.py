@@ -48,7 +48,12 @@ from .continuation import CORRECTOR_TOL, ROW_RESIDUAL, correct_at, difference, r
 from .follow import follow
 
 KINDS = ("fold", "flip", "+1", "torus")
-ALIASES = {"+1": "+1"}  # the same kind, spelt without a sign (command lines, CF flag words)
+ALIASES = {"plus1": "+1"}  # the same kind spelt without a sign, accepted where a kind is given
+
+
+def word(kind: str) -> str:
+    """A kind as one word, for a file name or a CF flag meaning: ``+1`` is ``plus1``."""
+    return "plus1" if kind == "+1" else kind
 _TEST = {"fold": "+1", "+1": "+1", "flip": "flip", "torus": "torus"}
 FD_STEP = 1e-6  # central-difference step in x (rad, speed) and in each scaled parameter
 CUSP_TANGENT = 1e-4  # at a turn of P2, |ds1/ds| below this (unit tangent): a cusp
