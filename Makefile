@@ -22,7 +22,7 @@ paper: $(STAMP)
 
 # on every core (pytest-xdist); the kernels are compiled once, before the workers start
 test: $(STAMP)
-	$(BIN)/python -m pytest -q -n auto
+	$(BIN)/python -m pytest -q -n auto --dist worksteal
 
 docs: $(STAMP)
 	NO_MKDOCS_2_WARNING=1 $(BIN)/python -m mkdocs build --strict --site-dir site

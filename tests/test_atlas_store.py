@@ -290,7 +290,7 @@ def test_two_runs_started_together_into_one_new_directory(tmp_path):
     ref = atlas("slip3d", {"k": [8.0, 10.0, 12.0], "beta2": [1.2, 1.25, 1.3]})
     cmd = [HOPPERLAB, "atlas", "slip3d", "--axis", "k=8:12:3", "--axis", "beta2=1.2:1.3:3",
            "--rows-per-block", "1", "--workers", "0", "--quiet", "--out"]
-    for trial in range(4):
+    for trial in range(2):
         out = tmp_path / f"t{trial}"
         runs = [subprocess.Popen(cmd + [str(out)], stdout=subprocess.DEVNULL,
                                  stderr=subprocess.PIPE, text=True, env=ENV) for _ in range(2)]

@@ -113,35 +113,28 @@ def _check_published(out: Path) -> None:
         assert hashlib.sha256((out / name).read_bytes()).hexdigest() == digest, name
 
 
-def test_paper_killed_at_random_moments_then_run_again(tmp_path):
+def test_paper_killed_at_random_moments_then_two_runs_into_one_directory(tmp_path):
+    """Three runs killed (SIGKILL, SIGTERM) at random moments leave nothing or a whole set;
+    then two runs started together into the same directory both succeed and leave one whole
+    set, and no staging directory of any run is left."""
     out = tmp_path / "paper"
+    cmd = [sys.executable, "-m", "hopperlab", "paper", "--out", str(out), "--atlas-points", "12"]
     rng = random.Random(8)
     for trial in range(3):
-        p = subprocess.Popen([sys.executable, "-m", "hopperlab", "paper", "--out", str(out),
-                              "--atlas-points", "12"],
-                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=_env())
+        p = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                             env=_env())
         time.sleep(rng.uniform(0.5, 4.0))
         p.send_signal(signal.SIGKILL if trial != 1 else signal.SIGTERM)
         p.wait(timeout=HANG)
         if out.exists():
             _check_published(out)
-    done = _run(["paper", "--out", str(out), "--atlas-points", "12"])
-    assert done.returncode == 0, done.stderr
-    _check_published(out)
-    assert not list(out.glob(".hopperlab-run-*"))  # the killed runs' staging is gone
-
-
-def test_two_paper_runs_into_one_directory(tmp_path):
-    out = tmp_path / "paper"
-    procs = [subprocess.Popen([sys.executable, "-m", "hopperlab", "paper", "--out", str(out),
-                              "--atlas-points", "12"],
-                              stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+    procs = [subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
                               env=_env()) for _ in range(2)]
     for p in procs:
         _, err = p.communicate(timeout=HANG)
         assert p.returncode == 0, err
     _check_published(out)
-    assert not list(out.glob(".hopperlab-run-*"))
+    assert not list(out.glob(".hopperlab-run-*"))  # the killed runs' staging is gone too
 
 
 @pytest.mark.parametrize("args", [
