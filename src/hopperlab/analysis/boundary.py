@@ -44,6 +44,7 @@ from ..maps.gait import PieceStability
 from ..maps.stride import DEFAULT_ATOL, DEFAULT_RTOL, StrideMap
 from ..model.model import Model
 from ..util.progress import Progress
+from ..util.results import Result
 from .continuation import CORRECTOR_TOL, ROW_RESIDUAL, correct_at, difference, root_on_chord, trace
 from .follow import follow
 
@@ -182,8 +183,8 @@ class Curve:
         return t / np.linalg.norm(t)
 
 
-@dataclass(frozen=True)
-class CurvePoint:
+@dataclass(frozen=True, repr=False)
+class CurvePoint(Result):
     """A codimension-two point on a boundary curve, or where the curve ends (``edge``).
 
     Attributes
@@ -206,6 +207,8 @@ class CurvePoint:
         The test function that vanishes there, or why the curve ends.
     """
 
+    HEADLINE = ('kind', 'p', 'x')
+
     kind: str
     p: tuple[float, float]
     x: np.ndarray
@@ -215,8 +218,8 @@ class CurvePoint:
     note: str = ""
 
 
-@dataclass(frozen=True)
-class Boundary:
+@dataclass(frozen=True, repr=False)
+class Boundary(Result):
     """A curve of special points in (``along``, ``across``), one row per point in arclength
     order.
 
@@ -253,6 +256,8 @@ class Boundary:
     half : ndarray of shape (n,) or None
         ``"lower"`` / ``"upper"``: the side of the fold (conventions: branches).
     """
+
+    HEADLINE = ('model', 'kind', 'block', 'along', 'across', 'p', 'stops')
 
     model: str
     kind: str  # fold, flip, +1 or torus

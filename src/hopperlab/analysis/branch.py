@@ -20,9 +20,11 @@ from pathlib import Path
 
 import numpy as np
 
+from ..util.results import Result
 
-@dataclass(frozen=True)
-class SpecialPoint:
+
+@dataclass(frozen=True, repr=False)
+class SpecialPoint(Result):
     """A fold or an eigenvalue crossing of the unit circle located on a branch.
 
     Located by Newton on the augmented system {F(x, p) = 0, ψ(x, p) = 0}, ψ the test
@@ -49,6 +51,8 @@ class SpecialPoint:
         max |P(x) − x| over every coordinate.
     """
 
+    HEADLINE = ('kind', 'block', 'p', 'x', 'eigenvalue')
+
     kind: str  # "fold", "+1", "flip", "torus", or "piece" (where a smooth piece ends)
     block: str  # "in-plane", "out-of-plane" or "mixed"
     pieces: tuple[tuple[int, int], ...]  # the pieces (leg, side) it belongs to
@@ -59,8 +63,8 @@ class SpecialPoint:
     residual: float
 
 
-@dataclass(frozen=True, eq=False)
-class Branch:
+@dataclass(frozen=True, eq=False, repr=False)
+class Branch(Result):
     """A branch of gaits as data: one row per point, in arclength order.
 
     Shapes: n rows, d state coordinates, P smooth-piece columns (``keys``), m = d
@@ -102,6 +106,8 @@ class Branch:
     origin : str
         Where a branch switched onto from another one began.
     """
+
+    HEADLINE = ('model', 'param', 'p', 'special', 'stops')
 
     model: str
     param: str

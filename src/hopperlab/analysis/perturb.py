@@ -10,6 +10,7 @@ import numpy as np
 from ..maps.batch import strides as stride_batch
 from ..maps.gait import Gait
 from ..maps.simulate import Simulation, simulate
+from ..util.results import Result
 
 ROUNDOFF = 1e-9  # distances at or below this fraction of the start distance are round-off
 
@@ -19,8 +20,8 @@ def _check_gait(gait) -> None:
     if not isinstance(gait, Gait):
         raise ValueError(f"gait = {gait!r} must be a Gait (from find_gait or find_gaits)")
 
-@dataclass(frozen=True)
-class Response:
+@dataclass(frozen=True, repr=False)
+class Response(Result):
     """How a gait answers one perturbation, stride by stride (``perturbation_response``).
 
     Attributes
@@ -35,6 +36,8 @@ class Response:
         The measured distance ratio per stride (NaN: not measurable), see
         ``measured_contraction``; to compare with ``spectral_radius``.
     """
+
+    HEADLINE = ('contraction', 'distance')
 
     gait: Gait
     simulation: Simulation
@@ -135,8 +138,8 @@ def perturbation_response(gait: Gait, delta, strides: int = 20, *, tail: int = 1
 
 MAX_BASIN_CELLS = 250_000  # each cell is a batch of strides per stride of the run
 
-@dataclass(frozen=True)
-class Basin:
+@dataclass(frozen=True, repr=False)
+class Basin(Result):
     """Strides to recover from each perturbation of a grid (``basin``).
 
     Attributes
@@ -156,6 +159,8 @@ class Basin:
     max_strides : int
         The most strides simulated.
     """
+
+    HEADLINE = ('d1', 'd2', 'tolerance')
 
     gait: Gait
     d1: np.ndarray  # perturbations of δ1 (columns)

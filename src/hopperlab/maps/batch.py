@@ -26,6 +26,7 @@ from ..kernels.stride import (
 )
 from ..model.model import Model
 from ..util.checks import is_number, numbers_array
+from ..util.results import Result
 
 BATCH_REASONS = REASONS
 """Status code → short reason, the codes of ``BatchResult.status`` and the reasons of
@@ -40,8 +41,8 @@ liftoff: no derivative), 9 ``"newton"`` (a gait solve that did not converge)."""
 PARALLEL = threading.Lock()
 
 
-@dataclass(frozen=True)
-class BatchResult:
+@dataclass(frozen=True, repr=False)
+class BatchResult(Result):
     """Per-element results; ``status`` 0 is success, else a code of ``BATCH_REASONS``.
 
     Returned by ``stride_batch`` and ``gait_batch``. States have d = 2 coordinates
@@ -71,6 +72,8 @@ class BatchResult:
     iterations : int ndarray of shape (n,) or None
         Newton iterations of each gait solve (gait batches).
     """
+
+    HEADLINE = ('x', 'status')
 
     x: np.ndarray  # (n, d) input states, or the fixed points of a gait batch
     x_next: np.ndarray | None  # (n, d) next touchdown states (NaN where failed)

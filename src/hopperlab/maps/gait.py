@@ -11,6 +11,7 @@ from ..kernels.newton import GRAZE, GRAZE_REL, MAX_ITER, RISE_MIN
 from ..kernels.status import APEX, FIRST_FAILS, MESSAGES, NO_DECREASE, OK, OUTSIDE, REASONS, SINGULAR
 from ..model.model import Model
 from ..util.checks import flag, is_number, numbers_array
+from ..util.results import Result
 from .discovery import Scan, scan
 from .eigen import by_modulus, decoupled
 from .stride import DEFAULT_ATOL, DEFAULT_RTOL, Piece, Stride, StrideMap
@@ -49,8 +50,8 @@ class GaitNotFound(ValueError):
         self.residual = residual
 
 
-@dataclass(frozen=True)
-class PieceStability:
+@dataclass(frozen=True, repr=False)
+class PieceStability(Result):
     """Eigen-decomposition of one smooth piece of the stride map at a fixed point.
 
     For a mirror-symmetric hopper on a sagittal gait the Jacobian decouples into an in-plane
@@ -78,6 +79,8 @@ class PieceStability:
     out_of_plane : complex or None
         The δ1 eigenvalue, where it decouples.
     """
+
+    HEADLINE = ('leg', 'side', 'eigenvalues', 'spectral_radius')
 
     leg: int
     side: int
@@ -128,8 +131,8 @@ class PieceStability:
         return cls(leg, side, jacobian, w, vec, float(np.max(np.abs(w))), in_plane, out_of_plane)
 
 
-@dataclass(frozen=True, eq=False)
-class Gait:
+@dataclass(frozen=True, eq=False, repr=False)
+class Gait(Result):
     """A periodic gait: fixed point x* = P(x*) of the stride map and its stability.
 
     Made by ``find_gait`` and ``find_gaits``. Where several legs lift off at once the map is
@@ -155,6 +158,8 @@ class Gait:
         sagittal gait ``find_gait`` reached from ``delta2`` or ``guess`` (naming its side
         takes the whole search of ``find_gaits``).
     """
+
+    HEADLINE = ('model', 'branch', 'x', 'eigenvalues', 'spectral_radius', 'stable')
 
     model: Model
     x: np.ndarray  # (δ1, δ2) for conservative models, else (v, δ1, δ2)

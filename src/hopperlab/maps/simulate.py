@@ -16,11 +16,12 @@ import numpy as np
 
 from ..kernels.status import StrideFailure
 from ..model.model import Model, Passive
+from ..util.results import Result
 from .stride import StrideMap
 
 
-@dataclass(frozen=True)
-class Event:
+@dataclass(frozen=True, repr=False)
+class Event(Result):
     """A touchdown or a liftoff of a simulation, in inertial space.
 
     Attributes
@@ -39,6 +40,8 @@ class Event:
         At a liftoff, the leg whose liftoff ended stance.
     """
 
+    HEADLINE = ('kind', 'stride', 't', 'leg')
+
     kind: str  # "touchdown" or "liftoff"
     stride: int
     t: float
@@ -47,8 +50,8 @@ class Event:
     leg: int | None = None  # the leg whose liftoff ended stance
 
 
-@dataclass(frozen=True)
-class Simulation:
+@dataclass(frozen=True, repr=False)
+class Simulation(Result):
     """A simulated hybrid trajectory, stride by stride, in inertial space.
 
     Units are the model's: positions in L0 (the touchdown leg length), velocities in v0,
@@ -81,6 +84,8 @@ class Simulation:
     failure : tuple of (str, int, str) or None
         (reason, stride, message) of the stride that failed, or None.
     """
+
+    HEADLINE = ('model', 'touchdowns', 'failure')
 
     model: Model
     t: np.ndarray  # (M,)

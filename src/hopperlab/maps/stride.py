@@ -30,6 +30,7 @@ from ..kernels.stride import (
     stride_kernel,
 )
 from ..model.model import Model
+from ..util.results import Result
 
 
 @dataclass(frozen=True)
@@ -49,8 +50,8 @@ class _Buffers:
                    np.empty(2 * n, dtype=np.int64), np.empty(2 * n, dtype=np.int64))
 
 
-@dataclass(frozen=True)
-class Piece:
+@dataclass(frozen=True, repr=False)
+class Piece(Result):
     """One smooth piece of a piecewise-smooth stride map.
 
     Leg ``leg`` ends stance (on ``side`` −1/+1 of a prescribed law's end when liftoff
@@ -71,13 +72,15 @@ class Piece:
         units of v0, so the (δ1, δ2) block is dimensionless.
     """
 
+    HEADLINE = ('leg', 'side', 'jacobian')
+
     leg: int
     side: int
     jacobian: np.ndarray
 
 
-@dataclass(frozen=True)
-class Stride:
+@dataclass(frozen=True, repr=False)
+class Stride(Result):
     """One evaluated stride, touchdown to touchdown.
 
     Units are the model's (see ``Model``): lengths in L0 (the touchdown leg length),
@@ -106,6 +109,8 @@ class Stride:
     pieces : tuple of Piece
         Every smooth piece's Jacobian at ``x`` (empty unless Jacobians were asked for).
     """
+
+    HEADLINE = ('x', 'x_next', 'stance_time', 'leg')
 
     x: np.ndarray  # touchdown state, (δ1, δ2) or (v, δ1, δ2)
     x_next: np.ndarray  # next touchdown state, same coordinates
