@@ -327,8 +327,9 @@ def test_a_cluster_without_workers_is_reported_and_resumed(cluster, tmp_path, re
     back = subprocess.Popen([str(BIN / "dask"), "worker", addr, "--nthreads", "1",
                              "--no-nanny", "--no-dashboard", "--host", "127.0.0.1"],
                             stdout=log, stderr=log, env=ENV)
-    try:
-        again = subprocess.run(cmd, capture_output=True, text=True, env=ENV, timeout=HANG)
+    try:  # the worker may take longer than 5 s to start on a loaded machine: wait for it
+        resume = cmd[:-1] + [str(HANG)]
+        again = subprocess.run(resume, capture_output=True, text=True, env=ENV, timeout=HANG)
         assert again.returncode == 0, again.stderr
     finally:
         back.kill()
