@@ -28,14 +28,13 @@ import numpy as np
 
 from ..hoppers.family import Family, family
 from ..kernels.batch import PARAMS
-from ..kernels.status import CODES, NEWTON, OK, REASONS, StrideFailure
+from ..kernels.status import CODES, NEWTON, NO_GAIT, OK, REASONS, StrideFailure
 from ..maps import eigen
 from ..maps.batch import Solver
 from ..maps.stride import DEFAULT_ATOL, DEFAULT_RTOL, StrideMap
 from ..util.checks import numbers_array, short
 
-NO_GAIT = 10  # the branch has no gait here (beyond its fold): a result, not a failure
-STATUS = {**REASONS, NO_GAIT: "no_gait"}
+STATUS = {**REASONS, NO_GAIT: "no_gait"}  # no gait here (beyond its fold): a result, not a failure
 KINDS = ("fold", "+1", "flip", "torus", "piece", "edge")
 BLOCKS = ("in-plane", "out-of-plane", "mixed")
 SLOTS = 16  # boundary points kept per row and branch

@@ -31,10 +31,11 @@ from pathlib import Path
 
 import numpy as np
 
+from ..analysis.boundary import word
+from ..kernels.status import NOT_COMPUTED  # a point whose block has not been written yet
 from ..util.atomic import OutputError, lock, write_atomic
 from .grid import BLOCKS, KINDS, NO_GAIT, SLOTS, STATUS, Grid, block_arrays, make_grid
 
-NOT_COMPUTED = -1  # status of a point whose block has not been written yet
 TARGET_POINTS_PER_BLOCK = 2000  # about 4–10 s of work per block (docs/performance.md, "The block size")
 
 
@@ -120,7 +121,7 @@ def _layout(grid: Grid) -> dict:
     out.update({
         "boundary_kind": (bnd, "i1", -1, {"long_name": "kind of boundary point on the row (-1: empty slot)",
                                           "flag_values": np.arange(-1, len(KINDS), dtype=np.int8),
-                                          "flag_meanings": " ".join(("empty",) + tuple(k.replace("+1", "plus1") for k in KINDS))}),
+                                          "flag_meanings": " ".join(("empty",) + tuple(word(k) for k in KINDS))}),
         "boundary_block": (bnd, "i1", -1, {"long_name": "eigenvalue block of the boundary point",
                                            "flag_values": np.arange(-1, len(BLOCKS), dtype=np.int8),
                                            "flag_meanings": " ".join(("empty",) + BLOCKS)}),
