@@ -152,11 +152,10 @@ def hopperlab_steps(model, X, tol):
     out = []
     for x in X:
         y0, dy0 = np.zeros(6), np.zeros((6, 3))
-        touchdown_state(x, c.beta1, c.beta2, c.gain, y0, dy0)
-        rest = np.array([np.linalg.norm(y0[:3] - f) for f in c.feet])
-        res = integrate_stance(y0, dy0, np.zeros((n, 3)), False, rest, c.feet, c.kleg, c.law_T,
-                               c.cheb, c.chebd, c.kappa_h, c.g_stance, c.rule, tol, tol, 50.0,
-                               c.breaks, np.empty(0), np.empty((0, 6)), np.empty(6),
+        touchdown_state(x, model.beta1, model.beta2, model.placement_gain, y0, dy0)
+        rest = np.array([np.linalg.norm(y0[:3] - np.array(leg.foot)) for leg in model.legs])
+        res = integrate_stance(y0, dy0, np.zeros((n, 3)), False, rest, c.record, c.par, tol, tol,
+                               50.0, np.empty(0), np.empty((0, 6)), np.empty(6),
                                np.empty((6, 3)), np.empty(6), np.empty(n),
                                np.empty(n, dtype=np.bool_))
         out.append(res[3])

@@ -121,9 +121,9 @@ def test_kernel_sources_cover_every_module_a_kernel_reads():
 
 
 def test_compiled_models_are_shared_safely_between_threads():
-    """A Dask worker runs tasks in threads: the per-model cache of kernel arrays must neither
-    raise nor hand one model another's arrays (route: each model's own fields, k times the
-    leg's share, against the cached leg stiffness)."""
+    """A Dask worker runs tasks in threads: the per-model cache of compiled records must
+    neither raise nor hand one model another's (route: each model's own k against the cached
+    parameter vector's)."""
     import threading
 
     from hopperlab.kernels import stride as _stride
@@ -136,7 +136,7 @@ def test_compiled_models_are_shared_safely_between_threads():
             m = models[(i * 7 + offset) % len(models)]
             try:
                 c = _stride.compile_model(m)
-                assert c.kleg[0] == m.k * m.legs[0].stiffness
+                assert c.par[0] == m.k
             except Exception as e:  # noqa: BLE001 - any failure is the defect
                 errors.append(repr(e))
 

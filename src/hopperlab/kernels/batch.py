@@ -2,8 +2,9 @@
 compiled Newton on the stride map (``newton_kernel``).
 
 Each element has its own touchdown state and, optionally, its own k, g, beta1, beta2,
-kappa_h and placement_gain; legs, feet and rest-length laws are the model's. A failing element gets a status
-code (see ``REASONS``) and NaNs; the others are unaffected.
+kappa_h and placement_gain (a row of PAR); legs, feet and rest-length laws are the model's
+record (``kernels.record``). A failing element gets a status code (see ``REASONS``) and NaNs;
+the others are unaffected.
 """
 
 from __future__ import annotations
@@ -21,29 +22,15 @@ from .stride import MAX_SPEED, stride_kernel
 PARAMS = ("k", "g", "beta1", "beta2", "kappa_h", "placement_gain")
 
 
-@njit(cache=True, inline="always")
-def _one(x, want_jac, shares, feet, law_T, cheb, chebd, breaks, par, stance_gravity, rule, alternate, rtol,
-         atol, t_cap, x_next, y_lo, jac, legs, sides, kleg):
-    """One stride with element parameters par = (k, g, beta1, beta2, kappa_h, placement_gain)."""
-    for i in range(shares.shape[0]):
-        kleg[i] = par[0] * shares[i]
-    g_s = par[1] if stance_gravity else 0.0
-    return stride_kernel(x, want_jac, feet, kleg, law_T, cheb, chebd, breaks, par[4], g_s, par[1],
-                         par[2], par[3], par[5], rule, alternate, rtol, atol, t_cap, np.empty(0),
-                         np.empty((0, 6)),
-                         x_next, y_lo, jac, legs, sides)
-
-
 @njit(cache=True, parallel=True)
-def strides_kernel(X, want_jac, shares, feet, law_T, cheb, chebd, breaks, PAR, stance_gravity, rule, alternate,
-             rtol, atol, t_cap, X_next, T, status, JAC, NP, LEGS, SIDES):
-    n = X.shape[0]
-    for e in prange(n):
-        kleg = np.empty(shares.shape[0])
+def strides_kernel(X, want_jac, m, PAR, rtol, atol, t_cap, X_next, T, status, JAC, NP, LEGS,
+                   SIDES):
+    """Strides of the model ``m`` (``kernels.record``) from every row of X, element e at the
+    parameters PAR[e]."""
+    for e in prange(X.shape[0]):
         y_lo = np.empty(6)
-        res = _one(X[e], want_jac, shares, feet, law_T, cheb, chebd, breaks, PAR[e],
-                   stance_gravity, rule, alternate, rtol, atol, t_cap, X_next[e], y_lo, JAC[e], LEGS[e],
-                   SIDES[e], kleg)
+        res = stride_kernel(X[e], want_jac, m, PAR[e], rtol, atol, t_cap, np.empty(0),
+                            np.empty((0, 6)), X_next[e], y_lo, JAC[e], LEGS[e], SIDES[e])
         status[e] = res[0]
         T[e] = res[1]
         NP[e] = res[4]
@@ -81,9 +68,9 @@ def _solve(A, b, n, out):
 
 
 @njit(cache=True)
-def newton_kernel(x0, free, shares, feet, law_T, cheb, chebd, breaks, par, stance_gravity, rule, alternate,
-           rtol, atol, t_cap, tol, max_iter, x, xn, y_lo, jac, legs, sides):
-    """Newton on P(x) − x over the coordinates ``free`` of x = (v, δ1, δ2) from ``x0``, with
+def newton_kernel(x0, free, m, par, rtol, atol, t_cap, tol, max_iter, x, xn, y_lo, jac, legs,
+                  sides):
+    """Newton on P(x) − x of the model ``m`` (``kernels.record``) at the parameters ``par`` over the coordinates ``free`` of x = (v, δ1, δ2) from ``x0``, with
     the Jacobian of the piece each stride takes, backtracking on failed or worse strides.
 
     Fills ``x`` and, from the stride at x: ``xn`` = P(x), ``y_lo`` and every piece's
@@ -91,15 +78,15 @@ def newton_kernel(x0, free, shares, feet, law_T, cheb, chebd, breaks, par, stanc
     that ended stance, why it stopped (0, or FIRST_FAILS ...), the last failed stride's
     status)."""
     d = free.shape[0]
-    kleg = np.empty(shares.shape[0])
+    no_t, no_y = np.empty(0), np.empty((0, 6))  # no output times
     x_try = np.empty(3)
     A = np.empty((3, 3))
     r = np.empty(3)
     dx = np.zeros(3)
     for i in range(3):
         x[i] = x0[i]
-    res = _one(x, True, shares, feet, law_T, cheb, chebd, breaks, par, stance_gravity, rule, alternate,
-               rtol, atol, t_cap, xn, y_lo, jac, legs, sides, kleg)
+    res = stride_kernel(x, True, m, par, rtol, atol, t_cap, no_t, no_y, xn, y_lo, jac, legs,
+                        sides)
     code = res[0]
     if code != OK:
         return code, np.inf, 0, 0, 0.0, 0.0, -1, FIRST_FAILS, code
@@ -137,8 +124,8 @@ def newton_kernel(x0, free, shares, feet, law_T, cheb, chebd, breaks, par, stanc
                 failed = OUTSIDE  # not a touchdown state: not evaluated
                 lam *= 0.5
                 continue
-            res = _one(x_try, True, shares, feet, law_T, cheb, chebd, breaks, par, stance_gravity,
-                       rule, alternate, rtol, atol, t_cap, xn, y_lo, jac, legs, sides, kleg)
+            res = stride_kernel(x_try, True, m, par, rtol, atol, t_cap, no_t, no_y, xn, y_lo,
+                                jac, legs, sides)
             if res[0] == OK:
                 n_try = 0.0
                 for i in range(d):
@@ -158,8 +145,8 @@ def newton_kernel(x0, free, shares, feet, law_T, cheb, chebd, breaks, par, stanc
     if why == 0 and not norm <= tol:  # iterations ran out
         why = MAX_ITERATIONS
     if why != 0:  # the buffers hold a trial's stride: the outputs are x's
-        res = _one(x, True, shares, feet, law_T, cheb, chebd, breaks, par, stance_gravity, rule, alternate,
-                   rtol, atol, t_cap, xn, y_lo, jac, legs, sides, kleg)
+        res = stride_kernel(x, True, m, par, rtol, atol, t_cap, no_t, no_y, xn, y_lo, jac, legs,
+                            sides)
         norm = 0.0
         for i in range(d):
             norm = max(norm, abs(xn[free[i]] - x[free[i]]))
@@ -173,14 +160,14 @@ def newton_kernel(x0, free, shares, feet, law_T, cheb, chebd, breaks, par, stanc
 
 
 @njit(cache=True, parallel=True)
-def gaits_kernel(X0, free, shares, feet, law_T, cheb, chebd, breaks, PAR, stance_gravity, rule, alternate,
-           rtol, atol, t_cap, tol, max_iter, X_out, status, RES, JAC, NP, LEGS, SIDES, ITERS):
+def gaits_kernel(X0, free, m, PAR, rtol, atol, t_cap, tol, max_iter, X_out, status, RES, JAC, NP,
+                 LEGS, SIDES, ITERS):
+    """``newton_kernel`` from every row of X0, element e at the parameters PAR[e]."""
     for e in prange(X0.shape[0]):
         xn = np.empty(3)
         y_lo = np.empty(6)
-        res = newton_kernel(X0[e], free, shares, feet, law_T, cheb, chebd, breaks, PAR[e],
-                     stance_gravity, rule, alternate, rtol, atol, t_cap, tol, max_iter, X_out[e], xn, y_lo,
-                     JAC[e], LEGS[e], SIDES[e])
+        res = newton_kernel(X0[e], free, m, PAR[e], rtol, atol, t_cap, tol, max_iter, X_out[e],
+                            xn, y_lo, JAC[e], LEGS[e], SIDES[e])
         code, norm, it, npc = res[0], res[1], res[2], res[3]
         status[e] = code
         RES[e] = norm

@@ -35,8 +35,8 @@ import tempfile
 from pathlib import Path
 
 # every module a kernel reads code or constants from (tests/test_batch.py checks the imports)
-KERNEL_SOURCES = ("appendix.py", "batch.py", "dop853.py", "flight.py", "newton.py", "stance.py",
-                  "status.py", "stride.py")
+KERNEL_SOURCES = ("appendix.py", "batch.py", "dop853.py", "flight.py", "newton.py", "record.py",
+                  "stance.py", "status.py", "stride.py")
 HERE = Path(__file__).parent
 SUBDIR = "hopperlab-kernels"
 _warned = False

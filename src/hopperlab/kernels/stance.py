@@ -7,9 +7,9 @@ Step size control looks at the state y alone, so the trajectory is the same with
 without the sensitivity. Liftoff is located on the 7th-order dense output, not by
 re-integration. The integrator's parts (tableau, controller, dense output) are ``kernels.dop853``.
 
-The model reaches this module as arrays (see ``kernels.stride.compile_model``):
-
-    feet (N,3), kleg (N,), law_T (N,), cheb (N,M), chebd (N,M), kappa_h, g_stance, rule
+The model reaches this module as one record and a parameter vector (``kernels.record``);
+the stance reads of them feet (N,3), each leg's stiffness k·shares (N,), law_T (N,),
+cheb (N,M), chebd (N,M), kappa_h, the stance gravity and the liftoff rule.
 
 ``law_T[i] < 0`` marks a passive leg (rest length = leg length at touchdown); otherwise
 leg i's rest length is the Chebyshev series ``cheb[i]`` on [0, law_T[i]] and keeps its
@@ -266,10 +266,11 @@ def _loading(y0, feet, law_T, cheb, chebd, rule, active):
 # sensitivity): a·b + c·d with a·b = −c·d is exactly 0 only when both products are rounded,
 # and the mirror symmetry of the kangaroo's and RHex's stance (δ1 = 0 kept exactly) rests on it
 @njit(cache=True)
-def integrate_stance(y0, s0, dl, nvar, rest, feet, kleg, law_T, cheb, chebd, kappa_h, g_stance,
-                     rule, rtol, atol, t_cap, breaks, t_eval, y_eval, y_out, s_out, f_out, roots,
-                     active):
-    """Integrate one stance from touchdown state ``y0`` = (r, ṙ).
+def integrate_stance(y0, s0, dl, nvar, rest, m, par, rtol, atol, t_cap, t_eval, y_eval, y_out,
+                     s_out, f_out, roots, active):
+    """Integrate one stance of the model ``m`` (a ``kernels.record.ModelRecord``) at the
+    parameters ``par`` = (k, g, beta1, beta2, kappa_h, placement_gain) from touchdown state
+    ``y0`` = (r, ṙ).
 
     Returns (status, t_liftoff, leg, n_steps, n_eval_filled). On success ``y_out`` holds the
     liftoff state, ``s_out`` (if ``nvar``) the sensitivity Φ(t_LO) s0 at fixed time of the state
@@ -277,11 +278,18 @@ def integrate_stance(y0, s0, dl, nvar, rest, feet, kleg, law_T, cheb, chebd, kap
     vector field there, ``roots[i]`` the time leg i reached its rest length in the last step
     (inf if it did not) and ``active`` the legs in stance just before liftoff. ``t_eval``
     (sorted) are extra output times, filling ``y_eval`` rows as the integration passes them.
-    ``breaks`` (sorted) are times a step must land on (ends of prescribed rest-length laws).
+    A step lands on each of ``m.breaks`` (the ends of prescribed rest-length laws).
     ``dl`` (N×3) is ∂l_i/∂x of the passive rest lengths ``rest`` (zero rows for prescribed
     legs, whose rest lengths depend on time alone).
     """
+    feet, law_T, cheb, chebd, breaks, rule = m.feet, m.law_T, m.cheb, m.chebd, m.breaks, m.rule
+    kappa_h = par[4]
+    g_stance = par[1] if m.stance_gravity else 0.0
     n = feet.shape[0]
+    kleg = np.empty(n)
+    shares = m.shares
+    for i in range(n):
+        kleg[i] = par[0] * shares[i]
     npv = 18 if nvar else 0
     laws = breaks.shape[0] > 0  # some leg has a prescribed rest length
     y = np.empty(6)

@@ -2,8 +2,8 @@
 
 ``stride_kernel`` is P = flight ∘ stance ∘ touchdown for one state, with the Jacobian of every
 smooth piece (the closed-form derivative of flight times the stance's sensitivity, corrected
-by the saltation term at the liftoff surface); ``compile_model`` turns a ``Model`` into the
-arrays it reads (``CompiledModel``). The Python stride map around it is ``maps.stride``.
+by the saltation term at the liftoff surface); ``compile_model`` turns a ``Model`` into what
+it reads (``CompiledModel``: the model's record, ``kernels.record``, and its parameters). The Python stride map around it is ``maps.stride``.
 """
 
 from __future__ import annotations
@@ -19,6 +19,7 @@ from ..util.checks import is_number
 from . import stance as st
 from .flight import flight, touchdown_state
 from .jit import njit
+from .record import ModelRecord, make_record
 from .status import GRAZING, NO_TOUCHDOWN, NONFINITE, OK, REVERSAL
 
 DEFAULT_RTOL = 1e-12
@@ -45,24 +46,15 @@ def check_tolerances(owner: str, rtol, atol, time_cap) -> None:
 
 @dataclass(frozen=True)
 class CompiledModel:
-    """The arrays the compiled kernels read (see ``kernels.stance``)."""
+    """What the compiled kernels read of a model: its record and its parameter vector."""
 
-    feet: np.ndarray
-    kleg: np.ndarray
-    law_T: np.ndarray
-    cheb: np.ndarray
-    chebd: np.ndarray
-    breaks: np.ndarray
-    kappa_h: float
-    g_stance: float
-    g: float
-    beta1: float
-    beta2: float
-    gain: float
-    rule: int
-    alternate: bool  # the next stance on the feet's mirror image (M ∘ P, conventions: alternating legs)
-    shares: np.ndarray  # each leg's share of k (the batches scale them by each element's k)
+    record: ModelRecord  # feet, shares, laws, liftoff rule ... (kernels.record)
     par: np.ndarray  # (k, g, beta1, beta2, kappa_h, placement_gain): a batch's defaults
+    legs: int
+
+    def __reduce__(self):  # a record is a pointer: another process makes its own
+        raise TypeError("a CompiledModel is not pickled: pickle its Model, and compile_model "
+                        "it where it is used")
 
 
 _COMPILED: dict[int, tuple[Model, CompiledModel]] = {}  # by id, with the model kept alive
@@ -101,31 +93,28 @@ def _compile(model: Model) -> CompiledModel:
             d = chebyshev.chebder(c) if len(c) > 1 else np.zeros(1)
             chebd[i, : len(d)] = d
             law_T[i] = law.duration
-    return CompiledModel(
-        feet=np.array([leg.foot for leg in model.legs], dtype=float),
-        kleg=np.array([model.k * leg.stiffness for leg in model.legs]),
-        law_T=law_T, cheb=cheb, chebd=chebd,
-        breaks=np.unique(law_T[law_T > 0]),
-        kappa_h=model.kappa_h,
-        g_stance=model.g if model.stance_gravity else 0.0,
-        g=model.g, beta1=model.beta1, beta2=model.beta2, gain=model.placement_gain,
+    record = make_record(
+        feet=[leg.foot for leg in model.legs], shares=[leg.stiffness for leg in model.legs],
+        law_T=law_T, cheb=cheb, chebd=chebd, breaks=np.unique(law_T[law_T > 0]),
         rule=st.RULE_FIRST if model.liftoff == "first" else st.RULE_EACH,
-        alternate=model.alternate,
-        shares=np.array([leg.stiffness for leg in model.legs]),
-        par=np.array([model.k, model.g, model.beta1, model.beta2, model.kappa_h,
-                      model.placement_gain], dtype=float),
-    )
+        alternate=model.alternate, stance_gravity=model.stance_gravity)
+    par = np.array([model.k, model.g, model.beta1, model.beta2, model.kappa_h,
+                    model.placement_gain], dtype=float)
+    return CompiledModel(record, par, n)
 
 
 @njit(cache=True)
-def stride_kernel(x, want_jac, feet, kleg, law_T, cheb, chebd, breaks, kappa_h, g_stance, g,
-                  beta1, beta2, gain, rule, alternate, rtol, atol, t_cap, t_eval, y_eval,
-                  x_next, y_lo, jac, piece_leg, piece_side):
-    """One stride from x = (v, δ1, δ2). Returns (status, stance time, flight time, leg that
-    ended stance, number of Jacobian pieces, number of t_eval outputs filled).
+def stride_kernel(x, want_jac, m, par, rtol, atol, t_cap, t_eval, y_eval, x_next, y_lo, jac,
+                  piece_leg, piece_side):
+    """One stride of the model ``m`` (a ``kernels.record.ModelRecord``) at the parameters
+    ``par`` = (k, g, beta1, beta2, kappa_h, placement_gain) from x = (v, δ1, δ2). Returns
+    (status, stance time, flight time, leg that ended stance, number of Jacobian pieces,
+    number of t_eval outputs filled).
 
     Piece p is leg ``piece_leg[p]`` ending stance, on ``piece_side[p]`` (−1 before, +1 after)
     of a prescribed law's end time when liftoff coincides with it (0 otherwise)."""
+    feet, law_T, cheb, chebd, breaks = m.feet, m.law_T, m.cheb, m.chebd, m.breaks
+    g, beta1, beta2, gain = par[1], par[2], par[3], par[5]
     n = feet.shape[0]
     y0 = np.zeros(6)
     dy0 = np.zeros((6, 3))
@@ -149,8 +138,8 @@ def stride_kernel(x, want_jac, feet, kleg, law_T, cheb, chebd, breaks, kappa_h, 
     roots = np.empty(n)
     active = np.empty(n, dtype=np.bool_)
     status, t_lo, leg, _, n_eval = st.integrate_stance(
-        y0, dy0, dl, want_jac, rest, feet, kleg, law_T, cheb, chebd, kappa_h, g_stance, rule, rtol,
-        atol, t_cap, breaks, t_eval, y_eval, y_lo, sens, f_lo, roots, active)
+        y0, dy0, dl, want_jac, rest, m, par, rtol, atol, t_cap, t_eval, y_eval, y_lo, sens, f_lo,
+        roots, active)
     if status != OK:
         return status, t_lo, -1.0, leg, 0, n_eval
     if y_lo[4] <= 0.0:  # lifting off backwards: a bounce back, not a stride (conventions: forward strides)
@@ -159,7 +148,7 @@ def stride_kernel(x, want_jac, feet, kleg, law_T, cheb, chebd, breaks, kappa_h, 
     t_f = flight(y_lo, g, beta2, x_next, dfl)
     if t_f < 0.0:
         return NO_TOUCHDOWN, t_lo, -1.0, leg, 0, n_eval
-    if alternate:  # the next stance on the feet's mirror image: δ1 → −δ1 (M ∘ P)
+    if m.alternate:  # the next stance on the feet's mirror image: δ1 → −δ1 (M ∘ P)
         x_next[1] = -x_next[1]
         for c in range(6):
             dfl[1, c] = -dfl[1, c]

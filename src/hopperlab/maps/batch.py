@@ -187,7 +187,7 @@ def _prepare(model: Model, X, params: dict | None, compiled=None):
         if not 0.0 < v <= MAX_SPEED:
             raise ValueError(f"state {i} = {given}: v = {v!r} must be in (0, {MAX_SPEED:g}]")
         raise ValueError(f"state {i} = {given}: δ2 = {d2!r} must lie in (−π/2, π/2)")
-    return full, reduced, PAR, c, c.shares
+    return full, reduced, PAR, c
 
 
 def strides(model: Model, X, *, params: dict | None = None, jacobian: bool = False,
@@ -250,8 +250,8 @@ def strides(model: Model, X, *, params: dict | None = None, jacobian: bool = Fal
     (['ok', 'ok'], array([1.118241, 1.497693]))
     """
     check_tolerances("stride_batch", rtol, atol, time_cap)
-    full, reduced, PAR, c, shares = _prepare(model, X, params)
-    n, P = len(full), 2 * len(shares)
+    full, reduced, PAR, c = _prepare(model, X, params)
+    n, P = len(full), 2 * c.legs
     X_next = np.empty((n, 3))
     T = np.empty(n)
     status = np.empty(n, dtype=np.int64)
@@ -260,9 +260,8 @@ def strides(model: Model, X, *, params: dict | None = None, jacobian: bool = Fal
     LEGS = np.empty((n, P), dtype=np.int64)
     SIDES = np.empty((n, P), dtype=np.int64)
     with PARALLEL:
-        strides_kernel(full, jacobian, shares, c.feet, c.law_T, c.cheb, c.chebd, c.breaks, PAR,
-                       model.stance_gravity, c.rule, c.alternate, rtol, atol, time_cap, X_next, T,
-                       status, JAC, NP, LEGS, SIDES)
+        strides_kernel(full, jacobian, c.record, PAR, rtol, atol, time_cap, X_next, T, status,
+                       JAC, NP, LEGS, SIDES)
     sl = slice(1, 3) if reduced else slice(0, 3)
     if not jacobian:
         return BatchResult(full[:, sl], X_next[:, sl], status, None, None, stance_time=T)
@@ -337,8 +336,8 @@ def gaits(model: Model, X0, *, params: dict | None = None, tol: float = NEWTON_T
         raise ValueError(f"gait_batch tol = {tol!r} must be a number in (0, {ACCEPT_TOL:g}]")
     if not (isinstance(max_iter, int) and 1 <= max_iter <= 10_000):
         raise ValueError(f"gait_batch max_iter = {max_iter!r} must be an integer from 1 to 10000")
-    full, reduced, PAR, c, shares = _prepare(model, X0, params, compiled)
-    n, P = len(full), 2 * len(shares)
+    full, reduced, PAR, c = _prepare(model, X0, params, compiled)
+    n, P = len(full), 2 * c.legs
     X_out = np.empty((n, 3))
     status = np.empty(n, dtype=np.int64)
     RES = np.empty(n)
@@ -350,15 +349,13 @@ def gaits(model: Model, X0, *, params: dict | None = None, tol: float = NEWTON_T
     free = np.arange(1 if reduced else 0, 3)
     if parallel:
         with PARALLEL:
-            gaits_kernel(full, free, shares, c.feet, c.law_T, c.cheb, c.chebd, c.breaks, PAR,
-                         model.stance_gravity, c.rule, c.alternate, rtol, atol, time_cap, tol,
-                         max_iter, X_out, status, RES, JAC, NP, LEGS, SIDES, ITERS)
+            gaits_kernel(full, free, c.record, PAR, rtol, atol, time_cap, tol, max_iter, X_out,
+                         status, RES, JAC, NP, LEGS, SIDES, ITERS)
     else:
         xn, y_lo = np.empty(3), np.empty(6)
         for e in range(n):
             status[e], RES[e], ITERS[e], NP[e] = newton_kernel(
-                full[e], free, shares, c.feet, c.law_T, c.cheb, c.chebd, c.breaks, PAR[e],
-                model.stance_gravity, c.rule, c.alternate, rtol, atol, time_cap, tol, max_iter, X_out[e],
+                full[e], free, c.record, PAR[e], rtol, atol, time_cap, tol, max_iter, X_out[e],
                 xn, y_lo, JAC[e], LEGS[e], SIDES[e])[:4]
             if status[e] != OK:
                 X_out[e] = np.nan
@@ -391,7 +388,6 @@ class Solver:
                  time_cap: float = DEFAULT_TIME_CAP):
         self.model = model
         self.c = compile_model(model)
-        self.shares = self.c.shares
         self.reduced = model.conservative
         self.free = np.arange(1 if self.reduced else 0, 3)
         self.par = self.c.par
@@ -423,13 +419,11 @@ class Solver:
         """The compiled Newton from x0 over ``free`` (default: every coordinate the model's
         map has): its result tuple (see ``kernels.batch.newton_kernel``) and this thread's
         buffers holding the stride at the last iterate."""
-        c = self.c
         b = self.buffers()
         result = newton_kernel(
-            x0, self.free if free is None else free, self.shares, c.feet, c.law_T, c.cheb,
-            c.chebd, c.breaks, self.par if par is None else par, self.model.stance_gravity,
-            c.rule, c.alternate, self.rtol, self.atol, self.time_cap, NEWTON_TOL, MAX_ITER, b.x,
-            b.x_next, b.y_lo, b.jac, b.legs, b.sides)
+            x0, self.free if free is None else free, self.c.record,
+            self.par if par is None else par, self.rtol, self.atol, self.time_cap, NEWTON_TOL,
+            MAX_ITER, b.x, b.x_next, b.y_lo, b.jac, b.legs, b.sides)
         return result, b
 
     def solve(self, x0, par=None):

@@ -212,9 +212,7 @@ class StrideMap:
         self.rtol, self.atol, self.time_cap = float(rtol), float(atol), float(time_cap)
         c = compile_model(model)
         # the kernel's arguments, gathered once (a call then costs what numba's dispatch does)
-        self._model_args = (c.feet, c.kleg, c.law_T, c.cheb, c.chebd, c.breaks, c.kappa_h,
-                            c.g_stance, c.g, c.beta1, c.beta2, c.gain, c.rule, c.alternate, self.rtol,
-                            self.atol, self.time_cap)
+        self._model_args = (c.record, c.par, self.rtol, self.atol, self.time_cap)
         self._legs = len(model.legs)
         self._local = threading.local()  # the kernel's output buffers, one set per thread
         self._solver = None

@@ -10,12 +10,14 @@ import numpy as np
 
 
 def _kernels():
-    """Every kernel a command can reach: the stride, the batches of strides (the gait
-    discovery's scan) and of gait solves, and the compiled Newton (find_gait, atlases)."""
+    """Every kernel a command can reach: the model's record, the stride, the batches of
+    strides (the gait discovery's scan) and of gait solves, and the compiled Newton
+    (find_gait, atlases)."""
     from ..kernels.batch import gaits_kernel, newton_kernel, strides_kernel
+    from ..kernels.record import new_record
     from ..kernels.stride import stride_kernel
 
-    return stride_kernel, strides_kernel, gaits_kernel, newton_kernel
+    return new_record, stride_kernel, strides_kernel, gaits_kernel, newton_kernel
 
 
 def cached() -> bool:
