@@ -58,6 +58,8 @@ def test_slip_curves_match_the_appendix_map(slip_curves, kind, reference):
     bd = slip_curves[kind]
     assert bd.stops == ("range", "range")
     assert (bd.p[0, 1], bd.p[-1, 1]) == (1.15, 1.35)  # the ends land on the bounds
+    # the curve's hopper is the one at its first row (route: the preset built there)
+    assert bd.model == hl.preset("slip3d", k=float(bd.p[0, 0]), beta2=float(bd.p[0, 1]))
     for beta2 in BETAS:
         rows = np.nonzero(bd.p[:, 1] == beta2)[0]
         assert rows.size == 1

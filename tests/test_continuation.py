@@ -106,9 +106,21 @@ def test_continuation_in_other_parameters():
     assert np.ptp(h.out_of_plane[:, 0].real) > 0.1
 
 
+def test_a_branch_names_its_hopper_at_its_first_row(slip_branch):
+    """``Branch.model`` is the Model at p[0] (route: the preset built there); the roach's is
+    the roach retracing the first row's 3D-SLIP gait."""
+    assert slip_branch.model == hl.preset("slip3d", k=float(slip_branch.p[0]))
+    R = follow("roach", "k", 9.0, 11.0, branch="upper")
+    want = hl.preset("roach", k=float(R.p[0]))  # the upper 3D-SLIP gait retraced, as follow's
+    assert R.model.name == "roach" and R.model.k == R.p[0]
+    assert R.model.design_delta2 == pytest.approx(want.design_delta2, abs=1e-10)
+    for leg, other in zip(R.model.legs, want.legs):
+        assert np.allclose(leg.foot, other.foot, rtol=0, atol=1e-10)
+
+
 def test_branch_csv_round_trips(slip_branch, tmp_path):
     for B in (slip_branch, follow("roach", "k", 9.0, 11.0, branch="upper")):
-        path = tmp_path / f"{B.model}.csv"
+        path = tmp_path / f"{B.model.name}.csv"
         path.write_text(branch_csv(B))
         C = read_branch_csv(path)
         assert C.model == B.model and C.param == B.param and C.keys == B.keys
@@ -142,7 +154,9 @@ def test_branch_command(tmp_path, capsys):
     out = tmp_path / "b.csv"
     assert main(["branch", "kangaroo", "--param", "k", "--from", "8", "--to", "10",
                  "--out", str(out)]) == 0
-    assert read_branch_csv(out).model == "kangaroo"
+    # the file holds its hopper whole: the kangaroo at the first row's k (route: the preset)
+    B = read_branch_csv(out)
+    assert B.model == hl.preset("kangaroo", k=float(B.p[0]))
     capsys.readouterr()
     assert main(["branch", "slip3d", "--param", "k", "--from", "6", "--to", "14", "--json"]) == 0
     obj = json.loads(capsys.readouterr().out)

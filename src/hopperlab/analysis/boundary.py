@@ -227,8 +227,8 @@ class Boundary(Result):
 
     Attributes
     ----------
-    model : str
-        The hopper's name.
+    model : Model
+        The hopper at the curve's first row.
     kind : str
         ``"fold"``, ``"flip"``, ``"+1"`` (or ``"plus1"``) or ``"torus"``.
     block : str
@@ -259,7 +259,7 @@ class Boundary(Result):
 
     HEADLINE = ('model', 'kind', 'block', 'along', 'across', 'p', 'stops')
 
-    model: str
+    model: Model  # the hopper at the first row
     kind: str  # fold, flip, +1 or torus
     block: str  # in-plane, out-of-plane or mixed
     piece: tuple[int, int]
@@ -561,7 +561,7 @@ def boundary_through(fam, br, sp, across: str, interval, *, span, piece=None, at
         back, back_rows, why_back = one_way(-1)
         points, rows, stops = back[:0:-1] + points, back_rows[:0:-1] + rows, (why_back, why)
     points, rows = _add_at(curve, points, rows, stability, [(v - a) / span[1] for v in at])
-    return _analyse(fam.name, kind, block, curve, points, rows, stops, progress)
+    return _analyse(fam, kind, block, curve, points, rows, stops, progress)
 
 
 def _symmetric(fam, along, across, interval, span) -> bool:
@@ -626,7 +626,7 @@ def _add_at(curve, points, rows, stability, values):
     return points, rows
 
 
-def _analyse(name, kind, block, curve: Curve, points, rows, stops, progress) -> Boundary:
+def _analyse(fam, kind, block, curve: Curve, points, rows, stops, progress) -> Boundary:
     n = len(points)
     key = curve.key
     tests = [curve._psi(r[1][key].jacobian) for r in rows]  # the rows' own pieces
@@ -692,7 +692,10 @@ def _analyse(name, kind, block, curve: Curve, points, rows, stops, progress) -> 
         x, st = curve.evaluate(u)
         residual.append(float(np.max(np.abs(st.x_next - x))))
         half.append(_side(st.jacobian, curve.free_x))
-    return Boundary(name, kind, block, key, *curve.names, p, xs, test, np.array(residual), eig,
+    # the hopper at the first row (one that retraces a gait: around that row's gait)
+    at = dict(zip(curve.names, p[0]))
+    first = fam.model(**at, target_delta2=float(xs[0][-1])) if fam.retraces else fam.model(**at)
+    return Boundary(first, kind, block, key, *curve.names, p, xs, test, np.array(residual), eig,
                     tuple(special), tuple(stops), np.array(half))
 
 
@@ -718,7 +721,7 @@ def boundary_csv(bd: Boundary) -> str:
             + [f"ev{i}_{c}" for i in range(bd.eigenvalues.shape[1]) for c in ("re", "im")]
             + ["note"])
     buf = io.StringIO()
-    buf.write(f"# model: {bd.model}\n# kind: {bd.kind} ({bd.block})\n"
+    buf.write(f"# model: {bd.model.name}\n# kind: {bd.kind} ({bd.block})\n"
               f"# piece: {bd.piece[0]}:{bd.piece[1]}\n")
     for s in bd.stops:
         buf.write(f"# stop: {' '.join(s.split())}\n")

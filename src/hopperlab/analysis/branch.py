@@ -2,7 +2,8 @@
 a CSV file.
 
 The CSV has one row per point, special points as rows of their own. Header comments name
-the model, the parameter and the pieces; columns: ``point`` (``regular`` or the special
+the model (and hold it whole, as its model file's text in JSON: ``# model_toml:``), the
+parameter and the pieces; columns: ``point`` (``regular`` or the special
 point's kind), ``block``, ``pieces``, ``after_row``, ``segment``, ``half`` (the row's side of
 the folds), the parameter, ``v``, ``delta1``, ``delta2``, ``rho``, ``stable``, the crossing
 eigenvalue of special points, the full fixed-point residual max |P(x) − x| of every row, and
@@ -15,11 +16,14 @@ from __future__ import annotations
 
 import csv
 import io
+import json
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from ..model.model import Model
+from ..model.toml import model_from_dict, model_toml, parse
 from ..util.results import Result
 
 
@@ -72,8 +76,8 @@ class Branch(Result):
 
     Attributes
     ----------
-    model : str
-        The hopper's name.
+    model : Model
+        The hopper at the branch's first row (its parameter at ``p[0]``).
     param : str
         The parameter continued.
     p : ndarray of shape (n,)
@@ -109,7 +113,7 @@ class Branch(Result):
 
     HEADLINE = ('model', 'param', 'p', 'special', 'stops')
 
-    model: str
+    model: Model  # the hopper at the first row
     param: str
     p: np.ndarray  # (n,)
     x: np.ndarray  # (n, d) fixed points, (δ1, δ2) or (v, δ1, δ2)
@@ -226,7 +230,9 @@ def branch_csv(branch: Branch) -> str:
         cols += [f"pc{j}_in{i}_{c}" for i in range(m - 1) for c in ("re", "im")]
         cols += [f"pc{j}_out_{c}" for c in ("re", "im")]
     buf = io.StringIO()
-    buf.write(f"# model: {branch.model}\n# param: {branch.param}\n# pieces: {key_text(branch.keys)}\n")
+    buf.write(f"# model: {branch.model.name}\n"
+              f"# model_toml: {json.dumps(model_toml(branch.model))}\n"
+              f"# param: {branch.param}\n# pieces: {key_text(branch.keys)}\n")
     if branch.period > 1:
         buf.write(f"# period: {branch.period}\n")
     if branch.origin:
@@ -311,7 +317,11 @@ def read_branch_csv(path) -> Branch:
                               else [f(r, f"delta1_{q}"), f(r, f"delta2_{q}")]))
         return x
 
-    return Branch(meta["model"], param, np.array([f(r, param) for r in regular]),
+    if "model_toml" not in meta:
+        raise ValueError(f"{path}: not a branch file (no '# model_toml:' line: the hopper "
+                         "is unknown)")
+    model = model_from_dict(parse(json.loads(meta["model_toml"]), str(path)), str(path))
+    return Branch(model, param, np.array([f(r, param) for r in regular]),
                   np.array([xs(r) for r in regular]).reshape(n, m),
                   np.array([int(r["segment"]) for r in regular], dtype=int), keys, ev, inp, out, sps,
                   np.array([r["half"] for r in regular]),
@@ -334,7 +344,7 @@ def branch_dataframe(branch):
     df = df.iloc[np.argsort(order, kind="stable")].reset_index(drop=True)
     # flags and counts as pandas' nullable types: a special point's row has none of its own
     df = df.astype({"stable": "boolean", "segment": "Int64", "after_row": "Int64"})
-    df.attrs.update(model=branch.model, param=branch.param, stops=list(branch.stops),
+    df.attrs.update(model=branch.model.name, param=branch.param, stops=list(branch.stops),
                     period=branch.period, origin=branch.origin)
     return df
 
@@ -366,6 +376,6 @@ def branch_dataset(branch):
     if branch.orbit is not None:
         data["orbit"] = (("point", "touchdown", "coordinate"), branch.orbit)
     ds = xr.Dataset(data, coords={branch.param: ("point", branch.p), "piece": keys})
-    ds.attrs.update(model=branch.model, param=branch.param, stops="; ".join(branch.stops),
+    ds.attrs.update(model=branch.model.name, param=branch.param, stops="; ".join(branch.stops),
                     period=branch.period, origin=branch.origin)
     return ds

@@ -426,12 +426,14 @@ def graze_end(problem: Problem, before: np.ndarray, u: np.ndarray,
     return problem.p_of(s_star), abs(s_star - s_quad) * problem.span
 
 
-def analyse(name: str, param: str, problem: Problem, points: list[np.ndarray], rows: list,
+def analyse(model: Model, param: str, problem: Problem, points: list[np.ndarray], rows: list,
             stability: Callable, *, start: int = 0, start_half: str = "lower",
             stops: tuple[str, ...] = (),
             progress: Progress | None = None) -> Branch:
     """Eigenvalues of every piece at every point, the special points between them, and each
-    row's side of the folds, counted from the start row (on ``start_half``)."""
+    row's side of the folds, counted from the start row (on ``start_half``). ``model`` is
+    the hopper at the first point (``Branch.model``)."""
+    name = model.name
     pieces = [r for _, r in rows]
     keys = tuple(sorted({k for r in pieces for k in r}))
     n, P = len(points), len(keys)
@@ -493,7 +495,7 @@ def analyse(name: str, param: str, problem: Problem, points: list[np.ndarray], r
                      for seg in segment])
     residual = np.array([problem.full_residual(u) for u in points])
     xs = np.array([x for x, _ in rows])
-    return Branch(name, param, p, xs, segment, keys, ev, inp, out, tuple(special), half,
+    return Branch(model, param, p, xs, segment, keys, ev, inp, out, tuple(special), half,
                   residual, stops)
 
 

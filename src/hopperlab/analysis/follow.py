@@ -162,7 +162,10 @@ def follow(model, param: str, p_from: float, p_to: float, *, branch: str = "lowe
     if len(points) < 2:
         raise ValueError(f"follow: the branch of {name} in {param} could not be continued from "
                          f"{start:g}: {'; '.join(stops)}")
-    parent = analyse(name, param, problem, points, rows, stability, start=start_row,
+    p_first, x_first = problem.p_of(points[0][-1]), problem.embed(points[0][:-1])
+    first = (fam.model(**{**fixed, param: p_first}, target_delta2=float(x_first[-1]))
+             if fam.retraces else build(p_first))  # the hopper at the first row
+    parent = analyse(first, param, problem, points, rows, stability, start=start_row,
                      start_half=start_half, stops=stops, progress=progress)
     if period == 1 and not askew:
         return parent
@@ -175,5 +178,5 @@ def follow(model, param: str, p_from: float, p_to: float, *, branch: str = "lowe
                          f"{branch} branch of {name} in {param} from {p_min:g} to {p_max:g} to "
                          f"switch at (its special points: {listed or 'none'})")
     sp = min(where, key=lambda s: abs(s.p - start))
-    return switch(problem, sp, name=name, param=param, max_points=max_points, progress=progress,
+    return switch(problem, sp, param=param, max_points=max_points, progress=progress,
                   half=str(parent.half[sp.after_row]))

@@ -81,7 +81,7 @@ def hopper_summary(B: Branch) -> dict:
     """Stable intervals per half, special points and spectral radii of one branch."""
     h = halves(B)
     return {
-        "model": B.model,
+        "model": B.model.name,
         "param": B.param,
         "period": B.period,
         "origin": B.origin or None,

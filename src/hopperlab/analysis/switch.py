@@ -38,7 +38,7 @@ def _eigenvector(J: np.ndarray, target: float) -> np.ndarray:
     return v / np.linalg.norm(v)
 
 
-def switch(parent: Problem, sp: SpecialPoint, *, name: str, param: str, max_points: int = 400,
+def switch(parent: Problem, sp: SpecialPoint, *, param: str, max_points: int = 400,
            progress=None, half: str = "lower") -> Branch:
     """The branch created at ``sp`` (a flip or an out-of-plane +1 located on the branch
     of ``parent``): period-2 gaits at a flip, askew gaits at a +1. ``half``: the side of the
@@ -96,7 +96,8 @@ def switch(parent: Problem, sp: SpecialPoint, *, name: str, param: str, max_poin
     if why == GRAZES:
         why = graze_stop(problem, points, _low, f"the {what} branch",
                          "one of its touchdowns grazes", f"{param} = ")
-    branch = analyse(name, param, problem, points, rows, stability, stops=(why,),
+    first = problem.build(problem.p_of(points[0][-1]))  # the hopper at the first row
+    branch = analyse(first, param, problem, points, rows, stability, stops=(why,),
                      start_half=half, progress=progress)
     orbit = np.array([problem.orbit(u) for u in points])
     return replace(branch, period=problem.period, orbit=orbit,

@@ -352,7 +352,7 @@ def _boundary(args) -> int:
     progress.done(f"{_count(len(bd), 'point')}, {_count(len(bd.special), 'special point')}")
     if args.json:
         print(json.dumps({
-            "model": bd.model, "kind": bd.kind, "block": bd.block, "piece": list(bd.piece),
+            "model": bd.model.name, "kind": bd.kind, "block": bd.block, "piece": list(bd.piece),
             "along": bd.along, "across": bd.across, "points": len(bd),
             "ends": [dict(zip((bd.along, bd.across), map(float, bd.p[i]))) for i in (0, -1)],
             "stops": list(bd.stops), "max_test": float(np.max(np.abs(bd.test))),
