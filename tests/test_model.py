@@ -3,6 +3,7 @@
 import dataclasses
 import math
 
+import numpy as np
 import pytest
 
 import hopperlab as hl
@@ -62,3 +63,25 @@ def test_prescribed_fit_interpolates_a_smooth_law():
     t = np.linspace(0, 2, 50)
     assert np.max(np.abs(law(t) - (1 + 0.1 * np.sin(3 * t)))) < 1e-11
     assert law(5.0) == pytest.approx(law(2.0))  # keeps its last value after the duration
+
+
+def test_the_chebyshev_fit_is_numpys_interpolant():
+    """The rest-length laws' fit (a discrete cosine transform of the samples) against numpy's
+    chebinterpolate (the Vandermonde route) at the same degree, and the function itself."""
+    from numpy.polynomial import chebyshev
+
+    from hopperlab.model.model import chebyshev_fit
+
+    T = 1.7
+    fs = (lambda t: np.exp(np.sin(3 * t)), lambda t: 1 / (2 + t))
+
+    def both(t):
+        return np.column_stack([f(t) for f in fs])
+
+    exact = chebyshev_fit(both, T, tol=0.0, max_degree=32)  # degree 32, nothing cut
+    fitted = chebyshev_fit(both, T)
+    for j, f in enumerate(fs):
+        ref = chebyshev.chebinterpolate(lambda s: f(0.5 * T * (s + 1)), 32)
+        assert np.max(np.abs(exact[:, j] - ref)) <= 1e-14
+        t = np.linspace(0, T, 101)
+        assert np.max(np.abs(chebyshev.chebval(2 * t / T - 1, fitted[:, j]) - f(t))) <= 1e-11

@@ -172,12 +172,19 @@ def chebyshev_fit(fun, duration: float, tol: float = 1e-12, max_degree: int = 25
     """Chebyshev coefficients (deg+1, L) of the columns of ``fun(t)`` on [0, duration],
     interpolated at first-kind points; the degree doubles until the trailing coefficients
     fall below ``tol`` relative to the largest (samples from an integrator carry its error,
-    about 1e-13 relative for hopperlab's, so a smaller ``tol`` only fits noise)."""
+    about 1e-13 relative for hopperlab's, so a smaller ``tol`` only fits noise).
+
+    The interpolant's coefficients are a discrete cosine transform of the samples: at the
+    points x_j = cos(π(j + 1/2)/n), c_i = (2/n) Σ_j f(x_j) cos(πi(j + 1/2)/n), c_0 halved
+    (the least-squares fit of degree n − 1 at those points, without its O(n³) solve)."""
+    from scipy.fft import dct
+
     deg = 32
     while True:
-        nodes = chebyshev.chebpts1(deg + 1)
-        values = fun(0.5 * duration * (nodes + 1.0))
-        c = chebyshev.chebfit(nodes, values, deg)
+        nodes = chebyshev.chebpts1(deg + 1)  # ascending: x_j in reverse order
+        values = np.asarray(fun(0.5 * duration * (nodes + 1.0)), dtype=float)
+        c = dct(values[::-1], type=2, axis=0) / (deg + 1)
+        c[0] *= 0.5
         scale = np.max(np.abs(c))
         if np.max(np.abs(c[-4:])) <= tol * scale or deg >= max_degree:
             break
