@@ -1,4 +1,4 @@
-"""Lateral foot placement (SPEC §6): which gains stabilise 3D-SLIP at k = 10?
+"""Lateral foot placement (docs/conventions.md): which gains stabilise 3D-SLIP at k = 10?
 
     python examples/sweep_gain.py [OUTDIR]
 """

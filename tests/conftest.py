@@ -75,3 +75,25 @@ def central_difference(f, x, h):
         e[j] = h
         cols.append((f(x + e) - f(x - e)) / (2 * h))
     return np.array(cols).T
+
+
+def appendix_fold_and_flip(k_lo=5.0, k_hi=14.0, beta2=2 * np.pi / 5, g=0.4):
+    """3D-SLIP's fold (the two sagittal fixed points of the Appendix merge: Δψ = π − 2β2 and
+    ∂Δψ/∂θ = 0) and the lower branch's flip (eq. 20's λ2 = −1)."""
+    from scipy.optimize import brentq
+
+    from hopperlab.kernels.appendix import eigenvalues_eq20, sweep_angle, sweep_angle_dtheta
+
+    target = np.pi - 2 * beta2
+
+    def turning(k):  # δ2 where ∂Δψ/∂θ (θ = β2 − δ2) vanishes
+        return brentq(lambda d: sweep_angle_dtheta(beta2 - d, k), 0.05, beta2 - 0.05, xtol=1e-15)
+
+    fold = brentq(lambda k: sweep_angle(beta2 - turning(k), k) - target, 10.0, k_hi, xtol=1e-13)
+
+    def lower(k):
+        return brentq(lambda d: sweep_angle(beta2 - d, k) - target, 1e-6, turning(k), xtol=1e-15)
+
+    flip = brentq(lambda k: eigenvalues_eq20(lower(k), k, g=g, beta2=beta2)[1] + 1, k_lo, fold - 1,
+                  xtol=1e-13)
+    return fold, flip

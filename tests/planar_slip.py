@@ -1,6 +1,6 @@
 """An independent reference route for sagittal gaits: planar SLIP in plain numpy + scipy.
 
-Nothing here imports hopperlab. It is the sagittal restriction of the 3D hoppers (SPEC §1):
+Nothing here imports hopperlab. It is the sagittal restriction of the 3D hoppers (docs/hoppers.md):
 the state is (y, z, ẏ, ż) with y forward and z up, the foot at the origin during stance,
 touchdown (TD) leg length 1, TD speed 1, mass 1.
 

@@ -1,4 +1,4 @@
-"""Alternating legs: the half-stride M ∘ P (SPEC §7) against the plain map with the mirror
+"""Alternating legs: the half-stride M ∘ P (docs/conventions.md) against the plain map with the mirror
 applied by hand, eq. (20)'s printed sign, the squares of the full stride, and the physical
 path (a hopper whose feet are their own mirror image moves the same either way)."""
 

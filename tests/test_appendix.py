@@ -33,7 +33,7 @@ CASES = [  # (k, g, beta1, beta2, states)
 
 @pytest.mark.parametrize("k,g,beta1,beta2,states", CASES)
 def test_appendix_map_matches_the_compiled_stride_map(k, g, beta1, beta2, states):
-    """Gravity-free stance makes P_a exact (SPEC §3): it must equal an accurate integration of
+    """Gravity-free stance makes P_a exact (docs/hoppers.md, the Appendix map): it must equal an accurate integration of
     eqs. (2)–(7) with one leg. β1 ≠ 0 exercises eq. (16)'s β ≠ β2 and n_xy (exponent +1/2)."""
     m = hl.preset("slip3d", k=k, g=g, beta1=beta1, beta2=beta2)
     P = hl.StrideMap(m)
@@ -133,7 +133,7 @@ def test_eq20_matches_finite_differences_of_the_map(k, g, beta2):
 def test_sign_convention_against_solve_ivp(slip_fixed_points):
     """δ1 measured by eq. (7) at both touchdowns (the scipy route's convention) is the default;
     the printed R returns it with the opposite sign, and eq. (20)'s printed λ1 < −1 is the
-    negative of the eq. (7) one > 1 (SPEC §3)."""
+    negative of the eq. (7) one > 1 (docs/hoppers.md, the Appendix map)."""
     m = hl.preset("slip3d")
     lower = slip_fixed_points[0]
     x = np.array([0.02, lower + 0.03])

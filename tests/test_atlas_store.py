@@ -1,7 +1,8 @@
 """The atlas store and its engines with real processes: a `dask scheduler` and two
 `dask worker`s on 127.0.0.1, one of them killed with SIGKILL mid-run; the client killed with
-SIGKILL and run again; a store of another grid refused; the command line's one-line errors.
-Every store is compared with the in-process atlas of the same grid, value for value."""
+SIGKILL and run again; two runs into one new store at once. A store of another grid refused
+and the command line's one-line errors, by the command run in this process. Every store is
+compared with the in-process atlas of the same grid, value for value."""
 
 import json
 import os
@@ -17,6 +18,7 @@ import pytest
 import xarray as xr
 
 from hopperlab.atlases.run import atlas
+from hopperlab.cli.main import main
 from guards import HANG
 
 BIN = Path(sys.executable).parent
@@ -43,6 +45,14 @@ def _wait(cond, timeout, what, run=None):
         if time.monotonic() - t0 > timeout:
             raise AssertionError(f"timed out waiting for {what}")
         time.sleep(0.02)
+
+
+def _cli(capsys, *args) -> tuple[int, str, str]:
+    """``hopperlab atlas ARGS`` in this process: the command's own parser, checks and run,
+    without a process's start-up (the tests that need a process of its own start one)."""
+    code = main(["atlas", *map(str, args)])
+    cap = capsys.readouterr()
+    return code, cap.out, cap.err
 
 
 def _done(out: Path) -> int:
@@ -142,25 +152,21 @@ def test_the_client_killed_then_run_again(tmp_path, reference, after):
         assert (out / name).stat().st_size > 0
 
 
-def test_another_grid_or_model_is_refused_and_the_store_untouched(tmp_path):
+def test_another_grid_or_model_is_refused_and_the_store_untouched(tmp_path, capsys):
     out = tmp_path / "c"
-    base = [HOPPERLAB, "atlas", "kangaroo", "--axis", "k=8:10:3", "--out", str(out),
-            "--workers", "0", "--json"]
-    assert subprocess.run(base, capture_output=True, env=ENV, timeout=HANG).returncode == 0
+    tail = ["--out", out, "--workers", "0", "--json"]
+    assert _cli(capsys, "kangaroo", "--axis", "k=8:10:3", *tail)[0] == 0
     before = {p: p.stat().st_mtime_ns for p in out.rglob("*")}
-    head, tail = base[:3], base[5:]
     for other in (["--axis", "k=8:10:4"],                       # another grid
                   ["--axis", "k=8:10:3", "--set", "D=0.3"],     # another shape
                   ["--axis", "k=8:10:3", "--g", "0.3"],         # another fixed value
                   ["--axis", "k=8:10:3", "--branch", "lower"]):  # other branches
-        r = subprocess.run(head + other + tail, capture_output=True, text=True, env=ENV,
-                           timeout=HANG)
-        assert r.returncode == 2, (other, r.stderr)
-        lines = r.stderr.strip().splitlines()
-        assert len(lines) == 1 and "holds an atlas made with another" in lines[0], r.stderr
-    other_model = base[:2] + ["rhex"] + base[3:]
-    r = subprocess.run(other_model, capture_output=True, text=True, env=ENV, timeout=HANG)
-    assert r.returncode == 2 and "another" in r.stderr and "model" in r.stderr
+        code, _, err = _cli(capsys, "kangaroo", *other, *tail)
+        assert code == 2, (other, err)
+        lines = err.strip().splitlines()
+        assert len(lines) == 1 and "holds an atlas made with another" in lines[0], err
+    code, _, err = _cli(capsys, "rhex", "--axis", "k=8:10:3", *tail)
+    assert code == 2 and "another" in err and "model" in err
     after = {p: p.stat().st_mtime_ns for p in out.rglob("*")}
     assert after == before
 
@@ -183,23 +189,21 @@ def test_another_grid_or_model_is_refused_and_the_store_untouched(tmp_path):
     (["--axis", "k=8:10:3", "--workers", "1", "--scheduler", "tcp://x:1"], "not both"),
     (["--axis", "D=0:20:3"], "not allowed"),
 ])
-def test_bad_axes_one_line_exit_2(tmp_path, args, fragment):
-    r = subprocess.run([HOPPERLAB, "atlas", "kangaroo", *args, "--out", str(tmp_path / "d")],
-                       capture_output=True, text=True, env=ENV, timeout=HANG)
-    assert r.returncode == 2
-    lines = r.stderr.strip().splitlines()
-    assert len(lines) == 1 and fragment in lines[0], r.stderr
-    assert "Traceback" not in r.stderr
+def test_bad_axes_one_line_exit_2(tmp_path, capsys, args, fragment):
+    code, _, err = _cli(capsys, "kangaroo", *args, "--out", tmp_path / "d")
+    assert code == 2
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and fragment in lines[0], err
+    assert "Traceback" not in err
     assert not (tmp_path / "d").exists()
 
 
-def test_progress_line_and_outputs(tmp_path, reference):
+def test_progress_line_and_outputs(tmp_path, capsys):
     out = tmp_path / "e"
-    r = subprocess.run([HOPPERLAB, "atlas", "kangaroo", "--axis", "k=8:10:3", "--axis",
-                        "D=0.2,0.35", "--out", str(out), "--workers", "0"], capture_output=True,
-                       text=True, env=ENV, timeout=HANG)
-    assert r.returncode == 0, r.stderr
-    assert r.stderr.strip().splitlines()[-1].startswith("hopperlab atlas: 6 of 6 points")
+    code, _, err = _cli(capsys, "kangaroo", "--axis", "k=8:10:3", "--axis", "D=0.2,0.35",
+                        "--out", out, "--workers", "0")
+    assert code == 0, err
+    assert err.strip().splitlines()[-1].startswith("hopperlab atlas: 6 of 6 points")
     s = json.loads((out / "summary.json").read_text())
     assert s["points"] == 6 and s["gait_analyses"] == 12
     assert s["stable"] + s["unstable"] + s["no_gait"] + s["failed"] == 12
@@ -217,38 +221,35 @@ def test_progress_bar_on_a_terminal(tmp_path):
     assert "5/5" in text and "pt/s" in text and "<" in text, text
 
 
-def test_json_is_silent_on_stderr(tmp_path):
-    r = subprocess.run([HOPPERLAB, "atlas", "kangaroo", "--axis", "k=8:10:3", "--out",
-                        str(tmp_path / "g"), "--workers", "0", "--json"], capture_output=True,
-                       text=True, env=ENV, timeout=HANG)
-    assert r.returncode == 0 and r.stderr == "", r.stderr
-    assert json.loads(r.stdout)["points"] == 3
+def test_json_is_silent_on_stderr(tmp_path, capsys):
+    code, out, err = _cli(capsys, "kangaroo", "--axis", "k=8:10:3", "--out", tmp_path / "g",
+                          "--workers", "0", "--json")
+    assert code == 0 and err == "", err
+    assert json.loads(out)["points"] == 3
 
 
-def test_a_store_this_program_did_not_make_is_left_alone(tmp_path):
+def test_a_store_this_program_did_not_make_is_left_alone(tmp_path, capsys):
     out = tmp_path / "h"
     (out / "atlas.zarr").mkdir(parents=True)
     (out / "atlas.zarr" / "mine.txt").write_text("someone's data")
-    r = subprocess.run([HOPPERLAB, "atlas", "kangaroo", "--axis", "k=9,10", "--out", str(out),
-                        "--workers", "0"], capture_output=True, text=True, env=ENV, timeout=HANG)
-    assert r.returncode == 2 and "did not make" in r.stderr
+    code, _, err = _cli(capsys, "kangaroo", "--axis", "k=9,10", "--out", out, "--workers", "0")
+    assert code == 2 and "did not make" in err
     assert (out / "atlas.zarr" / "mine.txt").read_text() == "someone's data"
 
 
-def test_a_damaged_description_is_one_line(tmp_path):
+def test_a_damaged_description_is_one_line(tmp_path, capsys):
     out = tmp_path / "i"
-    cmd = [HOPPERLAB, "atlas", "kangaroo", "--axis", "k=9,10", "--out", str(out), "--workers", "0"]
-    assert subprocess.run(cmd, capture_output=True, env=ENV, timeout=HANG).returncode == 0
+    args = ["kangaroo", "--axis", "k=9,10", "--out", out, "--workers", "0"]
+    assert _cli(capsys, *args)[0] == 0
     (out / ".blocks" / "grid.json").write_text("[1, 2]")
-    r = subprocess.run(cmd, capture_output=True, text=True, env=ENV, timeout=HANG)
-    assert r.returncode == 2 and "damaged" in r.stderr and len(r.stderr.splitlines()) == 1
+    code, _, err = _cli(capsys, *args)
+    assert code == 2 and "damaged" in err and len(err.splitlines()) == 1
 
 
-def test_no_scheduler_is_one_line_and_no_output(tmp_path):
-    r = subprocess.run([HOPPERLAB, "atlas", "kangaroo", "--axis", "k=9,10", "--out",
-                        str(tmp_path / "j"), "--scheduler", f"tcp://127.0.0.1:{_free_port()}"],
-                       capture_output=True, text=True, env=ENV, timeout=HANG)
-    assert r.returncode == 2 and "--scheduler" in r.stderr and len(r.stderr.splitlines()) == 1
+def test_no_scheduler_is_one_line_and_no_output(tmp_path, capsys):
+    code, _, err = _cli(capsys, "kangaroo", "--axis", "k=9,10", "--out", tmp_path / "j",
+                        "--scheduler", f"tcp://127.0.0.1:{_free_port()}")
+    assert code == 2 and "--scheduler" in err and len(err.splitlines()) == 1
     assert not (tmp_path / "j").exists()
 
 

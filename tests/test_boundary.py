@@ -98,7 +98,7 @@ def test_every_curve_point_solves_its_augmented_system(slip_curves, kangaroo_plu
 
 def test_the_curve_starts_at_the_branch_crossing():
     """The first point is the one-parameter crossing (the kangaroo's out-of-plane +1 at
-    k ≈ 9.0168 on its upper branch, SPEC §5): a branch in k at β2 = 72° locates it too."""
+    k ≈ 9.0168 on its upper branch, docs/index.md): a branch in k at β2 = 72° locates it too."""
     bd = boundary("kangaroo", "plus1", "k", "beta2", (1.2, 1.3), branch="upper",
                   fixed={"k": 9.0}, at=(2 * np.pi / 5,))
     br = hl.follow("kangaroo", "k", 8.5, 9.5, branch="upper")

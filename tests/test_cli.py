@@ -9,12 +9,12 @@ import sys
 
 import numpy as np
 import pytest
-from scipy.optimize import brentq
 
 import hopperlab as hl
-from hopperlab.kernels.appendix import eigenvalues_eq20, sagittal_fixed_points, sweep_angle
+from hopperlab.kernels.appendix import eigenvalues_eq20, sagittal_fixed_points
 from hopperlab.cli.main import main
 from hopperlab.reference import stride_scipy
+from conftest import appendix_fold_and_flip
 from guards import HANG
 
 KEYS = {"model", "k", "g", "beta2", "branch", "v", "delta1", "delta2", "eigenvalues",
@@ -134,25 +134,6 @@ def test_stance_gravity_option(capsys):
 
 # ---------------------------------------------------------------- hopperlab branch
 
-def _appendix_fold_and_flip(k_lo=5.0, k_hi=14.0, beta2=BETA2, g=0.4):
-    """3D-SLIP's fold (the two sagittal fixed points of the Appendix merge: Δψ = π − 2β2 and
-    ∂Δψ/∂θ = 0) and the lower branch's flip (eq. 20's λ2 = −1)."""
-    from hopperlab.kernels.appendix import sweep_angle_dtheta
-    target = np.pi - 2 * beta2
-
-    def turning(k):  # δ2 where ∂Δψ/∂θ (θ = β2 − δ2) vanishes
-        return brentq(lambda d: sweep_angle_dtheta(beta2 - d, k), 0.05, beta2 - 0.05, xtol=1e-15)
-
-    fold = brentq(lambda k: sweep_angle(beta2 - turning(k), k) - target, 10.0, k_hi, xtol=1e-13)
-
-    def lower(k):
-        return brentq(lambda d: sweep_angle(beta2 - d, k) - target, 1e-6, turning(k), xtol=1e-15)
-
-    flip = brentq(lambda k: eigenvalues_eq20(lower(k), k, g=g, beta2=beta2)[1] + 1, k_lo, fold - 1,
-                  xtol=1e-13)
-    return fold, flip
-
-
 def test_branch_json_special_points_are_the_appendix_fold_and_flip(capsys, tmp_path):
     out = tmp_path / "slip.csv"
     obj = _json(capsys, ["branch", "slip3d", "--param", "k", "--from", "5", "--to", "14",
@@ -161,7 +142,7 @@ def test_branch_json_special_points_are_the_appendix_fold_and_flip(capsys, tmp_p
     assert obj["model"] == "slip3d" and obj["param"] == "k"
     assert obj["stable_intervals"] == {"lower": [], "upper": []}
     kinds = {sp["kind"]: sp for sp in obj["special_points"]}
-    fold, flip = _appendix_fold_and_flip()
+    fold, flip = appendix_fold_and_flip()
     # route: the Appendix map (fold 13.1867929452, flip 7.2179008518)
     assert kinds["fold"]["k"] == pytest.approx(fold, abs=1e-8)
     assert kinds["flip"]["k"] == pytest.approx(flip, abs=1e-8)
@@ -204,49 +185,8 @@ def test_simulate_without_perturbation_has_no_contraction(capsys):
 
 # ---------------------------------------------------------------- hopperlab paper
 
-def test_paper_writes_figures_data_and_summary(tmp_path, capsys):
-    assert main(["paper", "--out", str(tmp_path)]) == 0
-    rows = json.loads((tmp_path / "gaits.json").read_text())
-    assert len(rows) == 8 and {r["model"] for r in rows} == {"slip3d", "kangaroo", "rhex", "roach"}
-    for name in ("fig3.png", "fig3.svg", "fig4.png", "fig4.svg", "fig5.png", "fig5.svg",
-                 "fig6.png", "fig6.svg", "branch_slip3d_period2.csv", "boundary_slip3d_1_flip.csv",
-                 "fig3a_paths.csv", "summary.md",
-                 "branch_slip3d.csv", "branch_kangaroo.csv", "branch_rhex.csv", "branch_roach.csv"):
-        assert (tmp_path / name).stat().st_size > 0, name
-    # route: eq. (20) for the 3D-SLIP rows of the k = 10 table
-    for r in rows:
-        if r["model"] == "slip3d":
-            d = sagittal_fixed_points(10.0)[r["branch"] == "upper"]
-            lam = eigenvalues_eq20(d, 10.0)
-            assert np.max(np.abs(np.sort([z[0] for z in r["eigenvalues"]]) - np.sort(lam))) <= 1e-8
-    summary = json.loads((tmp_path / "summary.json").read_text())
-    slip = {sp["kind"]: sp["k"] for sp in summary["hoppers"]["slip3d"]["special_points"]}
-    fold, flip = _appendix_fold_and_flip()
-    assert slip["fold"] == pytest.approx(fold, abs=1e-8)
-    assert slip["flip"] == pytest.approx(flip, abs=1e-8)
-    status = [c["status"] for c in summary["conclusions"]]
-    # the paper's conclusions (SPEC §5): all reproduced but the roach's, which is partly
-    assert status == ["reproduced"] * 3 + ["partly reproduced", "reproduced"]
-    assert not list(tmp_path.glob(".*"))  # no temporary files left behind
-    err = capsys.readouterr().err.strip().splitlines()  # not a terminal: one summary line
-    assert err[-1].startswith("hopperlab paper: figures, data and summary written to")
-    assert not any("[9/9]" in line for line in err)
-    # fig5's findings: the kangaroo and RHex are stable at the design point on the lower
-    # branch (route: follow's stable intervals above, which contain k = 10), 3D-SLIP nowhere
-    atl = summary["atlas"]
-    assert summary["atlas_points"] == 60
-    assert atl["slip3d"]["stable_fraction_lower"] == 0.0 == atl["slip3d"]["stable_fraction_upper"]
-    for name in ("kangaroo", "rhex"):
-        lo, hi = atl[name]["stable_beta2_deg_at_k_row_lower"]
-        assert lo < 72.0 < hi
-        assert atl[name]["stable_beta2_deg_at_k_row_upper"] is None
-    text = (tmp_path / "summary.md").read_text()
-    assert "fig5" in text and "fig6" in text and "alternating tripods" in text
-    # fig6's 3D-SLIP flip curve at β2 = 72° is the branch's flip (route: eq. (20) above)
-    assert {c["kind"] for c in summary["boundaries"]["slip3d"]} == {"fold", "flip"}
-    assert all(c["max_residual"] <= 1e-10 and c["max_test"] <= 1e-9
-               for curves in summary["boundaries"].values() for c in curves)
-    assert summary["period2"]["flip_k"] == pytest.approx(flip, abs=1e-8)
+# the paper's outputs and numbers: tests/test_faults.py::test_paper_killed_at_random_moments_then
+# two_runs_into_one_directory checks the set the two runs publish
 
 
 # ---------------------------------------------------------------- bad input

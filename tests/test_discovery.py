@@ -12,15 +12,16 @@ eigenvalue: < 1 lower, > 1 upper), and ``find_gait(branch=...)`` including its G
 
 The grid (test_grid): 3D-SLIP with and without gravity in stance, k̃ ∈ {2, 3, 5, 8, 12, 20, 30},
 g̃ ∈ {0.2, 0.3, 0.4}, β2 ∈ {55°, 62°, 68°, 72° (= 2π/5), 75°} above the ground: 210 points,
-plus 2 points (k_t ∓ 1e-3) at each of the GRID_TRANSITIONS k_t where the gait count changes
-(folds, and the lower gait leaving through δ2 = 0 with gravity in stance), located by
-bisecting the reference's gait count in k: 86 points, 296 in all. 0, 1 (upper only) and 2
-gaits all occur, upper gaits on islands between no_touchdown and reversal with eigenvalues up
+plus 2 points (k_t ∓ 1e-3) at each transition k_t (planar_slip_grid.GRID_TRANSITIONS) where
+the gait count changes (folds, and the lower gait leaving through δ2 = 0 with gravity in
+stance), located by bisecting the reference's gait count in k: 86 points, 296 in all. 0, 1
+(upper only) and 2 gaits all occur, upper gaits on islands between no_touchdown and reversal with eigenvalues up
 to ~200, and lower gaits down to δ2 ~ 1.5e-5 with eigenvalues down to −4739.
 
-Runtime (this machine, one core, measured with ``pytest tests/test_discovery.py``): 134–149 s
-for the whole file (317 tests), ~115 s of it the grid; almost all of it is the reference's
-~200–350 scipy strides (~1.5 ms each) per grid point; hopperlab takes ~15 ms per find_gaits.
+The reference's answers on the grid are kept in tests/data/planar_slip_grid.json (written by
+``python tests/planar_slip_grid.py``, 13 min of scipy strides on one core): the grid compares
+hopperlab with them (~15 ms per find_gaits), and a sample of 12 points is recomputed by the
+reference in every run and must equal the file (test_the_grid_file_is_the_reference_route).
 """
 
 from __future__ import annotations
@@ -33,6 +34,7 @@ import pytest
 
 import hopperlab as hl
 import planar_slip as ps
+import planar_slip_grid as grid
 
 B72 = 2.0 * math.pi / 5.0  # the paper's β2 = 72°
 D2_TOL = 1e-8
@@ -142,8 +144,8 @@ def test_reference_stride_matches_stridemap(name, kw, rkw):
 
 
 def test_backward_bounce_is_a_reversal_failure_in_both():
-    # REVERSAL: a steep touchdown bounces the body backwards (δ1' = ±π in 3D). SPEC §7 calls
-    # that a failure, never a stride; older hopperlab returned δ1' = ±π here.
+    # REVERSAL: a steep touchdown bounces the body backwards (δ1' = ±π in 3D).
+    # docs/conventions.md calls that a failure, never a stride.
     m = slip(10.0)
     R = ps.Planar(m.k, m.g, m.beta2, False)
     t_lo, s_lo = R.stance(1.2)
@@ -210,58 +212,30 @@ def test_reference_scan_resolution_does_not_matter():
 # ============================================================================================
 # 2. The validation grid
 # ============================================================================================
-GRID_K = (2.0, 3.0, 5.0, 8.0, 12.0, 20.0, 30.0)
-GRID_G = (0.2, 0.3, 0.4)
-GRID_B = (55, 62, 68, 72, 75)  # degrees above the ground; 72 means exactly 2π/5
-# k_t where the reference's gait count changes between GRID_K values, by bisection of the
-# count in k to 1e-7 (planar_slip.sagittal_gaits): (stance_gravity, β2°, g) -> [k_t, ...].
-# Gravity-free stance: the gaits do not depend on g (the folds are the same for every g); each
-# k_t is a fold. Gravity in stance: of two k_t the first is where a lower gait enters through
-# δ2 = 0 (1 → 2 gaits, the new one in a sliver below a no_touchdown band) and the second a fold
-# (2 → 0); (True, 55, 0.2) has its δ2 = 0 entry below k = 2, and at (True, 55, 0.4) the count
-# bisection stopped at the entry, the fold lying between it and k = 5.
-GRID_TRANSITIONS = {
-    (False, 55, None): [2.8210662], (False, 62, None): [4.7060321],
-    (False, 68, None): [8.2557606], (False, 72, None): [13.1867929],
-    (False, 75, None): [20.1387202],
-    (True, 55, 0.2): [3.5275477], (True, 55, 0.3): [2.4742040, 3.8932016],
-    (True, 55, 0.4): [3.2217781], (True, 62, 0.2): [2.5510435, 5.7047729],
-    (True, 62, 0.3): [3.7433483, 6.2241740], (True, 62, 0.4): [4.8817558, 6.7595129],
-    (True, 68, 0.2): [4.0434724, 9.7042091], (True, 68, 0.3): [5.9384156, 10.4602202],
-    (True, 68, 0.4): [7.7518969, 11.2415600], (True, 72, 0.2): [5.9727090, 15.1540265],
-    (True, 72, 0.3): [8.7756810, 16.1832086], (True, 72, 0.4): [11.4610498, 17.2488572],
-    (True, 75, 0.2): [8.5420822, 22.7290752], (True, 75, 0.3): [12.5539026, 24.0866372],
-    (True, 75, 0.4): [16.4005983, 25.4943622],
-}
+GRID = [pytest.param(*point[1:], id=point[0]) for point in grid.GRID]
+REFERENCE = grid.load()  # the planar-SLIP route's answer at every grid point (see planar_slip_grid)
+SAMPLE = grid.GRID[::25]  # recomputed by the route in every run
 
 
-def _beta(deg):
-    return B72 if deg == 72 else math.radians(deg)
-
-
-def _grid():
-    pts = []
-    for sg in (False, True):
-        for b in GRID_B:
-            for g in GRID_G:
-                ks = list(GRID_K)
-                for kt in GRID_TRANSITIONS.get((sg, b, None if not sg else g), []):
-                    ks += [round(kt - 1e-3, 7), round(kt + 1e-3, 7)]
-                for k in sorted(ks):
-                    name = f"{'sg' if sg else 'free'}-b{b}-g{g}-k{k:.8g}"
-                    pts.append(pytest.param(k, g, b, sg, id=name))
-    return pts
-
-
-GRID = _grid()
+@pytest.mark.parametrize("point", SAMPLE, ids=[p[0] for p in SAMPLE])
+def test_the_grid_file_is_the_reference_route(point):
+    """The file's answers are the reference's own, recomputed here: the same gaits, δ2 to
+    1e-11 and eigenvalues to 1e-7 relative (on another CPU the route rounds differently, and
+    its eigenvalue is a difference quotient with h = 1e-5, which amplifies that rounding)."""
+    live, kept = grid.reference(point), REFERENCE[point[0]]
+    assert live["gave_up"] == kept["gave_up"] == []
+    assert len(live["gaits"]) == len(kept["gaits"]), (live, kept)
+    for (d2, lam), (d2k, lamk) in zip(live["gaits"], kept["gaits"]):
+        assert abs(d2 - d2k) <= 1e-11 and abs(lam - lamk) <= 1e-7 * max(1.0, abs(lam))
 
 
 @pytest.mark.parametrize("k,g,b,sg", GRID)
-def test_grid(k, g, b, sg):
-    beta2 = _beta(b)
-    ref, info = ps.sagittal_gaits(k, g, beta2, sg)
-    assert not [n for n in info.notes if "gave up" in n], info.notes
-    m = slip(k, g, beta2, sg)
+def test_grid(k, g, b, sg, request):
+    """hopperlab against the planar-SLIP route's answer at the point (planar_slip_grid)."""
+    answer = REFERENCE[request.node.callspec.id]
+    assert answer["gave_up"] == []
+    ref = [tuple(gait) for gait in answer["gaits"]]
+    m = slip(k, g, grid.beta_of(b), sg)
     found = hl.find_gaits(m)
     assert_same_gaits(m, found, ref, n_in_plane=1)
     assert_find_gait_agrees(m, ref)
@@ -287,7 +261,7 @@ def test_hard_case_a_gravity_free_k2_two_gaits():
 
 def test_hard_case_b_stance_gravity_classic_running_slip():
     # (b) k̃ = 9.548, g̃ = 0.3747, β2 = 70° above the ground (angle of attack 20° from the
-    # vertical by SPEC §7's π/2 − β2), gravity in stance.
+    # vertical by docs/conventions.md: π/2 − β2), gravity in stance.
     b70 = math.radians(70)
     ref, info = ps.sagittal_gaits(9.548, 0.3747, b70, True)
     assert len(ref) == 2
@@ -340,13 +314,14 @@ def test_hard_case_c_two_gaits_beside_the_fold():
 
 
 @pytest.mark.parametrize("k,g,b,d2_low", [
-    # planar_slip route: k = k_t + 1e-3 past a GRID_TRANSITIONS k_t where the lower gait enters
-    # through δ2 = 0; it lives in a sliver (0, edge) of valid strides below a no_touchdown band
+    # planar_slip route: k = k_t + 1e-3 past a transition k_t (grid.GRID_TRANSITIONS) where the
+    # lower gait enters through δ2 = 0; it lives in a sliver (0, edge) of valid strides below a
+    # no_touchdown band
     (2.475204, 0.3, 55, 1.16486702e-4),     # edge 1.16521e-4, eigenvalue −1671.56
     (11.4620498, 0.4, 72, 2.69327106e-5),   # edge 2.69357e-5, eigenvalue −3837.17
 ])
 def test_hard_case_d_lower_gait_in_a_sliver_beside_delta2_zero(k, g, b, d2_low):
-    beta2 = _beta(b)
+    beta2 = grid.beta_of(b)
     ref, info = ps.sagittal_gaits(k, g, beta2, True)
     assert len(ref) == 2 and abs(ref[0][0] - d2_low) <= 1e-12 and ref[0][1] < -1000
     edge = min(v for v, f, r in info.edges)
@@ -367,9 +342,9 @@ def test_lone_gait_below_one_is_lower(b):
     # Below the grid's k range, gravity-free k = 1: only the lower gait exists (planar_slip
     # route: δ2 = 0.0755 at β2 = 55°, 0.0103 at 72°; the upper one appears between k = 1 and
     # 1.5), so the label rule for a lone gait is exercised on the "lower" side too.
-    ref, _ = ps.sagittal_gaits(1.0, 0.4, _beta(b), False)
+    ref, _ = ps.sagittal_gaits(1.0, 0.4, grid.beta_of(b), False)
     assert len(ref) == 1 and ref[0][1] < 1.0
-    m = slip(1.0, 0.4, _beta(b), False)
+    m = slip(1.0, 0.4, grid.beta_of(b), False)
     assert_same_gaits(m, hl.find_gaits(m), ref, n_in_plane=1)
     assert_find_gait_agrees(m, ref)
 

@@ -65,7 +65,7 @@ def test_roots_of_a_many_rooted_function():
 
 def test_a_backward_bounce_is_a_failure_not_a_stride():
     # δ2 = β2: the touchdown velocity points along the leg at the foot; the body comes back
-    # along the leg (SPEC §7), so δ1' would be ±π
+    # along the leg (docs/conventions.md), so δ1' would be ±π
     P = hl.StrideMap(hl.preset("slip3d", k=10.0))
     with pytest.raises(hl.StrideFailure) as e:
         P(np.array([0.0, P.model.beta2]))

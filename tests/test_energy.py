@@ -1,4 +1,4 @@
-"""Energy bookkeeping over a stride with gravity in stance (SPEC §1)."""
+"""Energy bookkeeping over a stride with gravity in stance (docs/hoppers.md)."""
 
 import numpy as np
 import pytest

@@ -101,6 +101,16 @@ def test_page_carries_the_stored_numbers(page, ds):
             np.testing.assert_allclose(starts, np.sin(ds.beta2.values[p["j"]]), atol=2e-5)
 
 
+def _command(capsys, *args):
+    """``hopperlab ARGS`` in this process (its own parser, checks and run, without a
+    process's start-up): the exit status and what it printed, as a finished process has."""
+    from hopperlab.cli.main import main
+
+    code = main([str(a) for a in args])
+    cap = capsys.readouterr()
+    return subprocess.CompletedProcess(args, code, cap.out, cap.err)
+
+
 @pytest.mark.parametrize("args, words", [
     (["explore", "/nonexistent-atlas"], "no atlas here"),
     (["explore", "{atlas}", "--paths", "30"], "--paths 30"),
@@ -108,9 +118,9 @@ def test_page_carries_the_stored_numbers(page, ds):
     (["explore", "{atlas}", "--at", "D=0.3"], "D is not an axis after the atlas's first two"),
     (["explore", "{atlas}", "--at", "nonsense"], "NAME=VALUE"),
 ])
-def test_bad_input_is_one_line(atlas_dir, args, words):
+def test_bad_input_is_one_line(atlas_dir, capsys, args, words):
     args = [a.replace("{atlas}", str(atlas_dir)) for a in args]
-    run = subprocess.run([sys.executable, "-m", "hopperlab", *args], capture_output=True, text=True)
+    run = _command(capsys, *args)
     assert run.returncode == 2
     lines = run.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("hopperlab: error:") and words in lines[0]
@@ -276,7 +286,7 @@ def test_click_draws_the_eigenvalues(browser, ds):
     assert sel["y"] == [pytest.approx(np.degrees(float(pt.beta2)))]
 
 
-def test_progress_on_a_terminal_one_line_otherwise(atlas_dir, tmp_path):
+def test_progress_on_a_terminal_one_line_otherwise(atlas_dir, tmp_path, capsys):
     from terminal import stderr_on_a_terminal
 
     out = tmp_path / "page.html"
@@ -285,18 +295,17 @@ def test_progress_on_a_terminal_one_line_otherwise(atlas_dir, tmp_path):
     code, tty = stderr_on_a_terminal(argv)
     assert code == 0 and "\rexplore: paths 1/8" in tty
     assert tty.rstrip().splitlines()[-1].split("\r")[-1].startswith("hopperlab explore: ")
-    run = subprocess.run(argv, capture_output=True, text=True)
+    run = _command(capsys, *argv[3:])  # not a terminal
     assert run.returncode == 0 and run.stderr.startswith("hopperlab explore: ")
     assert len(run.stderr.strip().splitlines()) == 1
-    run = subprocess.run(argv + ["--quiet"], capture_output=True, text=True)
+    run = _command(capsys, *argv[3:], "--quiet")
     assert run.returncode == 0 and run.stderr == ""
 
 
 # ---- stores as an interrupted or damaged run leaves them -----------------------------------
 
-def _explore(*args):
-    return subprocess.run([sys.executable, "-m", "hopperlab", "explore", *map(str, args)],
-                          capture_output=True, text=True)
+def _explore(capsys, *args):
+    return _command(capsys, "explore", *args)
 
 
 def _one_error(run, words):
@@ -305,7 +314,7 @@ def _one_error(run, words):
     assert len(lines) == 1 and lines[0].startswith("hopperlab: error:") and words in lines[0], lines
 
 
-def test_an_interrupted_atlas_shows_its_points_not_computed(tmp_path):
+def test_an_interrupted_atlas_shows_its_points_not_computed(tmp_path, capsys):
     from hopperlab.atlases.grid import make_grid
     from hopperlab.atlases.store import blocks, compute_block, mark_done, prepare, spec
 
@@ -315,7 +324,7 @@ def test_an_interrupted_atlas_shows_its_points_not_computed(tmp_path):
     prepare(out, grid, 1)
     compute_block(spec(grid), str(out), 1, 1)
     mark_done(out, blocks(grid, 1)[1])
-    run = _explore(out, "--paths", "2")
+    run = _explore(capsys, out, "--paths", "2")
     assert run.returncode == 0, run.stderr
     data, text = _data(out / "explore.html"), (out / "explore.html").read_text(encoding="utf-8")
     assert "(3 of 9 points of the store computed)" in text
@@ -332,7 +341,7 @@ def test_an_interrupted_atlas_shows_its_points_not_computed(tmp_path):
     ("metadata", "cannot be read as a hopperlab atlas"),
     ("variable", "is damaged: block 0 is marked done"),
 ])
-def test_a_damaged_store_is_one_line(atlas_dir, tmp_path, damage, words):
+def test_a_damaged_store_is_one_line(atlas_dir, tmp_path, capsys, damage, words):
     bad = tmp_path / "bad"
     shutil.copytree(atlas_dir, bad)
     (bad / "explore.html").unlink(missing_ok=True)
@@ -346,7 +355,7 @@ def test_a_damaged_store_is_one_line(atlas_dir, tmp_path, damage, words):
         for p in (store / "status" / "c").rglob("*"):
             if p.is_file():
                 p.unlink()
-    run = _explore(bad)
+    run = _explore(capsys, bad)
     _one_error(run, words)
     assert "Traceback" not in run.stderr and not (bad / "explore.html").exists()
 
@@ -383,16 +392,16 @@ def test_one_colour_scale_and_outlines_along_cell_edges(page, ds):
             assert padded[j, i + 1] != padded[j + 1, i + 1]
 
 
-def test_no_paths_and_a_later_axis_value_as_printed(tmp_path):
+def test_no_paths_and_a_later_axis_value_as_printed(tmp_path, capsys):
     out = tmp_path / "three"
     hl.atlas("kangaroo", {"k": [8.0, 10.0], "beta2": [1.2, 1.3], "g": list(np.linspace(0.3, 0.5, 4))},
              out=out, workers=0)
-    run = _explore(out, "--paths", "0", "--at", "g=0.366667")  # printed to six digits
+    run = _explore(capsys, out, "--paths", "0", "--at", "g=0.366667")  # printed to six digits
     assert run.returncode == 0, run.stderr
     text = (out / "explore.html").read_text(encoding="utf-8")
     assert "no paths precomputed" in text and "g = 0.366667" in text
     assert _data(out / "explore.html")["paths"] == {"lower": [], "upper": []}
-    _one_error(_explore(out, "--at", "g=0.4"), "0.3666666667")  # not on the axis: its values
+    _one_error(_explore(capsys, out, "--at", "g=0.4"), "0.3666666667")  # not on the axis: its values
 
 
 def test_a_click_on_a_boundary_marker_selects_the_cell_under_it(browser, ds):

@@ -18,10 +18,12 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 import hopperlab as hl
-from hopperlab.kernels.appendix import sagittal_fixed_points
+from hopperlab.kernels.appendix import eigenvalues_eq20, sagittal_fixed_points
+from conftest import appendix_fold_and_flip
 from guards import HANG
 
 SRC = Path(hl.__file__).parent
@@ -51,8 +53,8 @@ def test_a_read_only_install_survives_a_corrupt_cache_and_an_edit(tmp_path):
     file), so the kernels cache in the user's cache directory: a flipped byte in a cached
     kernel is recompiled with one line on stderr, and an edited physics line is never served
     from the old cache. The user's cache starts as a copy of this run's compiled kernels
-    (the same sources, so the same digest): that they compile there from nothing is
-    test_wheel's check; here the faults are."""
+    (the same sources, so the same digest); the edit makes the stride kernel compile there
+    anew, as test_wheel's fresh install does."""
     from hopperlab.kernels.cache import cache_dir
 
     pkg = tmp_path / "site" / "hopperlab"
@@ -69,7 +71,8 @@ def test_a_read_only_install_survives_a_corrupt_cache_and_an_edit(tmp_path):
     assert first.returncode == 0, first.stderr
     assert json.loads(first.stdout)["delta2"] == pytest.approx(lower, abs=1e-10)
     assert not _errors(first.stderr)  # loaded, nothing to say
-    cached = sorted((xdg / "hopperlab" / "hopperlab-kernels").glob("*/*stride_kernel*.nbc"))
+    # the model record's constructor, the smallest kernel a gait needs: recompiled in a second
+    cached = sorted((xdg / "hopperlab" / "hopperlab-kernels").glob("*/record.new_record*.nbc"))
     assert cached, "the kernels were not cached in the user's cache directory"
 
     data = bytearray(cached[0].read_bytes())  # flip bytes inside the compiled code
@@ -113,12 +116,17 @@ def _check_published(out: Path) -> None:
         assert hashlib.sha256((out / name).read_bytes()).hexdigest() == digest, name
 
 
+PAPER_POINTS = 19  # fig5's grid: k = 5, 5.5, ..., 14 and β2 = 62°, 63.1°, ..., 82° hold (10, 72°)
+
+
 def test_paper_killed_at_random_moments_then_two_runs_into_one_directory(tmp_path):
     """Three runs killed (SIGKILL, SIGTERM) at random moments leave nothing or a whole set;
     then two runs started together into the same directory both succeed and leave one whole
-    set, and no staging directory of any run is left."""
+    set, and no staging directory of any run is left. That set is then checked as the
+    paper's: its files, and its numbers against the Appendix map and eq. (20)."""
     out = tmp_path / "paper"
-    cmd = [sys.executable, "-m", "hopperlab", "paper", "--out", str(out), "--atlas-points", "12"]
+    cmd = [sys.executable, "-m", "hopperlab", "paper", "--out", str(out), "--atlas-points",
+           str(PAPER_POINTS)]
     rng = random.Random(8)
     for trial in range(3):
         p = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
@@ -130,11 +138,62 @@ def test_paper_killed_at_random_moments_then_two_runs_into_one_directory(tmp_pat
             _check_published(out)
     procs = [subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
                               env=_env()) for _ in range(2)]
+    errs = []
     for p in procs:
         _, err = p.communicate(timeout=HANG)
         assert p.returncode == 0, err
+        errs.append(err)
     _check_published(out)
     assert not list(out.glob(".hopperlab-run-*"))  # the killed runs' staging is gone too
+    for err in errs:  # not a terminal: one summary line
+        lines = err.strip().splitlines()
+        assert lines[-1].startswith("hopperlab paper: figures, data and summary written to")
+        assert not any("[9/9]" in line for line in lines)
+    _check_paper(out)
+
+
+def _check_paper(out: Path) -> None:
+    """The paper's files and numbers, against routes outside the run: eq. (20) for 3D-SLIP's
+    eigenvalues, the Appendix map's fold and flip."""
+    rows = json.loads((out / "gaits.json").read_text())
+    assert len(rows) == 8 and {r["model"] for r in rows} == {"slip3d", "kangaroo", "rhex", "roach"}
+    for name in ("fig3.png", "fig3.svg", "fig4.png", "fig4.svg", "fig5.png", "fig5.svg",
+                 "fig6.png", "fig6.svg", "branch_slip3d_period2.csv", "boundary_slip3d_1_flip.csv",
+                 "fig3a_paths.csv", "summary.md",
+                 "branch_slip3d.csv", "branch_kangaroo.csv", "branch_rhex.csv", "branch_roach.csv"):
+        assert (out / name).stat().st_size > 0, name
+    # route: eq. (20) for the 3D-SLIP rows of the k = 10 table
+    for r in rows:
+        if r["model"] == "slip3d":
+            d = sagittal_fixed_points(10.0)[r["branch"] == "upper"]
+            lam = eigenvalues_eq20(d, 10.0)
+            assert np.max(np.abs(np.sort([z[0] for z in r["eigenvalues"]]) - np.sort(lam))) <= 1e-8
+    summary = json.loads((out / "summary.json").read_text())
+    slip = {sp["kind"]: sp["k"] for sp in summary["hoppers"]["slip3d"]["special_points"]}
+    fold, flip = appendix_fold_and_flip()
+    assert slip["fold"] == pytest.approx(fold, abs=1e-8)
+    assert slip["flip"] == pytest.approx(flip, abs=1e-8)
+    status = [c["status"] for c in summary["conclusions"]]
+    # the paper's conclusions (docs/index.md): all reproduced but the roach's, which is partly
+    assert status == ["reproduced"] * 3 + ["partly reproduced", "reproduced"]
+    # fig5's findings: the kangaroo and RHex are stable at the design point on the lower
+    # branch (route: follow's stable intervals, tests/test_gait.py, which contain k = 10),
+    # 3D-SLIP nowhere
+    atl = summary["atlas"]
+    assert summary["atlas_points"] == PAPER_POINTS
+    assert atl["slip3d"]["stable_fraction_lower"] == 0.0 == atl["slip3d"]["stable_fraction_upper"]
+    for name in ("kangaroo", "rhex"):
+        assert atl[name]["k_row"] == 10.0
+        lo, hi = atl[name]["stable_beta2_deg_at_k_row_lower"]
+        assert lo < 72.0 < hi
+        assert atl[name]["stable_beta2_deg_at_k_row_upper"] is None
+    text = (out / "summary.md").read_text()
+    assert "fig5" in text and "fig6" in text and "alternating tripods" in text
+    # fig6's 3D-SLIP flip curve at β2 = 72° is the branch's flip (route: eq. (20) above)
+    assert {c["kind"] for c in summary["boundaries"]["slip3d"]} == {"fold", "flip"}
+    assert all(c["max_residual"] <= 1e-10 and c["max_test"] <= 1e-9
+               for curves in summary["boundaries"].values() for c in curves)
+    assert summary["period2"]["flip_k"] == pytest.approx(flip, abs=1e-8)
 
 
 @pytest.mark.parametrize("args", [

@@ -1,4 +1,4 @@
-"""Periodic gaits and the paper's verdicts at k = 10 (SPEC §5)."""
+"""Periodic gaits and the paper's verdicts at k = 10 (docs/index.md)."""
 
 import numpy as np
 import pytest

@@ -273,7 +273,7 @@ def test_verdicts_and_the_roach_verdict(branches):
 
 def _out_of_plane_appendix(gain, d):
     """∂δ1'/∂δ1 at the sagittal gait δ2 = d of 3D-SLIP with placement β1 = G cos δ2 sin δ1
-    (β1 = −G v_x, SPEC §6), by a fourth-order difference of the Appendix map."""
+    (β1 = −G v_x, docs/conventions.md), by a fourth-order difference of the Appendix map."""
     return _richardson(lambda t: appendix_map([t, d], 10.0, beta1=gain * np.cos(d) * np.sin(t))[0],
                        0.0, 1e-4)
 

@@ -43,7 +43,7 @@ def _richardson_jacobian(f, x, h):
     return (4 * central_difference(f, x, h) - central_difference(f, x, 2 * h)) / 3
 
 
-# lateral foot placement (SPEC §6): β1 = −G·v_x moves the foot, and with it the passive rest
+# lateral foot placement (docs/conventions.md): β1 = −G·v_x moves the foot, and with it the passive rest
 # lengths of legs whose feet are off the virtual foot (the kangaroo's)
 PLACEMENT_CASES = [
     ("slip3d", {"placement_gain": 5.0}, [0.03, 0.2]),

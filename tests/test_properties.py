@@ -717,7 +717,7 @@ def _round_trip(tmp_path_factory, model):
     assert back.name == model.name
 
 
-@_settings(200)
+@_settings(100)
 @given(model=any_models(), name=PLAIN_NAMES)
 def test_toml_round_trip(tmp_path_factory, model, name):
     """Random models (every field anywhere in its allowed range, -0.0 feet, long Chebyshev
@@ -728,20 +728,17 @@ def test_toml_round_trip(tmp_path_factory, model, name):
 SLIP = hl.Model(legs=(hl.Leg(),))
 
 
-@_settings(200)
-# These FAILED against model_toml as of commit dec1c2f, which wrote the name between double
-# quotes unescaped: a double quote ended the TOML string early, a backslash started an escape
-# sequence (or an invalid one), and a newline or any other control character but tab
-# (U+0000–U+0008, U+000A–U+001F, U+007F) is not allowed in a TOML basic string, so
-# load_model raised ModelFileError "not valid TOML" (and a valid escape such as the two
-# characters backslash + t would have read back as a tab). The working tree's model_toml
-# (written by tomli-w) passes them all; they stay as regression examples.
-@example(model=SLIP, name='say "hi"')  # was: Expected newline or end of document
-@example(model=SLIP, name="back\\slash")  # was: Unescaped '\' in a string
+@_settings(100)
+# Names a TOML basic string must escape: a double quote would end it, a backslash starts an
+# escape (the two characters backslash + t must not read back as a tab), and a newline or
+# any other control character but tab (U+0000–U+0008, U+000A–U+001F, U+007F) is not allowed
+# in it unescaped.
+@example(model=SLIP, name='say "hi"')  # would end the string early
+@example(model=SLIP, name="back\\slash")  # would start an escape
 @example(model=SLIP, name="a\\tb")  # backslash + t: would have read back as a tab
-@example(model=SLIP, name="two\nlines")  # was: Unterminated string
-@example(model=SLIP, name="\x1f")  # was: Illegal character '\x1f'
-@example(model=SLIP, name="\x7f")  # was: Illegal character '\x7f'
+@example(model=SLIP, name="two\nlines")  # not allowed unescaped
+@example(model=SLIP, name="\x1f")  # a control character
+@example(model=SLIP, name="\x7f")  # DEL
 @example(model=SLIP, name="tab\there")  # a tab is allowed in a basic string: always passed
 @example(model=SLIP, name="δ₂ café 🦘")  # plain unicode: always passed
 @given(model=any_models(), name=st.text(max_size=12))

@@ -168,7 +168,7 @@ def test_mirror_symmetry(name, stance_gravity):
 
 @pytest.mark.parametrize("name", list(MIRROR_MODELS))
 def test_sagittal_strides_stay_exactly_sagittal(name):
-    """A mirror-symmetric hopper started on the sagittal plane stays on it exactly (SPEC:
+    """A mirror-symmetric hopper started on the sagittal plane stays on it exactly (docs/conventions.md:
     sagittal gaits, and the continuation through out-of-plane crossings, rest on it): the
     mirror legs' forces cancel to the bit in every stage, and the δ1 row of the Jacobian
     vanishes off the diagonal to the bit. Route: symmetry (M x = x on the plane)."""

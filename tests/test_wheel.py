@@ -4,7 +4,8 @@ the wheel installed into a fresh virtual environment (not editable) and its comm
 another directory by a user who cannot write the installed package, its numbers checked
 against eq. (20) and a scipy quadrature, its compiled kernels cached where that user can write.
 
-One wheel, one environment and one cold compile of the gait's kernels serve every test here."""
+One wheel and one environment serve every test here. Its kernel cache starts from this test
+run's compiled kernels less the stride kernel, which the installed package compiles."""
 
 import json
 import os
@@ -151,19 +152,31 @@ def _env(venv_dir: Path, home: Path, **extra) -> dict[str, str]:
 @pytest.fixture(scope="module")
 def gait_runs(scratch, venv, unprivileged):
     """`hopperlab gait slip3d` run twice by the unprivileged user from a directory outside
-    the repository, with NUMBA_CACHE_DIR set: the first run compiles, the second loads."""
+    the repository, with NUMBA_CACHE_DIR set. The cache there starts with this test run's
+    compiled kernels but the gait's stride kernel (the same sources, so the same digest): the
+    first run loads what it finds and compiles the stride kernel, the second loads all."""
+    from hopperlab.kernels.cache import cache_dir
+
     env_dir, site, package = venv
     home, work, numba = (_user_dir(scratch / n) for n in ("home-a", "work", "numba-cache"))
+    warm = cache_dir()
+    seeded = numba / "hopperlab-kernels" / warm.name
+    shutil.copytree(warm, seeded, ignore=shutil.ignore_patterns("stride.stride_kernel-*"))
+    for p in [seeded.parent, *seeded.parent.rglob("*")]:
+        if os.geteuid() == 0:
+            os.chown(p, NOBODY, NOBODY)
     env = _env(env_dir, home, XDG_CACHE_HOME=home / ".cache", NUMBA_CACHE_DIR=numba)
     probe = _run(unprivileged + [env_dir / "bin" / "python", "-c",
                                  "import sys; open(sys.argv[1], 'w')", package / "probe"],
                  cwd=work, env=env, check=False)
     assert probe.returncode != 0 and "PermissionError" in probe.stderr  # truly read-only
     cmd = unprivileged + [env_dir / "bin" / "hopperlab", "gait", "slip3d", "--k", K, "--json"]
+    seed = _kernel_files(numba)
     first = _run(cmd, cwd=work, env=env)
     after_first = _kernel_files(numba)
+    compiled = {Path(p).name.split("-")[0] for p in set(after_first) - set(seed)}
     second = _run(cmd, cwd=work, env=env)
-    return dict(first=first, second=second, after_first=after_first,
+    return dict(first=first, second=second, after_first=after_first, compiled=compiled,
                 after_second=_kernel_files(numba), numba=numba, home=home, site=site)
 
 
@@ -234,7 +247,7 @@ def _sweep_by_quad(theta, k):
 
 def test_installed_gait_matches_eq20_and_the_quadrature(gait_runs):
     """Gravity-free stance (the default), β1 = 0 and a sagittal gait: the Appendix map is exact
-    and eq. (20) gives its eigenvalues in closed form (SPEC §3)."""
+    and eq. (20) gives its eigenvalues in closed form (docs/hoppers.md, the Appendix map)."""
     out = json.loads(gait_runs["first"].stdout)
     assert out["model"] == "slip3d" and out["branch"] == "lower"
     assert out["beta2"] == pytest.approx(BETA2, abs=1e-15) and out["g"] == G
@@ -260,6 +273,7 @@ def test_read_only_install_caches_kernels_in_numba_cache_dir_and_loads_them(gait
     before, after = gait_runs["after_first"], gait_runs["after_second"]
     kernels = {Path(p).name.split("-")[0] for p in before}
     assert {"stride.stride_kernel", "batch.newton_kernel", "stance.integrate_stance"} <= kernels
+    assert "stride.stride_kernel" in gait_runs["compiled"]  # compiled by the installed package
     assert all(p.startswith("hopperlab-kernels/") for p in before)
     assert not _kernel_files(gait_runs["site"])  # nothing in the installed package
     assert not _kernel_files(gait_runs["home"])  # nor in the user's cache: NUMBA_CACHE_DIR wins
