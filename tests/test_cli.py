@@ -185,8 +185,7 @@ def test_simulate_without_perturbation_has_no_contraction(capsys):
 
 # ---------------------------------------------------------------- hopperlab paper
 
-# the paper's outputs and numbers: tests/test_faults.py::test_paper_killed_at_random_moments_then
-# two_runs_into_one_directory checks the set the two runs publish
+# the paper's outputs and numbers: tests/test_faults.py::test_the_paper_publishes_one_whole_set
 
 
 # ---------------------------------------------------------------- bad input

@@ -1,6 +1,7 @@
 """Faults injected into real processes: a corrupted and a stale kernel cache in an install
-that cannot write beside its own files, ``kill -9`` of ``hopperlab paper`` at random moments,
-two runs into one directory at once, outputs that cannot be written, stdout closed early.
+that cannot write beside its own files, ``kill -9`` of a run that publishes a set of files at
+random moments, two such runs into one directory at once, outputs that cannot be written,
+stdout closed early; and `hopperlab paper` as a process, its files one set.
 
 Expected values come from outside the runs under test: the Appendix map's fixed point for
 3D-SLIP, the SHA-256 of each published file against the manifest that lists it."""
@@ -100,56 +101,77 @@ def test_a_read_only_install_survives_a_corrupt_cache_and_an_edit(tmp_path):
     assert float(third.stdout) - lower == pytest.approx(1e-3, abs=1e-9)  # the new physics ran
 
 
-def _check_published(out: Path) -> None:
+def _check_published(out: Path, manifest: str, required: set) -> None:
     """Either nothing was published, or a whole set whose manifest matches every file."""
-    summary = out / "summary.json"
-    if not summary.exists():
-        assert not list(out.glob("*.csv")) and not list(out.glob("*.png"))
+    listed = out / manifest
+    if not listed.exists():
+        assert not [p for p in out.iterdir() if not p.name.startswith(".")]
         return
-    files = json.loads(summary.read_text())["files"]
-    # every file of the set but the manifest itself: figures 3-6 (PNG, SVG), branch and
-    # boundary CSVs, the paths, the gaits, summary.md
+    files = json.loads(listed.read_text())["files"]
     assert set(files) == {p.name for p in out.iterdir() if not p.name.startswith(".")} - {
-        "summary.json"}
-    assert {"fig6.png", "fig6.svg", "branch_slip3d_period2.csv", "summary.md"} <= set(files)
+        manifest}
+    assert required <= set(files)
     for name, digest in files.items():
         assert hashlib.sha256((out / name).read_bytes()).hexdigest() == digest, name
 
 
 PAPER_POINTS = 19  # fig5's grid: k = 5, 5.5, ..., 14 and β2 = 62°, 63.1°, ..., 82° hold (10, 72°)
+# every file of the paper's set but the manifest itself: figures 3-6 (PNG, SVG), branch and
+# boundary CSVs, the paths, the gaits, summary.md
+PAPER_FILES = {"fig3.png", "fig3.svg", "fig4.png", "fig4.svg", "fig5.png", "fig5.svg",
+               "fig6.png", "fig6.svg", "branch_slip3d_period2.csv", "boundary_slip3d_1_flip.csv",
+               "fig3a_paths.csv", "summary.md", "gaits.json", "branch_slip3d.csv",
+               "branch_kangaroo.csv", "branch_rhex.csv", "branch_roach.csv"}
+PLOT_FILES = {"trajectory.png", "forces.png", "eigenvalues.png", "basin.png", "basin.csv"}
 
 
-def test_paper_killed_at_random_moments_then_two_runs_into_one_directory(tmp_path):
-    """Three runs killed (SIGKILL, SIGTERM) at random moments leave nothing or a whole set;
-    then two runs started together into the same directory both succeed and leave one whole
-    set, and no staging directory of any run is left. That set is then checked as the
-    paper's: its files, and its numbers against the Appendix map and eq. (20)."""
+def test_the_paper_publishes_one_whole_set(tmp_path):
+    """`hopperlab paper` as a process: its files form one set, listed with their SHA-256 in
+    summary.json and nothing else beside them, and the set holds the paper's numbers."""
     out = tmp_path / "paper"
-    cmd = [sys.executable, "-m", "hopperlab", "paper", "--out", str(out), "--atlas-points",
-           str(PAPER_POINTS)]
+    run = subprocess.run([sys.executable, "-m", "hopperlab", "paper", "--out", str(out),
+                          "--atlas-points", str(PAPER_POINTS)], capture_output=True, text=True,
+                         env=_env(), timeout=HANG)
+    assert run.returncode == 0, run.stderr
+    lines = run.stderr.strip().splitlines()  # not a terminal: one summary line
+    assert lines[-1].startswith("hopperlab paper: figures, data and summary written to")
+    assert not any("[9/9]" in line for line in lines)
+    _check_published(out, "summary.json", PAPER_FILES)
+    assert not list(out.glob(".hopperlab-run-*"))  # its staging is gone
+    _check_paper(out)
+
+
+def test_a_set_killed_at_random_moments_then_two_runs_into_one_directory(tmp_path):
+    """Runs that publish a set of files (``util.atomic.Staging``, as the paper and simulate's
+    pictures do) killed (SIGKILL, SIGTERM) at random moments leave nothing or a whole set;
+    then two runs started together into the same directory both succeed and leave one whole
+    set, and no staging directory of any run is left. The runs are ``simulate --plot``,
+    which stages and publishes within seconds, so that the kills land while the set is
+    written and published as well as before."""
+    out = tmp_path / "set"
+    cmd = [sys.executable, "-m", "hopperlab", "simulate", "kangaroo", "--k", "10", "--strides",
+           "2", "--plot", str(out), "--quiet"]
+    t0 = time.monotonic()
+    subprocess.run(cmd, check=True, env=_env(), timeout=HANG)  # a whole run: how long it takes
+    whole = time.monotonic() - t0
+    _check_published(out, "manifest.json", PLOT_FILES)
+    shutil.rmtree(out)
     rng = random.Random(8)
-    for trial in range(3):
+    for trial in range(4):
         p = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                              env=_env())
-        time.sleep(rng.uniform(0.5, 4.0))
+        time.sleep(rng.uniform(0.3, 1.0) * whole)
         p.send_signal(signal.SIGKILL if trial != 1 else signal.SIGTERM)
         p.wait(timeout=HANG)
         if out.exists():
-            _check_published(out)
+            _check_published(out, "manifest.json", PLOT_FILES)
     procs = [subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
                               env=_env()) for _ in range(2)]
-    errs = []
     for p in procs:
         _, err = p.communicate(timeout=HANG)
         assert p.returncode == 0, err
-        errs.append(err)
-    _check_published(out)
+    _check_published(out, "manifest.json", PLOT_FILES)
     assert not list(out.glob(".hopperlab-run-*"))  # the killed runs' staging is gone too
-    for err in errs:  # not a terminal: one summary line
-        lines = err.strip().splitlines()
-        assert lines[-1].startswith("hopperlab paper: figures, data and summary written to")
-        assert not any("[9/9]" in line for line in lines)
-    _check_paper(out)
 
 
 def _check_paper(out: Path) -> None:
@@ -157,10 +179,7 @@ def _check_paper(out: Path) -> None:
     eigenvalues, the Appendix map's fold and flip."""
     rows = json.loads((out / "gaits.json").read_text())
     assert len(rows) == 8 and {r["model"] for r in rows} == {"slip3d", "kangaroo", "rhex", "roach"}
-    for name in ("fig3.png", "fig3.svg", "fig4.png", "fig4.svg", "fig5.png", "fig5.svg",
-                 "fig6.png", "fig6.svg", "branch_slip3d_period2.csv", "boundary_slip3d_1_flip.csv",
-                 "fig3a_paths.csv", "summary.md",
-                 "branch_slip3d.csv", "branch_kangaroo.csv", "branch_rhex.csv", "branch_roach.csv"):
+    for name in PAPER_FILES:
         assert (out / name).stat().st_size > 0, name
     # route: eq. (20) for the 3D-SLIP rows of the k = 10 table
     for r in rows:

@@ -127,3 +127,48 @@ def test_an_atlas_on_a_threaded_dask_worker_equals_the_serial_atlas(tmp_path):
                  "boundary_p"):
         np.testing.assert_array_equal(threaded[name].values, serial[name].values,
                                       err_msg=name)
+
+
+PROFILED = """
+import sys, threading, time
+import numpy as np
+import hopperlab as hl
+from hopperlab.maps.batch import Solver
+m, x = hl.preset("slip3d"), np.array([0.0, 0.17])
+stop = False
+def profile():  # what Dask's profiler does in every worker, every few milliseconds
+    while not stop:
+        sys._current_frames()
+        time.sleep(0.0005)
+threading.Thread(target=profile, daemon=True).start()
+for i in range(30000):
+    P, S = hl.StrideMap(m), Solver(m)
+    P(x), S.buffers()
+    P.cycle, S.cycle = P, S  # garbage that only the collector frees
+stop = True
+print("done")
+"""
+
+
+def test_maps_dropped_while_a_profiler_samples_every_thread_do_not_hang():
+    """Stride maps and solvers freed by the garbage collector while another thread calls
+    sys._current_frames(), as Dask's profiler does in a worker: with a threading.local for
+    their buffers, CPython 3.11 deadlocked within seconds (the collector ran inside the
+    interpreter's thread-list lock, which the local's cleanup takes again); with per-thread
+    buffers in a dict (util.perthread) this ends in about 5 s."""
+    import subprocess
+    import sys
+
+    r = subprocess.run([sys.executable, "-c", PROFILED], capture_output=True, text=True,
+                       timeout=HANG)  # a guard against the hang this test is about
+    assert r.returncode == 0 and r.stdout.strip() == "done", r.stderr
+
+
+def test_no_threading_local_in_the_package():
+    """The reason is the test above: no module keeps state in a threading.local."""
+    from pathlib import Path
+
+    src = Path(hl.__file__).parent
+    users = [p.relative_to(src).as_posix() for p in src.rglob("*.py")
+             if "threading.local" in p.read_text() and p.name != "perthread.py"]
+    assert users == []

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -147,6 +148,7 @@ def preset(name: str, **overrides) -> Model:
     return build(**overrides)
 
 
+@functools.cache
 def preset_parameters(name: str) -> tuple[str, ...]:
     """The keyword arguments preset ``name`` accepts: its own (the kangaroo's D, the roach's
     branch, ...) and the Model's scalar fields."""

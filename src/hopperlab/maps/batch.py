@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 import threading
 from dataclasses import dataclass
+from functools import partial
 
 import numpy as np
 
@@ -26,6 +27,7 @@ from ..kernels.stride import (
 )
 from ..model.model import Model
 from ..util.checks import is_number, numbers_array
+from ..util.perthread import PerThread
 from ..util.results import Result
 
 BATCH_REASONS = REASONS
@@ -377,6 +379,11 @@ class SolveBuffers:
     legs: np.ndarray  # (P,) each piece's leg
     sides: np.ndarray  # (P,) each piece's side of a prescribed law's end
 
+    @classmethod
+    def for_pieces(cls, P: int) -> SolveBuffers:
+        return cls(np.empty(3), np.empty(3), np.empty(6), np.empty((P, 3, 3)),
+                   np.empty(P, dtype=np.int64), np.empty(P, dtype=np.int64))
+
 
 class Solver:
     """Gait solves of one model by the compiled Newton, at per-call parameters, with no
@@ -393,20 +400,14 @@ class Solver:
         self.par = self.c.par
         self.rtol, self.atol, self.time_cap = rtol, atol, time_cap
         self.P = 2 * len(model.legs)
-        self._local = threading.local()
+        self._local = PerThread(partial(SolveBuffers.for_pieces, self.P))
 
     def __reduce__(self):  # pickled as its model and tolerances (buffers are per process)
         return (Solver, (self.model, self.rtol, self.atol, self.time_cap))
 
     def buffers(self) -> SolveBuffers:
         """This thread's output buffers."""
-        b = getattr(self._local, "b", None)
-        if b is None:
-            P = self.P
-            b = self._local.b = SolveBuffers(np.empty(3), np.empty(3), np.empty(6),
-                                             np.empty((P, 3, 3)), np.empty(P, dtype=np.int64),
-                                             np.empty(P, dtype=np.int64))
-        return b
+        return self._local.get()
 
     def params(self, **values) -> np.ndarray:
         """The kernel's parameter vector with some Model fields changed."""

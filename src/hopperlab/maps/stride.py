@@ -10,7 +10,6 @@ Jacobian is returned.
 from __future__ import annotations
 
 import math
-import threading
 from dataclasses import dataclass
 from functools import partial
 
@@ -30,6 +29,7 @@ from ..kernels.stride import (
     stride_kernel,
 )
 from ..model.model import Model
+from ..util.perthread import PerThread
 from ..util.results import Result
 
 
@@ -214,7 +214,7 @@ class StrideMap:
         # the kernel's arguments, gathered once (a call then costs what numba's dispatch does)
         self._model_args = (c.record, c.par, self.rtol, self.atol, self.time_cap)
         self._legs = len(model.legs)
-        self._local = threading.local()  # the kernel's output buffers, one set per thread
+        self._local = PerThread(partial(_Buffers.for_legs, len(model.legs)))  # kernel outputs
         self._solver = None
         self.dim = 2 if model.conservative else 3
 
@@ -225,10 +225,7 @@ class StrideMap:
     def _buffers(self) -> _Buffers:
         """This thread's output buffers (a map called from several threads at once gives each
         its own, so that no call reads another's results)."""
-        b = getattr(self._local, "b", None)
-        if b is None:
-            b = self._local.b = _Buffers.for_legs(self._legs)
-        return b
+        return self._local.get()
 
     @property
     def solver(self):
