@@ -5,9 +5,9 @@ ascending in δ2) is computed by ``planar_slip.sagittal_gaits`` (tests/planar_sl
 scipy's solve_ivp DOP853 at rtol = atol = 1e-13, sharing nothing with hopperlab) and kept in
 ``data/planar_slip_grid.json``, written by
 
-    python tests/planar_slip_grid.py            # about 13 min on one core of this machine
+    python tests/planar_slip_grid.py            # 7 min of CPU: 3 min 50 s on two cores
 
-so that a test run compares hopperlab with every point in seconds instead of the 13 min the
+so that a test run compares hopperlab with every point in seconds instead of the 7 CPU-minutes the
 reference needs. ``tests/test_discovery.py::test_the_grid_file_is_the_reference_route``
 recomputes a sample of the points with the reference in every run and requires the file's
 answers, so a file that drifts from its route fails.

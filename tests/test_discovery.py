@@ -19,7 +19,7 @@ stance), located by bisecting the reference's gait count in k: 86 points, 296 in
 to ~200, and lower gaits down to δ2 ~ 1.5e-5 with eigenvalues down to −4739.
 
 The reference's answers on the grid are kept in tests/data/planar_slip_grid.json (written by
-``python tests/planar_slip_grid.py``, 13 min of scipy strides on one core): the grid compares
+``python tests/planar_slip_grid.py``, 7 min of scipy strides on one core): the grid compares
 hopperlab with them (~15 ms per find_gaits), and a sample of 12 points is recomputed by the
 reference in every run and must equal the file (test_the_grid_file_is_the_reference_route).
 """
