@@ -3,7 +3,8 @@
 ``stride_kernel`` is P = flight ∘ stance ∘ touchdown for one state, with the Jacobian of every
 smooth piece (the closed-form derivative of flight times the stance's sensitivity, corrected
 by the saltation term at the liftoff surface); ``compile_model`` turns a ``Model`` into what
-it reads (``CompiledModel``: the model's record, ``kernels.record``, and its parameters). The Python stride map around it is ``maps.stride``.
+it reads (``CompiledModel``: the model's record, ``kernels.record``, and its parameters).
+The Python stride map around it is ``maps.stride``.
 """
 
 from __future__ import annotations
