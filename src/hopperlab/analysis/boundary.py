@@ -502,7 +502,7 @@ def boundary_through(fam, br, sp, across: str, interval, *, span, piece=None, at
 
     if fam.retraces and kind != "fold":  # (a fold is the traced branch's own)
         def retrace(p1, p2, x):
-            m = fam.model(**{along: p1, across: p2}, target_delta2=float(x[-1]))
+            m = fam.model_on(x, **{along: p1, across: p2})
             g = find_gait(m, guess=[1.0, 0.0, float(x[-1])], rtol=rtol, atol=atol)
             return {(q.leg, q.side): q.jacobian for q in g.stability}
     elif not fam.retraces:
@@ -692,9 +692,7 @@ def _analyse(fam, kind, block, curve: Curve, points, rows, stops, progress) -> B
         x, st = curve.evaluate(u)
         residual.append(float(np.max(np.abs(st.x_next - x))))
         half.append(_side(st.jacobian, curve.free_x))
-    # the hopper at the first row (one that retraces a gait: around that row's gait)
-    at = dict(zip(curve.names, p[0]))
-    first = fam.model(**at, target_delta2=float(xs[0][-1])) if fam.retraces else fam.model(**at)
+    first = fam.model_on(xs[0], **dict(zip(curve.names, p[0])))  # the hopper at the first row
     return Boundary(first, kind, block, key, *curve.names, p, xs, test, np.array(residual), eig,
                     tuple(special), tuple(stops), np.array(half))
 

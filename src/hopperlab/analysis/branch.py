@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from ..model.model import Model
-from ..model.toml import model_from_dict, model_toml, parse
+from ..model.toml import model_from_text, model_toml
 from ..util.results import Result
 
 
@@ -320,7 +320,7 @@ def read_branch_csv(path) -> Branch:
     if "model_toml" not in meta:
         raise ValueError(f"{path}: not a branch file (no '# model_toml:' line: the hopper "
                          "is unknown)")
-    model = model_from_dict(parse(json.loads(meta["model_toml"]), str(path)), str(path))
+    model = model_from_text(json.loads(meta["model_toml"]), str(path))
     return Branch(model, param, np.array([f(r, param) for r in regular]),
                   np.array([xs(r) for r in regular]).reshape(n, m),
                   np.array([int(r["segment"]) for r in regular], dtype=int), keys, ev, inp, out, sps,

@@ -680,8 +680,9 @@ def retracing_stability(problem: Problem, fam, param: str, fixed: dict, rtol: fl
     gait, and its own gait and pieces."""
     def pieces(u):
         p = problem.p_of(u[-1])
-        d2 = float(problem.embed(u[:-1])[-1])
-        m = fam.model(**{**fixed, param: p}, target_delta2=d2)
+        x = problem.embed(u[:-1])
+        d2 = float(x[-1])
+        m = fam.model_on(x, **fixed, **{param: p})
         g = find_gait(m, guess=[1.0, 0.0, d2], rtol=rtol, atol=atol)
         return g.x, {(q.leg, q.side): q for q in g.stability}
 

@@ -162,9 +162,8 @@ def follow(model, param: str, p_from: float, p_to: float, *, branch: str = "lowe
     if len(points) < 2:
         raise ValueError(f"follow: the branch of {name} in {param} could not be continued from "
                          f"{start:g}: {'; '.join(stops)}")
-    p_first, x_first = problem.p_of(points[0][-1]), problem.embed(points[0][:-1])
-    first = (fam.model(**{**fixed, param: p_first}, target_delta2=float(x_first[-1]))
-             if fam.retraces else build(p_first))  # the hopper at the first row
+    first = fam.model_on(problem.embed(points[0][:-1]), **fixed,
+                         **{param: problem.p_of(points[0][-1])})  # the hopper at the first row
     parent = analyse(first, param, problem, points, rows, stability, start=start_row,
                      start_half=start_half, stops=stops, progress=progress)
     if period == 1 and not askew:

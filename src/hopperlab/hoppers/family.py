@@ -105,6 +105,14 @@ class Family:
         self.check_names(values)
         return self.build(**values)
 
+    def model_on(self, x, **values) -> Model:
+        """The hopper at ``values`` on a branch point whose touchdown state is ``x``: for a
+        family that retraces another's gait (the roach), the one retracing the gait ``x`` of
+        the traced family; else ``model(**values)``."""
+        if self.retraces:
+            return self.model(**values, target_delta2=float(x[-1]))
+        return self.model(**values)
+
     def check_names(self, values) -> None:
         """Raise ValueError unless every name in ``values`` is a parameter or a flag.
 

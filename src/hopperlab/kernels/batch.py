@@ -70,8 +70,9 @@ def _solve(A, b, n, out):
 @njit(cache=True)
 def newton_kernel(x0, free, m, par, rtol, atol, t_cap, tol, max_iter, x, xn, y_lo, jac, legs,
                   sides):
-    """Newton on P(x) − x of the model ``m`` (``kernels.record``) at the parameters ``par`` over the coordinates ``free`` of x = (v, δ1, δ2) from ``x0``, with
-    the Jacobian of the piece each stride takes, backtracking on failed or worse strides.
+    """Newton on P(x) − x of the model ``m`` (``kernels.record``) at the parameters ``par``,
+    over the coordinates ``free`` of x = (v, δ1, δ2) from ``x0``, with the Jacobian of the
+    piece each stride takes, backtracking on failed or worse strides.
 
     Fills ``x`` and, from the stride at x: ``xn`` = P(x), ``y_lo`` and every piece's
     Jacobian. Returns (status, residual, iterations, pieces, stance time, flight time, leg

@@ -213,7 +213,6 @@ class StrideMap:
         c = compile_model(model)
         # the kernel's arguments, gathered once (a call then costs what numba's dispatch does)
         self._model_args = (c.record, c.par, self.rtol, self.atol, self.time_cap)
-        self._legs = len(model.legs)
         self._local = PerThread(partial(_Buffers.for_legs, len(model.legs)))  # kernel outputs
         self._solver = None
         self.dim = 2 if model.conservative else 3

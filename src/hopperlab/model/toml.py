@@ -86,8 +86,12 @@ def load_model(path) -> Model:
     >>> hl.load_model(path) == m
     True
     """
-    where = str(path)
-    return model_from_dict(parse(read_text(path), where), where)
+    return model_from_text(read_text(path), str(path))
+
+
+def model_from_text(text: str, where: str = "model") -> Model:
+    """The hopper a model file's text describes (``where`` names it in messages)."""
+    return model_from_dict(parse(text, where), where)
 
 
 def parse(text: str, where: str = "model") -> dict:
