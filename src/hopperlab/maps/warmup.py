@@ -24,13 +24,7 @@ def cached() -> bool:
     """True when every kernel has a compiled copy on disk that matches its checksum (a
     damaged entry is recompiled here, before an atlas hands work to other processes, which
     must only load: a worker that compiles a parallel kernel can fail)."""
-    from ..kernels.cache import intact
-
-    try:
-        return all(os.path.exists(k._cache._cache_file._index_path) and intact(k._cache)
-                   for k in _kernels())
-    except AttributeError:  # a numba without this cache layout: assume nothing is cached
-        return False
+    return cached_part(_kernels())
 
 
 def warm_up(say=None) -> float | None:
@@ -42,30 +36,88 @@ def warm_up(say=None) -> float | None:
     if say:
         say("compiling the stride kernels (first run only; cached afterwards) ...")
     t0 = time.perf_counter()
-    _run_kernels()
+    _compile(PARTS)
     seconds = time.perf_counter() - t0
     if say:
         say(f"compiled in {seconds:.1f} s")
     return seconds
 
 
-def _run_kernels() -> None:
-    """Call every kernel a command reaches once (numba compiles it, or loads its cache)."""
-    from ..model.model import Leg, Model
-    from .batch import gaits, strides
+def _solve() -> None:
+    """The stride, its record and the compiled Newton (find_gait)."""
     from .gait import find_gait
 
-    slip = Model(legs=(Leg(),), k=10.0, g=0.4, beta2=1.2566370614359172)  # the paper's 3D-SLIP
-    find_gait(slip, guess=np.array([0.0, 0.17]))  # the stride and the compiled Newton
-    strides(slip, np.array([[0.0, 0.17]]))  # the gait discovery's scan
-    gaits(slip, np.array([[0.0, 0.17]]))  # batches of gait solves (atlases)
+    find_gait(_slip(), guess=np.array([0.0, 0.17]))
+
+
+def _batches() -> None:
+    """The parallel batches: of strides (the gait discovery's scan) and of gait solves
+    (atlases)."""
+    from .batch import gaits, strides
+
+    strides(_slip(), np.array([[0.0, 0.17]]))
+    gaits(_slip(), np.array([[0.0, 0.17]]))
+
+
+def _appendix() -> None:
+    """The Appendix's analytic map (the tests' reference route)."""
+    from ..kernels.appendix import appendix_map, sagittal_fixed_points
+
+    sagittal_fixed_points(10.0)
+    appendix_map(np.array([0.0, 0.17]), 10.0)
+
+
+def _slip():
+    from ..model.model import Leg, Model
+
+    return Model(legs=(Leg(),), k=10.0, g=0.4, beta2=1.2566370614359172)  # the paper's 3D-SLIP
+
+
+# compiled in two processes where there are two cores: numba compiles on one thread, and the
+# batches (about half the compile time) share no top-level kernel with the solve
+PARTS = {"solve": _solve, "batches": _batches}
+
+
+def _compile(parts: dict) -> None:
+    """Call every kernel of ``parts`` once (numba compiles it, or loads its cache): the
+    ``batches`` part in a second process when the machine has a second core, then here again
+    (a load from the cache it wrote; a compile if that process failed)."""
+    import subprocess
+    import sys
+
+    helper = None
+    if "batches" in parts and (os.cpu_count() or 1) > 1 and not cached_part(_batch_kernels()):
+        helper = subprocess.Popen([sys.executable, "-c", "from hopperlab.maps.warmup import "
+                                   "_batches; _batches()"], stdout=subprocess.DEVNULL)
+    try:
+        for name, run in parts.items():
+            if name != "batches":
+                run()
+    finally:
+        if helper is not None:
+            helper.wait()
+    if "batches" in parts:
+        parts["batches"]()
+
+
+def cached_part(kernels) -> bool:
+    """True when each of ``kernels`` has an intact compiled copy on disk."""
+    from ..kernels.cache import intact
+
+    try:
+        return all(os.path.exists(k._cache._cache_file._index_path) and intact(k._cache)
+                   for k in kernels)
+    except AttributeError:
+        return False
+
+
+def _batch_kernels():
+    from ..kernels.batch import gaits_kernel, strides_kernel
+
+    return strides_kernel, gaits_kernel
 
 
 def compile_all() -> None:
     """Compile (or load) every kernel, the Appendix's analytic map's included: what a test
     run does once before it starts processes that must only load the cache."""
-    from ..kernels.appendix import appendix_map, sagittal_fixed_points
-
-    _run_kernels()
-    sagittal_fixed_points(10.0)
-    appendix_map(np.array([0.0, 0.17]), 10.0)
+    _compile({**PARTS, "appendix": _appendix})
