@@ -153,15 +153,17 @@ def _env(venv_dir: Path, home: Path, **extra) -> dict[str, str]:
 def gait_runs(scratch, venv, unprivileged):
     """`hopperlab gait slip3d` run twice by the unprivileged user from a directory outside
     the repository, with NUMBA_CACHE_DIR set. The cache there starts with this test run's
-    compiled kernels but the gait's stride kernel (the same sources, so the same digest): the
-    first run loads what it finds and compiles the stride kernel, the second loads all."""
+    compiled kernels but the model record's constructor (the same sources, so the same
+    digest): the first run loads what it finds and compiles that kernel, the smallest a gait
+    needs, the second loads all. (A whole stride kernel compiled from a package copy:
+    test_faults' read-only install.)"""
     from hopperlab.kernels.cache import cache_dir
 
     env_dir, site, package = venv
     home, work, numba = (_user_dir(scratch / n) for n in ("home-a", "work", "numba-cache"))
     warm = cache_dir()
     seeded = numba / "hopperlab-kernels" / warm.name
-    shutil.copytree(warm, seeded, ignore=shutil.ignore_patterns("stride.stride_kernel-*"))
+    shutil.copytree(warm, seeded, ignore=shutil.ignore_patterns("record.new_record-*"))
     for p in [seeded.parent, *seeded.parent.rglob("*")]:
         if os.geteuid() == 0:
             os.chown(p, NOBODY, NOBODY)
@@ -273,7 +275,7 @@ def test_read_only_install_caches_kernels_in_numba_cache_dir_and_loads_them(gait
     before, after = gait_runs["after_first"], gait_runs["after_second"]
     kernels = {Path(p).name.split("-")[0] for p in before}
     assert {"stride.stride_kernel", "batch.newton_kernel", "stance.integrate_stance"} <= kernels
-    assert "stride.stride_kernel" in gait_runs["compiled"]  # compiled by the installed package
+    assert "record.new_record" in gait_runs["compiled"]  # compiled by the installed package
     assert all(p.startswith("hopperlab-kernels/") for p in before)
     assert not _kernel_files(gait_runs["site"])  # nothing in the installed package
     assert not _kernel_files(gait_runs["home"])  # nor in the user's cache: NUMBA_CACHE_DIR wins

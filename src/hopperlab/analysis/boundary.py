@@ -502,8 +502,7 @@ def boundary_through(fam, br, sp, across: str, interval, *, span, piece=None, at
 
     if fam.retraces and kind != "fold":  # (a fold is the traced branch's own)
         def retrace(p1, p2, x):
-            m = fam.model_on(x, **{along: p1, across: p2})
-            g = find_gait(m, guess=[1.0, 0.0, float(x[-1])], rtol=rtol, atol=atol)
+            g = fam.retraced_gait(x, rtol=rtol, atol=atol, **{along: p1, across: p2})
             return {(q.leg, q.side): q.jacobian for q in g.stability}
     elif not fam.retraces:
         x0 = np.asarray(sp.x, dtype=float)
@@ -584,8 +583,12 @@ def _correct_along(curve: Curve, u, s1: float):
     n = len(curve.free_x)
 
     def fun(v):
-        G, Dx, Ds, _ = curve.residual(np.concatenate([v[:n], [s1], v[n:]]))
-        return G, np.hstack([Dx[:, :n], Ds[:, None]])
+        u = np.concatenate([v[:n], [s1], v[n:]])
+
+        def jacobian():  # only where Newton steps from u
+            _, Dx, Ds, _ = curve.residual(u)
+            return np.hstack([Dx[:, :n], Ds[:, None]])
+        return curve.residual(u, jacobian=False)[0], jacobian
 
     r = newton(fun, np.concatenate([u[:n], u[n + 1:]]), tol=CORRECTOR_TOL, max_iter=12,
                accept=ROW_RESIDUAL)

@@ -22,7 +22,7 @@ from ..hoppers.family import family
 from ..kernels.newton import newton
 from ..kernels.status import StrideFailure
 from ..maps import eigen
-from ..maps.gait import PieceStability, find_gait
+from ..maps.gait import PieceStability
 from ..maps.stride import DEFAULT_ATOL, DEFAULT_RTOL, StrideMap
 from ..model.model import Model
 from ..util.progress import Progress
@@ -326,8 +326,10 @@ def _end_on(problem, guess, bound, u, h, points, rows, stability) -> bool:
 
 def _correct(problem, u_pred, t):
     def fun(u):
-        F, Fx, Fp, _ = problem.residual(u)
-        return np.append(F, t @ (u - u_pred)), np.vstack([np.hstack([Fx, Fp[:, None]]), t])
+        def jacobian():  # only where Newton steps from u
+            _, Fx, Fp, _ = problem.residual(u)
+            return np.vstack([np.hstack([Fx, Fp[:, None]]), t])
+        return np.append(problem.residual(u, jacobian=False)[0], t @ (u - u_pred)), jacobian
     return newton(fun, u_pred, tol=CORRECTOR_TOL, max_iter=12, accept=ROW_RESIDUAL)
 
 
@@ -363,8 +365,8 @@ def trace_to(problem, u0, s_end, max_points: int = 200):
 
 def correct_at(problem, u, s):
     def fun(v):
-        F, Fx, _, _ = problem.residual(np.append(v, s))
-        return F, Fx
+        u = np.append(v, s)
+        return problem.residual(u, jacobian=False)[0], lambda: problem.residual(u)[1]
     r = newton(fun, u[:-1], tol=CORRECTOR_TOL, max_iter=12, accept=ROW_RESIDUAL)
     return r.converged, np.append(r.x, s)
 
@@ -635,12 +637,13 @@ def fold_newton(problem, u0):
     n = u0.size
 
     def fun(u):
-        F, Fx, Fp, _ = problem.residual(u)
-        h = 1e-7
-        grad = np.array([(problem.fold_test(u + h * e) - problem.fold_test(u - h * e))
-                         / (2 * h) for e in np.eye(n)])
-        return (np.append(F, problem.fold_test(u)),
-                np.vstack([np.hstack([Fx, Fp[:, None]]), grad]))
+        def jacobian():  # only where Newton steps from u
+            _, Fx, Fp, _ = problem.residual(u)
+            h = 1e-7
+            grad = np.array([(problem.fold_test(u + h * e) - problem.fold_test(u - h * e))
+                             / (2 * h) for e in np.eye(n)])
+            return np.vstack([np.hstack([Fx, Fp[:, None]]), grad])
+        return np.append(problem.residual(u, jacobian=False)[0], problem.fold_test(u)), jacobian
 
     try:
         r = newton(fun, u0, tol=CORRECTOR_TOL, max_iter=15, accept=ROW_RESIDUAL)
@@ -680,10 +683,8 @@ def retracing_stability(problem: Problem, fam, param: str, fixed: dict, rtol: fl
     gait, and its own gait and pieces."""
     def pieces(u):
         p = problem.p_of(u[-1])
-        x = problem.embed(u[:-1])
-        d2 = float(x[-1])
-        m = fam.model_on(x, **fixed, **{param: p})
-        g = find_gait(m, guess=[1.0, 0.0, d2], rtol=rtol, atol=atol)
+        g = fam.retraced_gait(problem.embed(u[:-1]), rtol=rtol, atol=atol, **fixed,
+                              **{param: p})
         return g.x, {(q.leg, q.side): q for q in g.stability}
 
     return pieces

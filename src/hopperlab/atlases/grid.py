@@ -345,18 +345,19 @@ def _predict(ps, pts: list[Point], j: int) -> np.ndarray:
 
 def _retrace(r: _Row, j: int, slip: Point) -> Point:
     """The retracing hopper (the roach) built on the traced gait at point j, and its gait."""
-    from ..maps.gait import GaitNotFound, find_gait
+    from ..maps.gait import GaitNotFound
 
     if slip.status != OK:
         return slip
     d2 = float(slip.x[-1])
+    values = {**r.values, r.name: r.ps[j]}
     try:
-        m = r.grid.family.model(**r.values, **{r.name: r.ps[j]}, target_delta2=d2)
+        g = r.grid.family.retraced_gait(slip.x, rtol=r.grid.rtol, atol=r.grid.atol, **values)
     except (GaitNotFound, StrideFailure, ValueError):
-        return Point(NEWTON)
-    try:
-        g = find_gait(m, guess=[1.0, 0.0, d2], rtol=r.grid.rtol, atol=r.grid.atol)
-    except (GaitNotFound, StrideFailure, ValueError):
+        try:
+            m = r.grid.family.model(**values, target_delta2=d2)
+        except (GaitNotFound, StrideFailure, ValueError):
+            return Point(NEWTON)
         try:  # the stride from the retraced state says why, when it fails
             StrideMap(m, rtol=r.grid.rtol, atol=r.grid.atol)(np.array([1.0, 0.0, d2]))
         except StrideFailure as e:

@@ -9,6 +9,7 @@ model file declares in its ``[parameters]`` table (see ``model.expressions``).
 
 from __future__ import annotations
 
+import functools
 import inspect
 import math
 from dataclasses import dataclass, field
@@ -112,6 +113,24 @@ class Family:
         if self.retraces:
             return self.model(**values, target_delta2=float(x[-1]))
         return self.model(**values)
+
+    def retraced_gait(self, x, *, rtol: float, atol: float, **values):
+        """The gait of the hopper that retraces the traced family's gait ``x`` (the roach
+        built on a 3D-SLIP gait, paper §III-C) at ``values``: Newton from (1, 0, δ2) on the
+        hopper ``model_on(x, **values)``, which depends on x through its δ2 alone.
+
+        The last 256 are kept (a boundary's derivatives and its rows meet the same hopper
+        again); a hopper or gait that does not exist raises as ``model_on`` and
+        ``find_gait`` do, and is not kept.
+
+        Returns
+        -------
+        Gait
+            The retracing hopper's gait, with its pieces' stability.
+        """
+        key = (self.kind, self.source, tuple(sorted(self.fixed.items())),
+               tuple(sorted(values.items())), float(x[-1]), float(rtol), float(atol))
+        return _retraced_gait(self, key)
 
     def check_names(self, values) -> None:
         """Raise ValueError unless every name in ``values`` is a parameter or a flag.
@@ -233,6 +252,17 @@ def family(spec, **fixed) -> Family:
     defaults = {**base.defaults, **{k: v for k, v in fixed.items() if k in base.defaults}}
     return Family(base.name, defaults, lambda **v: base.build(**{**fixed, **v}), base.source,
                   base.retraces, base.kind, {**base.fixed, **fixed})
+
+
+@functools.lru_cache(maxsize=256)
+def _retraced_gait(fam: Family, key):
+    """``Family.retraced_gait`` kept by ``key``, which names the family's fixed values too
+    (a Family compares by its source alone)."""
+    from ..maps.gait import find_gait
+
+    values, d2, rtol, atol = dict(key[3]), key[4], key[5], key[6]
+    m = fam.model(**values, target_delta2=d2)
+    return find_gait(m, guess=[1.0, 0.0, d2], rtol=rtol, atol=atol)
 
 
 def _rebuilt(kind: str, source: str, fixed: dict) -> Family:

@@ -32,6 +32,14 @@ GRAZE = 1e-8  # L0 / v0
 GRAZE_REL = 1e-3
 
 
+def _needed(jac, norm: float, tol: float):
+    """The Jacobian at a point of residual ``norm``: None where it has converged (no step is
+    taken from there), else ``jac`` (called, if it is a function)."""
+    if norm <= tol:
+        return None
+    return jac() if callable(jac) else jac
+
+
 @dataclass(frozen=True)
 class NewtonResult:
     x: np.ndarray
@@ -46,13 +54,16 @@ def newton(fun: Callable, x0, *, tol: float = NEWTON_TOL, max_iter: int = MAX_IT
     """Solve fun(x) = 0, where fun(x) returns (residual, Jacobian) and raises
     :class:`StrideFailure` or ``ValueError`` outside its domain. Each step is halved until the
     residual's max norm decreases; converged when it is ≤ ``tol`` (or ≤ ``accept`` when the
-    residual stops decreasing at rounding)."""
+    residual stops decreasing at rounding). The Jacobian may be a function of no arguments
+    that gives it: it is called only where a step is taken from x (not at the point that
+    converges), and a trial point whose Jacobian fails is refused as one whose residual does."""
     x = np.array(x0, dtype=float)
     try:
         res, jac = fun(x)
+        norm = float(np.max(np.abs(res)))
+        jac = _needed(jac, norm, tol)
     except (StrideFailure, ValueError) as e:
         return NewtonResult(x, np.inf, 0, False, f"the first evaluation fails ({e})")
-    norm = float(np.max(np.abs(res)))
     for it in range(max_iter + 1):
         if norm <= tol:
             return NewtonResult(x, norm, it, True, "")
@@ -72,6 +83,7 @@ def newton(fun: Callable, x0, *, tol: float = NEWTON_TOL, max_iter: int = MAX_IT
                 res_try, jac_try = fun(x_try)
                 n_try = float(np.max(np.abs(res_try)))
                 if n_try < norm or n_try <= tol:
+                    jac_try = _needed(jac_try, n_try, tol)
                     break
             except (StrideFailure, ValueError) as e:
                 failed = getattr(e, "reason", "") or str(e)

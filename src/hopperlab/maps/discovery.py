@@ -72,9 +72,6 @@ def scan(residual: Callable[[float], float], lo: float, hi: float, *,
                 samples[d] = e.reason
         return samples[d]
 
-    def ok(d):
-        return not isinstance(samples[d], str)
-
     grid = np.linspace(lo, hi, points + 2)[1:-1]
     step = float(grid[1] - grid[0])
     ends = []
@@ -88,16 +85,16 @@ def scan(residual: Callable[[float], float], lo: float, hi: float, *,
     for d in first:
         ev(d)
     # the edges of failing intervals (the bisection's working samples crowd the edge)
-    xs = sorted(samples)
-    for a, b in zip(xs[:-1], xs[1:]):
-        if ok(a) != ok(b):
-            good, bad = (a, b) if ok(a) else (b, a)
-            while abs(bad - good) > EDGE_TOL:
-                m = 0.5 * (good + bad)
-                if isinstance(ev(m), str):
-                    bad = m
-                else:
-                    good = m
+    xs, values, good = _arrays(samples)
+    for i in np.nonzero(good[:-1] != good[1:])[0]:
+        a, b = xs[i], xs[i + 1]
+        good_end, bad = (a, b) if good[i] else (b, a)
+        while abs(bad - good_end) > EDGE_TOL:
+            m = 0.5 * (good_end + bad)
+            if isinstance(ev(m), str):
+                bad = m
+            else:
+                good_end = m
 
     roots: list[float] = []
 
@@ -111,46 +108,60 @@ def scan(residual: Callable[[float], float], lo: float, hi: float, *,
             except (StrideFailure, ValueError):  # a failing stride inside: split around it
                 pass
 
-    xs = sorted(samples)
-    for a, b in zip(xs[:-1], xs[1:]):
-        if ok(a) and ok(b):
-            bracket(a, b)
-    if xs and ok(xs[-1]) and samples[xs[-1]] == 0.0:
+    xs, values, good = _arrays(samples)
+    pair = good[:-1] & good[1:]
+    for i in np.nonzero(pair & ((values[:-1] == 0.0) | (values[:-1] * values[1:] < 0.0)))[0]:
+        bracket(xs[i], xs[i + 1])
+    if xs and good[-1] and values[-1] == 0.0:
         roots.append(xs[-1])
     # local minima of |f| without a sign change: a pair of roots may hide between samples
-    runs = _runs(xs, ok)
-    for run in runs:
-        for i, d in enumerate(run):
-            f = samples[d]
-            left = samples[run[i - 1]] if i > 0 else None
-            right = samples[run[i + 1]] if i + 1 < len(run) else None
-            if f == 0.0 or any(n is not None and n * f <= 0.0 for n in (left, right)):
-                continue
-            if any(n is not None and abs(n) < abs(f) for n in (left, right)):
-                continue
-            a = run[i - 1] if i > 0 else d
-            b = run[i + 1] if i + 1 < len(run) else d
-            if a == b:
-                continue
-            s = 1.0 if f > 0 else -1.0
-            m = minimize_scalar(lambda t: s * _value_or(ev, t, s), bounds=(a, b), method="bounded",
-                                options={"xatol": 1e-13})
-            xm = float(m.x)
-            fm = ev(xm)
-            if isinstance(fm, str) or fm * f > 0.0:
-                continue
-            if fm == 0.0:
-                roots.append(xm)
-            else:
-                for p, q in ((a, xm), (xm, b)):
-                    if p != q:
-                        bracket(p, q)
+    # (neighbours within one run of working strides)
+    v = values
+    has_l = np.concatenate([[False], pair])
+    has_r = np.concatenate([pair, [False]])
+    vl = np.concatenate([[np.nan], v[:-1]])
+    vr = np.concatenate([v[1:], [np.nan]])
+    with np.errstate(invalid="ignore"):
+        sign_change = (has_l & (vl * v <= 0.0)) | (has_r & (vr * v <= 0.0))
+        lower_beside = (has_l & (np.abs(vl) < np.abs(v))) | (has_r & (np.abs(vr) < np.abs(v)))
+    candidates = good & (v != 0.0) & ~sign_change & ~lower_beside & (has_l | has_r)
+    for i in np.nonzero(candidates)[0]:
+        fi = v[i]
+        a = xs[i - 1] if has_l[i] else xs[i]
+        b = xs[i + 1] if has_r[i] else xs[i]
+        sgn = 1.0 if fi > 0 else -1.0
+        m = minimize_scalar(lambda t: sgn * _value_or(ev, t, sgn), bounds=(a, b), method="bounded",
+                            options={"xatol": 1e-13})
+        xm = float(m.x)
+        fm = ev(xm)
+        if isinstance(fm, str) or fm * fi > 0.0:
+            continue
+        if fm == 0.0:
+            roots.append(xm)
+        else:
+            for p, q in ((a, xm), (xm, b)):
+                if p != q:
+                    bracket(p, q)
     roots = sorted(roots)
     distinct = [r for i, r in enumerate(roots) if i == 0 or r - roots[i - 1] > 1e-10]
-    values = [(abs(v), d) for d, v in samples.items() if not isinstance(v, str)]
-    closest = min(values) if values else (math.inf, math.nan)
+    xs, values, good = _arrays(samples)
+    closest = (math.inf, math.nan)
+    if good.any():
+        size = np.abs(values[good])
+        smallest = size.min()
+        closest = (float(smallest), float(np.asarray(xs)[good][size == smallest].min()))
     return Scan(tuple(distinct), lo, hi, float(grid[1] - grid[0]), len(samples), closest,
-                _failures(sorted(samples), samples))
+                _failures(xs, samples))
+
+
+def _arrays(samples):
+    """The samples in ascending δ2: (δ2 as a list, residuals (NaN where the stride fails),
+    whether the stride works)."""
+    xs = sorted(samples)
+    raw = [samples[d] for d in xs]
+    good = np.array([not isinstance(v, str) for v in raw], dtype=bool)
+    values = np.array([v if g else np.nan for v, g in zip(raw, good)], dtype=float)
+    return xs, values, good
 
 
 def _finite(ev):
@@ -165,19 +176,6 @@ def _finite(ev):
 def _value_or(ev, t, s):
     v = ev(float(t))
     return s * math.inf if isinstance(v, str) else v
-
-
-def _runs(xs, ok):
-    runs, cur = [], []
-    for d in xs:
-        if ok(d):
-            cur.append(d)
-        elif cur:
-            runs.append(cur)
-            cur = []
-    if cur:
-        runs.append(cur)
-    return runs
 
 
 def _failures(xs, samples):

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, replace
-from functools import cached_property
+from functools import cached_property, lru_cache
 from typing import Callable
 
 import numpy as np
@@ -99,7 +99,7 @@ class Prescribed:
             raise ValueError(f"Prescribed.coefficients must be 1 to {MAX_COEFFICIENTS} finite "
                              "numbers of size at most 1000 (rest lengths in leg lengths)")
         object.__setattr__(self, "coefficients", coeffs)
-        lmin = float(np.min(self(np.linspace(0.0, self.duration, 257))))
+        lmin = float(np.min(_uniform_chebyshev(len(coeffs)) @ coeffs))  # l at 257 times
         if lmin <= 0.0:
             raise ValueError(f"Prescribed rest length reaches {lmin:g}: must stay > 0 on [0, duration]")
 
@@ -166,6 +166,13 @@ class Prescribed:
 
 
 RestLength = Passive | Prescribed
+
+
+@lru_cache(maxsize=16)
+def _uniform_chebyshev(n: int) -> np.ndarray:
+    """T_0 … T_{n−1} at 257 equally spaced points of [−1, 1] (a law's times 0 … duration):
+    the rows that evaluate a series there in one product."""
+    return np.cos(np.outer(np.arccos(np.linspace(-1.0, 1.0, 257)), np.arange(n)))
 
 
 def chebyshev_fit(fun, duration: float, tol: float = 1e-12, max_degree: int = 256) -> np.ndarray:
