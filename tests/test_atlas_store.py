@@ -377,3 +377,25 @@ st.prepare(Path({str(tmp_path / 'big')!r}), grid, st.clamp_rows(grid, st.block_r
     import zarr
     g = zarr.open_group(str(tmp_path / "big" / "atlas.zarr"), mode="r")
     assert g["delta2"].shape == (1000, 1000, 1000, 2) and g["delta2"].chunks == (1000, 2, 1, 2)
+
+
+@pytest.mark.parametrize("shape,workers,rows,count", [
+    # route: by hand, ceil(2000 / 200) = 10 rows; 50 rows in blocks of 10 are 5 blocks, too
+    # few for 2 workers (8 each): 3 rows make ceil(50 / 3) = 17 ≥ 16, 4 rows only 13
+    ((200, 50), 1, 10, 5), ((200, 50), 2, 3, 17),
+    ((200, 200), 2, 10, 20),  # 20 blocks are enough for 2 workers: the default stands
+    ((200, 10), 4, 1, 10),  # fewer rows than 8 × 4 blocks: one row each
+    ((20, 6, 3), 2, 1, 18),  # a third axis multiplies the blocks: 3 × ceil(6 / 2) = 9 < 16
+])
+def test_blocks_leave_every_worker_several(shape, workers, rows, count):
+    """A block of about 2000 points, fewer rows where that leaves under 8 blocks per worker
+    (Dask hands blocks out as workers free up: the run's tail is one block long)."""
+    from hopperlab.atlases import store as st
+    from hopperlab.atlases.grid import make_grid
+
+    names = ("k", "beta2", "g")
+    lo_hi = {"k": (5.0, 14.0), "beta2": (1.1, 1.4), "g": (0.3, 0.5)}
+    axes = {n: np.linspace(*lo_hi[n], m) for n, m in zip(names, shape)}
+    grid = make_grid("slip3d", axes, boundaries="none")
+    assert st.block_rows(grid, workers) == rows
+    assert len(st.blocks(grid, rows)) == count

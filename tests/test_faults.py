@@ -23,7 +23,7 @@ import numpy as np
 import pytest
 
 import hopperlab as hl
-from hopperlab.kernels.appendix import eigenvalues_eq20, sagittal_fixed_points
+from hopperlab.kernels.appendix import appendix_map, eigenvalues_eq20, sagittal_fixed_points
 from conftest import appendix_fold_and_flip
 from guards import HANG
 
@@ -52,10 +52,9 @@ def _errors(stderr: str) -> list[str]:
 def test_a_read_only_install_survives_a_corrupt_cache_and_an_edit(tmp_path):
     """A copy of the package whose own directory cannot hold a cache (``__pycache__`` is a
     file), so the kernels cache in the user's cache directory: a flipped byte in a cached
-    kernel is recompiled with one line on stderr, and an edited physics line is never served
-    from the old cache. The user's cache starts as a copy of this run's compiled kernels
-    (the same sources, so the same digest); the edit makes the stride kernel compile there
-    anew, as test_wheel's fresh install does."""
+    kernel is recompiled with one line on stderr, and an edited kernel source is never
+    served from the old cache. The user's cache starts as a copy of this run's compiled
+    kernels (the same sources, so the same digest)."""
     from hopperlab.kernels.cache import cache_dir
 
     pkg = tmp_path / "site" / "hopperlab"
@@ -86,19 +85,23 @@ def test_a_read_only_install_survives_a_corrupt_cache_and_an_edit(tmp_path):
     warnings = _errors(second.stderr)
     assert len(warnings) == 1 and "recompiling" in warnings[0]
 
-    # an edit in a file the stride kernel inlines: every next touchdown 1e-3 rad steeper (the
-    # stride map alone, so that only its kernel compiles anew)
-    flight = pkg / "kernels" / "flight.py"
-    text = flight.read_text()
-    assert text.count("x_next[2] = np.arctan2(s, rho)") == 1
-    flight.write_text(text.replace("x_next[2] = np.arctan2(s, rho)",
-                                   "x_next[2] = np.arctan2(s, rho) + 1e-3"))
-    code = ("import hopperlab as hl; print(repr(float(hl.StrideMap(hl.preset('slip3d', k=10))"
-            f"([0.0, {lower!r}])[1])))")
+    # an edit to a kernel source, the Appendix map's (the kernel quickest to compile): every
+    # next touchdown 1e-3 rad steeper. The cache directory is named by the digest of every
+    # kernel source (the stamp numba checks, so one file's own date is never what decides),
+    # and test_batch shows the digest changes with each of them: an edit anywhere, even in
+    # a file a kernel inlines from another, is served by a fresh compile
+    appendix = pkg / "kernels" / "appendix.py"
+    text = appendix.read_text()
+    line = "return (d1_lo if printed_sign else -d1_lo), d2\n"
+    assert text.count(line) == 1
+    appendix.write_text(text.replace(line, line.replace("d2\n", "d2 + 1e-3\n")))
+    code = ("from hopperlab.kernels.appendix import appendix_map; "
+            f"print(repr(float(appendix_map([0.0, {lower!r}], 10.0)[1])))")
     third = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                            env=env, timeout=HANG)  # a guard against a hang
     assert third.returncode == 0, third.stderr
-    assert float(third.stdout) - lower == pytest.approx(1e-3, abs=1e-9)  # the new physics ran
+    before = float(appendix_map(np.array([0.0, lower]), 10.0)[1])  # this run's, unedited
+    assert float(third.stdout) - before == pytest.approx(1e-3, abs=1e-12)  # the new code ran
 
 
 def _check_published(out: Path, manifest: str, required: set) -> None:

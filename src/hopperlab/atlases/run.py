@@ -144,18 +144,21 @@ def atlas(model, axes: dict, branches: Sequence[str] = BRANCH_NAMES, *, fixed: d
                          "(inf: wait for ever)")
     if rows_per_block is None and out is not None:  # a rerun resumes with the store's blocks
         rows_per_block = store.stored_rows_per_block(Path(out))
-    rpb = store.clamp_rows(grid, int(rows_per_block or store.block_rows(grid)))
     if scheduler is not None and out is None:
         raise ValueError("a Dask cluster writes into a store: give out= (a directory its "
                          "workers can reach)")
     if workers and out is None:
         raise ValueError("worker processes write into a store: give out= (a directory)")
+    client = _client(scheduler) if scheduler is not None else None  # fails before any output
+    if client is not None:  # its workers now, for the blocks' size
+        workers_seen = max(1, len(client.scheduler_info().get("workers", {})))
+    rpb = store.clamp_rows(grid, int(rows_per_block or store.block_rows(
+        grid, workers_seen if client is not None else workers)))
     warm_up()
     bl = store.blocks(grid, rpb)
     if out is None:
         return _in_memory(grid, bl, rpb, _reporter(progress, grid.size))
     out = Path(out)
-    client = _client(scheduler) if scheduler is not None else None  # fails before any output
     marked = store.prepare(out, grid, rpb)
     done = store.sound(out, grid, rpb, marked, verify=verify)
     todo = [b for b in bl if b.index not in done]

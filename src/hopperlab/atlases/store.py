@@ -37,6 +37,9 @@ from ..util.atomic import OutputError, lock, write_atomic
 from .grid import BLOCKS, KINDS, NO_GAIT, SLOTS, STATUS, Grid, block_arrays, make_grid
 
 TARGET_POINTS_PER_BLOCK = 2000  # about 4–10 s of work per block (docs/performance.md, "The block size")
+# blocks for each worker, where the grid has the rows: Dask hands out blocks as workers free
+# up, so the last ones to finish leave the other workers idle for at most one block
+BLOCKS_PER_WORKER = 8
 
 
 def spec(grid: Grid) -> dict:
@@ -65,11 +68,17 @@ class Block:
     region: tuple  # index into the axes after the first: a slice on the second, ints after
 
 
-def block_rows(grid: Grid) -> int:
-    """Rows per block along the second axis: about TARGET_POINTS_PER_BLOCK points."""
+def block_rows(grid: Grid, workers: int = 1) -> int:
+    """Rows per block along the second axis: about TARGET_POINTS_PER_BLOCK points, fewer
+    where that leaves under BLOCKS_PER_WORKER blocks for each of several ``workers``."""
     if len(grid.shape) < 2:
         return 1
-    return int(max(1, min(grid.shape[1], math.ceil(TARGET_POINTS_PER_BLOCK / grid.shape[0]))))
+    rows = int(max(1, min(grid.shape[1], math.ceil(TARGET_POINTS_PER_BLOCK / grid.shape[0]))))
+    later = math.prod(grid.shape[2:])  # a block's rows share their later coordinates
+    while workers > 1 and rows > 1 and \
+            later * math.ceil(grid.shape[1] / rows) < BLOCKS_PER_WORKER * workers:
+        rows -= 1
+    return rows
 
 
 def clamp_rows(grid: Grid, rows_per_block: int) -> int:
