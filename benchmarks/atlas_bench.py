@@ -5,7 +5,9 @@
 - the same grid through a one-worker LocalCluster (the overhead of Dask and of the worker
   process against the in-process path);
 - two workers against one on a 200 × 50 slice, in alternating pairs (the spread is reported:
-  this machine's second core is unsteady);
+  this machine's second core is unsteady), beside what the machine itself gives: the same
+  slice's two halves (alternate rows) in two plain processes without Dask, at once against
+  one after the other;
 - the parts: a seeded gait analysis (Newton from the neighbours' extrapolated gait, to 1e-12,
   plus every piece's eigenvalues), a full gait discovery where there is no gait, and the
   location of one boundary point.
@@ -14,6 +16,8 @@
 from __future__ import annotations
 
 import shutil
+import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -79,6 +83,31 @@ def parts(say):
             "boundary_ms_each": (with_b - without) / max(1, nb) * 1e3, "boundaries_on_row": nb}
 
 
+HALF = """import sys, time, numpy as np
+from hopperlab.atlases.run import atlas
+half = int(sys.argv[1])
+axes = {"k": np.linspace(5.0, 14.0, 200),
+        "beta2": np.radians(np.linspace(70.0, 82.0, 50))[half::2]}
+atlas("kangaroo", axes)
+"""
+
+
+def plain_pair():
+    """The slice's two halves (alternate β2 rows) in two plain processes: seconds one after
+    the other, and at once (each process is started, imported and run the same way)."""
+    cmd = [[sys.executable, "-c", HALF, str(h)] for h in (0, 1)]
+    t0 = time.perf_counter()
+    for c in cmd:
+        subprocess.run(c, check=True)
+    serial = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    procs = [subprocess.Popen(c) for c in cmd]
+    for p in procs:
+        if p.wait():
+            raise RuntimeError("a half of the slice failed")
+    return serial, time.perf_counter() - t0
+
+
 def main(say, quick=False):
     out = {"grid": "kangaroo, k 5–14 × beta2 62°–82°, 200 × 200, both branches"}
     say("atlas: the parts of a row (seeded analysis, discovery, boundary)")
@@ -105,6 +134,14 @@ def main(say, quick=False):
     sp = [p["speedup"] for p in pairs]
     out["two_workers"] = {"pairs": pairs, "speedup_median": float(np.median(sp)),
                           "speedup_min": float(min(sp)), "speedup_max": float(max(sp))}
+    say("atlas: the slice's halves in two plain processes, at once against one after the other")
+    plain = []
+    for _ in range(1 if quick else 3):
+        serial, together = plain_pair()
+        plain.append({"serial_s": serial, "together_s": together, "speedup": serial / together})
+    pp = [p["speedup"] for p in plain]
+    out["plain_pair"] = {"pairs": plain, "speedup_median": float(np.median(pp)),
+                         "speedup_min": float(min(pp)), "speedup_max": float(max(pp))}
     return out
 
 
@@ -124,3 +161,9 @@ def report(a):
           f"(same result: {o['same_result']})")
     print(f"  two workers against one: {t['speedup_median']:.2f}× (pairs "
           f"{t['speedup_min']:.2f}–{t['speedup_max']:.2f})")
+    if "plain_pair" in a:
+        q = a["plain_pair"]
+        print(f"  the same work in two plain processes, at once against one after the other: "
+              f"{q['speedup_median']:.2f}× ({q['speedup_min']:.2f}–{q['speedup_max']:.2f}): "
+              f"Dask delivers {t['speedup_median'] / q['speedup_median']:.0%} of what the "
+              "machine gives two processes")
