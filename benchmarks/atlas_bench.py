@@ -48,7 +48,7 @@ def parts(say):
     """µs per seeded analysis, ms per discovery and per boundary, on one row."""
     grid = make_grid("kangaroo", {"k": AXES["k"], "beta2": [2 * np.pi / 5]})
     r = _Row(grid, 0)
-    start = r.discover(0)["lower"]
+    start = r.discover([0])[0]["lower"]
     pts = [start]
     times = []
     for j in range(1, len(r.ps)):
@@ -65,7 +65,7 @@ def parts(say):
     none = [j for j in range(len(r.ps)) if r.ps[j] > 13.6]  # beyond the fold (≈ 13.15)
     t0 = time.perf_counter()
     for j in none:
-        assert r.discover(j)["lower"].status == NO_GAIT
+        assert r.discover([j])[0]["lower"].status == NO_GAIT
     discovery = (time.perf_counter() - t0) / len(none) * 1e3
     row = {"k": AXES["k"]}
     t0 = time.perf_counter()

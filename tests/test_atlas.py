@@ -211,3 +211,56 @@ def test_a_gait_that_ends_between_two_points_is_a_boundary():
     kinds, ps = up.boundary_kind.values, up.boundary_p.values
     between = [(k, p) for k, p in zip(kinds, ps) if k >= 0 and 0.4 < p < 0.5]
     assert between, (kinds, ps)
+
+
+@pytest.mark.parametrize("k,counts", [(3.0, {0, 1, 2}), (20.0, {0, 2})])
+def test_slip3d_cells_hold_the_appendix_fixed_points_where_gaits_appear_and_vanish(k, counts):
+    # route: the Appendix's analytic map (its own scan of the sweep angle, not the stride
+    # map's). Along β2 from 40° to 89° the row starts without gaits (points discovered ahead,
+    # in lockstep) and has both over its middle; near 89° the lower one grazes (δ2 → 0).
+    # Every cell holds exactly the Appendix's fixed points there, none missed, none invented,
+    # but for those whose flight rises less than 1e-10 L0 (v² sin²δ2 / 2g̃), which are
+    # grazes and not gaits (docs/conventions.md: at k = 3, β2 = 89°, δ2 = 5.3e-6 rises 3.5e-11)
+    b2s = np.radians(np.linspace(40.0, 89.0, 50))
+    ds = atlas("slip3d", {"beta2": b2s, "k": [k]})
+    g = hl.preset("slip3d").g
+    seen = set()
+    for b2 in ds.beta2.values:
+        expected = [d for d in sagittal_fixed_points(k, beta2=float(b2))
+                    if math.sin(d) ** 2 / (2 * g) >= 1e-10]
+        cells = ds.sel(beta2=b2, k=k)
+        found = sorted(float(d) for d, s in zip(cells.delta2.values, cells.status.values)
+                       if s == 0)
+        assert len(found) == len(expected), (np.degrees(b2), found, expected)
+        # 1e-10, or 1e-9 where the gait grazes (δ2 < 1e-3: the fixed point is ill
+        # conditioned there, its residual flat in δ2; 3.3e-11 seen at δ2 = 1.4e-4)
+        tol = [1e-9 if d < 1e-3 else 1e-10 for d in expected]
+        assert np.all(np.abs(np.subtract(found, expected)) <= tol), (found, expected)
+        seen.add(len(expected))
+    assert seen == counts  # cells without gaits, with both and (k = 3: a graze) with one
+
+
+@pytest.mark.parametrize("name,axes", [
+    ("kangaroo", {"beta2": np.radians(np.linspace(40.0, 89.0, 36)), "k": [2.5, 6.0]}),
+    ("rhex", {"k": np.linspace(5.0, 14.0, 30), "beta2": np.radians([64.0, 68.0])}),
+])
+def test_every_cell_is_what_its_own_discovery_finds(name, axes):
+    # route: find_gaits at each point on its own (its scan alone, no continuation and no
+    # lockstep): the rows hold runs without gaits at their start or end, discovered ahead
+    # in windows, and an island of gaits between them
+    ds = atlas(name, axes)
+    first, second = axes
+    gaitless = 0
+    for p in ds[first].values:
+        for q in ds[second].values:
+            gaits = {g.branch: g for g in hl.find_gaits(hl.preset(name, **{first: float(p),
+                                                                          second: float(q)}))}
+            for b in ("lower", "upper"):
+                cell = ds.sel({first: p, second: q, "branch": b})
+                if b not in gaits:
+                    assert int(cell.status) == NO_GAIT, (p, q, b)
+                    gaitless += 1
+                else:
+                    assert int(cell.status) == 0, (p, q, b)
+                    assert abs(float(cell.delta2) - gaits[b].delta2) <= 1e-10
+    assert gaitless >= 20

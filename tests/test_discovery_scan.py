@@ -112,3 +112,52 @@ def test_a_hopper_without_mirror_symmetry_gets_its_gaits_off_the_heading():
         assert [g.branch for g in same] == [g0.branch]
     from hopperlab.maps.gait import sagittal_scan
     assert len(sagittal_scan(hl.StrideMap(m)).roots) < 4  # the heading's scan alone misses some
+
+
+def test_scans_in_lockstep_equal_each_scan_alone():
+    # route: each function's scan on its own (one δ2 at a time) and its roots in closed form;
+    # in lockstep every stage asks for all the scans' samples at once, and no scan's samples
+    # or answer may depend on the others beside it
+    from hopperlab.maps.discovery import scans
+
+    def failing_above(edge):
+        def f(d):
+            if d > edge:
+                raise StrideFailure("ground", "fails")
+            return (d - (edge - 3e-8)) * (d - (edge - 7e-8)) * 1e12
+        return f
+
+    fs = [lambda d: (d - 0.5) ** 2 - 1e-8, lambda d: (d - 0.7) ** 2 + 1e-6,
+          lambda d: math.sin(40 * d), failing_above(0.2), lambda d: 1.0 + d]
+    roots = [(0.5 - 1e-4, 0.5 + 1e-4), (), tuple(j * math.pi / 40 for j in range(1, 20)),
+             (0.2 - 7e-8, 0.2 - 3e-8), ()]
+
+    def evaluate(k, d):
+        values, reasons = np.empty(len(d)), []
+        for i, (ki, di) in enumerate(zip(k, d)):
+            try:
+                values[i], why = fs[ki](float(di)), None
+            except StrideFailure as e:
+                values[i], why = math.nan, e.reason
+            reasons.append(why)
+        return values, reasons
+
+    together = scans(evaluate, len(fs), 0.0, math.pi / 2)
+    for f, s, expected in zip(fs, together, roots):
+        assert s == scan(f, 0.0, math.pi / 2)
+        assert len(s.roots) == len(expected)
+        assert np.max(np.abs(np.array(s.roots) - expected), initial=0.0) <= 1e-12
+
+
+def test_a_row_of_hoppers_scanned_in_lockstep_equals_each_scan_alone():
+    # route: each hopper's own scan through its own StrideMap (one compiled call per stage for
+    # one hopper); the kangaroo along k across its fold, with and without gaits
+    from hopperlab.maps.batch import Solver
+    from hopperlab.maps.gait import sagittal_scan, sagittal_scans
+
+    ks = [6.0, 12.0, 13.0, 13.5, 20.0]
+    solver = Solver(hl.preset("kangaroo", k=ks[0]))
+    together = sagittal_scans(solver, np.array([solver.params(k=k) for k in ks]))
+    alone = [sagittal_scan(hl.StrideMap(hl.preset("kangaroo", k=k))) for k in ks]
+    assert together == alone
+    assert {len(s.roots) for s in alone} == {0, 2}

@@ -236,15 +236,31 @@ class _Row:
             x[-2] = 0.0
         return Point(OK, x, res, pieces)
 
-    def discover(self, j) -> dict[str, Point]:
-        """The full gait discovery at point j: the labelled gaits, or each branch's reason."""
+    def discover(self, js: Sequence[int]) -> list[dict[str, Point]]:
+        """The full gait discovery at each point of ``js``: the labelled gaits, or each
+        branch's reason. Where the row's points share one compiled hopper (the first axis a
+        Model field) and it is mirror symmetric, their scans run in lockstep
+        (``maps.gait.sagittal_scans``); each point's answer is the one its own scan gives."""
+        from ..maps.gait import sagittal_scans
+
+        scanned = [None] * len(js)
+        if len(js) > 1 and (self.batch or not self.moves):
+            s, _ = self.solver(js[0])
+            if s.model.mirror_symmetric:
+                scanned = sagittal_scans(s, np.array([self.solver(j)[1] for j in js]))
+        return [self._discover(j, sc) for j, sc in zip(js, scanned)]
+
+    def _discover(self, j, scanned) -> dict[str, Point]:
         from ..maps.gait import GaitNotFound, sagittal_gaits
 
-        P = StrideMap(self.model(self.ps[j]), rtol=self.grid.rtol, atol=self.grid.atol)
-        try:
-            gaits, sc = sagittal_gaits(P)
-        except GaitNotFound:
-            return {b: Point(NEWTON) for b in BRANCH_NAMES}
+        if scanned is not None and not scanned.roots:
+            gaits, sc = [], scanned  # no root: no gait to solve for
+        else:
+            P = StrideMap(self.model(self.ps[j]), rtol=self.grid.rtol, atol=self.grid.atol)
+            try:
+                gaits, sc = sagittal_gaits(P, scanned=scanned)
+            except GaitNotFound:
+                return {b: Point(NEWTON) for b in BRANCH_NAMES}
         found = {g.branch: Point(OK, g.x.copy(), g.residual,
                                  tuple((q.leg, q.side, q.jacobian) for q in g.stability))
                  for g in gaits if g.branch in BRANCH_NAMES}
@@ -277,10 +293,17 @@ def fill_row(grid: Grid, row: int) -> tuple[dict[str, list[Point]], dict[str, li
     r = _Row(grid, row)
     N = len(r.ps)
     found: dict[int, dict[str, Point]] = {}
+    run = {"last": -2, "width": 1}
 
     def discovered(j):
+        # a run of points asking for discovery one after another (beyond a fold, where
+        # there is no gait) is discovered ahead in windows of doubling width, in lockstep:
+        # at most the run's own length is discovered past its end
         if j not in found:
-            found[j] = r.discover(j)
+            run["width"] = 2 * run["width"] if run["last"] == j - 1 else 1
+            js = [i for i in range(j, min(N, j + run["width"])) if i not in found]
+            found.update(zip(js, r.discover(js)))
+        run["last"] = j
         return found[j]
 
     # without mirror symmetry a gait's name is its own discovery's (``maps.gait._asymmetric_gaits``):

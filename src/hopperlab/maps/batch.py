@@ -253,6 +253,20 @@ def strides(model: Model, X, *, params: dict | None = None, jacobian: bool = Fal
     """
     check_tolerances("stride_batch", rtol, atol, time_cap)
     full, reduced, PAR, c = _prepare(model, X, params)
+    X_next, T, status, JAC, NP = run_strides(c, full, PAR, rtol, atol, time_cap, jacobian)
+    P = JAC.shape[1]
+    sl = slice(1, 3) if reduced else slice(0, 3)
+    if not jacobian:
+        return BatchResult(full[:, sl], X_next[:, sl], status, None, None, stance_time=T)
+    JAC[np.arange(P)[None, :] >= NP[:, None]] = np.nan
+    return BatchResult(full[:, sl], X_next[:, sl], status, JAC[:, :, sl, sl], NP, stance_time=T)
+
+
+def run_strides(c, full: np.ndarray, PAR: np.ndarray, rtol: float, atol: float,
+                time_cap: float, jacobian: bool = False):
+    """The parallel stride kernel on checked inputs: the compiled model ``c``, full states
+    (n, 3) and parameter rows PAR (n, len(PARAMS)). Returns (X_next, stance time, status,
+    JAC, n_pieces); JAC is NaN-filled only with ``jacobian``."""
     n, P = len(full), 2 * c.legs
     X_next = np.empty((n, 3))
     T = np.empty(n)
@@ -264,11 +278,7 @@ def strides(model: Model, X, *, params: dict | None = None, jacobian: bool = Fal
     with PARALLEL:
         strides_kernel(full, jacobian, c.record, PAR, rtol, atol, time_cap, X_next, T, status,
                        JAC, NP, LEGS, SIDES)
-    sl = slice(1, 3) if reduced else slice(0, 3)
-    if not jacobian:
-        return BatchResult(full[:, sl], X_next[:, sl], status, None, None, stance_time=T)
-    JAC[np.arange(P)[None, :] >= NP[:, None]] = np.nan
-    return BatchResult(full[:, sl], X_next[:, sl], status, JAC[:, :, sl, sl], NP, stance_time=T)
+    return X_next, T, status, JAC, NP
 
 
 def gaits(model: Model, X0, *, params: dict | None = None, tol: float = NEWTON_TOL,

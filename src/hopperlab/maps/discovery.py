@@ -9,6 +9,12 @@ neighbours; a minimum of the other sign splits the cell into two brackets). What
 find it reports: the smallest residual it saw, where, and where strides fail and why.
 The two end cells of the grid are sampled geometrically towards the ends (down to ``END_TOL``),
 so that a root hugging an end (δ2 → 0 as the touchdown grazes) is bracketed like any other.
+
+Many scans run in lockstep (``scans``): every stage asks for the samples of all of them at
+once (the grid, each bisection step, each step of the root and minimum searches, which are
+scipy's elementwise ``find_root`` and ``find_minimum``), so that a row of an atlas pays one
+compiled call per stage instead of one per stride. Each scan's samples, and so its answer,
+do not depend on which others run beside it.
 """
 
 from __future__ import annotations
@@ -25,6 +31,12 @@ SCAN_POINTS = 300
 EDGE_TOL = 1e-9  # failing intervals are located to this, in rad
 END_TOL = 1e-11  # the scan's end cells are sampled geometrically down to this from each end
 ROOT_XTOL = 1e-14
+MIN_XTOL = 1e-13  # a local minimum of |δ2′ − δ2| is located to this, in rad,
+MIN_XRTOL = 1.5e-8  # plus this relative to δ2 (√ε, as Brent's bounded minimisation)
+
+# evaluate(k, d) -> the residuals of scans k at δ2 = d (arrays of one length), and a failure
+# reason per element (None where the stride works)
+Evaluate = Callable[[np.ndarray, np.ndarray], tuple[np.ndarray, list]]
 
 
 @dataclass(frozen=True)
@@ -55,23 +67,54 @@ class Scan:
 
 
 def scan(residual: Callable[[float], float], lo: float, hi: float, *,
-         points: int = SCAN_POINTS, many: Callable | None = None) -> Scan:
-    """All roots of ``residual`` on (lo, hi); ``residual`` raises :class:`StrideFailure` where
-    the stride fails. ``many(d2s)``, when given, evaluates the uniform grid and the end cells
-    at once (a residual value or a failure reason for each; the same values ``residual``
-    gives, in one compiled call)."""
-    from scipy.optimize import brentq, minimize_scalar  # not at import: 0.2 s
+         points: int = SCAN_POINTS) -> Scan:
+    """All roots of ``residual`` on (lo, hi), one δ2 at a time; ``residual`` raises
+    :class:`StrideFailure` where the stride fails."""
 
-    samples: dict[float, float | str] = {}
-
-    def ev(d):
-        if d not in samples:
+    def evaluate(k, d):
+        values, reasons = np.empty(len(d)), []
+        for i, di in enumerate(d):
             try:
-                samples[d] = float(residual(d))
+                values[i], why = float(residual(float(di))), None
             except StrideFailure as e:
-                samples[d] = e.reason
-        return samples[d]
+                values[i], why = math.nan, e.reason
+            reasons.append(why)
+        return values, reasons
 
+    return scans(evaluate, 1, lo, hi, points=points)[0]
+
+
+class _Samples:
+    """Every scan's samples, {δ2: residual or failure reason} per scan, and the one call
+    that adds many of them."""
+
+    def __init__(self, evaluate: Evaluate, n: int):
+        self.evaluate = evaluate
+        self.of = [dict() for _ in range(n)]
+
+    def __call__(self, k, d) -> np.ndarray:
+        """The residuals of scans k at d (NaN where the stride fails), new ones evaluated in
+        one call."""
+        k, d = np.broadcast_arrays(np.asarray(k, dtype=np.int64), np.asarray(d, dtype=float))
+        shape = d.shape
+        ks, ds = k.ravel().tolist(), d.ravel().tolist()
+        of = self.of
+        new = [i for i, (ki, di) in enumerate(zip(ks, ds)) if di not in of[ki]]
+        if new:
+            values, reasons = self.evaluate(k.ravel()[new], d.ravel()[new])
+            for i, v, why in zip(new, values.tolist(), reasons):
+                of[ks[i]][ds[i]] = v if why is None else why
+        got = [of[ki][di] for ki, di in zip(ks, ds)]
+        return np.array([math.nan if type(v) is str else v for v in got]).reshape(shape)
+
+
+def scans(evaluate: Evaluate, n: int, lo: float, hi: float, *,
+          points: int = SCAN_POINTS) -> list[Scan]:
+    """The scans of n residuals on (lo, hi), in lockstep: ``evaluate(k, d)`` gives the
+    residuals of scans ``k`` at δ2 = ``d`` in one call (see ``Evaluate``)."""
+    from scipy.optimize.elementwise import find_minimum  # not at import: 0.2 s
+
+    S = _Samples(evaluate, n)
     grid = np.linspace(lo, hi, points + 2)[1:-1]
     step = float(grid[1] - grid[0])
     ends = []
@@ -79,103 +122,124 @@ def scan(residual: Callable[[float], float], lo: float, hi: float, *,
     while gap >= END_TOL:  # the end cells, towards each end
         ends += [lo + gap, hi - gap]
         gap /= 2
-    first = [float(d) for d in grid] + ends
-    if many is not None:
-        samples.update(zip(first, many(first)))
-    for d in first:
-        ev(d)
+    first = np.concatenate([grid, ends])
+    S(np.repeat(np.arange(n), first.size), np.tile(first, n))
+
     # the edges of failing intervals (the bisection's working samples crowd the edge)
-    xs, values, good = _arrays(samples)
-    for i in np.nonzero(good[:-1] != good[1:])[0]:
-        a, b = xs[i], xs[i + 1]
-        good_end, bad = (a, b) if good[i] else (b, a)
-        while abs(bad - good_end) > EDGE_TOL:
-            m = 0.5 * (good_end + bad)
-            if isinstance(ev(m), str):
-                bad = m
-            else:
-                good_end = m
+    ks, goods, bads = [], [], []
+    for k in range(n):
+        xs, _, good = _arrays(S.of[k])
+        for i in np.nonzero(good[:-1] != good[1:])[0]:
+            a, b = xs[i], xs[i + 1]
+            ks.append(k)
+            goods.append(a if good[i] else b)
+            bads.append(b if good[i] else a)
+    ks, goods, bads = np.array(ks, dtype=np.int64), np.array(goods), np.array(bads)
+    live = np.abs(bads - goods) > EDGE_TOL
+    while live.any():
+        m = 0.5 * (goods[live] + bads[live])
+        fails = np.isnan(S(ks[live], m))
+        idx = np.nonzero(live)[0]
+        bads[idx[fails]] = m[fails]
+        goods[idx[~fails]] = m[~fails]
+        live = np.abs(bads - goods) > EDGE_TOL
 
-    roots: list[float] = []
+    roots: list[list[float]] = [[] for _ in range(n)]
+    brackets: list[tuple[int, float, float]] = []  # (scan, a, b) with a sign change
+    minima: list[tuple[int, float, float, float]] = []  # (scan, a, x_i, b): |f| lowest at x_i
+    for k in range(n):
+        xs, values, good = _arrays(S.of[k])
+        pair = good[:-1] & good[1:]
+        zero = good & (values == 0.0)
+        roots[k] += [xs[i] for i in np.nonzero(zero)[0]]
+        for i in np.nonzero(pair & (values[:-1] * values[1:] < 0.0))[0]:
+            brackets.append((k, xs[i], xs[i + 1]))
+        # local minima of |f| without a sign change: a pair of roots may hide between samples
+        # (neighbours within one run of working strides)
+        v = values
+        has_l = np.concatenate([[False], pair])
+        has_r = np.concatenate([pair, [False]])
+        vl = np.concatenate([[np.nan], v[:-1]])
+        vr = np.concatenate([v[1:], [np.nan]])
+        with np.errstate(invalid="ignore"):
+            sign_change = (has_l & (vl * v <= 0.0)) | (has_r & (vr * v <= 0.0))
+            lower_beside = (has_l & (np.abs(vl) < np.abs(v))) | (has_r & (np.abs(vr) < np.abs(v)))
+        candidates = good & (v != 0.0) & ~sign_change & ~lower_beside & (has_l | has_r)
+        for i in np.nonzero(candidates)[0]:
+            a = xs[i - 1] if has_l[i] else xs[i]
+            b = xs[i + 1] if has_r[i] else xs[i]
+            minima.append((k, a, xs[i], b))
 
-    def bracket(a, b):
-        fa, fb = samples[a], samples[b]
-        if fa == 0.0:
-            roots.append(a)
-        elif fa * fb < 0.0:
-            try:
-                roots.append(brentq(_finite(ev), a, b, xtol=ROOT_XTOL, rtol=4 * np.finfo(float).eps))
-            except (StrideFailure, ValueError):  # a failing stride inside: split around it
-                pass
+    if minima:
+        mk = np.array([m[0] for m in minima], dtype=np.int64)
+        a, xi, b = (np.array([m[j] for m in minima]) for j in (1, 2, 3))
+        sign = np.sign(S(mk, xi))
+        # a minimum at the end of a working run (beside a failing edge): its cell's middle
+        # as the bracket's middle where it lies lower, else the minimum is the end itself
+        one_sided = (a == xi) | (b == xi)
+        if one_sided.any():
+            mid = np.where(one_sided, 0.5 * (a + b), xi)
+            lower = sign * S(mk, mid) < sign * S(mk, xi)
+            keep = ~one_sided | lower
+            mk, a, xi, b, sign, mid = mk[keep], a[keep], xi[keep], b[keep], sign[keep], mid[keep]
+            xi = mid
+        if mk.size:
+            res = find_minimum(lambda x, k, s: s * S(k, x), (a, xi, b), args=(mk, sign),
+                               tolerances={"xatol": MIN_XTOL, "xrtol": MIN_XRTOL})
+            xm = np.where(res.status == 0, res.x, np.nan)
+            ok = np.isfinite(xm)
+            fm = np.full(xm.shape, np.nan)
+            fm[ok] = S(mk[ok], xm[ok])
+            crossed = ok & (fm * sign <= 0.0)
+            for k, p, x, q, f in zip(mk[crossed], a[crossed], xm[crossed], b[crossed],
+                                     fm[crossed]):
+                if f == 0.0:
+                    roots[k].append(float(x))
+                else:
+                    brackets += [(int(k), p, float(x)), (int(k), float(x), q)]
 
-    xs, values, good = _arrays(samples)
-    pair = good[:-1] & good[1:]
-    for i in np.nonzero(pair & ((values[:-1] == 0.0) | (values[:-1] * values[1:] < 0.0)))[0]:
-        bracket(xs[i], xs[i + 1])
-    if xs and good[-1] and values[-1] == 0.0:
-        roots.append(xs[-1])
-    # local minima of |f| without a sign change: a pair of roots may hide between samples
-    # (neighbours within one run of working strides)
-    v = values
-    has_l = np.concatenate([[False], pair])
-    has_r = np.concatenate([pair, [False]])
-    vl = np.concatenate([[np.nan], v[:-1]])
-    vr = np.concatenate([v[1:], [np.nan]])
-    with np.errstate(invalid="ignore"):
-        sign_change = (has_l & (vl * v <= 0.0)) | (has_r & (vr * v <= 0.0))
-        lower_beside = (has_l & (np.abs(vl) < np.abs(v))) | (has_r & (np.abs(vr) < np.abs(v)))
-    candidates = good & (v != 0.0) & ~sign_change & ~lower_beside & (has_l | has_r)
-    for i in np.nonzero(candidates)[0]:
-        fi = v[i]
-        a = xs[i - 1] if has_l[i] else xs[i]
-        b = xs[i + 1] if has_r[i] else xs[i]
-        sgn = 1.0 if fi > 0 else -1.0
-        m = minimize_scalar(lambda t: sgn * _value_or(ev, t, sgn), bounds=(a, b), method="bounded",
-                            options={"xatol": 1e-13})
-        xm = float(m.x)
-        fm = ev(xm)
-        if isinstance(fm, str) or fm * fi > 0.0:
-            continue
-        if fm == 0.0:
-            roots.append(xm)
-        else:
-            for p, q in ((a, xm), (xm, b)):
-                if p != q:
-                    bracket(p, q)
-    roots = sorted(roots)
-    distinct = [r for i, r in enumerate(roots) if i == 0 or r - roots[i - 1] > 1e-10]
-    xs, values, good = _arrays(samples)
-    closest = (math.inf, math.nan)
-    if good.any():
-        size = np.abs(values[good])
-        smallest = size.min()
-        closest = (float(smallest), float(np.asarray(xs)[good][size == smallest].min()))
-    return Scan(tuple(distinct), lo, hi, float(grid[1] - grid[0]), len(samples), closest,
-                _failures(xs, samples))
+    if brackets:
+        _roots_in(S, brackets, roots)
+
+    out = []
+    for k in range(n):
+        rs = sorted(roots[k])
+        distinct = tuple(r for i, r in enumerate(rs) if i == 0 or r - rs[i - 1] > 1e-10)
+        xs, values, good = _arrays(S.of[k])
+        closest = (math.inf, math.nan)
+        if good.any():
+            size = np.abs(values[good])
+            smallest = size.min()
+            closest = (float(smallest), float(np.asarray(xs)[good][size == smallest].min()))
+        out.append(Scan(distinct, lo, hi, step, len(S.of[k]), closest,
+                        _failures(xs, S.of[k])))
+    return out
+
+
+def _roots_in(S: _Samples, brackets, roots) -> None:
+    """The root in each bracket (scan, a, b) of a sign change, all at once; a bracket with a
+    failing stride inside is dropped (the failing interval's edges are brackets of their
+    own)."""
+    from scipy.optimize.elementwise import find_root
+
+    bk = np.array([b[0] for b in brackets], dtype=np.int64)
+    a = np.array([b[1] for b in brackets])
+    b = np.array([b[2] for b in brackets])
+    res = find_root(lambda x, k: S(k, x), (a, b), args=(bk,),
+                    tolerances={"xatol": ROOT_XTOL, "xrtol": 4 * np.finfo(float).eps})
+    for k, x, status in zip(bk, res.x, res.status):
+        if status == 0:
+            roots[k].append(float(x))
 
 
 def _arrays(samples):
     """The samples in ascending δ2: (δ2 as a list, residuals (NaN where the stride fails),
     whether the stride works)."""
     xs = sorted(samples)
-    raw = [samples[d] for d in xs]
-    good = np.array([not isinstance(v, str) for v in raw], dtype=bool)
-    values = np.array([v if g else np.nan for v, g in zip(raw, good)], dtype=float)
+    raw = list(map(samples.__getitem__, xs))
+    good = np.array([type(v) is not str for v in raw], dtype=bool)
+    values = np.array([math.nan if type(v) is str else v for v in raw], dtype=float)
     return xs, values, good
-
-
-def _finite(ev):
-    def f(d):
-        v = ev(d)
-        if isinstance(v, str):
-            raise StrideFailure(v, f"stride fails at δ2 = {d}")
-        return v
-    return f
-
-
-def _value_or(ev, t, s):
-    v = ev(float(t))
-    return s * math.inf if isinstance(v, str) else v
 
 
 def _failures(xs, samples):

@@ -12,7 +12,7 @@ from ..kernels.status import APEX, FIRST_FAILS, MESSAGES, NO_DECREASE, OK, OUTSI
 from ..model.model import Model
 from ..util.checks import flag, is_number, numbers_array
 from ..util.results import Result
-from .discovery import Scan, scan
+from .discovery import Scan, scans
 from .eigen import by_modulus, decoupled
 from .stride import DEFAULT_ATOL, DEFAULT_RTOL, Piece, Stride, StrideMap
 
@@ -327,29 +327,36 @@ def _label(gaits: list[Gait]) -> list[Gait]:
 
 def sagittal_scan(P: StrideMap) -> Scan:
     """The adaptive scan of δ2 ∈ (0, π/2) at δ1 = heading, v = 1 (see ``maps.discovery``)."""
-    d1 = _heading(P.model)
-
-    def residual(d2):
-        return float(P(_state(P.model, P.dim, d2, d1))[-1] - d2)
-
-    def many(d2s):  # the same strides in one compiled call (bit for bit the same values)
-        from .batch import strides
-
-        X = np.array([_state(P.model, P.dim, d2, d1) for d2 in d2s])
-        b = strides(P.model, X, rtol=P.rtol, atol=P.atol, time_cap=P.time_cap)
-        return [float(xn[-1] - d2) if code == 0 else REASONS[int(code)]
-                for d2, xn, code in zip(d2s, b.x_next, b.status)]
-
-    return scan(residual, 0.0, math.pi / 2, many=many)
+    return sagittal_scans(P.solver, P.solver.par[None, :], _heading(P.model))[0]
 
 
-def sagittal_gaits(P: StrideMap, *, listing: bool = False) -> tuple[list[Gait], Scan]:
+def sagittal_scans(solver, pars: np.ndarray, heading: float = 0.0) -> list[Scan]:
+    """The scans of one compiled hopper (a ``maps.batch.Solver``) at each row of ``pars``
+    (the kernel's parameter vectors, ``kernels.batch.PARAMS``), all at δ1 = ``heading``,
+    in lockstep: one compiled call per stage for all of them."""
+    from .batch import run_strides
+
+    c = solver.c
+
+    def evaluate(k, d):
+        X = np.empty((d.size, 3))
+        X[:, 0], X[:, 1], X[:, 2] = 1.0, heading, d
+        x_next, _, status, _, _ = run_strides(c, X, pars[k], solver.rtol, solver.atol,
+                                              solver.time_cap)
+        return x_next[:, 2] - d, [None if s == 0 else REASONS[s] for s in status.tolist()]
+
+    return scans(evaluate, len(pars), 0.0, math.pi / 2)
+
+
+def sagittal_gaits(P: StrideMap, *, listing: bool = False,
+                   scanned: Scan | None = None) -> tuple[list[Gait], Scan]:
     """The labelled gaits of the scan (a mirror-symmetric hopper) or of their continuation
     (a hopper without mirror symmetry, see ``_asymmetric_gaits``); with ``listing``, an
-    asymmetric hopper's other gaits too (a grid of Newton starts, labelled ``askew``)."""
+    asymmetric hopper's other gaits too (a grid of Newton starts, labelled ``askew``).
+    ``scanned``: a mirror-symmetric hopper's scan, when it was run already (``sagittal_scans``)."""
     if not P.model.mirror_symmetric:
         return _asymmetric_gaits(P, listing)
-    sc = sagittal_scan(P)
+    sc = scanned if scanned is not None else sagittal_scan(P)
     found: list[Gait] = []
     for i, d2 in enumerate(sc.roots):
         gap = min([abs(d2 - r) for j, r in enumerate(sc.roots) if j != i] + [math.inf])
