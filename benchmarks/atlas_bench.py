@@ -22,6 +22,7 @@ import tempfile
 import time
 from pathlib import Path
 
+import numba
 import numpy as np
 
 import hopperlab as hl
@@ -39,9 +40,28 @@ def _run(axes, workers, rows_per_block=None):
         ds = atlas("kangaroo", axes, out=tmp, workers=workers, rows_per_block=rows_per_block)
         status = ds.status.values
         seconds = time.perf_counter() - t0
-        return seconds, status, int((ds.boundary_kind.values >= 0).sum())
+        found = (ds.delta1.values, ds.delta2.values)
+        return seconds, status, int((ds.boundary_kind.values >= 0).sum()), found
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
+
+
+def seeded_kernel(axes, status, found):
+    """Seconds of one compiled gait_batch seeded at the atlas's own gaits (each element at
+    its own k and β2): what the atlas's gaits cost the kernels alone. The gaits it lands on
+    must be the atlas's."""
+    K, B = np.meshgrid(axes["k"], axes["beta2"], indexing="ij")
+    ok = status == 0
+    ks = np.broadcast_to(K[..., None], status.shape)[ok]
+    bs = np.broadcast_to(B[..., None], status.shape)[ok]
+    X = np.stack([found[0][ok], found[1][ok]], axis=1)
+    model = hl.preset("kangaroo")
+    t0 = time.perf_counter()
+    r = hl.gait_batch(model, X, params={"k": ks, "beta2": bs})
+    seconds = time.perf_counter() - t0
+    if not (r.ok.all() and np.max(np.abs(r.x - X)) <= 1e-9):
+        raise RuntimeError("the seeded batch did not land on the atlas's gaits")
+    return seconds, int(ok.sum())
 
 
 def parts(say):
@@ -67,6 +87,9 @@ def parts(say):
     for j in none:
         assert r.discover([j])[0]["lower"].status == NO_GAIT
     discovery = (time.perf_counter() - t0) / len(none) * 1e3
+    t0 = time.perf_counter()  # the same points' scans in lockstep, as a row runs them
+    assert all(d["lower"].status == NO_GAIT for d in r.discover(none))
+    lockstep = (time.perf_counter() - t0) / len(none) * 1e3
     row = {"k": AXES["k"]}
     t0 = time.perf_counter()
     ds = atlas("kangaroo", row, boundaries="all")
@@ -80,6 +103,8 @@ def parts(say):
                                            float(np.percentile(seeded, 90))],
             "seeded_analyses_per_second": float(1e6 / np.median(seeded)),
             "discovery_ms_per_point_without_gait": discovery,
+            "discovery_ms_per_point_without_gait_lockstep": lockstep,
+            "points_without_gait_on_row": len(none),
             "boundary_ms_each": (with_b - without) / max(1, nb) * 1e3, "boundaries_on_row": nb}
 
 
@@ -114,22 +139,32 @@ def main(say, quick=False):
     out["parts"] = parts(say)
     axes = SLICE if quick else AXES
     say(f"atlas: {len(axes['k'])} × {len(axes['beta2'])} kangaroo, one core, in this process")
-    t_in, status, nb = _run(axes, 0)
+    threads = numba.get_num_threads()
+    numba.set_num_threads(1)  # one core: the batches of the lockstep scans too
+    try:
+        t_in, status, nb, found = _run(axes, 0)
+        say("atlas: the same grid's gaits by one seeded gait_batch, one core")
+        t_kernel, n_gaits = seeded_kernel(axes, status, found)
+    finally:
+        numba.set_num_threads(threads)
     n_points = status.shape[0] * status.shape[1]
     ok = int((status == 0).sum())
     out["in_process"] = {"seconds": t_in, "points": n_points, "gait_analyses": ok,
                          "no_gait_point_branches": int((status == NO_GAIT).sum()),
                          "boundaries": nb, "points_per_second": n_points / t_in,
                          "gait_analyses_per_second": ok / t_in}
+    out["seeded_kernel"] = {"seconds": t_kernel, "gaits": n_gaits,
+                            "gaits_per_second": n_gaits / t_kernel,
+                            "atlas_over_kernel": t_in / t_kernel}
     say("atlas: the same grid through a one-worker LocalCluster")
-    t_one, status1, _ = _run(axes, 1)
+    t_one, status1, _, _ = _run(axes, 1)
     out["one_worker"] = {"seconds": t_one, "overhead": t_one / t_in - 1.0,
                          "same_result": bool(np.array_equal(status, status1))}
     say("atlas: two workers against one, alternating pairs on a 200 × 50 slice")
     pairs = []
     for _ in range(1 if quick else 3):
-        one, _, _ = _run(SLICE, 1)
-        two, _, _ = _run(SLICE, 2)
+        one, _, _, _ = _run(SLICE, 1)
+        two, _, _, _ = _run(SLICE, 2)
         pairs.append({"one_s": one, "two_s": two, "speedup": one / two})
     sp = [p["speedup"] for p in pairs]
     out["two_workers"] = {"pairs": pairs, "speedup_median": float(np.median(sp)),
@@ -152,10 +187,16 @@ def report(a):
           f"{i['gait_analyses_per_second']:.0f} gait analyses/s ({i['gait_analyses']} analyses, "
           f"{i['no_gait_point_branches']} point-branches without a gait, {i['boundaries']} "
           "boundary points)")
+    k = a["seeded_kernel"]
+    print(f"  the same grid's {k['gaits']} gaits by one seeded gait_batch, one core: "
+          f"{k['seconds']:.2f} s ({k['gaits_per_second']:.0f}/s); the atlas takes "
+          f"{k['atlas_over_kernel']:.1f}× that")
     print(f"  a seeded gait analysis: {p['seeded_analysis_us_median']:.0f} µs median "
           f"({p['seeded_analysis_us_p10_p90'][0]:.0f}–{p['seeded_analysis_us_p10_p90'][1]:.0f} "
           f"µs p10–p90; {p['seeded_analyses_per_second']:.0f}/s); a discovery where there is "
-          f"no gait: {p['discovery_ms_per_point_without_gait']:.1f} ms; a boundary point: "
+          f"no gait: {p['discovery_ms_per_point_without_gait']:.1f} ms alone, "
+          f"{p['discovery_ms_per_point_without_gait_lockstep']:.1f} ms in lockstep with the "
+          f"row's {p['points_without_gait_on_row']}; a boundary point: "
           f"{p['boundary_ms_each']:.1f} ms")
     print(f"  one-worker LocalCluster: {o['seconds']:.1f} s, overhead {100 * o['overhead']:+.1f} % "
           f"(same result: {o['same_result']})")

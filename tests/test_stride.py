@@ -259,3 +259,22 @@ def test_stance_trajectory_matches_solve_ivp(models, name):
     e = (0.5 * np.sum(y[:, 3:] ** 2, 1) + 0.5 * (kleg * (zeta - rest) ** 2).sum(1)
          + 0.5 * m.kappa_h * y[:, 0] ** 2)
     assert np.max(np.abs(e - 0.5)) < 1e-11
+
+
+def test_hoppers_that_differ_in_parameters_alone_share_one_record():
+    # the record holds the legs and rules; k, g, β1, β2, κ_h and the gain are the parameter
+    # vector. Route: a record made for the hopper alone (the cache emptied) gives the same
+    # strides, bit for bit
+    from hopperlab.kernels import stride as ks
+
+    a = hl.preset("kangaroo", k=10.0)
+    b = a.with_(k=12.0, beta2=1.2)
+    other = hl.preset("kangaroo", D=0.5)
+    ca, cb = ks.compile_model(a), ks.compile_model(b)
+    assert ca.record is cb.record and ks.compile_model(other).record is not ca.record
+    assert cb.par.tolist() == [12.0, b.g, b.beta1, 1.2, b.kappa_h, b.placement_gain]
+    x = np.array([0.01, 0.3])
+    shared = hl.StrideMap(b).jacobian(x)
+    ks._RECORDS.clear(), ks._COMPILED.clear()
+    alone = hl.StrideMap(b.with_(k=12.0)).jacobian(x)
+    assert np.array_equal(shared[0], alone[0]) and np.array_equal(shared[1], alone[1])

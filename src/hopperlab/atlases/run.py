@@ -247,16 +247,14 @@ class ClusterLost(RuntimeError):
 
 
 def _on_dask(grid, out: Path, todo, rpb, workers, client, report, worker_wait):
-    from distributed import Client, LocalCluster, wait
+    from distributed import wait
+
+    from ..util.cluster import local_cluster
 
     logging.getLogger("distributed").setLevel(logging.CRITICAL)
     cluster = None
     if client is None:
-        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                               dashboard_address=":0", silence_logs=logging.CRITICAL,
-                               env={"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1",
-                                    "NUMBA_NUM_THREADS": "1"})
-        client = Client(cluster)
+        cluster, client = local_cluster(workers)
     try:
         s = store.spec(grid)
         futures = {client.submit(store.compute_block, s, str(out.resolve()), b.index, rpb,

@@ -180,6 +180,14 @@ def _check(args) -> None:
         raise UsageError(f"--atlas-points {args.atlas_points}: must be from 2 to 400")
     if args.command == "paper" and not args.out:
         raise UsageError("--out is empty: give a directory")
+    if args.command == "paper":
+        if args.workers is not None and not 0 <= args.workers <= 1024:
+            raise UsageError(f"--workers {args.workers}: must be from 0 (this process) to 1024")
+        if args.workers is None:  # one per core; a single core runs the parts here
+            import os
+
+            cores = os.cpu_count() or 1
+            args.workers = cores if cores > 1 else 0
 
 
 def _gait(args) -> int:
@@ -623,7 +631,8 @@ def _paper(args) -> int:
         raise UsageError("--out is empty: give a directory")
     out = Path(args.out)
     progress = _Progress("paper", args.quiet, total=9)
-    summary = run_paper(out, progress=progress, atlas_points=args.atlas_points)
+    summary = run_paper(out, progress=progress, atlas_points=args.atlas_points,
+                        workers=args.workers)
     progress.done(f"figures, data and summary written to {out}/")
     print(summary["table"])
     print()
@@ -799,6 +808,9 @@ def make_parser() -> argparse.ArgumentParser:
     pp.add_argument("--out", default="out/paper", help="output folder (default out/paper)")
     pp.add_argument("--atlas-points", type=int, default=60,
                     help="fig5's resolution: points per axis of its (k, beta2) atlases (default 60)")
+    pp.add_argument("--workers", type=int, default=None,
+                    help="worker processes of a local Dask cluster that run the paper's parts "
+                         "side by side (default: one per core; 0: this process alone)")
     pp.add_argument("--quiet", action="store_true",
                     help="no progress bar and no summary line on stderr")
     pp.set_defaults(run=_paper)

@@ -25,40 +25,38 @@ FIG5_POINTS = 60  # per axis
 FIG6_K_WITHIN = (3.0, 16.0)  # a fig6 curve is followed until it leaves the picture's k by 2
 
 
-def paper_atlases(points: int = FIG5_POINTS, progress=None) -> dict:
-    """Figure 5's atlases: each hopper over (k, β2), k in the paper's range, β2 within 10° of
+def paper_atlas(name: str, points: int = FIG5_POINTS):
+    """Figure 5's atlas of one hopper over (k, β2), k in the paper's range, β2 within 10° of
     72°, both branches, the boundaries where stability or existence changes located exactly."""
     from ..atlases.run import atlas
 
     axes = {"k": np.linspace(*K_RANGE, points),
             "beta2": np.radians(np.linspace(*FIG5_BETA2_DEG, points))}
-    return {name: atlas(name, axes, boundaries="stability") for name in HOPPERS
-            if not progress or progress(f"fig5: atlas of {name}, {points} x {points}") or True}
+    return atlas(name, axes, boundaries="stability")
 
 
-def paper_boundaries(branches: dict, progress=None) -> dict:
-    """fig6's curves: from each hopper's branch in k at β2 = 72°, every fold, flip and
-    out-of-plane +1 (the roach, whose six pieces cross the unit circle eighteen times: those
-    that bound its stable intervals) followed across fig5's β2 range."""
+def fig6_specials(name: str, br: Branch) -> list:
+    """The special points of a hopper's branch in k that fig6 follows in β2: every fold,
+    flip and out-of-plane +1 (the roach, whose six pieces cross the unit circle eighteen
+    times: those that bound its stable intervals)."""
+    from ..hoppers.family import family
+
+    fam = family(name)
+    ends = {round(v, 9) for h in ("lower", "upper") for iv in stable_intervals(br, h)
+            for v in iv}
+    return [sp for sp in br.special if sp.kind in ("fold", "flip", "+1")
+            and (sp.kind != "+1" or sp.block != "in-plane")
+            and (not fam.retraces or round(sp.p, 9) in ends)]
+
+
+def paper_boundary(name: str, br: Branch, sp):
+    """One fig6 curve: the special point ``sp`` of the branch ``br`` followed across fig5's
+    β2 range."""
     from ..analysis.boundary import boundary_through
     from ..hoppers.family import family
 
-    interval = tuple(np.radians(FIG5_BETA2_DEG))
-    curves = {}
-    for name in HOPPERS:
-        br, fam = branches[name], family(name)
-        ends = {round(v, 9) for h in ("lower", "upper") for iv in stable_intervals(br, h)
-                for v in iv}
-        chosen = [sp for sp in br.special if sp.kind in ("fold", "flip", "+1")
-                  and (sp.kind != "+1" or sp.block != "in-plane")
-                  and (not fam.retraces or round(sp.p, 9) in ends)]
-        curves[name] = []
-        for sp in chosen:
-            if progress:
-                progress(f"fig6: the {sp.kind} ({sp.block}) of {name} at k = {sp.p:.6g}")
-            curves[name].append(boundary_through(fam, br, sp, "beta2", interval, span=K_RANGE,
-                                                 within=FIG6_K_WITHIN, max_points=240))
-    return curves
+    return boundary_through(family(name), br, sp, "beta2", tuple(np.radians(FIG5_BETA2_DEG)),
+                            span=K_RANGE, within=FIG6_K_WITHIN, max_points=240)
 
 
 def boundary_findings(curves: dict) -> dict:
@@ -364,11 +362,128 @@ def paper_gaits(k: float = 10.0, progress=None) -> list:
     return gaits
 
 
-def run_paper(out, progress=None, atlas_points: int = FIG5_POINTS) -> dict:
-    """Everything of ``hopperlab paper``: branches, Figures 3 and 4, their data, the k = 10
+# Each part's cost, in seconds on one core of the development machine: with workers, the
+# ready parts start longest first (the order alone; every part's result is the same wherever
+# it runs)
+COSTS = {("branch", "slip3d"): 2.5, ("branch", "kangaroo"): 1.0, ("branch", "rhex"): 1.0,
+         ("branch", "roach"): 4.5, ("atlas", "slip3d"): 6.5, ("atlas", "kangaroo"): 7.0,
+         ("atlas", "rhex"): 8.0, ("atlas", "roach"): 22.0, ("period2",): 2.0,
+         ("alternating",): 3.0, ("figure", "fig3"): 3.0, ("figure", "fig4"): 2.0,
+         ("figure", "fig5"): 4.0, ("figure", "fig6"): 3.0}
+FIRST = 100.0  # branches first: each unlocks its fig6 curves
+
+
+class _Here:
+    """The paper's parts run in this process, one after another, in the order given."""
+
+    def __init__(self):
+        from collections import deque
+
+        self.queue = deque()
+
+    def submit(self, key, fn, *args):
+        self.queue.append((key, fn, args))
+
+    def finished(self):
+        while self.queue:
+            key, fn, args = self.queue.popleft()
+            yield key, fn(*args)
+
+    def ref(self, key, results):
+        """What a later part is given for the result of part ``key``: the result itself."""
+        return results[key]
+
+    def close(self):
+        pass
+
+
+class _Cluster:
+    """The paper's parts on a local Dask cluster of ``workers`` single-threaded processes,
+    ready parts longest first."""
+
+    def __init__(self, workers: int):
+        from distributed import as_completed
+
+        from ..util.cluster import local_cluster
+
+        self.cluster, self.client = local_cluster(workers)
+        self.pending = as_completed()
+        self.keys, self.futures = {}, {}
+
+    def submit(self, key, fn, *args):
+        cost = COSTS.get(key, COSTS.get(key[:2], 1.0)) + (FIRST if key[0] == "branch" else 0.0)
+        fut = self.client.submit(fn, *args, priority=cost, pure=False)
+        self.keys[fut.key], self.futures[key] = key, fut
+        self.pending.add(fut)
+
+    def ref(self, key, results):
+        """What a later part is given for the result of part ``key``: its future (the result
+        stays on the worker that holds it)."""
+        return self.futures[key]
+
+    def finished(self):
+        from distributed import as_completed
+
+        for fut in self.pending:
+            yield self.keys[fut.key], fut.result()
+        self.pending = as_completed()
+
+    def close(self):
+        self.client.close()
+        self.cluster.close()
+
+
+def _branch(name: str):
+    from ..analysis.follow import follow
+
+    return follow(name, "k", *K_RANGE, branch="lower")
+
+
+def _period2():
+    from ..analysis.follow import follow
+
+    return follow("slip3d", "k", *K_RANGE, period=2)
+
+
+def _figure(which: str, data: dict, out):
+    from ..plots.atlas_figure import figure5
+    from ..plots.boundary_figure import figure6
+    from ..plots.figures import figure3, figure4
+
+    if which == "fig3":
+        return figure3(data["branches"]["slip3d"], data["paths"], out)
+    if which == "fig4":
+        return figure4(data["branches"], out)
+    if which == "fig5":
+        return figure5(data["atlases"], out)
+    return figure6(data["atlases"], data["curves"], data["branches"]["slip3d"],
+                   data["period2"], out)
+
+
+def _describe_part(key) -> str:
+    if key[0] == "branch":
+        return f"branch of {key[1]} in k from {K_RANGE[0]:g} to {K_RANGE[1]:g}"
+    if key[0] == "atlas":
+        return f"fig5: atlas of {key[1]} over (k, beta2)"
+    if key[0] == "curve":
+        return f"fig6: the {key[3]} of {key[1]} at k = {key[4]:.6g} followed in beta2"
+    if key[0] == "period2":
+        return "3D-SLIP's period-2 gaits"
+    if key[0] == "alternating":
+        return "the roach with alternating tripods"
+    return f"{key[1]} drawn"
+
+
+def run_paper(out, progress=None, atlas_points: int = FIG5_POINTS, workers: int = 0) -> dict:
+    """Everything of ``hopperlab paper``: branches, Figures 3 to 6, their data, the k = 10
     gait table and the summary, written into ``out`` as one set (``util.atomic.Staging``:
     ``summary.json``, published last, lists every file of the run with its SHA-256). Returns
-    the summary (with the gait table as text under ``"table"``); prints nothing."""
+    the summary (with the gait table as text under ``"table"``); prints nothing.
+
+    ``workers``: 0 runs every part in this process; N runs them on a local Dask cluster of
+    N single-threaded processes, the longest ready part first (the branches, the four
+    atlases, each fig6 curve, the period-2 branch, the alternating roach, each figure). The
+    results are the same either way."""
     import csv
     import io
     import json
@@ -377,7 +492,6 @@ def run_paper(out, progress=None, atlas_points: int = FIG5_POINTS) -> dict:
 
     from ..analysis.boundary import boundary_csv, word
     from ..analysis.branch import branch_csv
-    from ..analysis.follow import follow
     from ..io.report import gait_record, gait_table
     from ..maps.simulate import simulate
     from ..util.atomic import Staging, staged_files, write_atomic
@@ -385,59 +499,75 @@ def run_paper(out, progress=None, atlas_points: int = FIG5_POINTS) -> dict:
     t0 = time.perf_counter()
     out = Path(out)
     say = progress or (lambda msg: None)
-    branches = {}
-    for i, name in enumerate(HOPPERS, 1):
-        say(f"[{i}/9] branch of {name} in k from {K_RANGE[0]:g} to {K_RANGE[1]:g}")
-        branches[name] = follow(name, "k", *K_RANGE, branch="lower")
-    say("[5/9] gaits at k = 10 and their paths")
-    gaits = paper_gaits(10.0)
-    paths = {}
-    rows = io.StringIO()
-    w = csv.writer(rows, lineterminator="\n")
-    w.writerow(["half", "stride_phase", "x", "y", "z"])
-    for g in gaits[:2]:
-        sim = simulate(g.model, g.x, strides=3, points=60)
-        xyz, phase = sim.position, np.where(sim.stance, "stance", "flight")
-        paths[g.branch], paths[g.branch + "_delta2"] = (xyz, phase, sim.feet[:, 0]), g.delta2
-        w.writerows([g.branch, ph, repr(float(p[0])), repr(float(p[1])), repr(float(p[2]))]
-                    for ph, p in zip(phase, xyz))
-    summary = summarise(branches)
-    summary["k10_gaits"] = [gait_record(g) for g in gaits]
-    say(f"[6/9] fig5: atlases of the four hoppers over (k, beta2), {atlas_points} x "
-        f"{atlas_points}")
-    atlases = paper_atlases(atlas_points)
-    summary["atlas"] = atlas_findings(atlases)
-    summary["atlas_points"] = atlas_points
-    say("[7/9] fig6: boundaries in (k, beta2); 3D-SLIP's period-2 gaits")
-    curves = paper_boundaries(branches)
-    summary["boundaries"] = boundary_findings(curves)
-    period2 = follow("slip3d", "k", *K_RANGE, period=2)
-    summary["period2"] = period2_findings(period2, branches["slip3d"])
-    say("[8/9] the roach with alternating tripods")
-    summary["alternating_roach"] = alternating_roach(branches["roach"])
-    say("[9/9] figures and summary")
-    from ..plots.atlas_figure import figure5
-    from ..plots.boundary_figure import figure6
-    from ..plots.figures import figure3, figure4
-
-    with Staging(out) as st:
+    runner = _Cluster(workers) if workers else _Here()
+    try:
         for name in HOPPERS:
-            write_atomic(st / f"branch_{name}.csv", branch_csv(branches[name]))
-        write_atomic(st / "fig3a_paths.csv", rows.getvalue())
-        figure3(branches["slip3d"], paths, st.dir)
-        figure4(branches, st.dir)
-        figure5(atlases, st.dir)
-        figure6(atlases, curves, branches["slip3d"], period2, st.dir)
-        write_atomic(st / "branch_slip3d_period2.csv", branch_csv(period2))
-        for name, bds in curves.items():
-            for i, bd in enumerate(bds, 1):
-                write_atomic(st / f"boundary_{name}_{i}_{word(bd.kind)}.csv", boundary_csv(bd))
-        write_atomic(st / "gaits.json", json.dumps(summary["k10_gaits"], indent=2) + "\n")
-        seconds = time.perf_counter() - t0
-        summary["seconds"] = seconds
-        write_atomic(st / "summary.md", summary_markdown(summary, seconds))
-        summary["files"] = staged_files(st.dir)
-        write_atomic(st / "summary.json", json.dumps(summary, indent=2) + "\n")
-        st.publish(manifest="summary.json")
+            runner.submit(("branch", name), _branch, name)
+        runner.submit(("atlas", "roach"), paper_atlas, "roach", atlas_points)
+        for name in HOPPERS[:-1]:
+            runner.submit(("atlas", name), paper_atlas, name, atlas_points)
+        runner.submit(("period2",), _period2)
+        say("gaits at k = 10 and their paths")
+        gaits = paper_gaits(10.0)
+        paths = {}
+        rows = io.StringIO()
+        w = csv.writer(rows, lineterminator="\n")
+        w.writerow(["half", "stride_phase", "x", "y", "z"])
+        for g in gaits[:2]:
+            sim = simulate(g.model, g.x, strides=3, points=60)
+            xyz, phase = sim.position, np.where(sim.stance, "stance", "flight")
+            paths[g.branch], paths[g.branch + "_delta2"] = (xyz, phase, sim.feet[:, 0]), g.delta2
+            w.writerows([g.branch, ph, repr(float(p[0])), repr(float(p[1])), repr(float(p[2]))]
+                        for ph, p in zip(phase, xyz))
+        results = {}
+        for key, value in runner.finished():
+            results[key] = value
+            say(_describe_part(key))
+            if key[0] == "branch":
+                for i, sp in enumerate(fig6_specials(key[1], value)):
+                    runner.submit(("curve", key[1], i, sp.kind, sp.p), paper_boundary, key[1],
+                                  value, sp)
+                if key[1] == "roach":
+                    runner.submit(("alternating",), alternating_roach, value)
+        branches = {name: results[("branch", name)] for name in HOPPERS}
+        atlases = {name: results[("atlas", name)] for name in HOPPERS}
+        curve_keys = {name: sorted((k for k in results if k[0] == "curve" and k[1] == name),
+                                   key=lambda k: k[2]) for name in HOPPERS}
+        curves = {name: [results[k] for k in keys] for name, keys in curve_keys.items()}
+        period2 = results[("period2",)]
+        summary = summarise(branches)
+        summary["k10_gaits"] = [gait_record(g) for g in gaits]
+        summary["atlas"] = atlas_findings(atlases)
+        summary["atlas_points"] = atlas_points
+        summary["boundaries"] = boundary_findings(curves)
+        summary["period2"] = period2_findings(period2, branches["slip3d"])
+        summary["alternating_roach"] = results[("alternating",)]
+        ref = lambda key: runner.ref(key, results)  # noqa: E731
+        data = {"branches": {name: ref(("branch", name)) for name in HOPPERS}, "paths": paths,
+                "atlases": {name: ref(("atlas", name)) for name in HOPPERS},
+                "curves": {name: [ref(k) for k in keys] for name, keys in curve_keys.items()},
+                "period2": ref(("period2",))}
+        with Staging(out) as st:
+            for which in ("fig5", "fig3", "fig6", "fig4"):
+                runner.submit(("figure", which), _figure, which, data, st.dir)
+            for name in HOPPERS:
+                write_atomic(st / f"branch_{name}.csv", branch_csv(branches[name]))
+            write_atomic(st / "fig3a_paths.csv", rows.getvalue())
+            write_atomic(st / "branch_slip3d_period2.csv", branch_csv(period2))
+            for name, bds in curves.items():
+                for i, bd in enumerate(bds, 1):
+                    write_atomic(st / f"boundary_{name}_{i}_{word(bd.kind)}.csv",
+                                 boundary_csv(bd))
+            write_atomic(st / "gaits.json", json.dumps(summary["k10_gaits"], indent=2) + "\n")
+            for key, _ in runner.finished():
+                say(_describe_part(key))
+            seconds = time.perf_counter() - t0
+            summary["seconds"] = seconds
+            write_atomic(st / "summary.md", summary_markdown(summary, seconds))
+            summary["files"] = staged_files(st.dir)
+            write_atomic(st / "summary.json", json.dumps(summary, indent=2) + "\n")
+            st.publish(manifest="summary.json")
+    finally:
+        runner.close()
     summary["table"] = gait_table(gaits)
     return summary

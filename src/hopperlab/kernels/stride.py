@@ -60,24 +60,38 @@ class CompiledModel:
 
 _COMPILED: dict[int, tuple[Model, CompiledModel]] = {}  # by id, with the model kept alive
 _COMPILED_MAX = 64
+# records by what they hold (legs, liftoff rule, alternation, stance gravity): the hoppers of
+# an atlas row or a branch differ only in their parameter vectors and share one record
+_RECORDS: dict[tuple, ModelRecord] = {}
+_RECORDS_MAX = 256
 _COMPILED_LOCK = threading.Lock()  # a Dask worker runs tasks in several threads
 
 
 def compile_model(model: Model) -> CompiledModel:
     """The kernels' arrays for ``model``, made once per model object (a batch call or a
-    solver reuses them; the arrays are never written)."""
+    solver reuses them; the arrays are never written), its record once per set of legs and
+    rules."""
     hit = _COMPILED.get(id(model))
     if hit is not None and hit[0] is model:
         return hit[1]
-    c = _compile(model)
+    key = (model.legs, model.liftoff, model.alternate, model.stance_gravity)
+    record = _RECORDS.get(key)
+    if record is None:
+        record = _record(model)
+    c = CompiledModel(record, np.array([model.k, model.g, model.beta1, model.beta2,
+                                        model.kappa_h, model.placement_gain], dtype=float),
+                      len(model.legs))
     with _COMPILED_LOCK:
         while len(_COMPILED) >= _COMPILED_MAX:
             _COMPILED.pop(next(iter(_COMPILED)))
         _COMPILED[id(model)] = (model, c)
+        while len(_RECORDS) >= _RECORDS_MAX:
+            _RECORDS.pop(next(iter(_RECORDS)))
+        _RECORDS[key] = record
     return c
 
 
-def _compile(model: Model) -> CompiledModel:
+def _record(model: Model) -> ModelRecord:
     from numpy.polynomial import chebyshev
 
     n = len(model.legs)
@@ -94,14 +108,11 @@ def _compile(model: Model) -> CompiledModel:
             d = chebyshev.chebder(c) if len(c) > 1 else np.zeros(1)
             chebd[i, : len(d)] = d
             law_T[i] = law.duration
-    record = make_record(
+    return make_record(
         feet=[leg.foot for leg in model.legs], shares=[leg.stiffness for leg in model.legs],
         law_T=law_T, cheb=cheb, chebd=chebd, breaks=np.unique(law_T[law_T > 0]),
         rule=st.RULE_FIRST if model.liftoff == "first" else st.RULE_EACH,
         alternate=model.alternate, stance_gravity=model.stance_gravity)
-    par = np.array([model.k, model.g, model.beta1, model.beta2, model.kappa_h,
-                    model.placement_gain], dtype=float)
-    return CompiledModel(record, par, n)
 
 
 @njit(cache=True)
