@@ -2,12 +2,12 @@
 
 - one core, in this process: the kangaroo on a 200 × 200 (k, β2) grid around the paper's
   design point (k 5–14, β2 62°–82°), every boundary located, written to a Zarr store;
-- the same grid through a one-worker LocalCluster (the overhead of Dask and of the worker
-  process against the in-process path);
-- two workers against one on a 200 × 50 slice, in alternating pairs (the spread is reported:
-  this machine's second core is unsteady), beside what the machine itself gives: the same
-  slice's two halves (alternate rows) in two plain processes without Dask, at once against
-  one after the other;
+- the same grid's gaits by one seeded gait_batch, one core (the kernels' cost of the grid's
+  gaits, and the atlas's time over it);
+- the same grid on one LocalCluster worker and on two, in alternating pairs (the overhead of
+  Dask and of the worker process against the in-process path, and the scaling on a long
+  atlas), beside what the machine itself gives: a 200 × 50 slice's two halves (alternate
+  rows) in two plain processes without Dask, at once against one after the other;
 - the parts: a seeded gait analysis (Newton from the neighbours' extrapolated gait, to 1e-12,
   plus every piece's eigenvalues), a full gait discovery where there is no gait, and the
   location of one boundary point.
@@ -156,16 +156,17 @@ def main(say, quick=False):
     out["seeded_kernel"] = {"seconds": t_kernel, "gaits": n_gaits,
                             "gaits_per_second": n_gaits / t_kernel,
                             "atlas_over_kernel": t_in / t_kernel}
-    say("atlas: the same grid through a one-worker LocalCluster")
-    t_one, status1, _, _ = _run(axes, 1)
-    out["one_worker"] = {"seconds": t_one, "overhead": t_one / t_in - 1.0,
-                         "same_result": bool(np.array_equal(status, status1))}
-    say("atlas: two workers against one, alternating pairs on a 200 × 50 slice")
+    say("atlas: the same grid on one LocalCluster worker against two, alternating pairs")
     pairs = []
-    for _ in range(1 if quick else 3):
-        one, _, _, _ = _run(SLICE, 1)
-        two, _, _, _ = _run(SLICE, 2)
-        pairs.append({"one_s": one, "two_s": two, "speedup": one / two})
+    for _ in range(1 if quick else 2):
+        one, status1, _, _ = _run(axes, 1)
+        two, status2, _, _ = _run(axes, 2)
+        pairs.append({"one_s": one, "two_s": two, "speedup": one / two,
+                      "same_result": bool(np.array_equal(status, status1)
+                                          and np.array_equal(status, status2))})
+    t_one = float(np.median([p["one_s"] for p in pairs]))
+    out["one_worker"] = {"seconds": t_one, "overhead": t_one / t_in - 1.0,
+                         "same_result": all(p["same_result"] for p in pairs)}
     sp = [p["speedup"] for p in pairs]
     out["two_workers"] = {"pairs": pairs, "speedup_median": float(np.median(sp)),
                           "speedup_min": float(min(sp)), "speedup_max": float(max(sp))}

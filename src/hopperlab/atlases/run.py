@@ -249,12 +249,13 @@ class ClusterLost(RuntimeError):
 def _on_dask(grid, out: Path, todo, rpb, workers, client, report, worker_wait):
     from distributed import wait
 
+    from ..maps.warmup import load
     from ..util.cluster import local_cluster
 
     logging.getLogger("distributed").setLevel(logging.CRITICAL)
     cluster = None
     if client is None:
-        cluster, client = local_cluster(workers)
+        cluster, client = local_cluster(workers, preload=load)
     try:
         s = store.spec(grid)
         futures = {client.submit(store.compute_block, s, str(out.resolve()), b.index, rpb,

@@ -404,9 +404,11 @@ class _Cluster:
     def __init__(self, workers: int):
         from distributed import as_completed
 
+        from ..maps.warmup import load, warm_up
         from ..util.cluster import local_cluster
 
-        self.cluster, self.client = local_cluster(workers)
+        warm_up()  # the workers load what this process compiled
+        self.cluster, self.client = local_cluster(workers, preload=load)
         self.pending = as_completed()
         self.keys, self.futures = {}, {}
 

@@ -43,6 +43,14 @@ def warm_up(say=None) -> float | None:
     return seconds
 
 
+def load() -> None:
+    """The kernels from the cache into this process (a worker's, before its first task):
+    they are loaded, not compiled, once ``warm_up`` has run on this machine."""
+    if cached():
+        for part in PARTS.values():
+            part()
+
+
 def _solve() -> None:
     """The stride, its record and the compiled Newton (find_gait)."""
     from .gait import find_gait

@@ -18,9 +18,11 @@ ONE_THREAD = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THRE
               "NUMBA_NUM_THREADS": "1"}
 
 
-def local_cluster(workers: int):
+def local_cluster(workers: int, preload=None):
     """(cluster, client): a ``LocalCluster`` of ``workers`` single-threaded processes on this
-    machine, its dashboard on a free port, its logs silenced, and a client of it."""
+    machine, its dashboard on a free port, its logs silenced, and a client of it.
+    ``preload``: run on every worker as it starts, beside the caller (``maps.warmup.load``:
+    the kernels from the cache, so that a worker's first task does not wait for them)."""
     import dask
     from distributed import Client, LocalCluster
 
@@ -30,4 +32,15 @@ def local_cluster(workers: int):
         cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
                                dashboard_address=":0", silence_logs=logging.CRITICAL,
                                env=ONE_THREAD)
-    return cluster, Client(cluster)
+    client = Client(cluster)
+    if preload is not None:
+        client.run(_in_background, preload, wait=False)
+    return cluster, client
+
+
+async def _in_background(fn) -> None:
+    """``fn()`` on a thread of the worker beside its tasks (Dask runs a function on every
+    worker without waiting only as a coroutine)."""
+    import asyncio
+
+    asyncio.get_running_loop().run_in_executor(None, fn)
