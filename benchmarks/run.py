@@ -321,7 +321,7 @@ def main(argv=None):
 
     say("hopperlab paper (wall time, kernels cached)")
     walls = []
-    for _ in range(1 if args.quick else 2):
+    for _ in range(1 if args.quick else 3):
         t0 = time.perf_counter()
         subprocess.run([sys.executable, "-m", "hopperlab", "paper", "--out", str(out / "paper")],
                        check=True, capture_output=True)
