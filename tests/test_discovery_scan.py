@@ -157,7 +157,12 @@ def test_a_row_of_hoppers_scanned_in_lockstep_equals_each_scan_alone():
 
     ks = [6.0, 12.0, 13.0, 13.5, 20.0]
     solver = Solver(hl.preset("kangaroo", k=ks[0]))
-    together = sagittal_scans(solver, np.array([solver.params(k=k) for k in ks]))
+    together = sagittal_scans([(solver, solver.params(k=k)) for k in ks])
     alone = [sagittal_scan(hl.StrideMap(hl.preset("kangaroo", k=k))) for k in ks]
     assert together == alone
     assert {len(s.roots) for s in alone} == {0, 2}
+    # hoppers of different shapes (their own records), mixed with one another in a batch
+    models = [hl.preset("kangaroo", k=13.3, D=D) for D in (0.1, 0.3, 0.5)] + \
+        [hl.preset("slip3d", k=k) for k in (13.0, 14.0)]
+    together = sagittal_scans([(Solver(m), Solver(m).par) for m in models])
+    assert together == [sagittal_scan(hl.StrideMap(m)) for m in models]

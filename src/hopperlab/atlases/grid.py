@@ -238,16 +238,15 @@ class _Row:
 
     def discover(self, js: Sequence[int]) -> list[dict[str, Point]]:
         """The full gait discovery at each point of ``js``: the labelled gaits, or each
-        branch's reason. Where the row's points share one compiled hopper (the first axis a
-        Model field) and it is mirror symmetric, their scans run in lockstep
-        (``maps.gait.sagittal_scans``); each point's answer is the one its own scan gives."""
+        branch's reason. Where the row's hoppers are mirror symmetric, their scans run in
+        lockstep (``maps.gait.sagittal_scans``); each point's answer is the one its own scan
+        gives."""
         from ..maps.gait import sagittal_scans
 
         scanned = [None] * len(js)
-        if len(js) > 1 and (self.batch or not self.moves):
-            s, _ = self.solver(js[0])
-            if s.model.mirror_symmetric:
-                scanned = sagittal_scans(s, np.array([self.solver(j)[1] for j in js]))
+        problems = [self.solver(j) for j in js]
+        if len(js) > 1 and all(s.model.mirror_symmetric for s, _ in problems):
+            scanned = sagittal_scans(problems)
         return [self._discover(j, sc) for j, sc in zip(js, scanned)]
 
     def _discover(self, j, scanned) -> dict[str, Point]:

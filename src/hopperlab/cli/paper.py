@@ -368,8 +368,9 @@ def paper_gaits(k: float = 10.0, progress=None) -> list:
 COSTS = {("branch", "slip3d"): 2.5, ("branch", "kangaroo"): 1.0, ("branch", "rhex"): 1.0,
          ("branch", "roach"): 4.5, ("atlas", "slip3d"): 6.5, ("atlas", "kangaroo"): 7.0,
          ("atlas", "rhex"): 8.0, ("atlas", "roach"): 22.0, ("period2",): 2.0,
-         ("alternating",): 3.0, ("figure", "fig3"): 3.0, ("figure", "fig4"): 2.0,
-         ("figure", "fig5"): 4.0, ("figure", "fig6"): 3.0}
+         ("alternating",): 3.0, ("curve", "slip3d"): 1.5, ("curve", "kangaroo"): 1.5,
+         ("curve", "rhex"): 1.5, ("curve", "roach"): 5.0, ("figure", "fig3"): 3.0,
+         ("figure", "fig4"): 2.0, ("figure", "fig5"): 4.0, ("figure", "fig6"): 3.0}
 FIRST = 100.0  # branches first: each unlocks its fig6 curves
 
 

@@ -327,25 +327,40 @@ def _label(gaits: list[Gait]) -> list[Gait]:
 
 def sagittal_scan(P: StrideMap) -> Scan:
     """The adaptive scan of δ2 ∈ (0, π/2) at δ1 = heading, v = 1 (see ``maps.discovery``)."""
-    return sagittal_scans(P.solver, P.solver.par[None, :], _heading(P.model))[0]
+    return sagittal_scans([(P.solver, P.solver.par)], _heading(P.model))[0]
 
 
-def sagittal_scans(solver, pars: np.ndarray, heading: float = 0.0) -> list[Scan]:
-    """The scans of one compiled hopper (a ``maps.batch.Solver``) at each row of ``pars``
-    (the kernel's parameter vectors, ``kernels.batch.PARAMS``), all at δ1 = ``heading``,
-    in lockstep: one compiled call per stage for all of them."""
+def sagittal_scans(problems, heading: float = 0.0) -> list[Scan]:
+    """The scans of many hoppers in lockstep, all at δ1 = ``heading``: ``problems`` holds
+    (a ``maps.batch.Solver``, its kernel parameter vector (``kernels.batch.PARAMS``)) per
+    hopper. Each stage makes one compiled call per distinct compiled record (one for hoppers
+    that differ only in parameters), all scans' strides in it at once."""
     from .batch import run_strides
 
-    c = solver.c
+    groups: dict[tuple, list[int]] = {}  # hoppers that one kernel call serves
+    for i, (solver, _) in enumerate(problems):
+        key = (id(solver.c.record), solver.rtol, solver.atol, solver.time_cap)
+        groups.setdefault(key, []).append(i)
+    solver_of = {key: problems[idx[0]][0] for key, idx in groups.items()}
+    group = np.empty(len(problems), dtype=np.int64)
+    keys = list(groups)
+    for g, key in enumerate(keys):
+        group[groups[key]] = g
+    pars = np.array([par for _, par in problems])
 
     def evaluate(k, d):
         X = np.empty((d.size, 3))
         X[:, 0], X[:, 1], X[:, 2] = 1.0, heading, d
-        x_next, _, status, _, _ = run_strides(c, X, pars[k], solver.rtol, solver.atol,
-                                              solver.time_cap)
-        return x_next[:, 2] - d, [None if s == 0 else REASONS[s] for s in status.tolist()]
+        x_next, status = np.empty(d.size), np.empty(d.size, dtype=np.int64)
+        for g in np.unique(group[k]):
+            sel = np.nonzero(group[k] == g)[0]
+            s = solver_of[keys[g]]
+            xn, _, st, _, _ = run_strides(s.c, X[sel], pars[k[sel]], s.rtol, s.atol,
+                                          s.time_cap)
+            x_next[sel], status[sel] = xn[:, 2], st
+        return x_next - d, [None if s == 0 else REASONS[s] for s in status.tolist()]
 
-    return scans(evaluate, len(pars), 0.0, math.pi / 2)
+    return scans(evaluate, len(problems), 0.0, math.pi / 2)
 
 
 def sagittal_gaits(P: StrideMap, *, listing: bool = False,
