@@ -183,3 +183,22 @@ def test_gait_batch_refuses_the_flights_apex_as_find_gait_does():
     with pytest.raises(hl.GaitNotFound, match="a graze at the apex of the flight"):
         hl.find_gait(m, guess=x0)
     assert b.status[0] != 0 and np.all(np.isnan(b.x[0]))
+
+
+def test_a_small_batch_runs_in_this_thread_and_gives_the_parallel_strides():
+    # route: the same states inside a batch large enough for the parallel kernel. A batch of
+    # at most SERIAL_MAX strides runs the stride kernel one element after another; its
+    # strides, failures and Jacobians are the parallel kernel's, bit for bit
+    from hopperlab.maps.batch import SERIAL_MAX
+
+    m = hl.preset("kangaroo", k=11.0)
+    few = np.array([[0.0, 0.17], [0.05, 0.4], [0.0, m.beta2], [0.0, 0.75]])  # one fails
+    assert len(few) <= SERIAL_MAX
+    many = np.concatenate([few, np.tile([[0.01, 0.3]], (3 * SERIAL_MAX, 1))])
+    a = hl.stride_batch(m, few, jacobian=True, params={"k": [11.0, 12.0, 11.0, 9.0]})
+    b = hl.stride_batch(m, many, jacobian=True,
+                        params={"k": [11.0, 12.0, 11.0, 9.0] + [11.0] * (3 * SERIAL_MAX)})
+    assert a.reasons == b.reasons[:4] and "reversal" in a.reasons
+    for name in ("x_next", "jacobians", "stance_time", "n_pieces"):
+        x, y = getattr(a, name), getattr(b, name)[:4]
+        assert np.array_equal(x, y, equal_nan=True), name

@@ -24,6 +24,7 @@ from ..kernels.stride import (
     MAX_SPEED,
     check_tolerances,
     compile_model,
+    stride_kernel,
 )
 from ..model.model import Model
 from ..util.checks import is_number, numbers_array
@@ -41,6 +42,10 @@ liftoff: no derivative), 9 ``"newton"`` (a gait solve that did not converge)."""
 # workqueue threading layer (the fallback where neither OpenMP nor TBB is found) must not be
 # entered from two threads at once. Calls from several threads queue here.
 PARALLEL = threading.Lock()
+# batches of at most this many strides run one after another in the calling thread: waking
+# numba's threads for them costs more than they save (about 40 µs on a quiet machine, a
+# millisecond or more when the other cores are busy)
+SERIAL_MAX = 4
 
 
 @dataclass(frozen=True, repr=False)
@@ -275,6 +280,15 @@ def run_strides(c, full: np.ndarray, PAR: np.ndarray, rtol: float, atol: float,
     NP = np.empty(n, dtype=np.int64)
     LEGS = np.empty((n, P), dtype=np.int64)
     SIDES = np.empty((n, P), dtype=np.int64)
+    if n <= SERIAL_MAX:  # the same stride kernel, one element after another, in this thread
+        y_lo, t_eval, y_eval = np.empty(6), np.empty(0), np.empty((0, 6))
+        for e in range(n):
+            res = stride_kernel(full[e], jacobian, c.record, PAR[e], rtol, atol, time_cap,
+                                t_eval, y_eval, X_next[e], y_lo, JAC[e], LEGS[e], SIDES[e])
+            status[e], T[e], NP[e] = res[0], res[1], res[4]
+            if res[0] != OK:
+                X_next[e] = np.nan
+        return X_next, T, status, JAC, NP
     with PARALLEL:
         strides_kernel(full, jacobian, c.record, PAR, rtol, atol, time_cap, X_next, T, status,
                        JAC, NP, LEGS, SIDES)
