@@ -327,7 +327,10 @@ def _classify(kind: str, test: str, tf: str, lam: np.ndarray) -> str:
 def _pieces_at(curve: Curve):
     def stability(u):
         x, _, pieces = curve.pieces(u)
-        return x, {key: PieceStability.of(*key, J, J.shape[0] - 2) for key, J in pieces.items()}
+        keys = list(pieces)
+        i_delta1 = pieces[keys[0]].shape[0] - 2 if keys else 0
+        return x, dict(zip(keys, PieceStability.of_many(
+            [(*key, pieces[key]) for key in keys], i_delta1)))
     return stability
 
 

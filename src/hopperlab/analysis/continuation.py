@@ -174,8 +174,9 @@ def stability_of(problem: Problem):
             combos = {key + (q.leg, q.side): q.jacobian @ J for key, J in combos.items()
                       for q in s.pieces}
             y = s.x_next
-        return x, {key: PieceStability.of(key[0], key[1], J, i_delta1)
-                   for key, J in combos.items()}
+        keys = list(combos)
+        return x, dict(zip(keys, PieceStability.of_many(
+            [(key[0], key[1], combos[key]) for key in keys], i_delta1)))
 
     return pieces
 

@@ -116,19 +116,36 @@ class PieceStability(Result):
         PieceStability
             The piece's eigenvalues, eigenvectors and blocks.
         """
-        w, vec = np.linalg.eig(jacobian)
-        order = np.argsort(-np.abs(w), kind="stable")
-        w, vec = w[order], vec[:, order]
-        in_plane = out_of_plane = None
-        if decoupled(jacobian, i_delta1) if split is None else split:
-            others = [j for j in range(jacobian.shape[0]) if j != i_delta1]
-            if len(others) == 1:
-                inp = jacobian[others[0], others]
-            else:
-                inp = by_modulus(np.linalg.eigvals(jacobian[np.ix_(others, others)]))
-            in_plane = inp.real if not np.any(np.imag(inp)) else inp.astype(complex)
-            out_of_plane = complex(jacobian[i_delta1, i_delta1])
-        return cls(leg, side, jacobian, w, vec, float(np.max(np.abs(w))), in_plane, out_of_plane)
+        return cls.of_many([(leg, side, jacobian)], i_delta1, split)[0]
+
+    @classmethod
+    def of_many(cls, pieces, i_delta1, split=None) -> list:
+        """``of`` for every (leg, side, jacobian) of ``pieces`` (each of one shape), with one
+        eigen-decomposition call for all of them (LAPACK per matrix, as one by one)."""
+        if not pieces:
+            return []
+        Js = np.array([J for _, _, J in pieces])
+        W, V = np.linalg.eig(Js)
+        d = Js.shape[-1]
+        others = [j for j in range(d) if j != i_delta1]
+        splits = [decoupled(J, i_delta1) if split is None else split for _, _, J in pieces]
+        blocks = [i for i, sp in enumerate(splits) if sp]
+        inner = {}
+        if blocks and len(others) > 1:
+            sub = Js[blocks][:, others][:, :, others]
+            inner = dict(zip(blocks, np.linalg.eigvals(sub)))
+        out = []
+        for i, ((leg, side, jacobian), w, vec) in enumerate(zip(pieces, W, V)):
+            order = np.argsort(-np.abs(w), kind="stable")
+            w, vec = w[order], vec[:, order]
+            in_plane = out_of_plane = None
+            if splits[i]:
+                inp = jacobian[others[0], others] if len(others) == 1 else by_modulus(inner[i])
+                in_plane = inp.real if not np.any(np.imag(inp)) else inp.astype(complex)
+                out_of_plane = complex(jacobian[i_delta1, i_delta1])
+            out.append(cls(leg, side, jacobian, w, vec, float(np.max(np.abs(w))), in_plane,
+                           out_of_plane))
+        return out
 
 
 @dataclass(frozen=True, eq=False, repr=False)
@@ -303,8 +320,8 @@ def _solve(P: StrideMap, x0: np.ndarray):
 def _gait(P: StrideMap, x: np.ndarray, s: Stride, residual: float, branch) -> Gait:
     i_delta1 = P.dim - 2
     split = P.model.mirror_symmetric and x[i_delta1] == 0.0  # by structure, never a threshold
-    pieces = tuple(PieceStability.of(p.leg, p.side, p.jacobian, i_delta1, split)
-                   for p in s.pieces)
+    pieces = tuple(PieceStability.of_many([(p.leg, p.side, p.jacobian) for p in s.pieces],
+                                          i_delta1, split))
     return Gait(model=P.model, x=x, stride=s, stability=pieces, residual=residual, branch=branch)
 
 
