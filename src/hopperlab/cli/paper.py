@@ -432,8 +432,11 @@ class _Cluster:
         self.pending = as_completed()
 
     def close(self):
-        self.client.close()
-        self.cluster.close()
+        """Stop the workers (at once, whatever they are running); a second call does nothing."""
+        if self.cluster is not None:
+            self.client.close()
+            self.cluster.close()
+            self.cluster = None
 
 
 def _branch(name: str):
@@ -551,25 +554,29 @@ def run_paper(out, progress=None, atlas_points: int = FIG5_POINTS, workers: int 
                 "curves": {name: [ref(k) for k in keys] for name, keys in curve_keys.items()},
                 "period2": ref(("period2",))}
         with Staging(out) as st:
-            for which in ("fig5", "fig3", "fig6", "fig4"):
-                runner.submit(("figure", which), _figure, which, data, st.dir)
-            for name in HOPPERS:
-                write_atomic(st / f"branch_{name}.csv", branch_csv(branches[name]))
-            write_atomic(st / "fig3a_paths.csv", rows.getvalue())
-            write_atomic(st / "branch_slip3d_period2.csv", branch_csv(period2))
-            for name, bds in curves.items():
-                for i, bd in enumerate(bds, 1):
-                    write_atomic(st / f"boundary_{name}_{i}_{word(bd.kind)}.csv",
-                                 boundary_csv(bd))
-            write_atomic(st / "gaits.json", json.dumps(summary["k10_gaits"], indent=2) + "\n")
-            for key, _ in runner.finished():
-                say(_describe_part(key))
-            seconds = time.perf_counter() - t0
-            summary["seconds"] = seconds
-            write_atomic(st / "summary.md", summary_markdown(summary, seconds))
-            summary["files"] = staged_files(st.dir)
-            write_atomic(st / "summary.json", json.dumps(summary, indent=2) + "\n")
-            st.publish(manifest="summary.json")
+            try:
+                for which in ("fig5", "fig3", "fig6", "fig4"):
+                    runner.submit(("figure", which), _figure, which, data, st.dir)
+                for name in HOPPERS:
+                    write_atomic(st / f"branch_{name}.csv", branch_csv(branches[name]))
+                write_atomic(st / "fig3a_paths.csv", rows.getvalue())
+                write_atomic(st / "branch_slip3d_period2.csv", branch_csv(period2))
+                for name, bds in curves.items():
+                    for i, bd in enumerate(bds, 1):
+                        write_atomic(st / f"boundary_{name}_{i}_{word(bd.kind)}.csv",
+                                     boundary_csv(bd))
+                write_atomic(st / "gaits.json", json.dumps(summary["k10_gaits"], indent=2) + "\n")
+                for key, _ in runner.finished():
+                    say(_describe_part(key))
+                seconds = time.perf_counter() - t0
+                summary["seconds"] = seconds
+                write_atomic(st / "summary.md", summary_markdown(summary, seconds))
+                summary["files"] = staged_files(st.dir)
+                write_atomic(st / "summary.json", json.dumps(summary, indent=2) + "\n")
+                st.publish(manifest="summary.json")
+            except BaseException:  # the workers stop writing figures before the folder goes
+                runner.close()
+                raise
     finally:
         runner.close()
     summary["table"] = gait_table(gaits)
