@@ -47,6 +47,22 @@ def test_a_root_pair_hugging_a_failing_edge():
     assert s.roots[1] == pytest.approx(edge - 3e-8, abs=1e-13)
 
 
+def test_a_root_in_a_working_window_between_two_failure_reasons():
+    # strides work only on [0.4, 0.40004], inside one grid cell (5.2e-3), with a root at
+    # 0.40002; both grid samples beside it fail, for different reasons (no touchdown below,
+    # a reversal and then the ground above): the reason edge is bisected into the window
+    def f(d):
+        if d < 0.4:
+            raise StrideFailure("no_touchdown", "fails")
+        if d > 0.40005:
+            raise StrideFailure("ground", "fails")
+        if d > 0.40004:
+            raise StrideFailure("reversal", "fails")
+        return d - 0.40002
+    s = scan(f, 0.0, math.pi / 2)
+    assert len(s.roots) == 1 and s.roots[0] == pytest.approx(0.40002, abs=1e-12)
+
+
 def test_no_root_is_stated_with_the_closest_approach():
     # a minimum of 1e-6 above zero at 0.7: no root, and the scan says how close it came
     s = scan(lambda d: (d - 0.7) ** 2 + 1e-6, 0.0, math.pi / 2)

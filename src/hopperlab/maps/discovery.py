@@ -3,7 +3,9 @@
 A root of a function sampled on a grid can hide in three places: between two samples of the
 same sign (two roots close together, as near a fold), beside an interval where the function
 does not exist (strides that fail), and at a tangency. The scan samples δ2 on a uniform grid,
-bisects every edge between working and failing strides down to ``EDGE_TOL``, brackets every
+bisects every edge between working and failing strides, and between strides that fail for
+two different reasons (a window of working strides may lie between), down to ``EDGE_TOL``,
+brackets every
 sign change, and refines every local minimum of |δ2′ − δ2| (a minimisation between its
 neighbours; a minimum of the other sign splits the cell into two brackets). What it did not
 find it reports: the smallest residual it saw, where, and where strides fail and why.
@@ -124,6 +126,32 @@ def scans(evaluate: Evaluate, n: int, lo: float, hi: float, *,
         gap /= 2
     first = np.concatenate([grid, ends])
     S(np.repeat(np.arange(n), first.size), np.tile(first, n))
+
+    # between two failure reasons a window of working strides narrower than a grid cell may
+    # lie: each such edge is bisected to EDGE_TOL, and stops where a stride works (the
+    # window's own edges are then bisected below)
+    ks, los, his = [], [], []
+    for k in range(n):
+        xs, _, good = _arrays(S.of[k])
+        for i in np.nonzero(~good[:-1] & ~good[1:])[0]:
+            if S.of[k][xs[i]] != S.of[k][xs[i + 1]]:
+                ks.append(k)
+                los.append(xs[i])
+                his.append(xs[i + 1])
+    ks, los, his = np.array(ks, dtype=np.int64), np.array(los), np.array(his)
+    live = his - los > EDGE_TOL
+    while live.any():
+        idx = np.nonzero(live)[0]
+        m = 0.5 * (los[idx] + his[idx])
+        works = ~np.isnan(S(ks[idx], m))
+        for j, mj, w in zip(idx.tolist(), m.tolist(), works.tolist()):
+            if w:
+                live[j] = False
+            elif S.of[ks[j]][mj] == S.of[ks[j]][float(los[j])]:
+                los[j] = mj
+            else:
+                his[j] = mj
+        live &= his - los > EDGE_TOL
 
     # the edges of failing intervals (the bisection's working samples crowd the edge)
     ks, goods, bads = [], [], []
