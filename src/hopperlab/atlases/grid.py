@@ -243,9 +243,9 @@ class _Row:
         gives."""
         from ..maps.gait import sagittal_scans
 
-        scanned = [None] * len(js)
         problems = [self.solver(j) for j in js]
-        if len(js) > 1 and all(s.model.mirror_symmetric for s, _ in problems):
+        scanned = [None] * len(js)
+        if all(s.model.mirror_symmetric for s, _ in problems):
             scanned = sagittal_scans(problems)
         return [self._discover(j, sc) for j, sc in zip(js, scanned)]
 

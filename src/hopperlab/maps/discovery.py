@@ -5,10 +5,9 @@ same sign (two roots close together, as near a fold), beside an interval where t
 does not exist (strides that fail), and at a tangency. The scan samples δ2 on a uniform grid,
 bisects every edge between working and failing strides, and between strides that fail for
 two different reasons (a window of working strides may lie between), down to ``EDGE_TOL``,
-brackets every
-sign change, and refines every local minimum of |δ2′ − δ2| (a minimisation between its
-neighbours; a minimum of the other sign splits the cell into two brackets). What it did not
-find it reports: the smallest residual it saw, where, and where strides fail and why.
+brackets every sign change, and refines every local minimum of |δ2′ − δ2| (a minimisation
+between its neighbours; a minimum of the other sign splits the cell into two brackets). What
+it did not find it reports: the smallest residual it saw, where, and where strides fail and why.
 The two end cells of the grid are sampled geometrically towards the ends (down to ``END_TOL``),
 so that a root hugging an end (δ2 → 0 as the touchdown grazes) is bracketed like any other.
 
@@ -128,49 +127,28 @@ def scans(evaluate: Evaluate, n: int, lo: float, hi: float, *,
     S(np.repeat(np.arange(n), first.size), np.tile(first, n))
 
     # between two failure reasons a window of working strides narrower than a grid cell may
-    # lie: each such edge is bisected to EDGE_TOL, and stops where a stride works (the
-    # window's own edges are then bisected below)
-    ks, los, his = [], [], []
+    # lie: each such edge is bisected, and stops where a stride works (the window's own edges
+    # are then bisected below)
+    edges = []
     for k in range(n):
         xs, _, good = _arrays(S.of[k])
-        for i in np.nonzero(~good[:-1] & ~good[1:])[0]:
-            if S.of[k][xs[i]] != S.of[k][xs[i + 1]]:
-                ks.append(k)
-                los.append(xs[i])
-                his.append(xs[i + 1])
-    ks, los, his = np.array(ks, dtype=np.int64), np.array(los), np.array(his)
-    live = his - los > EDGE_TOL
-    while live.any():
-        idx = np.nonzero(live)[0]
-        m = 0.5 * (los[idx] + his[idx])
-        works = ~np.isnan(S(ks[idx], m))
-        for j, mj, w in zip(idx.tolist(), m.tolist(), works.tolist()):
-            if w:
-                live[j] = False
-            elif S.of[ks[j]][mj] == S.of[ks[j]][float(los[j])]:
-                los[j] = mj
-            else:
-                his[j] = mj
-        live &= his - los > EDGE_TOL
+        edges += [(k, xs[i], xs[i + 1]) for i in np.nonzero(~good[:-1] & ~good[1:])[0]
+                  if S.of[k][xs[i]] != S.of[k][xs[i + 1]]]
 
-    # the edges of failing intervals (the bisection's working samples crowd the edge)
-    ks, goods, bads = [], [], []
+    def reason_side(ks, a, m, v):
+        return np.array([-1 if w == w else 0 if S.of[k][mi] == S.of[k][ai] else 1
+                         for k, ai, mi, w in zip(ks.tolist(), a.tolist(), m.tolist(),
+                                                 v.tolist())], dtype=np.int64)
+
+    _bisect(S, edges, reason_side)
+    # the edges of failing intervals, (scan, working end, failing end): the bisection's
+    # working samples crowd the edge
+    edges = []
     for k in range(n):
         xs, _, good = _arrays(S.of[k])
-        for i in np.nonzero(good[:-1] != good[1:])[0]:
-            a, b = xs[i], xs[i + 1]
-            ks.append(k)
-            goods.append(a if good[i] else b)
-            bads.append(b if good[i] else a)
-    ks, goods, bads = np.array(ks, dtype=np.int64), np.array(goods), np.array(bads)
-    live = np.abs(bads - goods) > EDGE_TOL
-    while live.any():
-        m = 0.5 * (goods[live] + bads[live])
-        fails = np.isnan(S(ks[live], m))
-        idx = np.nonzero(live)[0]
-        bads[idx[fails]] = m[fails]
-        goods[idx[~fails]] = m[~fails]
-        live = np.abs(bads - goods) > EDGE_TOL
+        edges += [(k, xs[i], xs[i + 1]) if good[i] else (k, xs[i + 1], xs[i])
+                  for i in np.nonzero(good[:-1] != good[1:])[0]]
+    _bisect(S, edges, lambda ks, a, m, v: np.isnan(v).astype(np.int64))
 
     roots: list[list[float]] = [[] for _ in range(n)]
     brackets: list[tuple[int, float, float]] = []  # (scan, a, b) with a sign change
@@ -242,6 +220,25 @@ def scans(evaluate: Evaluate, n: int, lo: float, hi: float, *,
         out.append(Scan(distinct, lo, hi, step, len(S.of[k]), closest,
                         _failures(xs, S.of[k])))
     return out
+
+
+def _bisect(S: _Samples, edges, side) -> None:
+    """Bisect every edge (scan, a, b) in lockstep down to ``EDGE_TOL``: ``side(k, a, m,
+    f(m))`` says, per edge, which end its midpoint m replaces (0: a, 1: b) or that the edge
+    is done (−1)."""
+    if not edges:
+        return
+    ks = np.array([e[0] for e in edges], dtype=np.int64)
+    a = np.array([e[1] for e in edges])
+    b = np.array([e[2] for e in edges])
+    live = np.abs(b - a) > EDGE_TOL
+    while live.any():
+        idx = np.nonzero(live)[0]
+        m = 0.5 * (a[idx] + b[idx])
+        s = side(ks[idx], a[idx], m, S(ks[idx], m))
+        a[idx[s == 0]], b[idx[s == 1]] = m[s == 0], m[s == 1]
+        live[idx[s < 0]] = False
+        live &= np.abs(b - a) > EDGE_TOL
 
 
 def _roots_in(S: _Samples, brackets, roots) -> None:

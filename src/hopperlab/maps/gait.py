@@ -354,15 +354,10 @@ def sagittal_scans(problems, heading: float = 0.0) -> list[Scan]:
     that differ only in parameters), all scans' strides in it at once."""
     from .batch import run_strides
 
-    groups: dict[tuple, list[int]] = {}  # hoppers that one kernel call serves
-    for i, (solver, _) in enumerate(problems):
-        key = (id(solver.c.record), solver.rtol, solver.atol, solver.time_cap)
-        groups.setdefault(key, []).append(i)
-    solver_of = {key: problems[idx[0]][0] for key, idx in groups.items()}
-    group = np.empty(len(problems), dtype=np.int64)
-    keys = list(groups)
-    for g, key in enumerate(keys):
-        group[groups[key]] = g
+    index: dict[tuple, int] = {}  # one group per kernel call: a record and its tolerances
+    group = np.array([index.setdefault((id(s.c.record), s.rtol, s.atol, s.time_cap), len(index))
+                      for s, _ in problems])
+    first = [problems[int(np.argmax(group == g))][0] for g in range(len(index))]
     pars = np.array([par for _, par in problems])
 
     def evaluate(k, d):
@@ -371,7 +366,7 @@ def sagittal_scans(problems, heading: float = 0.0) -> list[Scan]:
         x_next, status = np.empty(d.size), np.empty(d.size, dtype=np.int64)
         for g in np.unique(group[k]):
             sel = np.nonzero(group[k] == g)[0]
-            s = solver_of[keys[g]]
+            s = first[g]
             xn, _, st, _, _ = run_strides(s.c, X[sel], pars[k[sel]], s.rtol, s.atol,
                                           s.time_cap)
             x_next[sel], status[sel] = xn[:, 2], st
