@@ -314,3 +314,26 @@ def test_one_grammar_rejects_in_one_line(argv, words, capsys):
 def test_an_empty_output_name_is_refused(capsys):
     assert main(["design", "kangaroo", "--free", "k=5:14", "--out", ""]) == 2
     assert "give a directory, not nothing" in capsys.readouterr().err
+
+
+def test_verbose_and_quiet_set_what_the_library_logs(capsys, tmp_path):
+    """Library messages go through the ``hopperlab`` logger; the CLI shows INFO by default,
+    DEBUG with -v (where the kernels are cached, each atlas block), WARNING with -q."""
+    import logging
+
+    from hopperlab.kernels.cache import cache_dir
+
+    argv = ["atlas", "kangaroo", "--axis", "k=8:9:2", "--axis", "beta2=1.25", "--rows-per-block", "1"]
+    assert main(argv + ["--out", str(tmp_path / "a"), "-v"]) == 0
+    err = capsys.readouterr().err.splitlines()
+    assert err[0] == f"hopperlab: compiled kernels cached in {cache_dir()}"
+    assert any(line.startswith(f"hopperlab: atlas {tmp_path / 'a'}: 1 blocks of 1 rows") for line in err)
+    assert "hopperlab: atlas block 0 written (1 rows)" in err
+    assert main(argv + ["--out", str(tmp_path / "b")]) == 0  # the default: no debug lines
+    err = capsys.readouterr().err
+    assert "atlas block" not in err and err.count("\n") == 1  # the summary line alone
+    assert main(argv + ["--out", str(tmp_path / "c"), "-q"]) == 0
+    assert capsys.readouterr().err == ""
+    # -q keeps warnings: a library warning reaches stderr as one "hopperlab:" line
+    logging.getLogger("hopperlab.kernels.cache").warning("a test warning")
+    assert capsys.readouterr().err == "hopperlab: a test warning\n"

@@ -40,8 +40,8 @@ def test_cli_reference_covers_every_subcommand_and_option():
         assert f"## `hopperlab {name}` {{ #{name} }}" in page
         for action in subparser._actions:
             for flag in action.option_strings:
-                if flag not in ("-h", "--help"):
-                    assert f"`{flag}" in page, (name, flag)
+                if flag not in ("-h", "--help"):  # a flag first in its cell, or after its alias
+                    assert f"`{flag}" in page or f", {flag}" in page, (name, flag)
 
 
 def test_cli_reference_replaces_its_marker_only():

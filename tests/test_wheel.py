@@ -190,9 +190,13 @@ def test_wheel_and_sdist_pass_twine_and_carry_the_package_only(dist, tracked):
     _run([sys.executable, "-m", "twine", "check", "--strict", wheel, sdist], cwd=wheel.parent)
     assert wheel.name == f"{NAME}-{VERSION}-py3-none-any.whl"
     modules = {f.removeprefix("src/") for f in tracked if f.startswith(f"src/{NAME}/")}
-    # the modules, the catalogue's model files (package data) and the PEP 561 marker
+    # the modules, the catalogue's model files (package data), the explorer's plotly.js with
+    # its licence, and the PEP 561 marker
     assert modules and all(m.endswith(".py") or m.startswith(f"{NAME}/hoppers/real/")
-                           and m.endswith(".toml") or m == f"{NAME}/py.typed" for m in modules)
+                           and m.endswith(".toml") or m == f"{NAME}/py.typed" for m in modules
+                           if not m.startswith(f"{NAME}/plots/vendor/"))
+    assert {m for m in modules if m.startswith(f"{NAME}/plots/vendor/")} == {
+        f"{NAME}/plots/vendor/plotly-cartesian.min.js", f"{NAME}/plots/vendor/plotly-LICENSE"}
 
     names = zipfile.ZipFile(wheel).namelist()
     info = f"{NAME}-{VERSION}.dist-info/"

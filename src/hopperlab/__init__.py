@@ -30,6 +30,7 @@ The public surface, all in one place::
 """
 
 import importlib as _importlib
+from typing import TYPE_CHECKING as _TYPE_CHECKING
 from importlib.metadata import PackageNotFoundError as _NotFound
 from importlib.metadata import version as _version
 
@@ -47,7 +48,7 @@ _WHERE = {
     "Boundary": "analysis.boundary", "CurvePoint": "analysis.boundary",
     "boundary": "analysis.boundary",
     "Branch": "analysis.branch", "SpecialPoint": "analysis.branch", "follow": "analysis.follow",
-    "explore": "plots.explore",
+    "explore": "plots.explore", "serve": "plots.serve",
     "Family": "hoppers.family", "family": "hoppers.family",
     "Gait": "maps.gait", "GaitNotFound": "maps.gait", "PieceStability": "maps.gait",
     "find_gait": "hoppers.accept", "find_gaits": "hoppers.accept",
@@ -66,6 +67,31 @@ _WHERE = {
     "Measures": "maps.measures", "Scale": "model.units", "physical_model": "hoppers.physical",
     "ModelFileError": "model.toml", "load_model": "model.toml", "model_toml": "model.toml",
 }
+
+if _TYPE_CHECKING:  # the lazy names as a type checker sees them (the same as _WHERE: test_types)
+    from .analysis.boundary import Boundary, boundary, CurvePoint
+    from .analysis.branch import Branch, SpecialPoint
+    from .analysis.design import (
+        Design, design, DesignError, NoFeasibleDesign, Sensitivity, sensitivity)
+    from .analysis.follow import follow
+    from .analysis.perturb import Basin, basin, perturbation_response, Response
+    from .atlases.run import atlas, open_atlas
+    from .hoppers.accept import find_gait, find_gaits, gait_batch, simulate, stride_batch
+    from .hoppers.catalogue import catalogue
+    from .hoppers.family import Family, family
+    from .hoppers.physical import physical_model
+    from .hoppers.presets import preset, PRESETS
+    from .kernels.status import Status, StrideFailure
+    from .maps.batch import BATCH_REASONS, BatchResult
+    from .maps.gait import Gait, GaitNotFound, PieceStability
+    from .maps.measures import Measures
+    from .maps.simulate import Simulation
+    from .maps.stride import Piece, Stride, StrideMap
+    from .model.model import Leg, Model, Passive, Prescribed
+    from .model.toml import load_model, model_toml, ModelFileError
+    from .model.units import Scale
+    from .plots.explore import explore
+    from .plots.serve import serve
 
 __all__ = sorted(_WHERE)
 

@@ -29,6 +29,8 @@ from . import store
 from .grid import BRANCH_NAMES, make_grid
 from ..util.extras import needs
 
+log = logging.getLogger(__name__)
+
 
 @needs
 def atlas(model, axes: dict, branches: Sequence[str] = BRANCH_NAMES, *, fixed: dict | None = None,
@@ -164,6 +166,8 @@ def atlas(model, axes: dict, branches: Sequence[str] = BRANCH_NAMES, *, fixed: d
     marked = store.prepare(out, grid, rpb)
     done = store.sound(out, grid, rpb, marked, verify=verify)
     todo = [b for b in bl if b.index not in done]
+    log.debug(f"atlas {out}: {len(bl)} blocks of {rpb} rows, {len(done)} done before, "
+              f"{len(todo)} to compute")
     report = _reporter(progress, grid.size)
     report(sum(len(b.rows) for b in bl if b.index in done) * grid.shape[0])
     t0 = time.perf_counter()
@@ -172,6 +176,7 @@ def atlas(model, axes: dict, branches: Sequence[str] = BRANCH_NAMES, *, fixed: d
         for b in todo:
             store.compute_block(s, str(out), b.index, rpb)
             store.mark_done(out, b)
+            log.debug(f"atlas block {b.index} written ({len(b.rows)} rows)")
             report(len(b.rows) * grid.shape[0])
     else:
         _on_dask(grid, out, todo, rpb, min(workers, max(1, len(todo))), client, report,
@@ -259,6 +264,8 @@ def _on_dask(grid, out: Path, todo, rpb, workers, client, report, worker_wait):
     cluster = None
     if client is None:
         cluster, client = local_cluster(workers, preload=load)
+    log.debug(f"atlas on the Dask scheduler at {client.scheduler.address} "
+              f"({len(client.scheduler_info().get('workers', {}))} workers)")
     try:
         s = store.spec(grid)
         futures = {client.submit(store.compute_block, s, str(out.resolve()), b.index, rpb,
@@ -274,6 +281,7 @@ def _on_dask(grid, out: Path, todo, rpb, workers, client, report, worker_wait):
                 fut.result()
                 b = futures[fut]
                 store.mark_done(out, b)
+                log.debug(f"atlas block {b.index} written ({len(b.rows)} rows)")
                 report(len(b.rows) * grid.shape[0])
             if done or client.scheduler_info().get("workers"):
                 alone_since = None

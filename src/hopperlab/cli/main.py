@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import csv
 import io
+import logging
 import math
 import re
 import sys
@@ -126,7 +127,7 @@ def _writable(option: str, text: str, directory: bool) -> None:
 
 
 # the extras each command needs (util.extras), checked before anything compiles
-NEEDS = {"atlas": ("atlas",), "explore": ("explore", "atlas"), "export": ("atlas",),
+NEEDS = {"atlas": ("atlas",), "explore": ("atlas",), "export": ("atlas",),
          "paper": ("atlas", "plot")}
 
 
@@ -156,6 +157,12 @@ def _check(args) -> None:
             raise UsageError(str(e)) from None
         if not 0 <= args.paths <= 20:
             raise UsageError(f"--paths {args.paths}: must be from 0 to 20")
+        if args.serve and args.out is not None:
+            raise UsageError("--out writes a page to a file, --serve serves it: give one")
+        if args.port is not None and not args.serve:
+            raise UsageError("--port is for --serve")
+        if args.port is not None and not 0 <= args.port <= 65535:
+            raise UsageError(f"--port {args.port}: give 0 (any free port) to 65535")
         if args.out is not None and Path(args.out).suffix.lower() not in (".html", ".htm"):
             raise UsageError(f"--out {args.out!r}: the page is HTML: give FILE.html")
         _explore_at(args.at)
@@ -280,13 +287,19 @@ class _Progress:
             _Progress.open_bars.append(self.bar)
 
     @classmethod
+    def clear(cls) -> None:
+        """Clear the bars from the terminal before another line is written (each redraws
+        at its next step)."""
+        for bar in cls.open_bars:
+            bar.clear()
+
+    @classmethod
     def close_all(cls) -> None:
         while cls.open_bars:
             cls.open_bars.pop().close()
 
-    def __call__(self, msg: str, done: int | None = None, total: int | None = None) -> None:
-        if done is not None and total is not None:
-            msg = f"{msg} [{done}/{total}]"
+    def __call__(self, message: str, done: int | None = None, total: int | None = None) -> None:
+        msg = message if done is None or total is None else f"{message} [{done}/{total}]"
         if self.bar is not None:
             self.bar.set_description_str(f"{self.command}: {' '.join(msg.split())[:70]}",
                                          refresh=False)
@@ -621,7 +634,7 @@ def _atlas(args) -> int:
     status, stable = ds.status.values, ds.stable.values
     per = {}
     for i, b in enumerate(grid.branches):
-        c = counts(status[..., i], stable[..., i])
+        c: dict = counts(status[..., i], stable[..., i])
         c["stable_fraction"] = c["stable"] / max(1, status[..., i].size)
         per[b] = c
     total = counts(status, stable)
@@ -675,7 +688,7 @@ def _explore_at(items) -> dict:
             raise UsageError(f"--at {item!r}: {name.strip()} is given twice; give each axis "
                              "at most once")
         try:
-            at[name.strip()] = _finite_float(value)
+            at[name.strip()] = _value(name.strip(), value)
         except argparse.ArgumentTypeError as e:
             raise UsageError(f"--at {item}: {e}") from None
     return at
@@ -684,6 +697,23 @@ def _explore_at(items) -> dict:
 def _explore(args) -> int:
     from ..plots.explore import explore
 
+    if args.serve:
+        from ..plots.serve import serve
+
+        def ready(url):
+            print(url, flush=True)
+            if not args.quiet:
+                print(f"hopperlab explore: serving {args.dir} at {url} (Ctrl-C stops)",
+                      file=sys.stderr, flush=True)
+
+        try:
+            serve(args.dir, at=_explore_at(args.at), port=args.port or 0, ready=ready)
+        except OSError as e:
+            raise UsageError(f"--port {args.port}: cannot listen on 127.0.0.1:{args.port} "
+                             f"({e.strerror or e}); give a free port, or 0 for any") from None
+        if not args.quiet:
+            print("hopperlab explore: stopped", file=sys.stderr, flush=True)
+        return 0
     progress = _Progress("explore", args.quiet)
     page = explore(args.dir, args.out, at=_explore_at(args.at), paths=args.paths,
                    progress=progress)
@@ -877,6 +907,17 @@ def make_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="hopperlab", description="Gaits and stability of 3D point-mass hoppers.")
     p.add_argument("--version", action="version", version=f"hopperlab {_version()}")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    # what every command writes on stderr besides its result (main: the hopperlab logger)
+    voice = _Parser(add_help=False)
+    voice.add_argument("-q", "--quiet", action="store_true",
+                       help="errors and warnings only on stderr: no progress bar, no summary "
+                       "line, no notes")
+    voice.add_argument("-v", "--verbose", action="count", default=0,
+                       help="more on stderr: the library's debug messages (where kernels are "
+                       "cached, each atlas block, each part of the paper)")
+
+    def command(name, **kw):
+        return sub.add_parser(name, parents=[voice], **kw)
     def model_options(q, k_required):
         q.add_argument("model", metavar="MODEL", help=MODEL_HELP)
         q.add_argument("--k", type=_finite_float, required=k_required, help="leg stiffness k (> 0)")
@@ -914,10 +955,10 @@ def make_parser() -> argparse.ArgumentParser:
         q.add_argument("--set", action="append", metavar="NAME=VALUE",
                        help="any other design parameter, e.g. D=0.3 (repeatable)")
 
-    g = sub.add_parser("gait", help="a periodic gait and its eigenvalues")
+    g = command("gait", help="a periodic gait and its eigenvalues")
     model_options(g, k_required=False)
     g.set_defaults(run=_gait)
-    sm = sub.add_parser("simulate", help="simulate strides from a perturbed gait, with pictures")
+    sm = command("simulate", help="simulate strides from a perturbed gait, with pictures")
     model_options(sm, k_required=False)
     sm.add_argument("--perturb", action="append", metavar="NAME=VALUE",
                     help="change the touchdown state: v=, delta1=, delta2= (repeatable)")
@@ -925,10 +966,8 @@ def make_parser() -> argparse.ArgumentParser:
     sm.add_argument("--plot", metavar="DIR", help="write trajectory, forces, eigenvalue and "
                     "response pictures here")
     sm.add_argument("--animate", metavar="FILE.gif", help="write an animation")
-    sm.add_argument("--quiet", action="store_true", help="no progress bar and no summary line "
-                    "on stderr (with --plot or --animate)")
     sm.set_defaults(run=_simulate)
-    b = sub.add_parser("branch", help="a branch of gaits by continuation in one parameter")
+    b = command("branch", help="a branch of gaits by continuation in one parameter")
     b.add_argument("model", metavar="MODEL", help=MODEL_HELP)
     b.add_argument("--param", required=True,
                    help="the parameter to vary: k, g, beta1, beta2, kappa_h, placement_gain, a "
@@ -949,10 +988,8 @@ def make_parser() -> argparse.ArgumentParser:
     b.add_argument("--out", help="write the branch here: FILE.csv, or FILE.parquet (needs "
                    "pyarrow)")
     b.add_argument("--json", action="store_true", help="one JSON summary object on stdout")
-    b.add_argument("--quiet", action="store_true",
-                    help="no progress bar and no summary line on stderr")
     b.set_defaults(run=_branch)
-    bd = sub.add_parser("boundary", help="a curve of folds, flips, +1 or torus points in two "
+    bd = command("boundary", help="a curve of folds, flips, +1 or torus points in two "
                         "parameters")
     bd.add_argument("model", metavar="MODEL", help=MODEL_HELP)
     bd.add_argument("--kind", required=True, choices=("fold", "flip", "+1", "plus1", "torus"),
@@ -980,10 +1017,8 @@ def make_parser() -> argparse.ArgumentParser:
     design_options(bd, " (when it is P1: where the search centres)")
     bd.add_argument("--out", help="write the curve as CSV here")
     bd.add_argument("--json", action="store_true", help="one JSON summary object on stdout")
-    bd.add_argument("--quiet", action="store_true",
-                    help="no progress bar and no summary line on stderr")
     bd.set_defaults(run=_boundary)
-    a = sub.add_parser("atlas", help="stability over a grid of design parameters (Dask, Zarr)")
+    a = command("atlas", help="stability over a grid of design parameters (Dask, Zarr)")
     a.add_argument("model", metavar="MODEL", help=MODEL_HELP)
     a.add_argument("--axis", action="append", required=True, metavar="NAME=START:STOP:N",
                    help="an axis: N evenly spaced values, both ends included, or NAME=V1,V2,... "
@@ -1011,23 +1046,24 @@ def make_parser() -> argparse.ArgumentParser:
                    help="exact boundary points per row: every fold, crossing and piece end "
                    "(all, default), only where stability or existence changes, or none")
     a.add_argument("--json", action="store_true", help="one JSON summary on stdout, no progress")
-    a.add_argument("--quiet", action="store_true",
-                    help="no progress bar and no summary line on stderr")
     a.set_defaults(run=_atlas)
-    ex = sub.add_parser("explore", help="an atlas as one self-contained HTML page: maps to "
-                        "hover, eigenvalues and paths to click")
+    ex = command("explore", help="an atlas in the browser, served (--serve) or as one "
+                        "self-contained HTML page: maps to hover, a slider per later axis, "
+                        "each cell's eigenvalues and path to click")
     ex.add_argument("dir", metavar="DIR", help="an atlas directory (hopperlab atlas --out DIR)")
     ex.add_argument("--out", metavar="FILE.html", help="where to write the page (default "
                     "DIR/explore.html)")
+    ex.add_argument("--serve", action="store_true", help="serve the page on 127.0.0.1 (its "
+                    "address on stdout) until Ctrl-C: slices sent as the sliders move, every "
+                    "clicked cell's path simulated then")
+    ex.add_argument("--port", type=int, help="the port to serve on (default: any free one)")
     ex.add_argument("--at", action="append", metavar="NAME=VALUE",
-                    help="the value of an axis after the first two (default its first; "
-                    "repeatable)")
-    ex.add_argument("--paths", type=int, default=5, help="the gait paths precomputed: N x N "
-                    "points per branch, evenly spread (default 5; 0 to 20)")
-    ex.add_argument("--quiet", action="store_true",
-                    help="no progress bar and no summary line on stderr")
+                    help="the slice the page opens at: the value of an axis after the first "
+                    "two, angles in rad or with a unit (72deg); default its first; repeatable")
+    ex.add_argument("--paths", type=int, default=5, help="a page file's gait paths, simulated "
+                    "now: N x N cells per branch, evenly spread (default 5; 0 to 20)")
     ex.set_defaults(run=_explore)
-    xp = sub.add_parser("export", help="an atlas in a format other tools read: netCDF-4 (CF), "
+    xp = command("export", help="an atlas in a format other tools read: netCDF-4 (CF), "
                         "Parquet, CSV or MATLAB")
     xp.add_argument("dir", metavar="DIR", help="an atlas directory (hopperlab atlas --out DIR)")
     xp.add_argument("--to", required=True, choices=FORMATS,
@@ -1039,7 +1075,7 @@ def make_parser() -> argparse.ArgumentParser:
     xp.add_argument("--json", action="store_true", help="one JSON object on stdout")
     xp.set_defaults(run=_export)
 
-    ds = sub.add_parser("design", help="the most stable design in a box of design parameters "
+    ds = command("design", help="the most stable design in a box of design parameters "
                         "(or the fastest at a margin)")
     ds.add_argument("model", metavar="MODEL", help=MODEL_HELP)
     ds.add_argument("--free", action="append", required=True, metavar="NAME=LOW:HIGH",
@@ -1061,18 +1097,15 @@ def make_parser() -> argparse.ArgumentParser:
     ds.add_argument("--out", metavar="DIR", help="write design.toml (the optimum as a model "
                     "file), path.csv, objective.png and design.json here")
     ds.add_argument("--json", action="store_true", help="one JSON object on stdout")
-    ds.add_argument("--quiet", action="store_true", help="no progress bar")
     ds.set_defaults(run=_design)
 
-    pp = sub.add_parser("paper", help="reproduce the paper's Figures 3 and 4 and its conclusions")
+    pp = command("paper", help="reproduce the paper's Figures 3 and 4 and its conclusions")
     pp.add_argument("--out", default="out/paper", help="output folder (default out/paper)")
     pp.add_argument("--atlas-points", type=int, default=60,
                     help="fig5's resolution: points per axis of its (k, beta2) atlases (default 60)")
     pp.add_argument("--workers", type=int, default=None,
                     help="worker processes of a local Dask cluster that run the paper's parts "
                          "side by side (default: one per core; 0: this process alone)")
-    pp.add_argument("--quiet", action="store_true",
-                    help="no progress bar and no summary line on stderr")
     pp.set_defaults(run=_paper)
     return p
 
@@ -1100,6 +1133,28 @@ def _joined(argv: list[str], parser: argparse.ArgumentParser) -> list[str]:
     return out
 
 
+class _Voice(logging.Handler):
+    """The hopperlab logger's lines on stderr, each as "hopperlab: message", with any
+    progress bar cleared first; stderr is looked up at each line (a test's capture, a
+    redirected stream)."""
+
+    def emit(self, record):
+        try:
+            _Progress.clear()
+            print(f"hopperlab: {record.getMessage()}", file=sys.stderr, flush=True)
+        except Exception:  # noqa: BLE001 - logging must never break the command
+            self.handleError(record)
+
+
+def _logging(verbose: int, quiet: bool) -> None:
+    """The CLI's stderr: INFO by default (the compile's progress, notes), WARNING with
+    ``-q``, DEBUG with ``-v``."""
+    log = logging.getLogger("hopperlab")
+    log.handlers[:] = [h for h in log.handlers if not isinstance(h, _Voice)] + [_Voice()]
+    log.setLevel(logging.WARNING if quiet else logging.DEBUG if verbose else logging.INFO)
+    log.propagate = False
+
+
 def main(argv=None) -> int:
     try:
         np.seterr(all="ignore")  # overflow in a failing stride is its failure, not a warning
@@ -1109,10 +1164,11 @@ def main(argv=None) -> int:
             from ..hoppers.catalogue import resolve
 
             args.model = resolve(args.model)
+        _logging(args.verbose, args.quiet)
         _check(args)
         from ..maps.warmup import warm_up
 
-        warm_up(lambda msg: print(f"hopperlab: {msg}", file=sys.stderr, flush=True))
+        warm_up()
         return args.run(args)
     except UsageError as e:
         _Progress.close_all()

@@ -4,6 +4,7 @@ written by hand."""
 
 from __future__ import annotations
 
+import logging
 import math
 
 import numpy as np
@@ -18,6 +19,8 @@ from ..analysis.summary import (
     stable_intervals_of_values,
 )
 from ..util.results import to_json
+
+log = logging.getLogger(__name__)
 
 HOPPERS = ("slip3d", "kangaroo", "rhex", "roach")
 K_RANGE = (5.0, 14.0)
@@ -84,7 +87,7 @@ def alternating_roach(plain: Branch, progress=None) -> dict:
     if progress:
         progress("the roach with alternating tripods")
     alt = follow("roach", "k", *K_RANGE, branch="lower", fixed={"alternate": True})
-    res = {}
+    res: dict = {}
     for label, br in (("same_tripod", plain), ("alternating", alt)):
         up = halves(br) == "upper"
         res[label] = {"stable_intervals_upper": stable_intervals(br, "upper"),
@@ -113,7 +116,7 @@ def atlas_findings(atlases: dict) -> dict:
     for name, ds in atlases.items():
         k = float(ds.k.values[np.argmin(np.abs(ds.k.values - 10.0))])
         b2 = np.degrees(ds.beta2.values)
-        rec = {"k_row": k, "beta2_step_deg": float(abs(b2[1] - b2[0])) if b2.size > 1 else 0.0}
+        rec: dict = {"k_row": k, "beta2_step_deg": float(abs(b2[1] - b2[0])) if b2.size > 1 else 0.0}
         for b in ("lower", "upper"):
             st = ds.stable.sel(branch=b)
             rec[f"stable_fraction_{b}"] = float(st.values.mean())
@@ -413,7 +416,8 @@ class _Cluster:
         warm_up()  # the workers load what this process compiled
         self.cluster, self.client = local_cluster(workers, preload=load)
         self.pending = as_completed()
-        self.keys, self.futures = {}, {}
+        self.keys: dict = {}
+        self.futures: dict = {}
 
     def submit(self, key, fn, *args):
         cost = COSTS.get(key, COSTS.get(key[:2], 1.0)) + (FIRST if key[0] == "branch" else 0.0)
@@ -530,6 +534,7 @@ def run_paper(out, progress=None, atlas_points: int = FIG5_POINTS, workers: int 
         for key, value in runner.finished():
             results[key] = value
             say(_describe_part(key))
+            log.debug(f"paper: {' '.join(map(str, key))} done at {time.perf_counter() - t0:.1f} s")
             if key[0] == "branch":
                 for i, sp in enumerate(fig6_specials(key[1], value)):
                     runner.submit(("curve", key[1], i, sp.kind, sp.p), paper_boundary, key[1],

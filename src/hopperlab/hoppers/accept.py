@@ -7,10 +7,12 @@ from __future__ import annotations
 
 import functools
 import os
+from typing import Callable, Concatenate, ParamSpec, TypeVar, Union
 
 import numpy as np
 
-from ..maps import batch, gait, simulate
+from ..maps import batch, gait
+from ..maps import simulate as simulation
 from ..model.model import Model
 from ..util.checks import short
 from .family import Family, family
@@ -41,9 +43,14 @@ def as_model(spec) -> Model:
                      "a model file (.toml) or a Family")
 
 
-def _accepting(function):
+Hopper = Union[Model, Family, str, "os.PathLike[str]"]  # what as_model takes
+P = ParamSpec("P")
+R = TypeVar("R")
+
+
+def _accepting(function: Callable[Concatenate[Model, P], R]) -> Callable[Concatenate[Hopper, P], R]:
     @functools.wraps(function)
-    def accepting(model, *args, **kwargs):
+    def accepting(model: Hopper, *args: P.args, **kwargs: P.kwargs) -> R:
         return function(as_model(model), *args, **kwargs)
 
     return accepting
@@ -51,7 +58,7 @@ def _accepting(function):
 
 find_gait = _accepting(gait.find_gait)
 find_gaits = _accepting(gait.find_gaits)
-simulate = _accepting(simulate.simulate)
+simulate = _accepting(simulation.simulate)
 stride_batch = _accepting(batch.strides)
 gait_batch = _accepting(batch.gaits)
 

@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import logging
 import os
 import shutil
 import sys
@@ -92,8 +93,8 @@ def _bases() -> list[Path]:
     from numba.core import config
 
     out = []
-    if config.CACHE_DIR:
-        out.append(Path(config.CACHE_DIR))
+    if config.CACHE_DIR:  # type: ignore[attr-defined]  # numba sets its config at import
+        out.append(Path(config.CACHE_DIR))  # type: ignore[attr-defined]
     out.append(HERE / "__pycache__")
     out.append(Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "hopperlab")
     return out
@@ -108,9 +109,10 @@ def cache_dir() -> Path | None:
 
 
 def _say(message: str) -> None:
+    """A damaged cache entry, once per process, as a warning of the ``hopperlab`` logger."""
     global _warned
     if not _warned:
-        print(f"hopperlab: {message}", file=sys.stderr, flush=True)
+        logging.getLogger(__name__).warning(message)
         _warned = True
 
 
@@ -224,7 +226,7 @@ def _guard(Cache) -> None:
             _say(f"a compiled kernel could not be cached ({type(e).__name__}); it runs "
                  "uncached this time")
 
-    load_overload._hopperlab = True
+    load_overload._hopperlab = True  # type: ignore[attr-defined]  # the mark of our guard
     Cache.load_overload, Cache.save_overload = load_overload, save_overload
 
 

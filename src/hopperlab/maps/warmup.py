@@ -3,11 +3,13 @@ and how long it took, instead of leaving a first run silent for a minute."""
 
 from __future__ import annotations
 
+import logging
 import os
 import threading
 import time
 
 HEARTBEAT = 10.0  # seconds between the compile's lines of progress
+log = logging.getLogger(__name__)
 
 import numpy as np
 
@@ -30,34 +32,34 @@ def cached() -> bool:
     return cached_part(_kernels())
 
 
-def warm_up(say=None) -> float | None:
-    """If the kernels are not cached, compile them, telling ``say`` before and after.
+def warm_up() -> float | None:
+    """If the kernels are not cached, compile them, logging (INFO, the ``hopperlab`` logger)
+    before, every HEARTBEAT seconds while it runs and after: the CLI shows these lines.
     Returns the compile time in seconds, or None when they were cached (nothing is run).
     An atlas compiles before it hands work to other processes, which then load the cache."""
+    from ..kernels.cache import cache_dir
+
+    log.debug(f"compiled kernels cached in {cache_dir()}")
     if cached():
         return None
-    if say:
-        say("compiling the stride kernels (first run only; cached afterwards; about a minute "
-            "on 2 cores) ...")
+    log.info("compiling the stride kernels (first run only; cached afterwards; about a minute "
+             "on 2 cores) ...")
     t0 = time.perf_counter()
     done = threading.Event()
 
     def heartbeat():  # a line every HEARTBEAT seconds: a sign of life where no bar is drawn
         while not done.wait(HEARTBEAT):
-            say(f"still compiling: {time.perf_counter() - t0:.0f} s so far")
+            log.info(f"still compiling: {time.perf_counter() - t0:.0f} s so far")
 
-    beat = threading.Thread(target=heartbeat, daemon=True) if say else None
-    if beat is not None:
-        beat.start()
+    beat = threading.Thread(target=heartbeat, daemon=True)
+    beat.start()
     try:
         _compile(PARTS)
     finally:
         done.set()
-        if beat is not None:
-            beat.join()
+        beat.join()
     seconds = time.perf_counter() - t0
-    if say:
-        say(f"compiled in {seconds:.1f} s")
+    log.info(f"compiled in {seconds:.1f} s")
     return seconds
 
 

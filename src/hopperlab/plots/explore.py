@@ -1,22 +1,37 @@
-"""The atlas explorer: one self-contained HTML page (Plotly, no server) to look through an
-atlas directory.
+"""The atlas explorer: the stability maps of an atlas directory in the browser.
 
 For each branch the page draws the stability map over the atlas's first two axes (the
-spectral radius as colour on one scale for every branch, white at 1, no gait grey, failures
-dark grey, points not yet computed sand, the stable cells outlined along their edges) with the
-rows' exact boundary points on top; hovering a cell shows its parameters,
-δ2, eigenvalues, spectral radius and status. Clicking a cell draws its eigenvalues in the
-complex plane with the unit circle and, where the cell has a gait, the path over ``STRIDES``
-strides of the nearest gait of a coarser path grid (simulated when the page is written). Later axes are
-fixed at one value each (``at``). Plotly's JavaScript is inlined, so the page opens offline
-from a file.
+spectral radius as colour on one scale for every branch and every slice, white at 1, no gait
+grey, failures dark grey, points not yet computed sand, the stable cells outlined along their
+edges) with the rows' exact boundary points on top. Hovering a cell names it; clicking it
+shows that cell's own gait: its numbers, the eigenvalues of each smooth piece in the complex
+plane with the unit circle, and its path over ``STRIDES`` strides. Each axis after the first
+two has a slider that picks its value.
+
+The page comes two ways, with one page and one script:
+
+- **served** (:func:`serve`, ``hopperlab explore DIR --serve``): a server on 127.0.0.1 sends
+  the page and plotly.js, then each slice's maps when a slider moves, and each clicked cell's
+  gait, its path simulated then. The page stays small however large the atlas (the maps
+  travel as float32 and int8 arrays, compressed), and every cell's path can be seen.
+- **a file** (:func:`explore`, ``hopperlab explore DIR``): one self-contained HTML file
+  (plotly.js inside, no server, no network) with every slice and every cell's eigenvalues;
+  paths are simulated when the file is written, on ``paths × paths`` cells per branch of the
+  first slice. It grows with the atlas, about 100 bytes per point and branch.
+
+The JavaScript is Plotly's cartesian bundle (``vendor/plotly-cartesian.min.js``, plotly.js
+4.1.1, MIT), which holds the heatmaps and scatter plots the page draws at a third of the full
+bundle's size.
 """
 
 from __future__ import annotations
 
+import base64
 import html
+import itertools
 import json
 import math
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np
@@ -26,7 +41,7 @@ from ..atlases.store import NOT_COMPUTED, grid_of
 from ..util.atomic import write_atomic
 from .atlas_figure import shown
 
-STRIDES = 3  # strides of each precomputed path
+STRIDES = 3  # strides of each path
 PATH_POINTS = 24  # samples per stance and per flight of a path
 NO_GAIT_COLOR, FAILED_COLOR = "#dbdbdb", "#737373"  # as the PNG atlases (plots.atlas_figure)
 NOT_COMPUTED_COLOR = "#f3e3b3"  # a block of the store not yet computed (an interrupted run)
@@ -34,14 +49,8 @@ RADIUS_COLORS = ("#2166ac", "#92c5de", "#f7f7f7", "#f4a582", "#b2182b")  # RdBu 
 MARKERS = {"fold": ("triangle-up", "black"), "+1": ("circle-open", "#1b7837"),
            "flip": ("square-open", "#762a83"), "torus": ("diamond", "#e08214"),
            "piece": ("line-ns-open", "#333333"), "edge": ("x-thin-open", "#1a1a1a")}
-
-
-def _number(z: complex) -> str:
-    if not math.isfinite(z.real):
-        return "–"
-    if abs(z.imag) < 5e-7:
-        return f"{z.real:.6f}"
-    return f"{z.real:.6f} {'+' if z.imag >= 0 else '−'} {abs(z.imag):.6f}i"
+VENDOR = Path(__file__).parent / "vendor"
+PLOTLY_JS = VENDOR / "plotly-cartesian.min.js"
 
 
 def _piece_name(leg: int, side: int) -> str:
@@ -68,45 +77,39 @@ def _colorscale(top: float) -> list:
     return [[s, c] for s, c in zip(stops, RADIUS_COLORS)]
 
 
-def _selection(ds, names, at: dict | None) -> dict:
-    """Each axis after the second at one value: ``at``'s (the axis value nearest it, within
-    1e-5 relative: a value as printed to six digits is found) or the first."""
+def _b64(a: np.ndarray, dtype: str) -> str:
+    """An array as the page reads it: little-endian bytes of ``dtype``, in base64."""
+    return base64.b64encode(np.ascontiguousarray(a, dtype=np.dtype(dtype).newbyteorder("<"))
+                            .tobytes()).decode("ascii")
+
+
+def selection(ds, names, at: dict | None) -> tuple[int, ...]:
+    """The index along each axis after the second of ``at``'s value (the axis value nearest
+    it, within 1e-5 relative: a value as printed to six digits is found), or 0."""
     at = dict(at or {})
-    sel = {}
+    index = []
     for name in names[2:]:
         values = np.asarray(ds[name].values, dtype=float)
         units = ds[name].attrs.get("units", "")
-        if name in at:
-            v = at.pop(name)
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-                raise ValueError(f"{name} = {v!r} (a value for an axis after the first two): "
-                                 "give a finite number")
-            k = int(np.argmin(np.abs(values - v)))
-            if abs(values[k] - v) > 1e-5 * max(abs(values[k]), 1e-7):
-                raise ValueError(f"{name} = {v!r} is not on the atlas's {name} axis: its "
-                                 f"values are {', '.join(f'{x:.10g}' for x in values)}"
-                                 + (f" ({units})" if units not in ("", "1") else ""))
-            sel[name] = float(values[k])
-        else:
-            sel[name] = float(values[0])
+        if name not in at:
+            index.append(0)
+            continue
+        v = at.pop(name)
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+            raise ValueError(f"{name} = {v!r} (a value for an axis after the first two): "
+                             "give a finite number")
+        k = int(np.argmin(np.abs(values - v)))
+        if abs(values[k] - v) > 1e-5 * max(abs(values[k]), 1e-7):
+            raise ValueError(f"{name} = {v!r} is not on the atlas's {name} axis: its "
+                             f"values are {', '.join(f'{x:.10g}' for x in values)}"
+                             + (f" ({units})" if units not in ("", "1") else ""))
+        index.append(k)
     if at:
         name = sorted(at)[0]
         raise ValueError(f"{name} is not an axis after the atlas's first two (those are "
                          f"{', '.join(names[2:]) or 'none'}; the first two are "
                          f"{', '.join(names[:2])})")
-    return sel
-
-
-def _fixed_text(ds, sel: dict) -> str:
-    """The later axes' values as the page names them (angles in degrees and rad)."""
-    out = []
-    for n, v in sel.items():
-        units = ds[n].attrs.get("units", "")
-        if units == "rad":
-            out.append(f"{n} = {math.degrees(v):.6g}° ({v:.6g} rad)")
-        else:
-            out.append(f"{n} = {v:.6g}" + (f" {units}" if units not in ("", "1") else ""))
-    return ", ".join(out)
+    return tuple(index)
 
 
 def _load(directory: Path):
@@ -133,40 +136,9 @@ def _load(directory: Path):
     return ds, grid
 
 
-def _outline(stable: np.ndarray, xe: np.ndarray, ye: np.ndarray):
-    """The edges between stable and other cells (and the grid's border), as one polyline
-    with None between segments: cells that touch only at a corner stay apart."""
-    ny, nx = stable.shape
-    xs, ys = [], []
-
-    def seg(x0, y0, x1, y1):
-        xs.extend((float(x0), float(x1), None))
-        ys.extend((float(y0), float(y1), None))
-
-    for j in range(ny):
-        for i in range(nx):
-            if not stable[j, i]:
-                continue
-            if i == 0 or not stable[j, i - 1]:
-                seg(xe[i], ye[j], xe[i], ye[j + 1])
-            if i == nx - 1 or not stable[j, i + 1]:
-                seg(xe[i + 1], ye[j], xe[i + 1], ye[j + 1])
-            if j == 0 or not stable[j - 1, i]:
-                seg(xe[i], ye[j], xe[i + 1], ye[j])
-            if j == ny - 1 or not stable[j + 1, i]:
-                seg(xe[i], ye[j + 1], xe[i + 1], ye[j + 1])
-    return xs, ys
-
-
-def _path_indices(n: int, m: int) -> list[int]:
-    """``m`` indices spread evenly over 0 … n−1, both ends included."""
-    if n <= m:
-        return list(range(n))
-    return sorted({int(round(i * (n - 1) / (m - 1))) for i in range(m)}) if m > 1 else [n // 2]
-
-
 def _path(grid, values: dict, x: np.ndarray) -> dict | None:
-    """The path over STRIDES strides from the gait ``x`` of the hopper at ``values``."""
+    """The path over STRIDES strides from the gait ``x`` of the hopper at ``values``, or
+    None where it cannot be drawn (its simulation fails)."""
     from ..kernels.status import StrideFailure
     from ..maps.gait import GaitNotFound
     from ..maps.simulate import simulate
@@ -184,7 +156,7 @@ def _path(grid, values: dict, x: np.ndarray) -> dict | None:
     r = np.round(sim.position, 5)
 
     def part(mask):  # the samples of one phase, None between runs (Plotly breaks the line)
-        out = [[], [], []]
+        out: list[list] = [[], [], []]
         for k in range(len(r)):
             if mask[k]:
                 for c in range(3):
@@ -199,121 +171,223 @@ def _path(grid, values: dict, x: np.ndarray) -> dict | None:
             "feet": [feet[:, 0].tolist(), feet[:, 1].tolist()]}
 
 
-def _map_figure(ds, sub, branch, names, xs, ys, labels, design, top):
-    """The Plotly figure (as plain data) of one branch's stability map, spectral radius
-    coloured from 0 to ``top``."""
-    import plotly.graph_objects as go
+def _path_indices(n: int, m: int) -> list[int]:
+    """``m`` indices spread evenly over 0 … n−1, both ends included."""
+    if n <= m:
+        return list(range(n))
+    return sorted({int(round(i * (n - 1) / (m - 1))) for i in range(m)}) if m > 1 else [n // 2]
 
-    from .atlas_figure import edges
 
-    a0, a1 = names[0], names[1] if len(names) > 1 else None
-    order = (a1, a0) if a1 else (a0,)
-    rho = sub.spectral_radius.transpose(*order).values.reshape(len(ys), len(xs))
-    status = sub.status.transpose(*order).values.reshape(len(ys), len(xs))
-    stable = sub.stable.transpose(*order).values.reshape(len(ys), len(xs))
-    d2 = sub.delta2.transpose(*order).values.reshape(len(ys), len(xs))
-    eig = sub.eigenvalues.transpose(*order, "piece", "mode").values.reshape(len(ys), len(xs), -1, ds.sizes["mode"])
-    leg = sub.piece_leg.transpose(*order, "piece").values.reshape(len(ys), len(xs), -1)
-    side = sub.piece_side.transpose(*order, "piece").values.reshape(len(ys), len(xs), -1)
-    npieces = sub.n_pieces.transpose(*order).values.reshape(len(ys), len(xs))
-    words = [[_status_word(int(status[j, i]), bool(stable[j, i])) for i in range(len(xs))]
-             for j in range(len(ys))]
-    text = []  # the hover text of each cell, which the page's panel shows on a click too
-    for j in range(len(ys)):
-        row = []
-        for i in range(len(xs)):
-            lines = [f"{labels[0]} = {xs[i]:.6g}"] + ([f"{labels[1]} = {ys[j]:.6g}"] if a1 else [])
-            if status[j, i] == 0:
-                lines += [f"δ2 = {d2[j, i]:.6f} rad", f"spectral radius = {rho[j, i]:.6f}"]
-            lines.append(f"status: {words[j][i]}")
-            for n in range(int(npieces[j, i]) if status[j, i] == 0 else 0):
-                lines.append(f"{_piece_name(leg[j, i, n], side[j, i, n])}: "
-                             + ", ".join(_number(z) for z in eig[j, i, n]))
-            row.append("<br>".join(lines))
-        text.append(row)
-    y_axis = ys if a1 else [0.0]
-    traces = [go.Heatmap(x=xs, y=y_axis, z=np.where(status == 0, np.minimum(rho, top), np.nan),
-                         zmin=0.0, zmax=top, colorscale=_colorscale(top), name="gaits",
-                         text=text, hovertemplate="%{text}<extra></extra>", hoverongaps=True,
-                         colorbar={"title": {"text": "spectral<br>radius"}, "len": 0.9})]
-    failed = (status != 0) & (status != NO_GAIT) & (status != NOT_COMPUTED)
-    for what, mask, color in (("no gait", status == NO_GAIT, NO_GAIT_COLOR),
-                              ("failed", failed, FAILED_COLOR),
-                              ("not computed", status == NOT_COMPUTED, NOT_COMPUTED_COLOR)):
-        if not mask.any():
-            continue
-        if what != "no gait":  # no gait is the plot's background; the others are drawn over
-            traces.append(go.Heatmap(x=xs, y=y_axis, z=np.where(mask, 1.0, np.nan),  # it, and
-                                     showscale=False, colorscale=[[0, color], [1, color]],  # the
-                                     name=what, hoverinfo="skip"))  # gaits' trace hovers there
-        traces.append(go.Scatter(x=[None], y=[None], mode="markers", name=what,  # the legend
-                                 marker={"symbol": "square", "size": 12, "color": color,
-                                         "line": {"color": "#999", "width": 1}}))
-    if stable.any():
-        ox, oy = _outline(stable, edges(xs), edges(y_axis))
-        traces.append(go.Scatter(x=ox, y=oy, mode="lines", name="stable cells",
-                                 line={"color": "black", "width": 2}, hoverinfo="skip"))
-    kinds = sub.boundary_kind.values.reshape(len(y_axis), -1)
-    ps = sub.boundary_p.values.reshape(len(y_axis), -1)
-    bd2 = sub.boundary_delta2.values.reshape(len(y_axis), -1)
-    blocks = sub.boundary_block.values.reshape(len(y_axis), -1)
-    beig = sub.boundary_eigenvalue.values.reshape(len(y_axis), -1)
-    if ds[a0].attrs.get("units") == "rad":
-        ps = np.degrees(ps)
-    for code, kind in enumerate(KINDS):
-        rows, slots = np.nonzero(kinds == code)
-        if not rows.size:
-            continue
-        symbol, color = MARKERS[kind]
-        hover = [f"{kind} ({BLOCKS[blocks[r, s]] if blocks[r, s] >= 0 else 'the map'})<br>"
-                 f"{labels[0]} = {ps[r, s]:.8g}" + (f"<br>{labels[1]} = {y_axis[r]:.6g}" if a1 else "")
-                 + f"<br>δ2 = {bd2[r, s]:.6f} rad"
-                 + (f"<br>eigenvalue {_number(beig[r, s])}" if np.isfinite(beig[r, s].real) else "")
-                 for r, s in zip(rows, slots)]
-        traces.append(go.Scatter(x=ps[rows, slots], y=np.asarray(y_axis)[rows], mode="markers",
-                                 name=kind, marker={"symbol": symbol, "color": color, "size": 9,
-                                                    "line": {"color": color, "width": 1.5}},
-                                 text=hover, hovertemplate="%{text}<extra></extra>"))
-    if design:
-        traces.append(go.Scatter(x=[design[0]], y=[design[1]], mode="markers", name="model's design",
-                                 marker={"symbol": "star", "size": 15, "color": "gold",
-                                         "line": {"color": "black", "width": 1}},
-                                 hoverinfo="skip"))
-    traces.append(go.Scatter(x=[], y=[], mode="markers", name="selected", showlegend=False,
-                             marker={"symbol": "square-open", "size": 16, "color": "black",
-                                     "line": {"width": 2.5}}, hoverinfo="skip"))
-    layout = {"title": {"text": f"{branch} branch"}, "plot_bgcolor": NO_GAIT_COLOR,
-              "xaxis": {"title": {"text": labels[0]}, "showgrid": False, "zeroline": False},
-              "yaxis": {"title": {"text": labels[1] if a1 else ""}, "showgrid": False,
-                        "zeroline": False, "showticklabels": bool(a1)},
-              "margin": {"l": 60, "r": 20, "t": 50, "b": 50}, "height": 440,
-              "legend": {"orientation": "h", "y": -0.18}, "hovermode": "closest",
-              "clickmode": "event"}
-    return json.loads(go.Figure(traces, layout).to_json()), {
-        "eig": [[[[[float(z.real), float(z.imag)] for z in eig[j, i, n] if np.isfinite(z)]
-                  for n in range(int(npieces[j, i]))] for i in range(len(xs))] for j in range(len(ys))],
-        "pieces": [[[_piece_name(leg[j, i, n], side[j, i, n]) for n in range(int(npieces[j, i]))]
-                    for i in range(len(xs))] for j in range(len(ys))],
-        "status": words}
+def _complex_pairs(z: np.ndarray) -> list:
+    return [[float(w.real), float(w.imag)] for w in z if np.isfinite(w)]
+
+
+class Atlas:
+    """An atlas directory as the page reads it: its axes, the maps of one slice, one cell.
+
+    ``index`` names a slice by its index along each axis after the first two; a cell adds
+    its indices along the first two (``i`` along the first, ``j`` along the second).
+    """
+
+    def __init__(self, directory):
+        self.directory = Path(directory)
+        check(self.directory)
+        self.ds, self.grid = _load(self.directory)
+        self.names = list(self.grid.names)
+        self.later = self.names[2:]
+        self.xs, self.xlabel = shown(self.ds, self.names[0])
+        if len(self.names) > 1:
+            self.ys, self.ylabel = shown(self.ds, self.names[1])
+        else:
+            self.ys, self.ylabel = np.array([0.0]), ""
+        # each point variable as (y, x, later axes…, branch, …); one axis: y of length 1
+        order = self.names[1::-1] + self.later + ["branch"]
+
+        def points(v):
+            a = self.ds[v].transpose(*order, ...).values
+            return a if len(self.names) > 1 else a[None]
+
+        self._point = {v: points(v) for v in ("spectral_radius", "status", "stable", "delta2",
+                                              "n_pieces", "eigenvalues", "piece_leg",
+                                              "piece_side")}
+        self._state = np.stack([points(v) for v in (("v", "delta1", "delta2")
+                                                    if self.grid.dim == 3
+                                                    else ("delta1", "delta2"))], axis=-1)
+
+    def slices(self) -> list[tuple[int, ...]]:
+        return list(itertools.product(*(range(self.ds.sizes[n]) for n in self.later)))
+
+    def check_index(self, index) -> tuple[int, ...]:
+        index = tuple(int(k) for k in index)
+        if len(index) != len(self.later) or any(
+                not 0 <= k < self.ds.sizes[n] for k, n in zip(index, self.later)):
+            raise ValueError(f"index {index} is not a slice of this atlas (one index along each "
+                             f"of {', '.join(self.later) or 'no axes'})")
+        return index
+
+    @cached_property
+    def top(self) -> float:
+        """The colour scale's top: the largest spectral radius of the atlas, in 1.5 … 4."""
+        rho = self.ds.spectral_radius.values
+        finite = rho[np.isfinite(rho)]
+        return float(np.clip(finite.max(), 1.5, 4.0)) if finite.size else 2.0
+
+    def values(self, index, i: int, j: int) -> dict:
+        """The parameter values of a cell, in model units (angles in rad)."""
+        out = {self.names[0]: float(self.ds[self.names[0]].values[i])}
+        if len(self.names) > 1:
+            out[self.names[1]] = float(self.ds[self.names[1]].values[j])
+        for n, k in zip(self.later, index):
+            out[n] = float(self.ds[n].values[k])
+        return out
+
+    def meta(self, index=None) -> dict:
+        """What the page shows before any slice: the axes, branches, scale and title."""
+        grid, ds = self.grid, self.ds
+        computed = int(np.sum(np.all(ds.status.values != NOT_COMPUTED, axis=-1)))
+        count = (f"{len(self.xs)} × {len(self.ys)} points" if len(self.names) > 1
+                 else f"{len(self.xs)} points")
+        if computed < grid.size:
+            count += f" ({computed} of {grid.size} points of the store computed)"
+        later = []
+        for n in self.later:
+            v, label = shown(ds, n)
+            rad = ds[n].attrs.get("units") == "rad"
+            later.append({"name": n, "label": label, "values": v.tolist(),
+                          "text": [f"{n} = {math.degrees(u):.6g}° ({u:.6g} rad)" if rad
+                                   else f"{n} = {u:.6g}" for u in ds[n].values]})
+        defaults = grid.family.defaults
+        design = None
+        if len(self.names) > 1 and all(n in defaults for n in self.names[:2]):
+            d = [math.degrees(defaults[n]) if ds[n].attrs.get("units") == "rad" else defaults[n]
+                 for n in self.names[:2]]
+            # the slice it lies in: the index of its value along each later axis (-1: an
+            # axis it has no value of, shown on every slice)
+            at = [int(np.argmin(np.abs(ds[n].values - defaults[n]))) if n in defaults else -1
+                  for n in self.later]
+            on_axes = all(k < 0 or math.isclose(ds[n].values[k], defaults[n])
+                          for n, k in zip(self.later, at))
+            if on_axes and min(self.xs) <= d[0] <= max(self.xs) and min(self.ys) <= d[1] <= max(self.ys):
+                design = {"x": d[0], "y": d[1], "at": at}
+        return {"title": f"Stability atlas of {grid.family.name}", "count": count,
+                "branches": list(grid.branches), "x": self.xs.tolist(),
+                "y": np.asarray(self.ys).tolist(), "labels": [self.xlabel, self.ylabel],
+                "later": later, "index": list(self.check_index(index or [0] * len(self.later))),
+                "top": self.top, "colorscale": _colorscale(self.top), "design": design,
+                "strides": STRIDES, "kinds": list(KINDS), "blocks": list(BLOCKS),
+                "markers": MARKERS, "no_gait": NO_GAIT, "not_computed": NOT_COMPUTED,
+                "status_words": {str(c): _status_word(c, False) for c in
+                                 [NOT_COMPUTED, NO_GAIT, *STATUS] if c != 0},
+                "colors": {"no gait": NO_GAIT_COLOR, "failed": FAILED_COLOR,
+                           "not computed": NOT_COMPUTED_COLOR}}
+
+    def slice(self, index, cells: bool = False) -> dict:
+        """The maps of one slice, each branch's arrays in row order (``j`` along the second
+        axis, then ``i`` along the first): the spectral radius (float32, NaN without a
+        gait), the status and whether stable (int8), and the rows' boundary points. With
+        ``cells``, each cell's eigenvalues and gait too (float64), for a page without a
+        server."""
+        index = self.check_index(index)
+        ds, ny, nx = self.ds, len(self.ys), len(self.xs)
+        rows = {n: k for n, k in zip(self.later, index)}
+        out = {}
+        for b, branch in enumerate(self.grid.branches):
+            at = (slice(None), slice(None), *index, b)
+            status = self._point["status"][at]
+            rho = np.where(status == 0, self._point["spectral_radius"][at], np.nan)
+            sub = ds.isel(**rows).sel(branch=branch)
+            kinds = sub.boundary_kind.values.reshape(ny, -1)
+            jj, ss = np.nonzero(kinds >= 0)
+            ps = sub.boundary_p.values.reshape(ny, -1)[jj, ss]
+            if ds[self.names[0]].attrs.get("units") == "rad":
+                ps = np.degrees(ps)
+            beig = sub.boundary_eigenvalue.values.reshape(ny, -1)[jj, ss]
+            data = {"rho": _b64(rho, "f4"), "status": _b64(status, "i1"),
+                    "stable": _b64(self._point["stable"][at], "i1"),
+                    "boundaries": {"j": jj.tolist(), "p": ps.tolist(),
+                                   "kind": kinds[jj, ss].tolist(),
+                                   "block": sub.boundary_block.values.reshape(ny, -1)[jj, ss].tolist(),
+                                   "delta2": sub.boundary_delta2.values.reshape(ny, -1)[jj, ss].tolist(),
+                                   "eig": [[float(z.real), float(z.imag)] if np.isfinite(z.real)
+                                           else None for z in beig]}}
+            if cells:
+                eig = self._point["eigenvalues"][at]
+                data.update(
+                    eig=_b64(np.stack([eig.real, eig.imag], axis=-1), "f8"),
+                    eig_shape=list(eig.shape[2:]),
+                    n_pieces=_b64(self._point["n_pieces"][at], "i1"),
+                    piece_leg=_b64(self._point["piece_leg"][at], "i1"),
+                    piece_side=_b64(self._point["piece_side"][at], "i1"),
+                    delta2=_b64(self._point["delta2"][at], "f8"))
+            out[branch] = data
+        assert rho.shape == (ny, nx)
+        return {"index": list(index), "branches": out}
+
+    def cell(self, branch: str, index, i: int, j: int, path: bool = True) -> dict:
+        """One cell's own numbers: its parameters, status, gait, the eigenvalues of each
+        smooth piece and (``path``) its path over STRIDES strides, simulated now."""
+        index = self.check_index(index)
+        if branch not in self.grid.branches:
+            raise ValueError(f"branch {branch!r}: the atlas has {', '.join(self.grid.branches)}")
+        if not (0 <= i < len(self.xs) and 0 <= j < len(self.ys)):
+            raise ValueError(f"cell ({i}, {j}) is outside the {len(self.xs)} × {len(self.ys)} map")
+        at = (j, i, *index, self.grid.branches.index(branch))
+        p = {v: a[at] for v, a in self._point.items()}
+        status, stable = int(p["status"]), bool(p["stable"])
+        lines = [f"{self.xlabel} = {self.xs[i]:.6g}"] + (
+            [f"{self.ylabel} = {self.ys[j]:.6g}"] if self.ylabel else [])
+        pieces = []
+        if status == 0:
+            lines += [f"δ2 = {float(p['delta2']):.6f} rad",
+                      f"spectral radius = {float(p['spectral_radius']):.6f}"]
+            pieces = [{"name": _piece_name(int(p["piece_leg"][n]), int(p["piece_side"][n])),
+                       "eig": _complex_pairs(p["eigenvalues"][n])}
+                      for n in range(int(p["n_pieces"]))]
+        lines.append(f"status: {_status_word(status, stable)}")
+        out = {"branch": branch, "i": i, "j": j, "index": list(index), "status": status,
+               "word": _status_word(status, stable), "lines": lines, "pieces": pieces,
+               "x": self._state[at].tolist() if status == 0 else None, "path": None}
+        if status == 0 and path:
+            out["path"] = _path(self.grid, self.values(index, i, j), self._state[at])
+        return out
 
 
 def check(directory) -> None:
-    """What ``explore`` needs before any work: plotly (ImportError) and an atlas store in
-    ``directory`` (ValueError); the CLI checks it before the kernels compile."""
-    try:
-        import plotly  # noqa: F401
-    except ImportError:
-        raise ImportError("explore draws with plotly, which is not installed: pip install "
-                          "'hopperlab[explore]' (or pip install plotly)") from None
+    """What the explorer needs before any work: an atlas store in ``directory``
+    (ValueError); the CLI checks it before the kernels compile."""
     directory = Path(directory)
     if not (directory / "atlas.zarr").is_dir():
         raise ValueError(f"{directory}: no atlas here ({directory / 'atlas.zarr'} is missing); "
                          f"make one with hopperlab atlas MODEL --axis ... --out {directory}")
 
 
+def page(meta: dict, *, slices: dict | None = None, paths: dict | None = None,
+         note: str = "", inline: bool = True) -> str:
+    """The explorer's HTML: ``meta`` (:meth:`Atlas.meta`), and for a page without a server
+    every slice (:meth:`Atlas.slice` with cells) and the paths simulated for it; with
+    ``inline`` False, plotly.js is loaded from ``plotly.js`` beside the page."""
+    data = {"meta": meta, "slices": slices, "paths": paths}
+    plotly = (f"<script>{PLOTLY_JS.read_text(encoding='utf-8')}</script>" if inline
+              else '<script src="plotly.js"></script>')
+    subtitle = f"{meta['count']}, branches {', '.join(meta['branches'])}" + (
+        f"; {note}" if note else "")
+    return _PAGE.format(
+        title=html.escape(meta["title"]), plotly=plotly, subtitle=html.escape(subtitle),
+        sliders="\n".join(
+            f'<label class="slider">{html.escape(a["label"])} '
+            f'<input type="range" id="slider-{html.escape(a["name"])}" min="0" '
+            f'max="{len(a["values"]) - 1}" step="1" value="{k}"> '
+            f'<span id="value-{html.escape(a["name"])}"></span></label>'
+            for a, k in zip(meta["later"], meta["index"])),
+        maps="\n".join(f'<div class="map" id="map-{html.escape(b)}"></div>'
+                       for b in meta["branches"]),
+        data=json.dumps(data, separators=(",", ":"), allow_nan=False).replace("</", "<\\/"),
+        app=_APP)
+
+
 def explore(directory, out=None, *, at: dict | None = None, paths: int = 5,
             progress=None) -> Path:
-    """Write the explorer page of an atlas: one self-contained HTML file.
+    """Write the explorer page of an atlas as one self-contained HTML file.
 
     Parameters
     ----------
@@ -324,12 +398,14 @@ def explore(directory, out=None, *, at: dict | None = None, paths: int = 5,
     out : str or Path, optional
         Where to write the page; default ``directory/explore.html``.
     at : dict, optional
-        The value of each axis after the first two (``{"kappa_h": 4.0}``), in the axis's
-        own units (angles in rad); it must be one of the axis's values (to 1e-5 relative,
-        so a value printed to six digits is found). Default: each one's first value.
+        The slice the page opens at: the value of each axis after the first two
+        (``{"kappa_h": 4.0}``), in the axis's own units (angles in rad); it must be one of
+        the axis's values (to 1e-5 relative, so a value printed to six digits is found).
+        Default: each one's first value. The page's sliders move to the others.
     paths : int, default 5
-        ``paths × paths`` points of each branch, spread evenly over the first two axes,
-        whose gait paths over three strides are simulated now (0 to 20; 0: none).
+        ``paths × paths`` cells of each branch of that slice, spread evenly over the first
+        two axes, whose gait paths over three strides are simulated now (0 to 20; 0: none).
+        A served page (:func:`serve`) simulates every clicked cell's.
     progress : callable, optional
         Called with a short message before each path.
 
@@ -343,88 +419,45 @@ def explore(directory, out=None, *, at: dict | None = None, paths: int = 5,
     ValueError
         No atlas in ``directory``, a damaged store, an ``at`` value not on its axis, or
         ``paths`` out of range.
-    ImportError
-        Without plotly (the ``explore`` extra).
     """
-    import plotly.offline
-
-    directory = Path(directory)
-    check(directory)
     if isinstance(paths, bool) or not isinstance(paths, int) or not 0 <= paths <= 20:
         raise ValueError(f"paths = {paths!r} must be a whole number from 0 to 20")
-    ds, grid = _load(directory)
-    names = list(grid.names)
-    sel = _selection(ds, names, at)
-    xs, xl = shown(ds, names[0])
-    ys, yl = shown(ds, names[1]) if len(names) > 1 else (np.array([0.0]), "")
-    design_values = grid.family.defaults
-    design = None
-    if len(names) > 1 and all(n in design_values for n in names[:2]) and all(
-            math.isclose(design_values.get(n, v), v) for n, v in sel.items()):
-        d = [math.degrees(design_values[n]) if ds[n].attrs.get("units") == "rad"
-             else design_values[n] for n in names[:2]]
-        if min(xs) <= d[0] <= max(xs) and min(ys) <= d[1] <= max(ys):
-            design = d
-    maps, points, path_data = {}, {}, {}
-    pi, pj = (_path_indices(len(xs), paths), _path_indices(len(ys), paths)) if paths else ([], [])
-    rho = ds.spectral_radius.sel(**sel).values
-    finite = rho[np.isfinite(rho)]  # one colour scale for every branch
-    top = float(np.clip(finite.max(), 1.5, 4.0)) if finite.size else 2.0
-    todo = len(pi) * len(pj) * len(grid.branches)
-    done = 0
-    for branch in grid.branches:
-        sub = ds.sel(branch=branch, **sel)
-        maps[branch], points[branch] = _map_figure(ds, sub, branch, names, xs, ys, (xl, yl),
-                                                   design, top)
-        found = []
+    atlas = Atlas(directory)
+    index = selection(atlas.ds, atlas.names, at)
+    meta = atlas.meta(index)
+    slices = {",".join(map(str, s)): atlas.slice(s, cells=True) for s in atlas.slices()}
+    pi, pj = ((_path_indices(len(atlas.xs), paths), _path_indices(len(atlas.ys), paths))
+              if paths else ([], []))
+    todo, done, found = len(pi) * len(pj) * len(atlas.grid.branches), 0, {}
+    for branch in atlas.grid.branches:
         for j in pj:
             for i in pi:
-                idx = {names[0]: i} | ({names[1]: j} if len(names) > 1 else {})
-                pt = sub.isel(**idx)
                 done += 1
                 if progress:
                     progress(f"paths {done}/{todo}")
-                if int(pt.status) != 0:
-                    continue
-                x = np.array([float(pt.v), float(pt.delta1), float(pt.delta2)] if grid.dim == 3
-                             else [float(pt.delta1), float(pt.delta2)])
-                values = {names[0]: float(ds[names[0]].values[i]), **sel}
-                if len(names) > 1:
-                    values[names[1]] = float(ds[names[1]].values[j])
-                p = _path(grid, values, x)
-                if p is not None:
-                    found.append({"i": i, "j": j, **p})
-        path_data[branch] = found
-    title = f"Stability atlas of {grid.family.name}"
-    fixed = _fixed_text(ds, sel)
-    status = ds.status.values
-    computed = int(np.sum(np.all(status != NOT_COMPUTED, axis=-1)))
-    count = (f"{len(xs)} × {len(ys)} points" if len(names) > 1 else f"{len(xs)} points") + (
-        f" ({computed} of {grid.size} points of the store computed)" if computed < grid.size else "")
-    data = {"branches": list(grid.branches), "x": xs.tolist(), "y": np.asarray(ys).tolist(),
-            "labels": [xl, yl], "maps": maps, "points": points, "paths": path_data,
-            "strides": STRIDES}
-    page = _PAGE.format(
-        title=html.escape(title), plotly=plotly.offline.get_plotlyjs(),
-        subtitle=html.escape(f"{count}, branches {', '.join(grid.branches)}"
-                             + (f"; {fixed}" if fixed else "")
-                             + (f"; paths precomputed on {len(pi)} × {len(pj)} points per branch"
-                                if paths else "; no paths precomputed")),
-        maps="\n".join(f'<div class="map" id="map-{html.escape(b)}"></div>' for b in grid.branches),
-        data=json.dumps(data, separators=(",", ":"), allow_nan=False).replace("</", "<\\/"),
-        app=_APP)
-    target = Path(out) if out is not None else directory / "explore.html"
-    return write_atomic(target, page)
+                cell = atlas.cell(branch, index, i, j)
+                if cell["path"] is not None:
+                    found[f"{branch}/{','.join(map(str, index))}/{i},{j}"] = cell["path"]
+    note = (f"paths simulated on {len(pi)} × {len(pj)} cells per branch of the first slice "
+            "(hopperlab explore --serve simulates any cell's)" if paths
+            else "no paths precomputed (hopperlab explore --serve simulates any cell's)")
+    text = page(meta, slices=slices, paths=found, note=note)
+    target = Path(out) if out is not None else atlas.directory / "explore.html"
+    return write_atomic(target, text)
 
 
 _PAGE = """<!DOCTYPE html>
 <html lang="en"><head><meta charset="utf-8">
 <title>{title}</title>
-<script>{plotly}</script>
+<link rel="icon" href="data:,">
+{plotly}
 <style>
 body {{ font-family: system-ui, sans-serif; margin: 1.2em 2em; color: #222; }}
 h1 {{ font-size: 1.4em; margin-bottom: 0.1em; }}
 .sub {{ color: #555; margin-top: 0; }}
+#sliders {{ display: flex; flex-wrap: wrap; gap: 0.4em 2em; margin: 0.4em 0; }}
+.slider input {{ width: 16em; vertical-align: middle; }}
+#hover {{ min-height: 1.3em; font-size: 0.9em; color: #333; }}
 #maps {{ display: flex; flex-wrap: wrap; gap: 1em; }}
 .map {{ flex: 1 1 520px; min-width: 420px; }}
 #details {{ display: flex; flex-wrap: wrap; gap: 1em; margin-top: 1em; }}
@@ -434,6 +467,10 @@ h1 {{ font-size: 1.4em; margin-bottom: 0.1em; }}
 <body>
 <h1>{title}</h1>
 <p class="sub">{subtitle}. Hover a cell for its numbers; click it for its eigenvalues and path.</p>
+<div id="sliders">
+{sliders}
+</div>
+<div id="hover"></div>
 <div id="maps">
 {maps}
 </div>
@@ -445,13 +482,154 @@ h1 {{ font-size: 1.4em; margin-bottom: 0.1em; }}
 
 _APP = r"""
 "use strict";
-const D = JSON.parse(document.getElementById("atlas-data").textContent);
+const DATA = JSON.parse(document.getElementById("atlas-data").textContent);
+const M = DATA.meta, SERVED = DATA.slices === null;
+const NX = M.x.length, NY = M.y.length, TWO = M.labels[1] !== "";
 const CONFIG = {displaylogo: false, responsive: true};
 const DETAIL = {displaylogo: false, responsive: true, displayModeBar: false};
 const CIRCLE = {x: [], y: []};
 for (let n = 0; n <= 200; n++) { CIRCLE.x.push(Math.cos(2 * Math.PI * n / 200)); CIRCLE.y.push(Math.sin(2 * Math.PI * n / 200)); }
 const SYMBOLS = ["circle-open", "x-thin-open", "square-open", "diamond-open", "triangle-up-open", "cross-thin-open"];
 const TITLE = text => ({text: text, x: 0.01, xanchor: "left", font: {size: 14}});
+const state = {index: M.index.slice(), slice: null, selected: null, request: 0};
+
+function bytes(s) { const b = atob(s), a = new Uint8Array(b.length); for (let n = 0; n < b.length; n++) a[n] = b.charCodeAt(n); return a.buffer; }
+function decode(S) {  // a slice's base64 arrays as typed arrays (little-endian, as written)
+  const out = {index: S.index, branches: {}};
+  for (const [b, d] of Object.entries(S.branches)) {
+    const e = {rho: new Float32Array(bytes(d.rho)), status: new Int8Array(bytes(d.status)),
+               stable: new Int8Array(bytes(d.stable)), boundaries: d.boundaries};
+    if (d.eig) Object.assign(e, {eig: new Float64Array(bytes(d.eig)), eigShape: d.eig_shape,
+      nPieces: new Int8Array(bytes(d.n_pieces)), leg: new Int8Array(bytes(d.piece_leg)),
+      side: new Int8Array(bytes(d.piece_side)), delta2: new Float64Array(bytes(d.delta2))});
+    out.branches[b] = e;
+  }
+  return out;
+}
+const key = index => index.join(",");
+const cache = {};
+async function getSlice(index) {
+  const k = key(index);
+  if (!cache[k]) {
+    if (SERVED) { const r = await fetch("slice?index=" + k); if (!r.ok) throw new Error(await r.text()); cache[k] = decode(await r.json()); }
+    else cache[k] = decode(DATA.slices[k]);
+  }
+  return cache[k];
+}
+
+const rows = (a, f) => Array.from({length: NY}, (_, j) => Array.from({length: NX}, (_, i) => f(a, j * NX + i)));
+function outline(stable) {  // the edges between stable and other cells (or the border)
+  const xe = edges(M.x), ye = edges(TWO ? M.y : [0]), xs = [], ys = [];
+  const s = (j, i) => i >= 0 && i < NX && j >= 0 && j < NY && stable[j * NX + i] === 1;
+  const seg = (x0, y0, x1, y1) => { xs.push(x0, x1, null); ys.push(y0, y1, null); };
+  for (let j = 0; j < NY; j++) for (let i = 0; i < NX; i++) {
+    if (!s(j, i)) continue;
+    if (!s(j, i - 1)) seg(xe[i], ye[j], xe[i], ye[j + 1]);
+    if (!s(j, i + 1)) seg(xe[i + 1], ye[j], xe[i + 1], ye[j + 1]);
+    if (!s(j - 1, i)) seg(xe[i], ye[j], xe[i + 1], ye[j]);
+    if (!s(j + 1, i)) seg(xe[i], ye[j + 1], xe[i + 1], ye[j + 1]);
+  }
+  return [xs, ys];
+}
+function edges(v) {
+  if (v.length === 1) { const w = Math.max(0.02 * Math.abs(v[0]), 1e-3); return [v[0] - w, v[0] + w]; }
+  const mid = v.slice(1).map((u, n) => 0.5 * (u + v[n]));
+  return [2 * v[0] - mid[0], ...mid, 2 * v[v.length - 1] - mid[mid.length - 1]];
+}
+const g = (v, n) => String(Number(v.toPrecision(n)));  // as Python's format(v, ".ng") for these values
+const g6 = v => g(v, 6);
+const fmt = (z, d) => Number.isFinite(z) ? z.toFixed(d) : "–";
+const number = (re, im) => Math.abs(im) < 5e-7 ? fmt(re, 6) : fmt(re, 6) + (im >= 0 ? " + " : " − ") + fmt(Math.abs(im), 6) + "i";
+
+function mapTraces(branch, d) {
+  const y = TWO ? M.y : [0];
+  const traces = [{type: "heatmap", name: "gaits", x: M.x, y: y, z: rows(d.rho, (a, n) => Number.isNaN(a[n]) ? null : Math.min(a[n], M.top)),
+    zmin: 0, zmax: M.top, colorscale: M.colorscale, hoverongaps: true,
+    hovertemplate: M.labels[0] + " = %{x:.6g}" + (TWO ? "<br>" + M.labels[1] + " = %{y:.6g}" : "") + "<br>spectral radius %{z:.6f}<extra></extra>",
+    colorbar: {title: {text: "spectral<br>radius"}, len: 0.9}}];
+  const failed = c => c !== 0 && c !== M.no_gait && c !== M.not_computed;
+  for (const [what, test] of [["no gait", c => c === M.no_gait], ["failed", failed], ["not computed", c => c === M.not_computed]]) {
+    if (!d.status.some(test)) continue;
+    const color = M.colors[what];
+    if (what !== "no gait")  // no gait is the plot's background; the others are drawn over it
+      traces.push({type: "heatmap", name: what, x: M.x, y: y, z: rows(d.status, (a, n) => test(a[n]) ? 1 : null),
+                   showscale: false, colorscale: [[0, color], [1, color]], hoverinfo: "skip"});
+    traces.push({type: "scatter", x: [null], y: [null], mode: "markers", name: what,
+                 marker: {symbol: "square", size: 12, color: color, line: {color: "#999", width: 1}}});
+  }
+  if (d.stable.some(v => v === 1)) {
+    const [ox, oy] = outline(d.stable);
+    traces.push({type: "scatter", x: ox, y: oy, mode: "lines", name: "stable cells", line: {color: "black", width: 2}, hoverinfo: "skip"});
+  }
+  const B = d.boundaries;
+  M.kinds.forEach((kind, code) => {
+    const n = B.kind.map((c, m) => c === code ? m : -1).filter(m => m >= 0);
+    if (!n.length) return;
+    const [symbol, color] = M.markers[kind];
+    traces.push({type: "scatter", name: kind, x: n.map(m => B.p[m]), y: n.map(m => y[B.j[m]]), mode: "markers",
+      marker: {symbol: symbol, color: color, size: 9, line: {color: color, width: 1.5}},
+      text: n.map(m => kind + " (" + (B.block[m] >= 0 ? M.blocks[B.block[m]] : "the map") + ")<br>" + M.labels[0] + " = " + B.p[m].toPrecision(8)
+        + (TWO ? "<br>" + M.labels[1] + " = " + y[B.j[m]].toPrecision(6) : "") + "<br>δ2 = " + fmt(B.delta2[m], 6) + " rad"
+        + (B.eig[m] ? "<br>eigenvalue " + number(B.eig[m][0], B.eig[m][1]) : "")),
+      hovertemplate: "%{text}<extra></extra>"});
+  });
+  if (M.design && M.design.at.every((k, n) => k < 0 || k === state.index[n]))
+    traces.push({type: "scatter", x: [M.design.x], y: [M.design.y], mode: "markers", name: "model's design",
+                 marker: {symbol: "star", size: 15, color: "gold", line: {color: "black", width: 1}}, hoverinfo: "skip"});
+  const sel = state.selected && state.selected.branch === branch && key(state.selected.index) === key(state.index);
+  traces.push({type: "scatter", x: sel ? [M.x[state.selected.i]] : [], y: sel ? [y[state.selected.j]] : [], mode: "markers", name: "selected",
+               showlegend: false, marker: {symbol: "square-open", size: 16, color: "black", line: {width: 2.5}}, hoverinfo: "skip"});
+  return traces;
+}
+function mapLayout(branch) {
+  return {title: {text: branch + " branch"}, plot_bgcolor: M.colors["no gait"],
+    xaxis: {title: {text: M.labels[0]}, showgrid: false, zeroline: false},
+    yaxis: {title: {text: M.labels[1]}, showgrid: false, zeroline: false, showticklabels: TWO},
+    margin: {l: 60, r: 20, t: 50, b: 50}, height: 440, legend: {orientation: "h", y: -0.18},
+    hovermode: "closest", clickmode: "event"};
+}
+function statusWord(d, n) {
+  const c = d.status[n];
+  return c === 0 ? (d.stable[n] ? "stable" : "unstable") : M.status_words[String(c)];
+}
+
+async function draw(index) {
+  const request = ++state.request;
+  const S = await getSlice(index);
+  if (request !== state.request) return;  // a later slider move won
+  state.index = index.slice();
+  state.slice = S;
+  M.later.forEach((a, n) => { document.getElementById("value-" + a.name).textContent = a.text[index[n]]; });
+  for (const b of M.branches) {
+    const gd = document.getElementById("map-" + b);
+    const first = !gd.data;
+    await Plotly.react(gd, mapTraces(b, S.branches[b]), mapLayout(b), CONFIG);
+    if (first) listen(b, gd);
+  }
+  if (state.drawnAt === undefined) state.drawnAt = performance.now();  // the page's opening time
+  document.body.dataset.slice = key(index);
+}
+
+function listen(b, gd) {
+  gd.on("plotly_click", ev => {
+    const pt = ev.points[0];
+    if (pt.data.type === "heatmap") {
+      const [j, i] = Array.isArray(pt.pointNumber) ? pt.pointNumber : [0, pt.pointNumber];
+      show(b, j, i);
+    } else if (pt.x !== null && pt.x !== undefined) {  // a marker: the cell under it
+      show(b, TWO ? nearest(M.y, pt.y) : 0, nearest(M.x, pt.x));
+    }
+  });
+  gd.on("plotly_hover", ev => {
+    const pt = ev.points[0];
+    if (pt.data.name !== "gaits") return;
+    const [j, i] = Array.isArray(pt.pointNumber) ? pt.pointNumber : [0, pt.pointNumber];
+    const d = state.slice.branches[b], n = j * NX + i;
+    document.getElementById("hover").textContent = b + " branch: " + M.labels[0] + " = " + g6(M.x[i])
+      + (TWO ? ", " + M.labels[1] + " = " + g6(M.y[j]) : "") + ", status: " + statusWord(d, n)
+      + (d.status[n] === 0 ? ", spectral radius " + fmt(d.rho[n], 6) : "");
+  });
+}
 
 function nearest(values, v) {
   let k = 0;
@@ -459,70 +637,86 @@ function nearest(values, v) {
   return k;
 }
 
-function nearestPath(branch, i, j) {
-  let best = null, dist = Infinity;
-  for (const p of D.paths[branch]) {
-    const d = (p.i - i) ** 2 + (p.j - j) ** 2;
-    if (d < dist) { dist = d; best = p; }
+async function getCell(branch, j, i) {
+  if (SERVED) {
+    const r = await fetch(`cell?branch=${encodeURIComponent(branch)}&index=${key(state.index)}&i=${i}&j=${j}`);
+    if (!r.ok) throw new Error(await r.text());
+    return r.json();
   }
-  return best;
+  const d = state.slice.branches[branch], n = j * NX + i, ok = d.status[n] === 0;
+  const [P, K] = d.eigShape, lines = [M.labels[0] + " = " + g6(M.x[i])];
+  if (TWO) lines.push(M.labels[1] + " = " + g6(M.y[j]));
+  const pieces = [];
+  if (ok) {
+    lines.push("δ2 = " + fmt(d.delta2[n], 6) + " rad", "spectral radius = " + fmt(d.rho[n], 6));
+    for (let p = 0; p < d.nPieces[n]; p++) {
+      const eig = [];
+      for (let m = 0; m < K; m++) {
+        const o = ((n * P + p) * K + m) * 2;
+        if (Number.isFinite(d.eig[o])) eig.push([d.eig[o], d.eig[o + 1]]);
+      }
+      const leg = d.leg[n * P + p], side = d.side[n * P + p];
+      pieces.push({name: leg < 0 ? "the map" : "leg " + leg + (side ? ", side " + (side > 0 ? "+" : "") + side : ""), eig: eig});
+    }
+  }
+  lines.push("status: " + statusWord(d, n));
+  return {branch: branch, i: i, j: j, index: state.index, status: d.status[n], word: statusWord(d, n), lines: lines,
+          pieces: pieces, path: (DATA.paths || {})[branch + "/" + key(state.index) + "/" + i + "," + j] || null};
 }
 
-function show(branch, j, i) {
-  const P = D.points[branch];
-  for (const b of D.branches) {  // the selected cell, on its own map only
+async function show(branch, j, i) {
+  state.selected = {branch: branch, i: i, j: j, index: state.index.slice()};
+  for (const b of M.branches) {  // the selected cell, on its own map only
     const gd = document.getElementById("map-" + b);
     const k = gd.data.findIndex(t => t.name === "selected");
-    Plotly.restyle(gd, {x: [b === branch ? [D.x[i]] : []], y: [b === branch ? [D.labels[1] ? D.y[j] : 0] : []]}, [k]);
+    Plotly.restyle(gd, {x: [b === branch ? [M.x[i]] : []], y: [b === branch ? [TWO ? M.y[j] : 0] : []]}, [k]);
   }
-  const eig = P.eig[j][i], names = P.pieces[j][i];
-  const gaits = document.getElementById("map-" + branch).data.find(t => t.name === "gaits");
-  document.getElementById("info").innerHTML = "<b>" + branch + " branch</b><br>" + gaits.text[j][i];
+  document.getElementById("info").innerHTML = "<b>" + branch + " branch</b><br>computing…";
+  const C = await getCell(branch, j, i);
+  if (state.selected.i !== i || state.selected.j !== j || state.selected.branch !== branch) return;
+  document.getElementById("info").innerHTML = "<b>" + branch + " branch</b><br>" + C.lines.concat(
+    C.pieces.map(p => p.name + ": " + p.eig.map(z => number(z[0], z[1])).join(", "))).join("<br>");
   const traces = [{x: CIRCLE.x, y: CIRCLE.y, mode: "lines", name: "unit circle",
                    line: {color: "#888", dash: "dot"}, hoverinfo: "skip"}];
-  eig.forEach((piece, n) => traces.push({
-    x: piece.map(z => z[0]), y: piece.map(z => z[1]), mode: "markers", name: names[n],
+  C.pieces.forEach((piece, n) => traces.push({
+    x: piece.eig.map(z => z[0]), y: piece.eig.map(z => z[1]), mode: "markers", name: piece.name,
     marker: {size: 13, symbol: SYMBOLS[n % SYMBOLS.length], line: {width: 2}},
     hovertemplate: "λ = %{x:.6f} %{y:+.6f}i<extra>%{fullData.name}</extra>"}));
-  const title = eig.length ? "eigenvalues" : P.status[j][i] + ": no eigenvalues";
-  Plotly.react("eig", traces, {title: TITLE(title), height: 400,
+  const title = C.pieces.length ? "eigenvalues" : C.word + ": no eigenvalues";
+  await Plotly.react("eig", traces, {title: TITLE(title), height: 400,
     xaxis: {title: {text: "Re λ"}, zeroline: true}, yaxis: {title: {text: "Im λ"}, scaleanchor: "x", scaleratio: 1},
     margin: {l: 55, r: 10, t: 45, b: 45}, legend: {orientation: "h", y: -0.2}}, DETAIL);
-  const p = eig.length ? nearestPath(branch, i, j) : null;
+  const p = C.path;
   if (!p) {
     Plotly.purge("path");
-    document.getElementById("path").textContent = eig.length ? "No path precomputed on this branch."
-                                                             : "No path: " + P.status[j][i] + ".";
+    document.getElementById("path").textContent = C.status !== 0 ? "No path: " + C.word + "."
+      : SERVED ? "The path of this gait could not be simulated."
+      : "No path stored for this cell: hopperlab explore --serve simulates any cell's.";
+    document.body.dataset.cell = branch + "/" + i + "," + j;
     return;
   }
   document.getElementById("path").textContent = "";
-  const at = D.labels[0] + " = " + D.x[p.i].toPrecision(4) + (D.labels[1] ? ", " + D.labels[1] + " = " + D.y[p.j].toPrecision(4) : "");
-  const which = (p.i === i && p.j === j) ? "path over " + D.strides + " strides at "
-                                         : "nearest precomputed gait's path, at ";
+  const at = M.labels[0] + " = " + g(M.x[i], 4) + (TWO ? ", " + M.labels[1] + " = " + g(M.y[j], 4) : "");
   const line = (part, color, name, axes, c) => ({x: part[1], y: part[c], mode: "lines", name: name,
     line: {color: color, width: 2}, xaxis: axes[0], yaxis: axes[1], showlegend: c === 0, legendgroup: name, hoverinfo: "skip"});
-  Plotly.react("path", [
+  await Plotly.react("path", [
     line(p.stance, "black", "stance", ["x", "y"], 0), line(p.flight, "#999", "flight", ["x", "y"], 0),
     {x: p.feet[1], y: p.feet[0], mode: "markers", name: "feet", marker: {symbol: "triangle-up", color: "#6a3d9a", size: 9}, xaxis: "x", yaxis: "y", hoverinfo: "skip"},
     line(p.stance, "black", "stance", ["x2", "y2"], 2), line(p.flight, "#999", "flight", ["x2", "y2"], 2)],
-    {title: TITLE(which + at), height: 400, showlegend: true,
+    {title: TITLE("path over " + M.strides + " strides at " + at), height: 400, showlegend: true,
      xaxis: {anchor: "y", domain: [0, 1], showticklabels: false}, yaxis: {domain: [0.58, 1], title: {text: "x (lateral)"}, scaleanchor: "x"},
      xaxis2: {anchor: "y2", domain: [0, 1], matches: "x", title: {text: "y (forward)"}}, yaxis2: {domain: [0, 0.46], title: {text: "z"}, scaleanchor: "x2"},
      margin: {l: 60, r: 10, t: 45, b: 45}, legend: {orientation: "h", y: -0.25}}, DETAIL);
+  document.body.dataset.cell = branch + "/" + i + "," + j;
 }
 
-for (const b of D.branches) {
-  const gd = document.getElementById("map-" + b);
-  Plotly.newPlot(gd, D.maps[b].data, D.maps[b].layout, CONFIG);
-  gd.on("plotly_click", ev => {
-    const pt = ev.points[0];
-    if (pt.data.type === "heatmap") {
-      const [j, i] = Array.isArray(pt.pointNumber) ? pt.pointNumber : [0, pt.pointNumber];
-      show(b, j, i);
-    } else if (pt.x !== null && pt.x !== undefined) {  // a marker: the cell under it
-      show(b, D.labels[1] ? nearest(D.y, pt.y) : 0, nearest(D.x, pt.x));
-    }
+M.later.forEach((a, n) => {
+  document.getElementById("slider-" + a.name).addEventListener("input", ev => {
+    const index = state.index.slice();
+    index[n] = Number(ev.target.value);
+    draw(index).catch(e => { document.getElementById("hover").textContent = "error: " + e.message; });
   });
-}
-window.hopperlab = {data: D, show: show};
+});
+draw(state.index).catch(e => { document.getElementById("hover").textContent = "error: " + e.message; });
+window.hopperlab = {meta: M, state: state, show: show, draw: draw};
 """

@@ -10,7 +10,7 @@ import functools
 # the optional packages, by the extra that installs them (pyproject.toml)
 EXTRAS = {"dask": "atlas", "distributed": "atlas", "zarr": "atlas", "xarray": "atlas",
           "pandas": "atlas", "h5netcdf": "atlas", "h5py": "atlas", "matplotlib": "plot",
-          "plotly": "explore", "pyarrow": "data"}
+          "pyarrow": "data"}
 
 
 def missing_extra(error: BaseException) -> str | None:
