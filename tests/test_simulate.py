@@ -332,7 +332,8 @@ def test_simulate_command_reports_a_fall(capsys):
 
 def test_path_pictures_keep_equal_data_aspect_and_few_ticks():
     """A leg looks as long lying as standing: the 3D box has the proportions of the axes'
-    data spans; the short lateral side carries two tick labels, not a row that runs together."""
+    data spans; the short lateral side, foreshortened, carries one tick label (two ran
+    together in Figure 3(a); the equal aspect gives its scale from the long sides)."""
     import matplotlib.pyplot as plt
 
     from hopperlab.plots.pictures import frame_3d
@@ -345,7 +346,8 @@ def test_path_pictures_keep_equal_data_aspect_and_few_ticks():
     spans = np.array([np.ptp(lim) for lim in (ax.get_xlim(), ax.get_ylim(), ax.get_zlim())])
     box = np.asarray(ax.get_box_aspect())
     assert np.allclose(box / box[1], spans / spans[1], rtol=1e-9)
-    assert len(ax.get_xticks()) == 2 and len(ax.get_zticks()) <= 5
+    [tick] = ax.get_xticks()
+    assert ax.get_xlim()[0] < tick < ax.get_xlim()[1] and len(ax.get_zticks()) <= 5
     lo, hi = sim.feet[..., 0].min(), sim.feet[..., 0].max()
     assert ax.get_xlim()[0] < lo and hi < ax.get_xlim()[1]  # both feet of the splay in view
     plt.close(fig)

@@ -59,7 +59,7 @@ def stance_scipy(model: Model, x, *, method="DOP853", rtol=1e-13, atol=1e-13, t_
 
     def ground(t, y):
         return y[2]
-    ground.terminal, ground.direction = True, -1.0
+    ground.terminal, ground.direction = True, -1.0  # type: ignore[attr-defined]  # solve_ivp's event
 
     for i in range(len(model.legs)):  # legs extending, or longer than their rest length
         q = r0 - feet[i]                # (they would pull), at touchdown do not load

@@ -33,7 +33,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Callable
+from typing import Callable, cast
 
 import numpy as np
 
@@ -318,7 +318,7 @@ def _classify(kind: str, test: str, tf: str, lam: np.ndarray) -> str:
     if own_block == other_block and "torus" in (mine, other):
         crossing = other if mine == "torus" else mine
         return "1:1 resonance" if crossing == "+1" else "1:2 resonance"
-    pair = tuple(sorted((mine, other)))
+    pair = cast("tuple[str, str]", tuple(sorted((mine, other))))  # two sorted: two
     return {("+1", "+1"): "double +1", ("flip", "flip"): "double flip",
             ("+1", "flip"): "fold-flip", ("+1", "torus"): "fold-torus",
             ("flip", "torus"): "flip-torus", ("torus", "torus"): "double torus"}[pair]
@@ -558,7 +558,7 @@ def boundary_through(fam, br, sp, across: str, interval, *, span, piece=None, at
         return pts, rws, why
 
     points, rows, why = one_way(1 if s0 < 1.0 else -1)
-    stops = (why,)
+    stops: tuple[str, ...] = (why,)
     if 0.0 < s0 < 1.0:
         back, back_rows, why_back = one_way(-1)
         points, rows, stops = back[:0:-1] + points, back_rows[:0:-1] + rows, (why_back, why)

@@ -20,6 +20,7 @@ import json
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import cast
 
 import numpy as np
 
@@ -61,7 +62,7 @@ class SpecialPoint(Result):
 
     kind: str  # "fold", "+1", "flip", "torus", or "piece" (where a smooth piece ends)
     block: str  # "in-plane", "out-of-plane" or "mixed"
-    pieces: tuple[tuple[int, int], ...]  # the pieces (leg, side) it belongs to
+    pieces: tuple[tuple[int, ...], ...]  # the pieces (leg, side) it belongs to
     p: float
     x: np.ndarray
     eigenvalue: complex  # the crossing eigenvalue
@@ -125,7 +126,7 @@ class Branch(Result):
     p: np.ndarray  # (n,)
     x: np.ndarray  # (n, d) fixed points, (δ1, δ2) or (v, δ1, δ2)
     segment: np.ndarray  # (n,) int: how many folds lie before the row
-    keys: tuple[tuple[int, int], ...]  # piece keys (leg, side), one per piece column
+    keys: tuple[tuple[int, ...], ...]  # piece keys (leg, side), one per piece column
     eigenvalues: np.ndarray  # (n, P, m) complex, each piece's eigenvalues
     in_plane: np.ndarray  # (n, P, m−1) complex, NaN where mixed
     out_of_plane: np.ndarray  # (n, P) complex, NaN where mixed
@@ -249,7 +250,7 @@ def key_text(keys) -> str:
     return ";".join(":".join(str(v) for v in key) for key in keys)
 
 
-def _keys(text: str) -> tuple[tuple[int, int], ...]:
+def _keys(text: str) -> tuple[tuple[int, ...], ...]:
     return tuple(tuple(int(v) for v in item.split(":")) for item in text.split(";") if item)
 
 
@@ -309,12 +310,15 @@ def branch_csv(branch: Branch) -> str:
     w.writerow(cols)
     full = branch.x.shape[1] == 3
     for i in range(len(branch)):
+        # analyse and read_branch_csv, which make every Branch, give it half and residual
+        assert branch.half is not None and branch.residual is not None
         x = branch.x[i]
         row = ["regular", "", "", "", int(branch.segment[i]), str(branch.half[i]),
                _num(branch.p[i]), _num(x[0] if full else 1.0), _num(x[-2]), _num(x[-1]),
                _num(branch.spectral_radius[i]), int(bool(branch.stable[i])), "", "",
                _num(branch.residual[i])]
         for q in later:
+            assert branch.orbit is not None  # a Branch of period > 1 has its orbit
             y = branch.orbit[i, q - 1]
             row += [_num(y[0] if full else 1.0), _num(y[-2]), _num(y[-1])]
         for j in range(P):
@@ -324,7 +328,7 @@ def branch_csv(branch: Branch) -> str:
                 row += _pair(z)
             z = branch.out_of_plane[i, j]
             row += _pair(z)
-        row += [_num(branch.measures[c][i]) for c in extra]
+        row += [_num(cast(dict, branch.measures)[c][i]) for c in extra]  # extra: measures' keys
         w.writerow(row)
     for sp in branch.special:
         x = sp.x

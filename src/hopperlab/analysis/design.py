@@ -279,6 +279,7 @@ class _Space:
                 vals[f.name] = x
         if self.physical:
             s = self.base.scale
+            assert s is not None  # physical: the base hopper has a scale
             v = phys["touchdown_speed"]
             speed = v if any(f.name == "touchdown_speed" for f in self.free) else None
             unit_k = s.mass * v * v / (s.length * s.length)
@@ -293,6 +294,7 @@ class _Space:
         vals, speed = self.values(self.user(s))
         m = self.fam.model(**{k: float(np.real(v)) for k, v in vals.items()})
         if speed is not None:
+            assert self.base.scale is not None  # a speed is given only where physical
             m = m.with_(scale=Scale(self.base.scale.mass, self.base.scale.length,
                                     float(np.real(speed))))
         return m
@@ -630,6 +632,7 @@ def design(hopper, free: dict, *, objective: str = "spectral_radius", branch: st
     if not scored:
         raise GaitNotFound(f"no {branch or 'sagittal'} gait of {fam.name} in any of the "
                            f"{len(cells)} cells of the box {_box_text(space.free)}")
+    assert prob is not None  # set together with scored
     branch = prob.branch
     scored.sort(key=lambda r: (r[0], r[1], r[2]))
     pieces_max = max(len(r[4].keys) for r in scored)
@@ -741,6 +744,7 @@ def _local(prob: _Problem, start: _Point, objective, margin, need_margin, limits
     i1 = d - 2
     rest = [i for i in range(d) if i != i1]
     prob.derivatives(start)
+    assert start.dJ is not None  # set by derivatives
     split = start.gait.in_plane is not None and all(
         np.max(np.abs(J[i1, rest])) <= 1e-12 and np.max(np.abs(dJ[:, i1, rest])) <= 1e-9
         for J, dJ in zip(start.J, start.dJ))
@@ -886,7 +890,7 @@ def _leading(pt: _Point):
         rows += [(abs(z), k, z, V[:, i]) for i, z in enumerate(lam)]
     top = max(r[0] for r in rows)
     tol = 1e-9 * max(1.0, top)
-    out = []
+    out: list[tuple] = []
     for r in sorted(rows, key=lambda r: (r[1], -r[2].imag)):
         if top - r[0] > 1e-6 * max(1.0, top):
             continue
@@ -908,6 +912,7 @@ def rho_gradient(pt: _Point, space: _Space) -> np.ndarray:
     k, z, v = leading[0]
     wl, W = np.linalg.eig(pt.J[k].T)
     w = W[:, np.argmin(np.abs(wl - z))].conj()  # left eigenvector: wᴴ J = λ wᴴ
+    assert pt.dJ is not None  # both callers run derivatives(pt) first
     dl = np.array([(w @ pt.dJ[k][j] @ v) / (w @ v) for j in range(len(space.free))])
     return np.real(np.conj(z) * dl) / abs(z)
 
@@ -986,6 +991,7 @@ def sensitivity(hopper, at: dict, *, branch: str = "lower", rtol: float = 1e-12,
     base = fam.model()
     if not isinstance(at, dict) or not at:
         raise DesignError("at must be a dict of at least one name: value")
+    free: list[Free] | tuple[Free, ...]
     free = []
     for name, value in at.items():
         f = parse_free(fam, base, {name: (value, value)}, empty=True)[0]
@@ -999,6 +1005,7 @@ def sensitivity(hopper, at: dict, *, branch: str = "lower", rtol: float = 1e-12,
         raise GaitNotFound(f"no {branch} gait of {fam.name} at "
                            + ", ".join(f"{f.name} = {0.5 * (f.low + f.high):g} {f.unit}" for f in free))
     prob.derivatives(pt)
+    assert pt.dJ is not None  # set by derivatives
     span = space.span
     return Sensitivity(gait=pt.gait, names=tuple(f.name for f in free), dx=pt.dx / span,
                        drho=rho_gradient(pt, space) / span,

@@ -133,6 +133,7 @@ def follow(model, param: str, p_from: float, p_to: float, *, branch: str = "lowe
         start_half = branch
     else:
         gait = find_gait(model0, branch=branch, rtol=rtol, atol=atol)
+        assert gait.branch is not None  # find_gait(branch=...) returns a gait on that branch
         start_half = gait.branch
     d = gait.x.size
     span = p_max - p_min
@@ -149,7 +150,7 @@ def follow(model, param: str, p_from: float, p_to: float, *, branch: str = "lowe
         up = 1 if s0 == 0.0 else -1
     points, rows, why = trace(problem, s0, gait.x, direction=up, stability=stability,
                               max_points=budget, progress=progress)
-    stops = (why,)
+    stops: tuple[str, ...] = (why,)
     start_row = 0
     if 0.0 < s0 < 1.0:
         back, back_rows, why_back = trace(problem, s0, gait.x, direction=-up,
@@ -184,5 +185,6 @@ def follow(model, param: str, p_from: float, p_to: float, *, branch: str = "lowe
                          f"{branch} branch of {name} in {param} from {p_min:g} to {p_max:g} to "
                          f"switch at (its special points: {listed or 'none'})")
     sp = min(where, key=lambda s: abs(s.p - start))
+    assert parent.half is not None  # analyse sets it
     return switch(problem, sp, param=param, max_points=max_points, progress=progress,
                   half=str(parent.half[sp.after_row]))

@@ -258,6 +258,7 @@ def basin(gait: Gait, d1, d2, *, max_strides: int = 40, tolerance: float = 1e-6,
         out[failed], alive[failed] = -1, False
         reasons[failed] = [BATCH_REASONS[int(s)] for s in r.status[~r.ok]]
         good = idx[r.ok]
+        assert r.x_next is not None  # a stride batch always has its next states
         x[good] = r.x_next[r.ok]
         back = good[np.max(np.abs(x[good] - gait.x), axis=1) <= tolerance]
         out[back], alive[back] = n, False

@@ -11,6 +11,7 @@ from .branch import Branch, SpecialPoint
 def halves(branch: Branch) -> np.ndarray:
     """'lower' / 'upper' per row: its side of the branch's folds, counted from the start
     gait's side (``Branch.half``), so the labels do not depend on the direction of travel."""
+    assert branch.half is not None  # analyse and read_branch_csv, which make every Branch, set it
     return branch.half
 
 
@@ -57,6 +58,7 @@ def _half_of(branch: Branch, sp: SpecialPoint) -> str:
     """The half a special point lies on: that of the rows that bracket it."""
     if sp.kind == "fold":
         return "fold"
+    assert branch.half is not None  # analyse and read_branch_csv, which make every Branch, set it
     return str(branch.half[sp.after_row])
 
 

@@ -22,7 +22,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, replace
 from functools import cached_property
-from typing import Sequence
+from typing import TYPE_CHECKING, Sequence, cast
 
 import numpy as np
 
@@ -33,6 +33,10 @@ from ..maps import eigen
 from ..maps.batch import Solver
 from ..maps.stride import DEFAULT_ATOL, DEFAULT_RTOL, StrideMap
 from ..util.checks import numbers_array, short
+
+if TYPE_CHECKING:
+    from ..maps.discovery import Scan
+    from ..maps.gait import Gait
 
 STATUS = {**REASONS, NO_GAIT: "no_gait"}  # no gait here (beyond its fold): a result, not a failure
 KINDS = ("fold", "+1", "flip", "torus", "piece", "edge")
@@ -244,7 +248,7 @@ class _Row:
         from ..maps.gait import sagittal_scans
 
         problems = [self.solver(j) for j in js]
-        scanned = [None] * len(js)
+        scanned: Sequence[Scan | None] = [None] * len(js)
         if all(s.model.mirror_symmetric for s, _ in problems):
             scanned = sagittal_scans(problems)
         return [self._discover(j, sc) for j, sc in zip(js, scanned)]
@@ -252,6 +256,7 @@ class _Row:
     def _discover(self, j, scanned) -> dict[str, Point]:
         from ..maps.gait import GaitNotFound, sagittal_gaits
 
+        gaits: list[Gait]
         if scanned is not None and not scanned.roots:
             gaits, sc = [], scanned  # no root: no gait to solve for
         else:
@@ -322,7 +327,8 @@ def fill_row(grid: Grid, row: int) -> tuple[dict[str, list[Point]], dict[str, li
                         and cand.pieces and _fold_side(cand) == _fold_side(prev)):
                     point = cand
             turn = last = None
-            if point is None and prev is not None and (cand.status == OK
+            # cand is a Point wherever prev is not None
+            if point is None and prev is not None and (cast(Point, cand).status == OK
                                                        or discovered(j)[b].status == OK):
                 # Newton failed or went elsewhere, and the label still names a gait here (a
                 # big step, or a fold between and another gait): follow the branch
@@ -344,7 +350,8 @@ def fill_row(grid: Grid, row: int) -> tuple[dict[str, list[Point]], dict[str, li
 
 
 def _same(a: Point, b: Point) -> bool:
-    return a.status == OK and b.status == OK and np.max(np.abs(a.x - b.x)) <= 1e-8
+    # a point whose status is OK has its gait x
+    return a.status == OK and b.status == OK and np.max(np.abs(cast(np.ndarray, a.x) - b.x)) <= 1e-8
 
 
 def _predict(ps, pts: list[Point], j: int) -> np.ndarray:
@@ -361,7 +368,7 @@ def _predict(ps, pts: list[Point], j: int) -> np.ndarray:
         for b in idx:
             if b != a:
                 w *= (ps[j] - ps[b]) / (ps[a] - ps[b])
-        pred += w * pts[a].x
+        pred += w * cast(np.ndarray, pts[a].x)  # the run's points are OK: they have x
     return pred
 
 
@@ -371,6 +378,7 @@ def _retrace(r: _Row, j: int, slip: Point) -> Point:
 
     if slip.status != OK:
         return slip
+    assert slip.x is not None  # a point whose status is OK has its gait x
     d2 = float(slip.x[-1])
     values = {**r.values, r.name: r.ps[j]}
     try:
@@ -393,6 +401,7 @@ def _problem(r: _Row, point: Point, ends):
     the sagittal coordinates when the hopper is mirror symmetric at both ``ends``."""
     from ..analysis.continuation import Problem
 
+    assert point.x is not None  # only points with a gait (status OK) are continued
     d = point.x.size
     sagittal = point.x[-2] == 0.0 and all(r.model(p).mirror_symmetric for p in ends)
     free = ((d - 1,) if d == 2 else (0, d - 1)) if sagittal else tuple(range(d))
@@ -402,6 +411,7 @@ def _problem(r: _Row, point: Point, ends):
 
 
 def _u(problem, r: _Row, j: int, point: Point):
+    assert point.x is not None  # only points with a gait (status OK) are continued
     return np.append(point.x[list(problem.free)], (r.ps[j] - problem.p_min) / problem.span)
 
 
@@ -511,6 +521,7 @@ def _test_functions(points: list[Point]) -> list[dict]:
     J = np.array([J for _, _, J in items])
     i1 = J.shape[-1] - 2
     split = eigen.decoupled(J, i1)
+    assert isinstance(split, np.ndarray)  # J is a stack (items is not empty): an array
     for flag in (True, False):
         idx = np.nonzero(split == flag)[0]
         if idx.size:

@@ -28,6 +28,7 @@ import shutil
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
+from typing import cast
 
 import numpy as np
 
@@ -90,7 +91,7 @@ def blocks(grid: Grid, rows_per_block: int) -> list[Block]:
     shape = grid.shape[1:]
     if not shape:
         return [Block(0, (0,), ())]
-    out = []
+    out: list[Block] = []
     later = list(np.ndindex(*shape[1:])) if len(shape) > 1 else [()]
     for rest in later:
         for a in range(0, shape[0], rows_per_block):
@@ -223,11 +224,13 @@ def dataset(grid: Grid, arrays: dict | None = None, *, lazy_chunks: int | None =
     layout = _layout(grid)
     data_vars, encodings = {}, {}
     names = list(grid.names)
-    values = _point_vars(arrays, grid) if lazy_chunks is None else None
+    # arrays are given whenever lazy_chunks is not (atlases.run; the lazy template has none)
+    values = _point_vars(cast(dict, arrays), grid) if lazy_chunks is None else None
     for name, (tail, dtype, fill, attrs) in layout.items():
         point = not name.startswith("boundary_")
         dims = tuple((names if point else names[1:]) + list(tail))
         if lazy_chunks is None:
+            assert values is not None  # made above when lazy_chunks is None
             arr = _to_grid_order(values[name], lead, point)
         else:
             import dask.array as da

@@ -490,7 +490,7 @@ def _perturb_values(items) -> dict:
 def _plots(where: Path, gait, resp, basin, progress) -> None:
     """The pictures and basin data of ``simulate --plot``, published as one set."""
     from ..plots import pictures as pic
-    from ..util.atomic import Staging, staged_files
+    from ..util.atomic import Staging
 
     sim, d = resp.simulation, resp.distance
     b = basin(gait, np.linspace(-0.3, 0.3, 25), np.linspace(-0.15, 0.15, 25), max_strides=80,
@@ -514,7 +514,7 @@ def _plots(where: Path, gait, resp, basin, progress) -> None:
         write_atomic(st / "basin.csv", rows.getvalue())
         write_atomic(st / "manifest.json", to_json({
             "model": gait.model.name, "k": gait.model.k, "branch": gait.branch,
-            "gait": gait.x.tolist(), "strides": len(d) - 1, "files": staged_files(st.dir)},
+            "gait": gait.x.tolist(), "strides": len(d) - 1, "files": st.files()},
             indent=2) + "\n")
         st.publish(manifest="manifest.json")
 
@@ -800,7 +800,7 @@ def _design(args) -> int:
                     starts=args.starts, progress=progress)
     written = []
     if args.out:
-        from ..util.atomic import Staging, staged_files
+        from ..util.atomic import Staging
 
         with Staging(Path(args.out)) as st:
             write_atomic(st / "design.toml", model_toml(result.model))
@@ -822,7 +822,7 @@ def _design(args) -> int:
                               st / "objective.png")
             write_atomic(st / "design.json", to_json(result.to_dict(), indent=2) + "\n")
             write_atomic(st / "manifest.json", to_json(
-                {"model": result.model.name, "files": staged_files(st.dir)}, indent=2) + "\n")
+                {"model": result.model.name, "files": st.files()}, indent=2) + "\n")
             st.publish(manifest="manifest.json")
         written = [args.out]
     progress.done(f"{result.evaluations} gaits in {result.seconds:.1f} s"

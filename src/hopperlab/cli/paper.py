@@ -505,7 +505,7 @@ def run_paper(out, progress=None, atlas_points: int = FIG5_POINTS, workers: int 
     from ..analysis.branch import write_branch_csv
     from ..io.report import gait_record, gait_table
     from ..maps.simulate import simulate
-    from ..util.atomic import Staging, staged_files, write_atomic
+    from ..util.atomic import Staging, write_atomic
 
     t0 = time.perf_counter()
     out = Path(out)
@@ -576,7 +576,7 @@ def run_paper(out, progress=None, atlas_points: int = FIG5_POINTS, workers: int 
                 seconds = time.perf_counter() - t0
                 summary["seconds"] = seconds
                 write_atomic(st / "summary.md", summary_markdown(summary, seconds))
-                summary["files"] = staged_files(st.dir)
+                summary["files"] = st.files()
                 write_atomic(st / "summary.json", to_json(summary, indent=2) + "\n")
                 st.publish(manifest="summary.json")
             except BaseException:  # the workers stop writing figures before the folder goes

@@ -136,7 +136,7 @@ def _at_forward_speed(hopper, forward_speed, branch, values) -> Model:
     def build(v0):
         return physical_model(hopper, touchdown_speed=f"{float(v0)!r} m/s", **values)
 
-    last = {}
+    last: dict[str, np.ndarray] = {}
 
     def miss(v0):  # the first gait from scratch on the branch, the next by Newton from it
         model = build(v0)
@@ -154,6 +154,7 @@ def _at_forward_speed(hopper, forward_speed, branch, values) -> Model:
     # a bracket first: the gait's forward speed over touchdown speeds from a fifth to five
     # times the target, on a geometric grid; then Brent's method within the first bracket
     grid = target * 2.0 ** (np.arange(-9, 10) / 4.0)
+    misses: list[float] | np.ndarray
     misses = []
     for v0 in grid:
         try:

@@ -119,6 +119,7 @@ class BatchResult(Result):
         if self.jacobians is None:
             raise ValueError("this batch was run without Jacobians: use stride_batch(..., "
                              "jacobian=True) or gait_batch")
+        assert self.n_pieces is not None  # given with the Jacobians (stride_batch, gait_batch)
         J = np.where(np.isnan(self.jacobians), 0.0, self.jacobians)
         lam = np.abs(np.linalg.eigvals(J)).max(axis=2)
         P = np.arange(J.shape[1])[None, :]

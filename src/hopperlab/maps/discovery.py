@@ -91,7 +91,7 @@ class _Samples:
 
     def __init__(self, evaluate: Evaluate, n: int):
         self.evaluate = evaluate
-        self.of = [dict() for _ in range(n)]
+        self.of: list[dict[float, float | str]] = [dict() for _ in range(n)]
 
     def __call__(self, k, d) -> np.ndarray:
         """The residuals of scans k at d (NaN where the stride fails), new ones evaluated in

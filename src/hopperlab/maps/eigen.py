@@ -14,12 +14,14 @@ eigenvalue crosses the unit circle (used by continuation and atlases alike):
 
 from __future__ import annotations
 
+from typing import cast
+
 import numpy as np
 
 DECOUPLED_TOL = 1e-8  # |J[δ1, j≠δ1]| ≤ this × max(1, max |J|): the blocks decouple
 
 
-def decoupled(J: np.ndarray, i_delta1: int) -> np.ndarray:
+def decoupled(J: np.ndarray, i_delta1: int) -> np.ndarray | bool:
     """(...,) bool: row δ1 of J vanishes off the diagonal."""
     if J.ndim == 2:  # one matrix: the same test on Python floats, without numpy's overhead
         rows = J.tolist()
@@ -48,7 +50,8 @@ def spectrum(J: np.ndarray, i_delta1: int):
     inp = by_modulus(np.linalg.eigvals(block).astype(complex))
     out = J[..., i_delta1, i_delta1].astype(complex)
     nan = complex(np.nan, np.nan)
-    return w, np.where(dec[..., None], inp, nan), np.where(dec, out, nan), dec
+    # a stack of Jacobians (the one caller's): decoupled gives an array
+    return w, np.where(cast(np.ndarray, dec)[..., None], inp, nan), np.where(dec, out, nan), dec
 
 
 def bialternate_minus_identity(B: np.ndarray) -> np.ndarray:

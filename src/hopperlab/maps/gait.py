@@ -756,6 +756,7 @@ def find_gait(model: Model, *, branch: str | None = None, delta2: float | None =
 
             if not is_number(delta2):
                 raise ValueError(f"delta2 = {delta2!r} must be a number (rad)")
+            assert delta2 is not None  # guess is None here, so delta2 is not
             x0 = _state(model, dim, float(delta2), _heading(model))
         x, s, res = _solve(P, x0)
         if model.design_delta2 is not None:

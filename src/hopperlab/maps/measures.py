@@ -156,7 +156,7 @@ def _peak(t: np.ndarray, f: np.ndarray) -> float:
 
 def stride_record(m: Measures) -> dict:
     """The measures as a JSON object: each value with its unit beside it."""
-    out = {"units": m.units}
+    out: dict = {"units": m.units}
     for name in MEASURES:
         value = getattr(m, name)
         out[name] = list(value) if isinstance(value, tuple) else (

@@ -275,7 +275,7 @@ def _leg(data: dict, where: str, params: dict, physical_foot: bool = False,
     stiffness = _number(where, "stiffness", data.get("stiffness", 1.0), params)
     law = data.get("rest_length", "passive")
     if law == "passive":
-        rest = Passive()
+        rest: Passive | Prescribed = Passive()
     elif isinstance(law, dict):
         unknown = sorted(set(law) - set(LAW_KEYS))
         if unknown or any(key not in law for key in LAW_KEYS):

@@ -135,7 +135,7 @@ def atlas_figure(ds, out: Path, design: dict | None = None, stem: str = "atlas",
     if len(names) == 1:
         return _line_figure(ds, out, names[0], stem, dpi)
     later = {n: ds[n].values[0] for n in names[3:]}
-    facets = [{}]
+    facets: list[dict] = [{}]
     if len(names) >= 3:
         vals = ds[names[2]].values
         pick = np.unique(np.linspace(0, len(vals) - 1, min(MAX_FACETS, len(vals))).round().astype(int))
@@ -150,6 +150,7 @@ def atlas_figure(ds, out: Path, design: dict | None = None, stem: str = "atlas",
             extra = ", ".join(f"{k} = {_fmt(ds, k, v)}" for k, v in {**f, **later}.items())
             mesh = panel(axes[i, j], ds, b, design, {**f, **later}, norm,
                          f"{b} branch" + (f", {extra}" if extra else ""))
+    assert mesh is not None  # subplots took rows, cols >= 1: the loop drew a panel
     fig.colorbar(mesh, ax=axes, shrink=0.8, label="spectral radius (largest |λ| over pieces)")
     fig.legend(handles=legend_handles(bool(design)), loc="outside lower center",
                ncol=4, fontsize=8, frameon=False)

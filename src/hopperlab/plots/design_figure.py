@@ -4,7 +4,9 @@ local searches' paths and the optimum."""
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from pathlib import Path
+from typing import cast
 
 import numpy as np
 
@@ -66,7 +68,9 @@ def _design_figure(result, land, path) -> Path:
     for axis in (ax.xaxis, ax.yaxis):
         axis.set_major_locator(MaxNLocator(nbins=6, steps=[1, 2, 5, 10]))
     step = next(d for d in (0.05, 0.1, 0.2, 0.5, 1.0) if (levels[-1] - levels[0]) / d <= 8)
-    bar.set_ticks(np.arange(math.ceil(levels[0] / step) * step, levels[-1] + 1e-9, step))
+    # matplotlib's stubs want a Sequence; set_ticks takes any array
+    bar.set_ticks(cast("Sequence[float]", np.arange(math.ceil(levels[0] / step) * step,
+                                                  levels[-1] + 1e-9, step)))
     ax.set_xlabel(lx)
     ax.set_ylabel(ly)
     from matplotlib.lines import Line2D

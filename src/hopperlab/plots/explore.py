@@ -17,7 +17,7 @@ The page comes two ways, with one page and one script:
 - **a file** (:func:`explore`, ``hopperlab explore DIR``): one self-contained HTML file
   (plotly.js inside, no server, no network) with every slice and every cell's eigenvalues;
   paths are simulated when the file is written, on ``paths × paths`` cells per branch of the
-  first slice. It grows with the atlas, about 100 bytes per point and branch.
+  first slice. It grows with the atlas, about 200 bytes per point and branch.
 
 The JavaScript is Plotly's cartesian bundle (``vendor/plotly-cartesian.min.js``, plotly.js
 4.1.1, MIT), which holds the heatmaps and scatter plots the page draws at a third of the full
@@ -155,8 +155,8 @@ def _path(grid, values: dict, x: np.ndarray) -> dict | None:
         return None
     r = np.round(sim.position, 5)
 
-    def part(mask):  # the samples of one phase, None between runs (Plotly breaks the line)
-        out: list[list] = [[], [], []]
+    def part(mask: np.ndarray) -> list[list]:  # one phase's samples, None between its runs
+        out: list[list] = [[], [], []]  # (Plotly breaks the line there)
         for k in range(len(r)):
             if mask[k]:
                 for c in range(3):
@@ -367,8 +367,11 @@ def page(meta: dict, *, slices: dict | None = None, paths: dict | None = None,
     every slice (:meth:`Atlas.slice` with cells) and the paths simulated for it; with
     ``inline`` False, plotly.js is loaded from ``plotly.js`` beside the page."""
     data = {"meta": meta, "slices": slices, "paths": paths}
-    plotly = (f"<script>{PLOTLY_JS.read_text(encoding='utf-8')}</script>" if inline
-              else '<script src="plotly.js"></script>')
+    first = ",".join(map(str, meta["index"]))
+    plotly = (f"<script>{PLOTLY_JS.read_text(encoding='utf-8')}</script>" if inline else
+              # served: the first slice is asked for at once, while plotly.js loads
+              f'<script>window.firstSlice = {{key: "{first}", response: '
+              f'fetch("slice?index={first}")}};</script>\n<script src="plotly.js"></script>')
     subtitle = f"{meta['count']}, branches {', '.join(meta['branches'])}" + (
         f"; {note}" if note else "")
     return _PAGE.format(
@@ -511,13 +514,20 @@ const cache = {};
 async function getSlice(index) {
   const k = key(index);
   if (!cache[k]) {
-    if (SERVED) { const r = await fetch("slice?index=" + k); if (!r.ok) throw new Error(await r.text()); cache[k] = decode(await r.json()); }
+    if (SERVED) {  // the first slice was asked for before plotly.js loaded (the page's head)
+      const ask = window.firstSlice && window.firstSlice.key === k ? window.firstSlice.response : fetch("slice?index=" + k);
+      const r = await ask;
+      if (!r.ok) throw new Error(await r.text());
+      cache[k] = decode(await r.json());
+    }
     else cache[k] = decode(DATA.slices[k]);
   }
   return cache[k];
 }
 
-const rows = (a, f) => Array.from({length: NY}, (_, j) => Array.from({length: NX}, (_, i) => f(a, j * NX + i)));
+// a map's values as Plotly takes them: one typed array per row (views, no copies); NaN: no cell
+const rows = a => Array.from({length: NY}, (_, j) => a.subarray(j * NX, (j + 1) * NX));
+const mask = (status, test) => Float32Array.from(status, c => test(c) ? 1 : NaN);
 function outline(stable) {  // the edges between stable and other cells (or the border)
   const xe = edges(M.x), ye = edges(TWO ? M.y : [0]), xs = [], ys = [];
   const s = (j, i) => i >= 0 && i < NX && j >= 0 && j < NY && stable[j * NX + i] === 1;
@@ -543,7 +553,7 @@ const number = (re, im) => Math.abs(im) < 5e-7 ? fmt(re, 6) : fmt(re, 6) + (im >
 
 function mapTraces(branch, d) {
   const y = TWO ? M.y : [0];
-  const traces = [{type: "heatmap", name: "gaits", x: M.x, y: y, z: rows(d.rho, (a, n) => Number.isNaN(a[n]) ? null : Math.min(a[n], M.top)),
+  const traces = [{type: "heatmap", name: "gaits", x: M.x, y: y, z: rows(d.rho.map(v => Math.min(v, M.top))),
     zmin: 0, zmax: M.top, colorscale: M.colorscale, hoverongaps: true,
     hovertemplate: M.labels[0] + " = %{x:.6g}" + (TWO ? "<br>" + M.labels[1] + " = %{y:.6g}" : "") + "<br>spectral radius %{z:.6f}<extra></extra>",
     colorbar: {title: {text: "spectral<br>radius"}, len: 0.9}}];
@@ -552,7 +562,7 @@ function mapTraces(branch, d) {
     if (!d.status.some(test)) continue;
     const color = M.colors[what];
     if (what !== "no gait")  // no gait is the plot's background; the others are drawn over it
-      traces.push({type: "heatmap", name: what, x: M.x, y: y, z: rows(d.status, (a, n) => test(a[n]) ? 1 : null),
+      traces.push({type: "heatmap", name: what, x: M.x, y: y, z: rows(mask(d.status, test)),
                    showscale: false, colorscale: [[0, color], [1, color]], hoverinfo: "skip"});
     traces.push({type: "scatter", x: [null], y: [null], mode: "markers", name: what,
                  marker: {symbol: "square", size: 12, color: color, line: {color: "#999", width: 1}}});

@@ -17,6 +17,7 @@ from .style import (BLACK, BLUE, GREEN, ONE_COLUMN, ORANGE, PURPLE, SKY, TWO_COL
                     house, letter)
 
 LEG_COLORS = [BLUE, VERMILLION, GREEN, ORANGE, SKY, PURPLE]  # the house's, black kept for paths
+NEVER = "0.55"  # a basin's kicks that neither recover nor fail within its strides
 
 
 def save(fig, path: Path, dpi: int | None = None) -> Path:
@@ -167,6 +168,8 @@ def eigenvalues(gaits, path: Path) -> Path:
 
 def response(resp, path: Path) -> Path:
     """Distance to the gait stride by stride, against the spectral radius' slope."""
+    from matplotlib.ticker import MaxNLocator
+
     with house():
         fig, ax = plt.subplots(figsize=(ONE_COLUMN, 2.6))
         n = np.arange(len(resp.distance))
@@ -174,6 +177,7 @@ def response(resp, path: Path) -> Path:
                     label=f"simulation ({resp.contraction:.4f} per stride)")
         ax.semilogy(n, resp.distance[0] * resp.spectral_radius ** n, "--", color=VERMILLION,
                     label=f"ρⁿ, ρ = {resp.spectral_radius:.4f}")
+        ax.xaxis.set_major_locator(MaxNLocator(integer=True))  # strides are whole
         ax.set_xlabel("stride n")
         ax.set_ylabel("|xₙ − x*| (max norm)")
         ax.legend(loc="lower left")
@@ -183,22 +187,21 @@ def response(resp, path: Path) -> Path:
 
 def basin(b, path: Path) -> Path:
     """Strides to recover over the grid of perturbations; failures and non-recovery marked."""
+    from matplotlib.colors import ListedColormap
     from matplotlib.patches import Patch
 
     with house():
         fig, ax = plt.subplots(figsize=(ONE_COLUMN + 0.6, 3.2))
         data = np.where(b.strides > 0, b.strides, np.nan).astype(float)
         m = ax.pcolormesh(b.d1, b.d2, data, shading="nearest", cmap="viridis")
-        fail = np.where(b.strides == -1, 1.0, np.nan)
-        ax.pcolormesh(b.d1, b.d2, fail, shading="nearest", cmap="Reds", vmin=0, vmax=1.5)
-        never = np.where(b.strides == 0, 1.0, np.nan)
-        ax.pcolormesh(b.d1, b.d2, never, shading="nearest", cmap="Greys", vmin=0, vmax=2)
+        for code, color in ((-1, VERMILLION), (0, NEVER)):  # fails; not back in time
+            ax.pcolormesh(b.d1, b.d2, np.where(b.strides == code, 1.0, np.nan),
+                          shading="nearest", cmap=ListedColormap([color]))
         fig.colorbar(m, label=f"strides to within {b.tolerance:g}")
         ax.set_xlabel("Δδ₁ (rad)")
         ax.set_ylabel("Δδ₂ (rad)")
-        ax.legend(handles=[Patch(color=plt.get_cmap("Reds")(1 / 1.5), label="a stride fails"),
-                           Patch(color=plt.get_cmap("Greys")(0.5),
-                                 label=f"not back in {b.max_strides} strides")],
+        ax.legend(handles=[Patch(color=VERMILLION, label="a stride fails"),
+                           Patch(color=NEVER, label=f"not back in {b.max_strides} strides")],
                   loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=2)
         fig.tight_layout()
         return save(fig, path)

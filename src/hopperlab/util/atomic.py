@@ -211,7 +211,7 @@ class Staging:
     ...     st.publish(manifest="summary.json")
     """
 
-    def __init__(self, out):
+    def __init__(self, out) -> None:
         self.out = Path(out)
         self.dir: Path | None = None
 
@@ -226,7 +226,14 @@ class Staging:
         return self
 
     def __truediv__(self, name: str) -> Path:
+        assert self.dir is not None  # set by __enter__: a Staging is used in a with block
         return self.dir / name
+
+    def files(self) -> dict[str, str]:
+        """Every file staged so far with its SHA-256 (:func:`staged_files`): a manifest's
+        ``"files"``."""
+        assert self.dir is not None  # set by __enter__: a Staging is used in a with block
+        return staged_files(self.dir)
 
     def clean_leftovers(self) -> None:
         """Remove staging directories of runs that are no longer alive."""
@@ -240,6 +247,7 @@ class Staging:
         ``"files"`` lists the set), the files the previous set's manifest listed that this set
         does not have are removed before the new manifest lands: what lies beside a manifest
         is always its own set."""
+        assert self.dir is not None  # set by __enter__: a Staging is used in a with block
         names = sorted(p.name for p in self.dir.iterdir() if p.is_file())
         if manifest in names:
             names.remove(manifest)

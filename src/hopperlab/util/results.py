@@ -7,8 +7,12 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from typing import TYPE_CHECKING, cast
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from _typeshed import DataclassInstance
 
 
 def plain(value):
@@ -61,7 +65,8 @@ class Result:
 
     def to_dict(self) -> dict:
         """The result as JSON-ready data (see ``util.results``)."""
-        return {f.name: plain(getattr(self, f.name)) for f in dataclasses.fields(self)}
+        return {f.name: plain(getattr(self, f.name))  # the mixin's classes are dataclasses
+                for f in dataclasses.fields(cast("DataclassInstance", self))}
 
 
 def _strict(value):
