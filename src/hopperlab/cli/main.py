@@ -890,7 +890,7 @@ def _paper(args) -> int:
     print()
     for c in summary["conclusions"]:
         print(f"{c['status']:>18}: {c['claim']}")
-    print(f"\nwrote {out}/ (fig3 to fig6 as PNG and SVG, branch and boundary CSVs, summary.md, summary.json) "
+    print(f"\nwrote {out}/ (fig3 to fig6 as PNG, SVG and PDF, branch and boundary CSVs, summary.md, summary.json) "
           f"in {summary['seconds']:.1f} s")
     return 0
 

@@ -98,8 +98,8 @@ def _figure3(slip, paths, out, dpi):
     ax.legend(loc="upper right", bbox_to_anchor=(1.0, 1.02))
     frame_3d(ax, np.vstack([np.vstack([paths[h][0], np.c_[paths[h][2][:, :2], 0 * paths[h][2][:, 2]]])
                             for h in ("lower", "upper")]), elev=18, azim=-62, zoom=1.15)
-    for axis in (ax.xaxis, ax.yaxis, ax.zaxis):
-        axis.labelpad = 1
+    for axis, pad in ((ax.xaxis, 1), (ax.yaxis, 12), (ax.zaxis, 7)):  # clear of the ticks
+        axis.labelpad = pad
 
     ax = fig.add_subplot(grid[1])
     for half, idx in _by_half(slip):
