@@ -425,7 +425,8 @@ def branch_dataframe(branch):
     ``after_row`` as nullable boolean / integer columns (missing on the rows that have none)."""
     import pandas as pd
 
-    df = pd.read_csv(io.StringIO(branch_csv(branch)))
+    # round_trip: pandas before 3.1 reads one 17-digit float in ten slightly off otherwise
+    df = pd.read_csv(io.StringIO(branch_csv(branch)), float_precision="round_trip")
     regular = df["point"] == "regular"
     order = np.where(regular, np.cumsum(regular) - 1,
                      pd.to_numeric(df["after_row"], errors="coerce") + 0.5)

@@ -37,6 +37,9 @@ from ..kernels.status import NOT_COMPUTED  # a point whose block has not been wr
 from ..util.atomic import OutputError, lock, write_atomic
 from .grid import BLOCKS, KINDS, NO_GAIT, SLOTS, STATUS, Grid, block_arrays, make_grid
 
+# zarr before 3.1.1 warns each time it opens the branch names' string array (workers print it)
+warnings.filterwarnings("ignore", "The codec `vlen-utf8` is currently not part", UserWarning)
+
 TARGET_POINTS_PER_BLOCK = 2000  # about 4–10 s of work per block (docs/performance.md, "The block size")
 # blocks for each worker, where the grid has the rows: Dask hands out blocks as workers free
 # up, so the last ones to finish leave the other workers idle for at most one block
