@@ -293,3 +293,17 @@ def test_where_a_roach_piece_ends_is_located():
     assert (0, 1) not in {(q.leg, q.side) for q in above.stability}
     assert below.spectral_radius > 100  # diverging as the end nears
     assert stable_intervals(b, "upper")[-1][0] == pytest.approx(edge.p, abs=1e-12)
+
+
+def test_the_spectrum_of_one_matrix_is_that_of_a_stack_of_it():
+    """``spectrum`` takes one Jacobian or a stack: a decoupled 2 × 2 (row δ1 zero off the
+    diagonal) gives its diagonal entries as in-plane and out-of-plane eigenvalues (closed
+    form: a triangular matrix's eigenvalues are its diagonal), alone as in a stack."""
+    from hopperlab.maps.eigen import spectrum
+
+    J = np.array([[0.5, 0.0], [0.1, 0.3]])  # δ1 first: row 0 vanishes off the diagonal
+    w, inp, out, dec = spectrum(J, 0)
+    assert bool(dec) and out == 0.5 and inp.tolist() == [0.3] and w.tolist() == [0.5, 0.3]
+    stack = spectrum(np.stack([J, J]), 0)
+    for one, many in zip((w, inp, out, dec), stack):
+        assert np.array_equal(np.asarray(one), np.asarray(many)[0])

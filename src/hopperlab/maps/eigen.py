@@ -14,8 +14,6 @@ eigenvalue crosses the unit circle (used by continuation and atlases alike):
 
 from __future__ import annotations
 
-from typing import cast
-
 import numpy as np
 
 DECOUPLED_TOL = 1e-8  # |J[δ1, j≠δ1]| ≤ this × max(1, max |J|): the blocks decouple
@@ -44,14 +42,13 @@ def spectrum(J: np.ndarray, i_delta1: int):
     every eigenvalue by modulus, and the split ones (NaN where the blocks do not decouple)."""
     J = np.asarray(J, dtype=float)
     w = by_modulus(np.linalg.eigvals(J).astype(complex))
-    dec = decoupled(J, i_delta1)
+    dec = np.asarray(decoupled(J, i_delta1))  # one matrix: a 0-d array, as a stack's entry
     others = [j for j in range(J.shape[-1]) if j != i_delta1]
     block = J[..., others, :][..., :, others]
     inp = by_modulus(np.linalg.eigvals(block).astype(complex))
     out = J[..., i_delta1, i_delta1].astype(complex)
     nan = complex(np.nan, np.nan)
-    # a stack of Jacobians (the one caller's): decoupled gives an array
-    return w, np.where(cast(np.ndarray, dec)[..., None], inp, nan), np.where(dec, out, nan), dec
+    return w, np.where(dec[..., None], inp, nan), np.where(dec, out, nan), dec
 
 
 def bialternate_minus_identity(B: np.ndarray) -> np.ndarray:
