@@ -316,17 +316,20 @@ def test_an_empty_output_name_is_refused(capsys):
     assert "give a directory, not nothing" in capsys.readouterr().err
 
 
-def test_verbose_and_quiet_set_what_the_library_logs(capsys, tmp_path):
+def test_verbose_and_quiet_set_what_the_library_logs(capsys, tmp_path, monkeypatch):
     """Library messages go through the ``hopperlab`` logger; the CLI shows INFO by default,
     DEBUG with -v (where the kernels are cached, each atlas block), WARNING with -q."""
     import logging
 
     from hopperlab.kernels.cache import cache_dir
+    from hopperlab.maps import warmup
+
+    monkeypatch.setattr(warmup, "_warm", False)  # as in a new process: the kernels not yet checked
 
     argv = ["atlas", "kangaroo", "--axis", "k=8:9:2", "--axis", "beta2=1.25", "--rows-per-block", "1"]
     assert main(argv + ["--out", str(tmp_path / "a"), "-v"]) == 0
     err = capsys.readouterr().err.splitlines()
-    assert err[0] == f"hopperlab: compiled kernels cached in {cache_dir()}"
+    assert err.count(f"hopperlab: compiled kernels cached in {cache_dir()}") == 1  # once
     assert any(line.startswith(f"hopperlab: atlas {tmp_path / 'a'}: 1 blocks of 1 rows") for line in err)
     assert "hopperlab: atlas block 0 written (1 rows)" in err
     assert main(argv + ["--out", str(tmp_path / "b")]) == 0  # the default: no debug lines
@@ -334,6 +337,8 @@ def test_verbose_and_quiet_set_what_the_library_logs(capsys, tmp_path):
     assert "atlas block" not in err and err.count("\n") == 1  # the summary line alone
     assert main(argv + ["--out", str(tmp_path / "c"), "-q"]) == 0
     assert capsys.readouterr().err == ""
+    assert main(["-v", "-q", "gait", "slip3d", "--k", "10"]) == 2  # before the command too
+    assert "contradict" in capsys.readouterr().err
     # -q keeps warnings: a library warning reaches stderr as one "hopperlab:" line
     logging.getLogger("hopperlab.kernels.cache").warning("a test warning")
     assert capsys.readouterr().err == "hopperlab: a test warning\n"

@@ -305,7 +305,8 @@ def test_hover_shows_the_point_numbers(browser, ds):
     for shown in (text, line):
         assert f"k = {float(pt.k):.6g}" in shown
         assert f"beta2 (deg) = {np.degrees(float(pt.beta2)):.6g}" in shown
-        assert f"spectral radius {float(pt.spectral_radius):.6f}" in shown
+        # the map's values are float32: four places, exactly as numpy rounds that float32
+        assert f"spectral radius {np.float32(pt.spectral_radius):.4f}" in shown
     assert line.startswith("lower branch: ") and "status: stable" in line
     [(i, j), *_] = _clear_cells(ds, "upper", lambda p: int(p.status) == 10)
     _hover_text(browser, "upper", i, j)
@@ -564,10 +565,45 @@ def test_served_slices_and_cells_are_the_store(server, ds3):
     ("slice?index=0,0", 400, "is not a slice of this atlas"),
     ("slice?index=one", 400, "give whole numbers"),
     ("nothing", 404, "not found"),
+    ("cell?branch=lower&index=0&i=0", 400, "j = '': give one whole number"),
+    ("cell?branch=lower&index=0&i=1,2&j=0", 400, "i = '1,2': give one whole number"),
 ])
 def test_a_bad_request_is_one_line(server, query, code, words):
     status, _, body = _get(server + query)
     assert status == code and body.decode().count("\n") == 1 and words in body.decode()
+
+
+def test_a_request_for_another_host_is_refused(server):
+    """A page elsewhere that resolves its own name to 127.0.0.1 (DNS rebinding) sends its
+    own Host: the server answers only to its own names."""
+    req = urllib.request.Request(server + "slice?index=0", headers={"Host": "attacker.example"})
+    with pytest.raises(urllib.error.HTTPError) as e:
+        urllib.request.urlopen(req, timeout=HANG)
+    assert e.value.code == 403 and e.value.read().decode().count("\n") == 1
+    port = server.rsplit(":", 1)[1].strip("/")
+    req = urllib.request.Request(server + "slice?index=0", headers={"Host": f"localhost:{port}"})
+    with urllib.request.urlopen(req, timeout=HANG) as r:
+        assert r.status == 200
+
+
+def test_a_silent_connection_does_not_hold_up_the_others(server):
+    import socket
+
+    host, port = "127.0.0.1", int(server.rsplit(":", 1)[1].strip("/"))
+    with socket.create_connection((host, port)) as idle:
+        idle.sendall(b"GET /slice?index=0 HTTP/1.1\r\n")  # and nothing more
+        status, _, body = _get(server + "slice?index=1")
+        assert status == 200 and json.loads(body)["index"] == [1]
+
+
+def test_a_lost_chunk_is_damage_not_a_silent_nan(three_dir, tmp_path, capsys):
+    bad = tmp_path / "lost"
+    shutil.copytree(three_dir, bad)
+    (bad / "explore.html").unlink(missing_ok=True)
+    chunks = [p for p in (bad / "atlas.zarr" / "spectral_radius").rglob("*") if p.is_file() and p.name != "zarr.json"]
+    chunks[0].unlink()  # a block's radii read back as the fill value, NaN, beside its gaits
+    _one_error(_explore(capsys, bad, "--paths", "0"), "some gaits' numbers read back as missing")
+    _one_error(_explore(capsys, bad, "--serve"), "some gaits' numbers read back as missing")
 
 
 def test_served_answers_are_compressed(server):
@@ -645,4 +681,5 @@ def test_a_served_click_simulates_that_cells_path(served_browser, ds3):
             "const p = document.getElementById('path'); return [p.data.map(t => t.name),"
             " p.layout.title.text, p.data[0].y];")
         assert {"stance", "flight", "feet"} <= set(path[0])
-        assert path[1] == f"path over 3 strides at k = {float(pt.k):.4g}, beta2 (deg) = {np.degrees(float(pt.beta2)):.4g}"
+        assert path[1] == (f"path over 3 strides at k = {float(pt.k):.4g}, beta2 (deg) = "
+                           f"{np.degrees(float(pt.beta2)):.4g}, g = {float(pt.g):.6g}")  # its slice

@@ -20,6 +20,12 @@ def test_mypy_accepts_the_package_and_a_typed_user():
                        text=True, timeout=HANG)
     assert r.returncode == 0, r.stdout + r.stderr
     assert r.stdout.startswith("Success: no issues found")
+    # a user's checker that takes only explicit re-exports (as mypy --strict does)
+    r = subprocess.run([sys.executable, "-m", "mypy", "--config-file", str(ROOT / "pyproject.toml"),
+                        "--no-implicit-reexport", "--follow-imports=silent",
+                        "tests/data/typed_use.py"], cwd=ROOT, capture_output=True, text=True,
+                       timeout=HANG)
+    assert r.returncode == 0, r.stdout + r.stderr
 
 
 def test_the_type_checkers_names_are_the_lazy_names():

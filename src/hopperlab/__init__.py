@@ -68,30 +68,55 @@ _WHERE = {
     "ModelFileError": "model.toml", "load_model": "model.toml", "model_toml": "model.toml",
 }
 
-if _TYPE_CHECKING:  # the lazy names as a type checker sees them (the same as _WHERE: test_types)
-    from .analysis.boundary import Boundary, boundary, CurvePoint
-    from .analysis.branch import Branch, SpecialPoint
+if _TYPE_CHECKING:  # the lazy names as type checkers see them, each re-exported (test_types)
+    from .analysis.boundary import (
+        Boundary as Boundary, boundary as boundary, CurvePoint as CurvePoint)
+    from .analysis.branch import (
+        Branch as Branch, SpecialPoint as SpecialPoint)
     from .analysis.design import (
-        Design, design, DesignError, NoFeasibleDesign, Sensitivity, sensitivity)
-    from .analysis.follow import follow
-    from .analysis.perturb import Basin, basin, perturbation_response, Response
-    from .atlases.run import atlas, open_atlas
-    from .hoppers.accept import find_gait, find_gaits, gait_batch, simulate, stride_batch
-    from .hoppers.catalogue import catalogue
-    from .hoppers.family import Family, family
-    from .hoppers.physical import physical_model
-    from .hoppers.presets import preset, PRESETS
-    from .kernels.status import Status, StrideFailure
-    from .maps.batch import BATCH_REASONS, BatchResult
-    from .maps.gait import Gait, GaitNotFound, PieceStability
-    from .maps.measures import Measures
-    from .maps.simulate import Simulation
-    from .maps.stride import Piece, Stride, StrideMap
-    from .model.model import Leg, Model, Passive, Prescribed
-    from .model.toml import load_model, model_toml, ModelFileError
-    from .model.units import Scale
-    from .plots.explore import explore
-    from .plots.serve import serve
+        Design as Design, design as design, DesignError as DesignError,
+        NoFeasibleDesign as NoFeasibleDesign, Sensitivity as Sensitivity,
+        sensitivity as sensitivity)
+    from .analysis.follow import (
+        follow as follow)
+    from .analysis.perturb import (
+        Basin as Basin, basin as basin, perturbation_response as perturbation_response,
+        Response as Response)
+    from .atlases.run import (
+        atlas as atlas, open_atlas as open_atlas)
+    from .hoppers.accept import (
+        find_gait as find_gait, find_gaits as find_gaits, gait_batch as gait_batch,
+        simulate as simulate, stride_batch as stride_batch)
+    from .hoppers.catalogue import (
+        catalogue as catalogue)
+    from .hoppers.family import (
+        Family as Family, family as family)
+    from .hoppers.physical import (
+        physical_model as physical_model)
+    from .hoppers.presets import (
+        preset as preset, PRESETS as PRESETS)
+    from .kernels.status import (
+        Status as Status, StrideFailure as StrideFailure)
+    from .maps.batch import (
+        BATCH_REASONS as BATCH_REASONS, BatchResult as BatchResult)
+    from .maps.gait import (
+        Gait as Gait, GaitNotFound as GaitNotFound, PieceStability as PieceStability)
+    from .maps.measures import (
+        Measures as Measures)
+    from .maps.simulate import (
+        Simulation as Simulation)
+    from .maps.stride import (
+        Piece as Piece, Stride as Stride, StrideMap as StrideMap)
+    from .model.model import (
+        Leg as Leg, Model as Model, Passive as Passive, Prescribed as Prescribed)
+    from .model.toml import (
+        load_model as load_model, model_toml as model_toml, ModelFileError as ModelFileError)
+    from .model.units import (
+        Scale as Scale)
+    from .plots.explore import (
+        explore as explore)
+    from .plots.serve import (
+        serve as serve)
 
 __all__ = sorted(_WHERE)
 

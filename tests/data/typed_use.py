@@ -26,3 +26,5 @@ physical: hl.Model = hl.physical_model("slip3d", mass="80 kg", leg_length="1 m",
                                        stiffness="20 kN/m", touchdown_speed="5 m/s")
 best: hl.Design = hl.design("kangaroo", {"beta2": (1.1, 1.4)})
 where: Path = hl.explore("atlas")
+stored = hl.open_atlas("atlas")  # an xarray Dataset
+hl.serve("atlas", port=8000, ready=print)

@@ -19,7 +19,7 @@ import os
 import sys
 import time
 from pathlib import Path
-from typing import Callable, Sequence
+from typing import TYPE_CHECKING, Callable, Sequence
 
 import numpy as np
 
@@ -28,6 +28,9 @@ from ..util.checks import is_number
 from . import store
 from .grid import BRANCH_NAMES, make_grid
 from ..util.extras import needs
+
+if TYPE_CHECKING:
+    import xarray as xr
 
 log = logging.getLogger(__name__)
 
@@ -38,7 +41,7 @@ def atlas(model, axes: dict, branches: Sequence[str] = BRANCH_NAMES, *, fixed: d
           rows_per_block: int | None = None, rtol: float = DEFAULT_RTOL,
           atol: float = DEFAULT_ATOL, boundaries: str = "all",
           progress: bool | Callable | None = None, verify: bool = False,
-          worker_wait: float = 60.0):
+          worker_wait: float = 60.0) -> xr.Dataset:
     """The stability atlas of ``model`` (a preset name, a model file, a Model or a Family)
     over the product of ``axes`` ({name: values}, any design parameter; rows run along the
     first) on ``branches``, as an ``xarray.Dataset``.
@@ -190,7 +193,7 @@ def atlas(model, axes: dict, branches: Sequence[str] = BRANCH_NAMES, *, fixed: d
 
 
 @needs
-def open_atlas(out):
+def open_atlas(out) -> xr.Dataset:
     """The atlas store under ``out`` as a lazy Dataset.
 
     Parameters

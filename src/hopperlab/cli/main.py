@@ -163,6 +163,8 @@ def _check(args) -> None:
             raise UsageError("--port is for --serve")
         if args.port is not None and not 0 <= args.port <= 65535:
             raise UsageError(f"--port {args.port}: give 0 (any free port) to 65535")
+        if args.out is not None and Path(args.out).is_dir():  # a directory: the default name
+            args.out = str(Path(args.out) / "explore.html")
         if args.out is not None and Path(args.out).suffix.lower() not in (".html", ".htm"):
             raise UsageError(f"--out {args.out!r}: the page is HTML: give FILE.html")
         _explore_at(args.at)
@@ -825,8 +827,7 @@ def _design(args) -> int:
                 {"model": result.model.name, "files": st.files()}, indent=2) + "\n")
             st.publish(manifest="manifest.json")
         written = [args.out]
-    progress.done(f"{result.evaluations} gaits in {result.seconds:.1f} s"
-                  + (f", written to {written[0]}" if written else ""))
+    progress.done(f"{result.evaluations} gaits" + (f", written to {written[0]}," if written else ""))
     if args.json:
         print(to_json(result.to_dict()))
     else:
@@ -906,6 +907,11 @@ def make_parser() -> argparse.ArgumentParser:
 
     p = _Parser(prog="hopperlab", description="Gaits and stability of 3D point-mass hoppers.")
     p.add_argument("--version", action="version", version=f"hopperlab {_version()}")
+    # -v and -q before the command too (their own names: a command's defaults would hide them)
+    p.add_argument("-q", "--quiet", dest="quiet_all", action="store_true",
+                   help="errors and warnings only on stderr (as each command's -q)")
+    p.add_argument("-v", "--verbose", dest="verbose_all", action="count", default=0,
+                   help="the library's debug messages too (as each command's -v)")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
     # what every command writes on stderr besides its result (main: the hopperlab logger)
     voice = _Parser(add_help=False)
@@ -1164,11 +1170,15 @@ def main(argv=None) -> int:
             from ..hoppers.catalogue import resolve
 
             args.model = resolve(args.model)
+        args.quiet, args.verbose = args.quiet or args.quiet_all, args.verbose + args.verbose_all
+        if args.quiet and args.verbose:
+            raise UsageError("-q (quiet) and -v (verbose) contradict each other: give one")
         _logging(args.verbose, args.quiet)
         _check(args)
-        from ..maps.warmup import warm_up
+        if args.command != "export":  # the one command that runs no kernel
+            from ..maps.warmup import warm_up
 
-        warm_up()
+            warm_up()
         return args.run(args)
     except UsageError as e:
         _Progress.close_all()

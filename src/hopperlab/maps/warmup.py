@@ -10,6 +10,7 @@ import time
 
 HEARTBEAT = 10.0  # seconds between the compile's lines of progress
 log = logging.getLogger(__name__)
+_warm = False  # the kernels are known to be compiled and cached, in this process
 
 import numpy as np
 
@@ -37,10 +38,14 @@ def warm_up() -> float | None:
     before, every HEARTBEAT seconds while it runs and after: the CLI shows these lines.
     Returns the compile time in seconds, or None when they were cached (nothing is run).
     An atlas compiles before it hands work to other processes, which then load the cache."""
+    global _warm
+    if _warm:  # this process has checked or compiled them already
+        return None
     from ..kernels.cache import cache_dir
 
     log.debug(f"compiled kernels cached in {cache_dir()}")
     if cached():
+        _warm = True
         return None
     log.info("compiling the stride kernels (first run only; cached afterwards; about a minute "
              "on 2 cores) ...")
@@ -60,6 +65,7 @@ def warm_up() -> float | None:
         beat.join()
     seconds = time.perf_counter() - t0
     log.info(f"compiled in {seconds:.1f} s")
+    _warm = True
     return seconds
 
 

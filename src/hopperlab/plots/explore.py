@@ -31,6 +31,7 @@ import html
 import itertools
 import json
 import math
+import numbers
 from functools import cached_property
 from pathlib import Path
 
@@ -50,6 +51,8 @@ MARKERS = {"fold": ("triangle-up", "black"), "+1": ("circle-open", "#1b7837"),
            "flip": ("square-open", "#762a83"), "torus": ("diamond", "#e08214"),
            "piece": ("line-ns-open", "#333333"), "edge": ("x-thin-open", "#1a1a1a")}
 VENDOR = Path(__file__).parent / "vendor"
+POINT_VARIABLES = ("spectral_radius", "status", "stable", "delta1", "delta2", "n_pieces",
+                   "eigenvalues", "piece_leg", "piece_side")  # what the page reads of a point
 PLOTLY_JS = VENDOR / "plotly-cartesian.min.js"
 
 
@@ -95,7 +98,7 @@ def selection(ds, names, at: dict | None) -> tuple[int, ...]:
             index.append(0)
             continue
         v = at.pop(name)
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+        if isinstance(v, (bool, np.bool_)) or not isinstance(v, numbers.Real) or not math.isfinite(v):
             raise ValueError(f"{name} = {v!r} (a value for an axis after the first two): "
                              "give a finite number")
         k = int(np.argmin(np.abs(values - v)))
@@ -112,27 +115,55 @@ def selection(ds, names, at: dict | None) -> tuple[int, ...]:
     return tuple(index)
 
 
+class DamagedAtlas(ValueError):
+    """An atlas store that cannot be read as one: one line that says why."""
+
+
 def _load(directory: Path):
     """The atlas Dataset and its Grid, or one ValueError that names the damaged store."""
     from ..atlases.run import open_atlas
     from ..atlases.store import blocks, stored_rows_per_block
 
     store = directory / "atlas.zarr"
+    # the blocks marked done, listed before the store is read: a run still writing marks a
+    # block after its points are written, so every block listed here is in what is read
+    marks = directory / ".blocks"
+    done = {int(p.name) for p in marks.iterdir() if p.name.isdigit()} if marks.is_dir() else set()
+
+    def damaged(why: str) -> ValueError:
+        return DamagedAtlas(f"{store} cannot be read as a hopperlab atlas (damaged, or not made "
+                          f"by hopperlab atlas): {' '.join(why.split())[:160]}")
+
     try:
         ds = open_atlas(directory).load()
         grid = grid_of(json.loads(ds.attrs["hopperlab_grid"]))
+        missing = [v for v in POINT_VARIABLES if v not in ds]
+        if missing:
+            raise damaged(f"its {', '.join(missing)} are missing")
+        if ds.status.shape != (*grid.shape, len(grid.branches)):
+            raise damaged(f"its points are {ds.status.shape}, its grid says "
+                          f"{(*grid.shape, len(grid.branches))}")
+        for name, values in grid.axes:
+            if not np.array_equal(np.asarray(ds[name].values, dtype=float), values):
+                raise damaged(f"its {name} axis differs from its grid's")
+        rpb = stored_rows_per_block(directory)
+        layout = blocks(grid, rpb) if rpb is not None else []
+    except DamagedAtlas:
+        raise
     except Exception as e:  # zarr, numcodecs, json and xarray each raise their own kinds
-        raise ValueError(f"{store} cannot be read as a hopperlab atlas (damaged, or not made by "
-                         f"hopperlab atlas): {' '.join(str(e).split())[:160]}") from None
-    rpb, marks = stored_rows_per_block(directory), directory / ".blocks"
-    if rpb is not None and marks.is_dir():
-        done = {int(p.name) for p in marks.iterdir() if p.name.isdigit()}
-        status = ds.status.values.reshape(grid.shape[0], -1, len(grid.branches))
-        for b in blocks(grid, rpb):
-            if b.index in done and np.any(status[:, list(b.rows)] == NOT_COMPUTED):
-                raise ValueError(f"{store} is damaged: block {b.index} is marked done in {marks} "
-                                 "but its points read back as not computed; run hopperlab "
-                                 "atlas again into a new directory")
+        raise damaged(str(e)) from None
+    status = ds.status.values
+    ok = status == 0  # a gait: its numbers are all there (a lost chunk reads back as NaN)
+    if not (np.isfinite(ds.spectral_radius.values[ok]).all() and np.isfinite(ds.delta2.values[ok]).all()
+            and np.isfinite(ds.eigenvalues.values[..., 0, 0][ok]).all()):
+        raise ValueError(f"{store} is damaged: some gaits' numbers read back as missing (NaN); "
+                         "run hopperlab atlas again into a new directory")
+    flat = status.reshape(grid.shape[0], -1, len(grid.branches))
+    for b in layout:
+        if b.index in done and np.any(flat[:, list(b.rows)] == NOT_COMPUTED):
+            raise ValueError(f"{store} is damaged: block {b.index} is marked done in {marks} "
+                             "but its points read back as not computed; run hopperlab "
+                             "atlas again into a new directory")
     return ds, grid
 
 
@@ -210,6 +241,9 @@ class Atlas:
         self._point = {v: points(v) for v in ("spectral_radius", "status", "stable", "delta2",
                                               "n_pieces", "eigenvalues", "piece_leg",
                                               "piece_side")}
+        self.later_text = [[f"{n} = {math.degrees(u):.6g}° ({u:.6g} rad)"
+                            if self.ds[n].attrs.get("units") == "rad" else f"{n} = {u:.6g}"
+                            for u in self.ds[n].values] for n in self.later]
         self._state = np.stack([points(v) for v in (("v", "delta1", "delta2")
                                                     if self.grid.dim == 3
                                                     else ("delta1", "delta2"))], axis=-1)
@@ -249,13 +283,11 @@ class Atlas:
                  else f"{len(self.xs)} points")
         if computed < grid.size:
             count += f" ({computed} of {grid.size} points of the store computed)"
-        later = []
+        later: list[dict] = []
         for n in self.later:
             v, label = shown(ds, n)
-            rad = ds[n].attrs.get("units") == "rad"
             later.append({"name": n, "label": label, "values": v.tolist(),
-                          "text": [f"{n} = {math.degrees(u):.6g}° ({u:.6g} rad)" if rad
-                                   else f"{n} = {u:.6g}" for u in ds[n].values]})
+                          "text": self.later_text[len(later)]})
         defaults = grid.family.defaults
         design = None
         if len(self.names) > 1 and all(n in defaults for n in self.names[:2]):
@@ -318,7 +350,8 @@ class Atlas:
                     n_pieces=_b64(self._point["n_pieces"][at], "i1"),
                     piece_leg=_b64(self._point["piece_leg"][at], "i1"),
                     piece_side=_b64(self._point["piece_side"][at], "i1"),
-                    delta2=_b64(self._point["delta2"][at], "f8"))
+                    delta2=_b64(self._point["delta2"][at], "f8"),
+                    rho64=_b64(self._point["spectral_radius"][at], "f8"))
             out[branch] = data
         assert rho.shape == (ny, nx)
         return {"index": list(index), "branches": out}
@@ -335,7 +368,8 @@ class Atlas:
         p = {v: a[at] for v, a in self._point.items()}
         status, stable = int(p["status"]), bool(p["stable"])
         lines = [f"{self.xlabel} = {self.xs[i]:.6g}"] + (
-            [f"{self.ylabel} = {self.ys[j]:.6g}"] if self.ylabel else [])
+            [f"{self.ylabel} = {self.ys[j]:.6g}"] if self.ylabel else []) + [
+            self.later_text[n][k] for n, k in enumerate(index)]
         pieces = []
         if status == 0:
             lines += [f"δ2 = {float(p['delta2']):.6f} rad",
@@ -504,7 +538,8 @@ function decode(S) {  // a slice's base64 arrays as typed arrays (little-endian,
                stable: new Int8Array(bytes(d.stable)), boundaries: d.boundaries};
     if (d.eig) Object.assign(e, {eig: new Float64Array(bytes(d.eig)), eigShape: d.eig_shape,
       nPieces: new Int8Array(bytes(d.n_pieces)), leg: new Int8Array(bytes(d.piece_leg)),
-      side: new Int8Array(bytes(d.piece_side)), delta2: new Float64Array(bytes(d.delta2))});
+      side: new Int8Array(bytes(d.piece_side)), delta2: new Float64Array(bytes(d.delta2)),
+      rho64: new Float64Array(bytes(d.rho64))});
     out.branches[b] = e;
   }
   return out;
@@ -555,7 +590,7 @@ function mapTraces(branch, d) {
   const y = TWO ? M.y : [0];
   const traces = [{type: "heatmap", name: "gaits", x: M.x, y: y, z: rows(d.rho.map(v => Math.min(v, M.top))),
     zmin: 0, zmax: M.top, colorscale: M.colorscale, hoverongaps: true,
-    hovertemplate: M.labels[0] + " = %{x:.6g}" + (TWO ? "<br>" + M.labels[1] + " = %{y:.6g}" : "") + "<br>spectral radius %{z:.6f}<extra></extra>",
+    hovertemplate: M.labels[0] + " = %{x:.6~g}" + (TWO ? "<br>" + M.labels[1] + " = %{y:.6~g}" : "") + "<br>spectral radius %{z:.4f}<extra></extra>",
     colorbar: {title: {text: "spectral<br>radius"}, len: 0.9}}];
   const failed = c => c !== 0 && c !== M.no_gait && c !== M.not_computed;
   for (const [what, test] of [["no gait", c => c === M.no_gait], ["failed", failed], ["not computed", c => c === M.not_computed]]) {
@@ -621,14 +656,14 @@ async function draw(index) {
 }
 
 function listen(b, gd) {
-  gd.on("plotly_click", ev => {
-    const pt = ev.points[0];
-    if (pt.data.type === "heatmap") {
-      const [j, i] = Array.isArray(pt.pointNumber) ? pt.pointNumber : [0, pt.pointNumber];
-      show(b, j, i);
-    } else if (pt.x !== null && pt.x !== undefined) {  // a marker: the cell under it
-      show(b, TWO ? nearest(M.y, pt.y) : 0, nearest(M.x, pt.x));
-    }
+  gd.on("plotly_click", ev => {  // the cell under the pointer (a marker near it takes the event)
+    const L = gd._fullLayout, r = gd.getBoundingClientRect();
+    const x = L.xaxis.p2l(ev.event.clientX - r.left - L._size.l);
+    const y = L.yaxis.p2l(ev.event.clientY - r.top - L._size.t);
+    show(b, TWO ? nearest(M.y, y) : 0, nearest(M.x, x)).catch(e => {
+      document.getElementById("info").textContent = "error: " + e.message;
+      document.body.dataset.cell = "error";
+    });
   });
   gd.on("plotly_hover", ev => {
     const pt = ev.points[0];
@@ -637,7 +672,7 @@ function listen(b, gd) {
     const d = state.slice.branches[b], n = j * NX + i;
     document.getElementById("hover").textContent = b + " branch: " + M.labels[0] + " = " + g6(M.x[i])
       + (TWO ? ", " + M.labels[1] + " = " + g6(M.y[j]) : "") + ", status: " + statusWord(d, n)
-      + (d.status[n] === 0 ? ", spectral radius " + fmt(d.rho[n], 6) : "");
+      + (d.status[n] === 0 ? ", spectral radius " + fmt(d.rho[n], 4) : "");  // float32: 4 places
   });
 }
 
@@ -656,9 +691,10 @@ async function getCell(branch, j, i) {
   const d = state.slice.branches[branch], n = j * NX + i, ok = d.status[n] === 0;
   const [P, K] = d.eigShape, lines = [M.labels[0] + " = " + g6(M.x[i])];
   if (TWO) lines.push(M.labels[1] + " = " + g6(M.y[j]));
+  M.later.forEach((a, m) => lines.push(a.text[state.index[m]]));
   const pieces = [];
   if (ok) {
-    lines.push("δ2 = " + fmt(d.delta2[n], 6) + " rad", "spectral radius = " + fmt(d.rho[n], 6));
+    lines.push("δ2 = " + fmt(d.delta2[n], 6) + " rad", "spectral radius = " + fmt(d.rho64[n], 6));
     for (let p = 0; p < d.nPieces[n]; p++) {
       const eig = [];
       for (let m = 0; m < K; m++) {
@@ -706,7 +742,8 @@ async function show(branch, j, i) {
     return;
   }
   document.getElementById("path").textContent = "";
-  const at = M.labels[0] + " = " + g(M.x[i], 4) + (TWO ? ", " + M.labels[1] + " = " + g(M.y[j], 4) : "");
+  const at = M.labels[0] + " = " + g(M.x[i], 4) + (TWO ? ", " + M.labels[1] + " = " + g(M.y[j], 4) : "")
+    + M.later.map((a, m) => ", " + a.text[C.index[m]]).join("");
   const line = (part, color, name, axes, c) => ({x: part[1], y: part[c], mode: "lines", name: name,
     line: {color: color, width: 2}, xaxis: axes[0], yaxis: axes[1], showlegend: c === 0, legendgroup: name, hoverinfo: "skip"});
   await Plotly.react("path", [

@@ -1,9 +1,10 @@
 """The explorer served: the page of :mod:`.explore` from a local HTTP server that sends each
 slice when a slider moves and each clicked cell's gait, its path simulated then.
 
-The server is the standard library's (``http.server``), bound to 127.0.0.1 and answering one
-request at a time: it serves one person's browser on their own machine, and a cell's path
-(a few milliseconds of strides) is the longest answer. Every answer is compressed (gzip) for
+The server is the standard library's (``http.server``), bound to 127.0.0.1, a thread per
+connection (one that sends nothing is dropped after 30 s) and one cell's path simulated at a
+time: it serves one person's browser on their own machine. A request naming another host is
+refused (a page elsewhere cannot reach it by renaming itself 127.0.0.1). Every answer is compressed (gzip) for
 a browser that accepts it, so a 300 × 300 atlas's page and first slice travel in well under
 2 MB.
 
@@ -16,12 +17,16 @@ from __future__ import annotations
 
 import gzip
 import json
+import logging
 import signal
 import threading
-from http.server import BaseHTTPRequestHandler, HTTPServer
+from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
+from typing import Callable
 from urllib.parse import parse_qs, urlsplit
 
 from .explore import PLOTLY_JS, Atlas, page, selection
+
+log = logging.getLogger(__name__)
 
 
 def _ints(text: str, what: str) -> list[int]:
@@ -31,13 +36,26 @@ def _ints(text: str, what: str) -> list[int]:
         raise ValueError(f"{what} = {text!r}: give whole numbers separated by commas") from None
 
 
+def _one(query: dict, what: str) -> int:
+    values = _ints(query.get(what, ""), what)
+    if len(values) != 1:
+        raise ValueError(f"{what} = {query.get(what, '')!r}: give one whole number")
+    return values[0]
+
+
 class _Handler(BaseHTTPRequestHandler):
     server: _Server
+    timeout = 30  # s: a connection that sends nothing is dropped (one thread each)
 
     def do_GET(self):  # noqa: N802 (the standard library's name)
         url = urlsplit(self.path)
         query = {k: v[-1] for k, v in parse_qs(url.query).items()}
         atlas = self.server.atlas
+        host = self.headers.get("Host", "")
+        if host not in self.server.hosts:  # a page elsewhere that renamed itself 127.0.0.1
+            self._send(f"Host {host!r} is not this server's\n".encode(),  # (DNS rebinding)
+                       "text/plain; charset=utf-8", status=403)
+            return
         try:
             if url.path == "/":
                 self._send(self.server.page, "text/html; charset=utf-8")
@@ -47,9 +65,11 @@ class _Handler(BaseHTTPRequestHandler):
             elif url.path == "/slice":
                 self._json(atlas.slice(_ints(query.get("index", ""), "index")))
             elif url.path == "/cell":
-                [i], [j] = _ints(query.get("i", ""), "i"), _ints(query.get("j", ""), "j")
-                self._json(atlas.cell(query.get("branch", ""), _ints(query.get("index", ""),
-                                                                     "index"), i, j))
+                i, j = _one(query, "i"), _one(query, "j")
+                index = _ints(query.get("index", ""), "index")
+                with self.server.computing:  # one path simulated at a time
+                    cell = atlas.cell(query.get("branch", ""), index, i, j)
+                self._json(cell)
             else:
                 self._send(b"not found\n", "text/plain; charset=utf-8", status=404)
         except ValueError as e:  # a request that names no slice or cell of this atlas
@@ -71,24 +91,42 @@ class _Handler(BaseHTTPRequestHandler):
         if encoded:
             self.send_header("Content-Encoding", "gzip")
         self.end_headers()
-        self.wfile.write(body)
+        try:
+            self.wfile.write(body)
+        except (BrokenPipeError, ConnectionResetError):  # the browser left: nothing to say
+            pass
 
     def log_message(self, format, *args):  # the terminal shows the server's one line only
         pass
 
 
-class _Server(HTTPServer):
+class _Server(ThreadingHTTPServer):
+    daemon_threads = True
+
     def __init__(self, address, atlas: Atlas, at: dict | None):
         self.atlas = atlas
+        self.computing = threading.Lock()
         meta = atlas.meta(selection(atlas.ds, atlas.names, at))
         self.page = page(meta, inline=False,
                          note="served: every clicked cell's path is simulated").encode()
         self.plotly = PLOTLY_JS.read_bytes()
         self.plotly_gz = gzip.compress(self.plotly, 9)
         super().__init__(address, _Handler)
+        port = self.server_address[1]
+        self.hosts = {f"127.0.0.1:{port}", f"localhost:{port}"}
+
+    def handle_error(self, request, client_address):
+        """A browser that hangs up mid-answer is no error of the server's; anything else is
+        said in one line."""
+        import sys
+
+        error = sys.exc_info()[1]
+        if not isinstance(error, (ConnectionError, TimeoutError)):
+            log.warning(f"a request from {client_address[0]} failed: {error!r}")
 
 
-def serve(directory, *, at: dict | None = None, port: int = 0, ready=None) -> None:
+def serve(directory, *, at: dict | None = None, port: int = 0,
+          ready: Callable[[str], object] | None = None) -> None:
     """Serve the explorer of an atlas on 127.0.0.1 until interrupted (Ctrl-C or SIGTERM).
 
     Parameters
@@ -100,15 +138,18 @@ def serve(directory, *, at: dict | None = None, port: int = 0, ready=None) -> No
     port : int, default 0
         The port; 0 takes a free one.
     ready : callable, optional
-        Called with the page's address once the server listens.
+        Called with the page's address (a str) once the server listens.
 
     Raises
     ------
     ValueError
-        No atlas in ``directory``, a damaged store, an ``at`` value not on its axis.
+        No atlas in ``directory``, a damaged store, an ``at`` value not on its axis, a port
+        outside 0 … 65535.
     OSError
         The port is taken or not allowed.
     """
+    if isinstance(port, bool) or not isinstance(port, int) or not 0 <= port <= 65535:
+        raise ValueError(f"port = {port!r}: give 0 (any free port) to 65535")
     atlas = Atlas(directory)
     server = _Server(("127.0.0.1", port), atlas, at)
     main = threading.current_thread() is threading.main_thread()

@@ -6,6 +6,7 @@ need more. A part whose package is missing says, in one line, which extra to ins
 from __future__ import annotations
 
 import functools
+from typing import Callable, ParamSpec, TypeVar
 
 # the optional packages, by the extra that installs them (pyproject.toml)
 EXTRAS = {"dask": "atlas", "distributed": "atlas", "zarr": "atlas", "xarray": "atlas",
@@ -26,11 +27,15 @@ def missing_extra(error: BaseException) -> str | None:
             f"pip install 'hopperlab[{extra}]'")
 
 
-def needs(function):
+P = ParamSpec("P")
+R = TypeVar("R")
+
+
+def needs(function: Callable[P, R]) -> Callable[P, R]:
     """``function`` with a missing optional package reported as one ImportError line that
     names the extra to install."""
     @functools.wraps(function)
-    def wrapped(*args, **kwargs):
+    def wrapped(*args: P.args, **kwargs: P.kwargs) -> R:
         try:
             return function(*args, **kwargs)
         except ModuleNotFoundError as e:
