@@ -411,6 +411,27 @@ def test_an_interrupted_atlas_shows_its_points_not_computed(tmp_path, capsys):
         assert ((status == -1) == np.array([[j != 1] * 3 for j in range(3)])).all()
 
 
+def test_a_block_written_but_not_yet_marked_done_is_shown_not_computed(tmp_path, capsys):
+    """An atlas still being written: a block whose points are in the store but which is not
+    yet marked done may be half written (its variables land one by one), so the page shows
+    it as not computed rather than reading its parts, or calling the store damaged."""
+    from hopperlab.atlases.grid import make_grid
+    from hopperlab.atlases.store import blocks, compute_block, mark_done, prepare, spec
+
+    grid = make_grid(hl.family("kangaroo"), {"k": [6.0, 8.0, 10.0], "beta2": [1.2, 1.25, 1.3]})
+    out = tmp_path / "growing"
+    prepare(out, grid, 1)
+    compute_block(spec(grid), str(out), 0, 1)
+    compute_block(spec(grid), str(out), 1, 1)
+    mark_done(out, blocks(grid, 1)[1])  # block 0 written, not yet marked
+    run = _explore(capsys, out, "--paths", "0")
+    assert run.returncode == 0, run.stderr
+    data = _data(out / "explore.html")
+    for b in ("lower", "upper"):
+        status = _decode(data["slices"][""]["branches"][b], "status", "i1", (3, 3))
+        assert ((status == -1) == np.array([[j != 1] * 3 for j in range(3)])).all()
+
+
 @pytest.mark.parametrize("damage, words", [
     ("chunk", "cannot be read as a hopperlab atlas"),
     ("metadata", "cannot be read as a hopperlab atlas"),

@@ -153,12 +153,16 @@ def _load(directory: Path):
     except Exception as e:  # zarr, numcodecs, json and xarray each raise their own kinds
         raise damaged(str(e)) from None
     status = ds.status.values
+    flat = status.reshape(grid.shape[0], -1, len(grid.branches))  # a view: (k, row, branch)
+    if marks.is_dir():  # a block not marked done may be half written: shown as not computed
+        for b in layout:
+            if b.index not in done:
+                flat[:, list(b.rows)] = NOT_COMPUTED
     ok = status == 0  # a gait: its numbers are all there (a lost chunk reads back as NaN)
     if not (np.isfinite(ds.spectral_radius.values[ok]).all() and np.isfinite(ds.delta2.values[ok]).all()
             and np.isfinite(ds.eigenvalues.values[..., 0, 0][ok]).all()):
         raise ValueError(f"{store} is damaged: some gaits' numbers read back as missing (NaN); "
                          "run hopperlab atlas again into a new directory")
-    flat = status.reshape(grid.shape[0], -1, len(grid.branches))
     for b in layout:
         if b.index in done and np.any(flat[:, list(b.rows)] == NOT_COMPUTED):
             raise ValueError(f"{store} is damaged: block {b.index} is marked done in {marks} "
