@@ -502,6 +502,18 @@ def test_no_paths_and_a_later_axis_value_as_printed(tmp_path, capsys):
     _one_error(_explore(capsys, out, "--at", "g=0.4"), "0.3666666667")  # not on the axis: its values
 
 
+def test_an_angle_not_on_its_axis_is_named_in_degrees_too(tmp_path, capsys):
+    out = tmp_path / "angles"
+    hl.atlas("kangaroo", {"k": [8.0, 10.0], "beta2": [1.2, 1.3], "beta1": list(np.radians([-5.0, 0.0, 5.0]))},
+             out=out, workers=0)
+    _one_error(_explore(capsys, out, "--at", "beta1=7deg"),
+               "beta1 = 0.1221730476 rad (7°) is not on the atlas's beta1 axis: its values are "
+               "-5°, 0°, 5° (-0.0872664626, 0, 0.0872664626 rad)")  # degrees by math.radians
+    run = _explore(capsys, out, "--paths", "0", "--at", "beta1=5deg")  # on the axis, with a unit
+    assert run.returncode == 0, run.stderr
+    assert _data(out / "explore.html")["meta"]["index"] == [2]
+
+
 def test_a_click_on_a_boundary_marker_selects_the_cell_under_it(browser, ds):
     from selenium.webdriver.common.action_chains import ActionChains
 

@@ -121,8 +121,11 @@ def _compile(parts: dict) -> None:
 
     helper = None
     if "batches" in parts and (os.cpu_count() or 1) > 1 and not cached_part(_batch_kernels()):
-        helper = subprocess.Popen([sys.executable, "-c", "from hopperlab.maps.warmup import "
-                                   "_batches; _batches()"], stdout=subprocess.DEVNULL)
+        # Ctrl-C reaches this process too: it ends quietly, and the parent says so
+        helper = subprocess.Popen([sys.executable, "-c", "import sys\ntry:\n"
+                                   " from hopperlab.maps.warmup import _batches; _batches()\n"
+                                   "except KeyboardInterrupt:\n sys.exit(130)"],
+                                  stdout=subprocess.DEVNULL)
     try:
         for name, run in parts.items():
             if name != "batches":

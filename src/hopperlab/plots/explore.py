@@ -103,8 +103,14 @@ def selection(ds, names, at: dict | None) -> tuple[int, ...]:
                              "give a finite number")
         k = int(np.argmin(np.abs(values - v)))
         if abs(values[k] - v) > 1e-5 * max(abs(values[k]), 1e-7):
+            listed = ", ".join(f"{x:.10g}" for x in values)
+            if units == "rad":  # an angle: in degrees too, as the page shows it
+                raise ValueError(
+                    f"{name} = {float(v):.10g} rad ({math.degrees(v):.6g}°) is not on the "
+                    f"atlas's {name} axis: its values are "
+                    f"{', '.join(f'{math.degrees(x):.6g}°' for x in values)} ({listed} rad)")
             raise ValueError(f"{name} = {v!r} is not on the atlas's {name} axis: its "
-                             f"values are {', '.join(f'{x:.10g}' for x in values)}"
+                             f"values are {listed}"
                              + (f" ({units})" if units not in ("", "1") else ""))
         index.append(k)
     if at:
