@@ -294,10 +294,9 @@ class Atlas:
         if computed < grid.size:
             count += f" ({computed} of {grid.size} points of the store computed)"
         later: list[dict] = []
-        for n in self.later:
+        for n, text in zip(self.later, self.later_text):
             v, label = shown(ds, n)
-            later.append({"name": n, "label": label, "values": v.tolist(),
-                          "text": self.later_text[len(later)]})
+            later.append({"name": n, "label": label, "values": v.tolist(), "text": text})
         defaults = grid.family.defaults
         design = None
         if len(self.names) > 1 and all(n in defaults for n in self.names[:2]):
@@ -330,7 +329,7 @@ class Atlas:
         ``cells``, each cell's eigenvalues and gait too (float64), for a page without a
         server."""
         index = self.check_index(index)
-        ds, ny, nx = self.ds, len(self.ys), len(self.xs)
+        ds, ny = self.ds, len(self.ys)
         rows = {n: k for n, k in zip(self.later, index)}
         out = {}
         for b, branch in enumerate(self.grid.branches):
@@ -338,20 +337,23 @@ class Atlas:
             status = self._point["status"][at]
             rho = np.where(status == 0, self._point["spectral_radius"][at], np.nan)
             sub = ds.isel(**rows).sel(branch=branch)
-            kinds = sub.boundary_kind.values.reshape(ny, -1)
+
+            def rows_of(name):  # a boundary variable as (row j, slot)
+                return sub[f"boundary_{name}"].values.reshape(ny, -1)
+
+            kinds = rows_of("kind")
             jj, ss = np.nonzero(kinds >= 0)
-            ps = sub.boundary_p.values.reshape(ny, -1)[jj, ss]
+            ps = rows_of("p")[jj, ss]
             if ds[self.names[0]].attrs.get("units") == "rad":
                 ps = np.degrees(ps)
-            beig = sub.boundary_eigenvalue.values.reshape(ny, -1)[jj, ss]
             data = {"rho": _b64(rho, "f4"), "status": _b64(status, "i1"),
                     "stable": _b64(self._point["stable"][at], "i1"),
                     "boundaries": {"j": jj.tolist(), "p": ps.tolist(),
                                    "kind": kinds[jj, ss].tolist(),
-                                   "block": sub.boundary_block.values.reshape(ny, -1)[jj, ss].tolist(),
-                                   "delta2": sub.boundary_delta2.values.reshape(ny, -1)[jj, ss].tolist(),
+                                   "block": rows_of("block")[jj, ss].tolist(),
+                                   "delta2": rows_of("delta2")[jj, ss].tolist(),
                                    "eig": [[float(z.real), float(z.imag)] if np.isfinite(z.real)
-                                           else None for z in beig]}}
+                                           else None for z in rows_of("eigenvalue")[jj, ss]]}}
             if cells:
                 eig = self._point["eigenvalues"][at]
                 data.update(
@@ -363,7 +365,6 @@ class Atlas:
                     delta2=_b64(self._point["delta2"][at], "f8"),
                     rho64=_b64(self._point["spectral_radius"][at], "f8"))
             out[branch] = data
-        assert rho.shape == (ny, nx)
         return {"index": list(index), "branches": out}
 
     def cell(self, branch: str, index, i: int, j: int, path: bool = True) -> dict:
@@ -376,7 +377,8 @@ class Atlas:
             raise ValueError(f"cell ({i}, {j}) is outside the {len(self.xs)} × {len(self.ys)} map")
         at = (j, i, *index, self.grid.branches.index(branch))
         p = {v: a[at] for v, a in self._point.items()}
-        status, stable = int(p["status"]), bool(p["stable"])
+        status = int(p["status"])
+        word = _status_word(status, bool(p["stable"]))
         lines = [f"{self.xlabel} = {self.xs[i]:.6g}"] + (
             [f"{self.ylabel} = {self.ys[j]:.6g}"] if self.ylabel else []) + [
             self.later_text[n][k] for n, k in enumerate(index)]
@@ -387,9 +389,9 @@ class Atlas:
             pieces = [{"name": _piece_name(int(p["piece_leg"][n]), int(p["piece_side"][n])),
                        "eig": _complex_pairs(p["eigenvalues"][n])}
                       for n in range(int(p["n_pieces"]))]
-        lines.append(f"status: {_status_word(status, stable)}")
+        lines.append(f"status: {word}")
         out = {"branch": branch, "i": i, "j": j, "index": list(index), "status": status,
-               "word": _status_word(status, stable), "lines": lines, "pieces": pieces,
+               "word": word, "lines": lines, "pieces": pieces,
                "x": self._state[at].tolist() if status == 0 else None, "path": None}
         if status == 0 and path:
             out["path"] = _path(self.grid, self.values(index, i, j), self._state[at])

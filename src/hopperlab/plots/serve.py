@@ -19,6 +19,7 @@ import gzip
 import json
 import logging
 import signal
+import sys
 import threading
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from typing import Callable
@@ -93,7 +94,7 @@ class _Handler(BaseHTTPRequestHandler):
         self.end_headers()
         try:
             self.wfile.write(body)
-        except (BrokenPipeError, ConnectionResetError):  # the browser left: nothing to say
+        except ConnectionError:  # the browser left (a broken pipe, a reset): nothing to say
             pass
 
     def log_message(self, format, *args):  # the terminal shows the server's one line only
@@ -118,8 +119,6 @@ class _Server(ThreadingHTTPServer):
     def handle_error(self, request, client_address):
         """A browser that hangs up mid-answer is no error of the server's; anything else is
         said in one line."""
-        import sys
-
         error = sys.exc_info()[1]
         if not isinstance(error, (ConnectionError, TimeoutError)):
             log.warning(f"a request from {client_address[0]} failed: {error!r}")
