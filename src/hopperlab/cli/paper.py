@@ -386,9 +386,15 @@ class _Here:
         from collections import deque
 
         self.queue = deque()
+        self.keys: set = set()
 
     def submit(self, key, fn, *args):
         self.queue.append((key, fn, args))
+        self.keys.add(key)
+
+    def submitted(self, kind: str) -> set:
+        """The keys of the parts of ``kind`` submitted so far."""
+        return {key for key in self.keys if key[0] == kind}
 
     def finished(self):
         while self.queue:
@@ -424,6 +430,10 @@ class _Cluster:
         fut = self.client.submit(fn, *args, priority=cost, pure=False)
         self.keys[fut.key], self.futures[key] = key, fut
         self.pending.add(fut)
+
+    def submitted(self, kind: str) -> set:
+        """The keys of the parts of ``kind`` submitted so far."""
+        return {key for key in self.futures if key[0] == kind}
 
     def ref(self, key, results):
         """What a later part is given for the result of part ``key``: its future (the result
@@ -486,6 +496,54 @@ def _describe_part(key) -> str:
     return f"{key[1]} drawn"
 
 
+def _paper_paths(gaits) -> tuple[dict, str]:
+    """Figure 3(a)'s paths: three strides of each sagittal 3D-SLIP gait at k = 10, and the
+    same as CSV text."""
+    import csv
+    import io
+
+    from ..maps.simulate import simulate
+
+    paths: dict = {}
+    rows = io.StringIO()
+    w = csv.writer(rows, lineterminator="\n")
+    w.writerow(["half", "stride_phase", "x", "y", "z"])
+    for g in gaits[:2]:
+        sim = simulate(g.model, g.x, strides=3, points=60)
+        xyz, phase = sim.position, np.where(sim.stance, "stance", "flight")
+        paths[g.branch], paths[g.branch + "_delta2"] = (xyz, phase, sim.feet[:, 0]), g.delta2
+        w.writerows([g.branch, ph, repr(float(p[0])), repr(float(p[1])), repr(float(p[2]))]
+                    for ph, p in zip(phase, xyz))
+    return paths, rows.getvalue()
+
+
+def _figure_inputs(which: str, results: dict, runner, paths: dict) -> dict | None:
+    """What figure ``which`` is drawn from, once every part it needs has finished (None
+    before): Figures 3 and 4 need the branches, 5 the atlases, 6 the atlases, every fig6
+    curve and the period-2 branch as well."""
+    done = {key[:2] for key in results}
+    branches = all(("branch", name) in done for name in HOPPERS)
+    atlases = all(("atlas", name) in done for name in HOPPERS)
+    ref = lambda key: runner.ref(key, results)  # noqa: E731
+    if which == "fig3" and ("branch", "slip3d") in done:
+        return {"branches": {"slip3d": ref(("branch", "slip3d"))}, "paths": paths}
+    if which == "fig4" and branches:
+        return {"branches": {name: ref(("branch", name)) for name in HOPPERS}}
+    if which == "fig5" and atlases:
+        return {"atlases": {name: ref(("atlas", name)) for name in HOPPERS}}
+    if which == "fig6" and branches and atlases and ("period2",) in done and \
+            runner.submitted("curve") <= set(results):  # every curve of every branch is in
+        return {"atlases": {name: ref(("atlas", name)) for name in HOPPERS},
+                "curves": {name: [ref(k) for k in _curve_keys(results, name)]
+                           for name in HOPPERS},
+                "branches": {"slip3d": ref(("branch", "slip3d"))}, "period2": ref(("period2",))}
+    return None
+
+
+def _curve_keys(results: dict, name: str) -> list:
+    return sorted((k for k in results if k[0] == "curve" and k[1] == name), key=lambda k: k[2])
+
+
 def run_paper(out, progress=None, atlas_points: int = FIG5_POINTS, workers: int = 0) -> dict:
     """Everything of ``hopperlab paper``: branches, Figures 3 to 6, their data, the k = 10
     gait table and the summary, written into ``out`` as one set (``util.atomic.Staging``:
@@ -494,17 +552,14 @@ def run_paper(out, progress=None, atlas_points: int = FIG5_POINTS, workers: int 
 
     ``workers``: 0 runs every part in this process; N runs them on a local Dask cluster of
     N single-threaded processes, the longest ready part first (the branches, the four
-    atlases, each fig6 curve, the period-2 branch, the alternating roach, each figure). The
-    results are the same either way."""
-    import csv
-    import io
+    atlases, each fig6 curve, the period-2 branch, the alternating roach, each figure, drawn
+    as soon as its parts are done). The results are the same either way."""
     import time
     from pathlib import Path
 
     from ..analysis.boundary import write_boundary_csv, word
     from ..analysis.branch import write_branch_csv
     from ..io.report import gait_record, gait_table
-    from ..maps.simulate import simulate
     from ..util.atomic import Staging, write_atomic
 
     t0 = time.perf_counter()
@@ -512,67 +567,55 @@ def run_paper(out, progress=None, atlas_points: int = FIG5_POINTS, workers: int 
     say = progress or (lambda msg: None)
     runner = _Cluster(workers) if workers else _Here()
     try:
-        for name in HOPPERS:
-            runner.submit(("branch", name), _branch, name)
-        runner.submit(("atlas", "roach"), paper_atlas, "roach", atlas_points)
-        for name in HOPPERS[:-1]:
-            runner.submit(("atlas", name), paper_atlas, name, atlas_points)
-        runner.submit(("period2",), _period2)
-        say("gaits at k = 10 and their paths")
-        gaits = paper_gaits(10.0)
-        paths = {}
-        rows = io.StringIO()
-        w = csv.writer(rows, lineterminator="\n")
-        w.writerow(["half", "stride_phase", "x", "y", "z"])
-        for g in gaits[:2]:
-            sim = simulate(g.model, g.x, strides=3, points=60)
-            xyz, phase = sim.position, np.where(sim.stance, "stance", "flight")
-            paths[g.branch], paths[g.branch + "_delta2"] = (xyz, phase, sim.feet[:, 0]), g.delta2
-            w.writerows([g.branch, ph, repr(float(p[0])), repr(float(p[1])), repr(float(p[2]))]
-                        for ph, p in zip(phase, xyz))
-        results = {}
-        for key, value in runner.finished():
-            results[key] = value
-            say(_describe_part(key))
-            log.debug(f"paper: {' '.join(map(str, key))} done at {time.perf_counter() - t0:.1f} s")
-            if key[0] == "branch":
-                for i, sp in enumerate(fig6_specials(key[1], value)):
-                    runner.submit(("curve", key[1], i, sp.kind, sp.p), paper_boundary, key[1],
-                                  value, sp)
-                if key[1] == "roach":
-                    runner.submit(("alternating",), alternating_roach, value)
-        branches = {name: results[("branch", name)] for name in HOPPERS}
-        atlases = {name: results[("atlas", name)] for name in HOPPERS}
-        curve_keys = {name: sorted((k for k in results if k[0] == "curve" and k[1] == name),
-                                   key=lambda k: k[2]) for name in HOPPERS}
-        curves = {name: [results[k] for k in keys] for name, keys in curve_keys.items()}
-        period2 = results[("period2",)]
-        summary = summarise(branches)
-        summary["k10_gaits"] = [gait_record(g) for g in gaits]
-        summary["atlas"] = atlas_findings(atlases)
-        summary["atlas_points"] = atlas_points
-        summary["boundaries"] = boundary_findings(curves)
-        summary["period2"] = period2_findings(period2, branches["slip3d"])
-        summary["alternating_roach"] = results[("alternating",)]
-        ref = lambda key: runner.ref(key, results)  # noqa: E731
-        data = {"branches": {name: ref(("branch", name)) for name in HOPPERS}, "paths": paths,
-                "atlases": {name: ref(("atlas", name)) for name in HOPPERS},
-                "curves": {name: [ref(k) for k in keys] for name, keys in curve_keys.items()},
-                "period2": ref(("period2",))}
         with Staging(out) as st:
             try:
-                for which in ("fig5", "fig3", "fig6", "fig4"):
-                    runner.submit(("figure", which), _figure, which, data, st.dir)
+                for name in HOPPERS:
+                    runner.submit(("branch", name), _branch, name)
+                runner.submit(("atlas", "roach"), paper_atlas, "roach", atlas_points)
+                for name in HOPPERS[:-1]:
+                    runner.submit(("atlas", name), paper_atlas, name, atlas_points)
+                runner.submit(("period2",), _period2)
+                say("gaits at k = 10 and their paths")
+                gaits = paper_gaits(10.0)
+                paths, rows = _paper_paths(gaits)
+                results: dict = {}
+                waiting = ["fig3", "fig4", "fig5", "fig6"]
+                for key, value in runner.finished():
+                    results[key] = value
+                    say(_describe_part(key))
+                    log.debug(f"paper: {' '.join(map(str, key))} done at "
+                              f"{time.perf_counter() - t0:.1f} s")
+                    if key[0] == "branch":
+                        for i, sp in enumerate(fig6_specials(key[1], value)):
+                            runner.submit(("curve", key[1], i, sp.kind, sp.p), paper_boundary,
+                                          key[1], value, sp)
+                        if key[1] == "roach":
+                            runner.submit(("alternating",), alternating_roach, value)
+                    for which in list(waiting):
+                        data = _figure_inputs(which, results, runner, paths)
+                        if data is not None:
+                            runner.submit(("figure", which), _figure, which, data, st.dir)
+                            waiting.remove(which)
+                branches = {name: results[("branch", name)] for name in HOPPERS}
+                atlases = {name: results[("atlas", name)] for name in HOPPERS}
+                curves = {name: [results[k] for k in _curve_keys(results, name)]
+                          for name in HOPPERS}
+                period2 = results[("period2",)]
+                summary = summarise(branches)
+                summary["k10_gaits"] = [gait_record(g) for g in gaits]
+                summary["atlas"] = atlas_findings(atlases)
+                summary["atlas_points"] = atlas_points
+                summary["boundaries"] = boundary_findings(curves)
+                summary["period2"] = period2_findings(period2, branches["slip3d"])
+                summary["alternating_roach"] = results[("alternating",)]
                 for name in HOPPERS:  # each CSV with its metadata beside it
                     write_branch_csv(branches[name], st / f"branch_{name}.csv")
-                write_atomic(st / "fig3a_paths.csv", rows.getvalue())
+                write_atomic(st / "fig3a_paths.csv", rows)
                 write_branch_csv(period2, st / "branch_slip3d_period2.csv")
                 for name, bds in curves.items():
                     for i, bd in enumerate(bds, 1):
                         write_boundary_csv(bd, st / f"boundary_{name}_{i}_{word(bd.kind)}.csv")
                 write_atomic(st / "gaits.json", to_json(summary["k10_gaits"], indent=2) + "\n")
-                for key, _ in runner.finished():
-                    say(_describe_part(key))
                 seconds = time.perf_counter() - t0
                 summary["seconds"] = seconds
                 write_atomic(st / "summary.md", summary_markdown(summary, seconds))

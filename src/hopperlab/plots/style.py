@@ -61,6 +61,10 @@ def save_all(fig, out: Path, stem: str) -> list[Path]:
         for path in paths:
             with atomic_path(path) as tmp:
                 fig.savefig(tmp, format=path.suffix[1:])
+            if fig.get_layout_engine() is not None:
+                # laid out once, by the PNG's save: the SVG and the PDF keep that layout
+                # instead of computing it again for each (it is in inches, whatever the format)
+                fig.set_layout_engine("none")
     finally:
         plt.close(fig)
     return paths
