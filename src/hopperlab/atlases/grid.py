@@ -43,6 +43,7 @@ KINDS = ("fold", "+1", "flip", "torus", "piece", "edge")
 BLOCKS = ("in-plane", "out-of-plane", "mixed")
 SLOTS = 16  # boundary points kept per row and branch
 JUMP = 0.05  # rad: a continued gait farther than this from its prediction is re-discovered
+CERTIFY = True  # a point near a rootless full scan of its row is first offered its certificate
 MAX_POINTS = 10**9
 BRANCH_NAMES = ("lower", "upper")
 # which boundaries each row locates: every fold, crossing and piece end ("all"); only where
@@ -205,6 +206,7 @@ class _Row:
         self.batch = self.name in PARAMS
         self._solver = None
         self._at = (None, None)  # (j, solver) when every point has its own model
+        self.references: dict[int, Scan] = {}  # the row's full scans without a root, by point
 
     def model(self, p):
         vals = dict(self.traced_values)
@@ -242,16 +244,33 @@ class _Row:
 
     def discover(self, js: Sequence[int]) -> list[dict[str, Point]]:
         """The full gait discovery at each point of ``js``: the labelled gaits, or each
-        branch's reason. Where the row's hoppers are mirror symmetric, their scans run in
-        lockstep (``maps.gait.sagittal_scans``); each point's answer is the one its own scan
-        gives."""
-        from ..maps.gait import sagittal_scans
-
+        branch's reason. Where the row's hoppers are mirror symmetric, the scans run in
+        lockstep (``maps.gait.sagittal_scans``), and a point near one whose full scan found
+        no root is first offered that scan's certificate (``maps.discovery.certify``): it
+        has no gait when the certificate holds, else its own full scan decides."""
         problems = [self.solver(j) for j in js]
         scanned: Sequence[Scan | None] = [None] * len(js)
         if all(s.model.mirror_symmetric for s, _ in problems):
-            scanned = sagittal_scans(problems)
+            scanned = self._scans(js, problems)
         return [self._discover(j, sc) for j, sc in zip(js, scanned)]
+
+    def _scans(self, js: Sequence[int], problems) -> list[Scan]:
+        """Each point's scan: certified against the nearest of the row's rootless full
+        scans where that holds, else its own full scan (all in lockstep)."""
+        from ..maps.gait import sagittal_certificates, sagittal_scans
+
+        out: list[Scan | None] = [None] * len(js)
+        if CERTIFY and self.references:
+            near = [min(self.references, key=lambda i: (abs(self.ps[i] - self.ps[j]), i))
+                    for j in js]
+            out = sagittal_certificates(problems, [self.references[i] for i in near])
+        todo = [i for i, sc in enumerate(out) if sc is None]
+        if todo:
+            for i, sc in zip(todo, sagittal_scans([problems[i] for i in todo])):
+                out[i] = sc
+                if not sc.roots:
+                    self.references[js[i]] = sc
+        return cast("list[Scan]", out)
 
     def _discover(self, j, scanned) -> dict[str, Point]:
         from ..maps.gait import GaitNotFound, sagittal_gaits

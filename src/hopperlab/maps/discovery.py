@@ -21,8 +21,9 @@ do not depend on which others run beside it.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
-from typing import Callable
+from dataclasses import dataclass, field
+from functools import cached_property
+from typing import Callable, Sequence, cast
 
 import numpy as np
 
@@ -34,6 +35,9 @@ END_TOL = 1e-11  # the scan's end cells are sampled geometrically down to this f
 ROOT_XTOL = 1e-14
 MIN_XTOL = 1e-13  # a local minimum of |δ2′ − δ2| is located to this, in rad,
 MIN_XRTOL = 1.5e-8  # plus this relative to δ2 (√ε, as Brent's bounded minimisation)
+COARSE = 7  # a certificate samples every 7th point of the scan's grid (its 301 cells: 43 × 7)
+MARGIN = 0.5  # ... and asks |F − F_ref| ≤ MARGIN · min |F_ref|, its interpolation error included
+END_EVERY = 3  # ... and every 3rd sample of its end cells (and the one nearest each end)
 
 # evaluate(k, d) -> the residuals of scans k at δ2 = d (arrays of one length), and a failure
 # reason per element (None where the stride works)
@@ -51,13 +55,25 @@ class Scan:
     evaluations: int
     closest: tuple[float, float]  # (smallest |δ2′ − δ2| seen, its δ2); (inf, nan) if none
     failures: tuple[tuple[float, float, str], ...]  # [a, b] of failing strides, main reason
+    # every sample, ascending: (δ2, residual) or (δ2, failure reason)
+    samples: tuple[tuple[float, float | str], ...] = field(default=(), repr=False, compare=False)
+    certified: bool = False  # no root, shown against a neighbour's full scan (``certify``)
+
+    @cached_property
+    def plan(self) -> _Plan | None:
+        """What a certificate against this scan samples (``certify``), once per scan."""
+        return _plan(self)
 
     def describe(self) -> str:
         """One sentence: what was scanned, at what resolution, and what was seen."""
-        parts = [f"scanned δ2 in ({self.lo:.6g}, {self.hi:.6g}) rad at "
-                 f"{self.evaluations} strides (grid spacing {self.spacing:.2g} rad, end cells "
-                 f"sampled to {END_TOL:g} rad from the ends, failing edges bisected to "
-                 f"{EDGE_TOL:g} rad, every local minimum of |δ2′ − δ2| refined)"]
+        how = (f"certified free of roots against a neighbouring hopper's full scan from "
+               f"{self.evaluations} strides (every {COARSE}th point of its grid, spacing "
+               f"{self.spacing:.2g} rad, with its end cells, failing edges bisected to "
+               f"{EDGE_TOL:g} rad and local minima)" if self.certified else
+               f"{self.evaluations} strides (grid spacing {self.spacing:.2g} rad, end cells "
+               f"sampled to {END_TOL:g} rad from the ends, failing edges bisected to "
+               f"{EDGE_TOL:g} rad, every local minimum of |δ2′ − δ2| refined)")
+        parts = [f"scanned δ2 in ({self.lo:.6g}, {self.hi:.6g}) rad at {how}"]
         if math.isfinite(self.closest[0]):
             parts.append(f"smallest |δ2′ − δ2| = {self.closest[0]:.3g} at δ2 = "
                          f"{self.closest[1]:.6g}")
@@ -116,13 +132,9 @@ def scans(evaluate: Evaluate, n: int, lo: float, hi: float, *,
     from scipy.optimize.elementwise import find_minimum  # not at import: 0.2 s
 
     S = _Samples(evaluate, n)
-    grid = np.linspace(lo, hi, points + 2)[1:-1]
+    full, ends = _first_samples(lo, hi, points)  # the grid, and the end cells towards each end
+    grid = full[1:-1]
     step = float(grid[1] - grid[0])
-    ends = []
-    gap = step / 2
-    while gap >= END_TOL:  # the end cells, towards each end
-        ends += [lo + gap, hi - gap]
-        gap /= 2
     first = np.concatenate([grid, ends])
     S(np.repeat(np.arange(n), first.size), np.tile(first, n))
 
@@ -218,8 +230,21 @@ def scans(evaluate: Evaluate, n: int, lo: float, hi: float, *,
             smallest = size.min()
             closest = (float(smallest), float(np.asarray(xs)[good][size == smallest].min()))
         out.append(Scan(distinct, lo, hi, step, len(S.of[k]), closest,
-                        _failures(xs, S.of[k])))
+                        _failures(xs, S.of[k]), tuple(zip(xs, map(S.of[k].__getitem__, xs)))))
     return out
+
+
+def _first_samples(lo: float, hi: float, points: int) -> tuple[np.ndarray, np.ndarray]:
+    """The scan's uniform grid (``points`` + 2 values, the ends included) and its end cells'
+    geometric samples, as ``scans`` evaluates them first."""
+    grid = np.linspace(lo, hi, points + 2)
+    step = float(grid[2] - grid[1])
+    ends = []
+    gap = step / 2
+    while gap >= END_TOL:
+        ends += [lo + gap, hi - gap]
+        gap /= 2
+    return grid, np.array(ends)
 
 
 def _bisect(S: _Samples, edges, side) -> None:
@@ -277,3 +302,201 @@ def _failures(xs, samples):
         if d is not None and isinstance(samples[d], str):
             cur.append(d)
     return tuple(out)
+
+
+def certify(evaluate: Evaluate, refs: Sequence[Scan]) -> list[Scan | None]:
+    """For each hopper k, near hopper ``refs[k]`` whose full scan found no root: a Scan
+    showing that hopper k has no root either, or None where it cannot be shown this way (then
+    its own full scan decides). ``evaluate(k, d)`` as for ``scans``; all certificates run in
+    lockstep.
+
+    Write F(δ2) = δ2′ − δ2 for hopper k and F_r for the reference, and m_r for the smallest
+    |F_r| its scan saw (its local minima refined). The certificate evaluates F at some of
+    the reference's own samples: every ``COARSE``-th point of the grid, every ``END_EVERY``-th
+    of its end cells' samples and the one nearest each end, every refined local minimum of |F_r|,
+    and the grid points within ``COARSE`` cells of each edge of a failing interval (its
+    *zone*). It holds when
+
+    1. every sample outside the zones works or fails as it does for the reference (failing
+       for the same reason); in each zone the strides work up to one point and fail beyond
+       it, as the reference's do, the edge having moved within the zone;
+    2. where both work, D = F − F_r stays within MARGIN · m_r, the bound being D's largest
+       value plus twice its largest departure from the line through its coarse neighbours
+       (an estimate of what D does between the coarse samples); and
+    3. every edge, located anew by the full scan's own bisection, has on its working side,
+       at every sample where the reference's strides fail, the sign of the reference's run
+       and |F| ≥ (1 − MARGIN) · m_r; between two failure reasons no stride works.
+
+    Then |F| ≥ |F_r| − |D| ≥ (1 − MARGIN) · m_r > 0 wherever the full scan of hopper k
+    would look, with the sign of F_r: it would see no sign change and no local minimum of
+    |F| that reaches zero, so it would find no root. What this rests on beyond the full
+    scan's own assumptions: that D, a difference of two nearby hoppers' residuals, is
+    resolved by the coarse samples (condition 2's interpolation term estimates the error),
+    and that no window of working strides narrower than ``COARSE`` grid cells opens inside a
+    failing interval between the two hoppers (a window as wide holds a sample of condition
+    1). Where the reference's margin m_r is small (near a fold, where roots appear),
+    condition 2 fails and the full scan runs."""
+    n = len(refs)
+    S = _Samples(evaluate, n)
+    plans = [R.plan for R in refs]
+    ks = [k for k, plan in enumerate(plans) if plan is not None for _ in plan.xs]
+    if ks:
+        S(np.array(ks, dtype=np.int64),
+          np.array([x for plan in plans if plan is not None for x in plan.xs]))
+    found = [_compare(S.of[k], plan) if plan is not None else None
+             for k, plan in enumerate(plans)]
+    # the edges located anew, as the full scan locates them: between two reasons a window of
+    # working strides may open (a stride that works there ends the bisection); then between
+    # working and failing strides, down to EDGE_TOL
+    def edges(kind):
+        return [(k, a, b) for k, f in enumerate(found) if f is not None
+                for a, b, what, _ in f if what == kind]
+
+    def reason_side(kk, a, m, v):
+        return np.array([-1 if w == w else 0 if S.of[k][mi] == S.of[k][ai] else 1
+                         for k, ai, mi, w in zip(kk.tolist(), a.tolist(), m.tolist(),
+                                                 v.tolist())], dtype=np.int64)
+
+    _bisect(S, edges("reasons"), reason_side)
+    _bisect(S, edges("edge"), lambda kk, a, m, v: np.isnan(v).astype(np.int64))
+    out: list[Scan | None] = []
+    for k, f in enumerate(found):
+        plan = plans[k]
+        if f is None or plan is None:
+            out.append(None)
+            continue
+        of = S.of[k]
+        floor = (1.0 - MARGIN) * plan.ref.closest[0]
+        held = True
+        for a, b, what, sign in f:  # condition 3 on each edge's new samples
+            lo, hi = min(a, b), max(a, b)
+            for x in (x for x in of if lo < x < hi and type(of[x]) is not str):
+                if what == "reasons" or sign * cast(float, of[x]) < floor:
+                    held = False
+        if not held:
+            out.append(None)
+            continue
+        xs, values, good = _arrays(of)
+        size = np.abs(values[good])
+        smallest = size.min()
+        closest = (float(smallest), float(np.asarray(xs)[good][size == smallest].min()))
+        R = plan.ref
+        out.append(Scan((), R.lo, R.hi, R.spacing, len(of), closest, _failures(xs, of),
+                        tuple(zip(xs, map(of.__getitem__, xs))), certified=True))
+    return out
+
+
+@dataclass(frozen=True)
+class _Plan:
+    """What a certificate against the reference scan ``ref`` samples: ``xs`` (ascending),
+    of which ``coarse`` is the coarse grid (in order); ``zones``: per edge between working
+    and failing strides, its run's sign of F_r and the zone's samples from the working side
+    to the failing side; ``reasons``: the edges (a, b) between two failure reasons."""
+
+    ref: Scan
+    xs: tuple[float, ...]
+    coarse: tuple[float, ...]
+    zones: tuple[tuple[float, tuple[float, ...]], ...]
+    reasons: tuple[tuple[float, float], ...]
+
+
+def _plan(R: Scan) -> _Plan | None:
+    """The certificate's samples against the reference scan R, or None where R cannot serve
+    (it has roots, no working stride, or a grid the coarse one does not divide)."""
+    if R.roots or not R.samples or not math.isfinite(R.closest[0]) or R.closest[0] <= 0.0:
+        return None
+    points = round((R.hi - R.lo) / R.spacing) - 1  # the grid's interior points
+    if (points + 1) % COARSE:
+        return None
+    full, ends = _first_samples(R.lo, R.hi, points)
+    of = dict(R.samples)
+    grid = full[1:-1].tolist()
+    base = sorted(set(grid) | set(ends.tolist()))
+    if any(x not in of for x in base):
+        return None  # R is not a scan of this grid
+
+    def works(x):
+        return type(of[x]) is not str
+
+    coarse = full[COARSE:-1:COARSE].tolist()
+    take = set(coarse)
+    # the end cells (their samples halve the distance to the end): every few, and the one
+    # nearest the end
+    for cell in (sorted((e for e in ends.tolist() if e < grid[0]), reverse=True),
+                 sorted(e for e in ends.tolist() if e > grid[-1])):
+        take |= set(cell[::END_EVERY]) | set(cell[-1:])
+    # the edges among the samples the full scan starts from: between working and failing
+    # strides (a zone of grid points around each), or between two failure reasons
+    zones, reasons = [], []
+    on_grid = set(grid)
+    for i, (a, b) in enumerate(zip(base[:-1], base[1:])):
+        wa, wb = works(a), works(b)
+        if (wa and wb) or (not wa and not wb and of[a] == of[b]):
+            continue
+        take |= {a, b}
+        if not (wa or wb):
+            reasons.append((a, b))
+            continue
+        zone = [x for x in base[max(0, i - COARSE + 1): i + COARSE + 1]
+                if x in on_grid or x in (a, b)]
+        good = a if wa else b
+        zone = zone if wa else zone[::-1]  # from the working side to the failing side
+        w = [works(x) for x in zone]
+        if w != sorted(w, reverse=True):  # another edge inside the zone: too close to share
+            return None
+        zones.append((math.copysign(1.0, cast(float, of[good])), tuple(zone)))
+        take |= set(zone)
+    # the refined local minima of |F_r| inside working runs: the lowest of the refinement's
+    # own samples, or a grid sample lower than both its neighbours
+    xs = [x for x, _ in R.samples]
+    first = set(base)
+    for i in range(1, len(xs) - 1):
+        x, l, r = xs[i], xs[i - 1], xs[i + 1]
+        if works(x) and works(l) and works(r):
+            f, fl, fr = (abs(cast(float, of[y])) for y in (x, l, r))
+            if (f <= min(fl, fr)) if x not in first else (f < min(fl, fr)):
+                take.add(x)
+    return _Plan(R, tuple(sorted(take)), tuple(coarse), tuple(zones), tuple(reasons))
+
+
+def _compare(samples: dict, plan: _Plan) -> list[tuple[float, float, str, float]] | None:
+    """Conditions 1 and 2 of ``certify`` on the plan's samples: None where they fail, else
+    the edges to locate anew, (a, b, "edge" (working end, failing end) or "reasons", the
+    sign of the run beside it)."""
+    of = dict(plan.ref.samples)
+    edges: list[tuple[float, float, str, float]] = []
+    zoned: set[float] = set()
+    for sign, zone in plan.zones:
+        w = [type(samples[x]) is not str for x in zone]
+        if not (w[0] and not w[-1]) or w != sorted(w, reverse=True):
+            return None  # the edge left its zone, or another one opened there
+        i = w.index(False)
+        if any(samples[x] != of[zone[-1]] for x in zone[i:]):
+            return None  # another reason on the failing side
+        for x in zone[:i]:
+            if type(of[x]) is str and sign * samples[x] < (1.0 - MARGIN) * plan.ref.closest[0]:
+                return None  # works where the reference's failed, without the margin
+        edges.append((zone[i - 1], zone[i], "edge", sign))
+        zoned |= set(zone)
+    edges += [(a, b, "reasons", 0.0) for a, b in plan.reasons]
+    D = {}
+    for x in plan.xs:
+        mine, theirs = samples[x], of[x]
+        if type(mine) is str or type(theirs) is str:
+            if x not in zoned and mine != theirs:  # works where the reference fails, or
+                return None                        # fails otherwise
+            continue
+        if math.copysign(1.0, mine) != math.copysign(1.0, theirs):
+            return None
+        D[x] = mine - theirs
+    if not D:
+        return None
+    bound = max(abs(d) for d in D.values())
+    wiggle = 0.0  # D's departure from the line through its coarse neighbours
+    c = plan.coarse
+    for a, m, b in zip(c[:-2], c[1:-1], c[2:]):
+        if a in D and m in D and b in D:
+            wiggle = max(wiggle, abs(D[m] - 0.5 * (D[a] + D[b])))
+    if bound + 2.0 * wiggle > MARGIN * plan.ref.closest[0]:
+        return None
+    return edges

@@ -12,7 +12,7 @@ from ..kernels.status import APEX, FIRST_FAILS, MESSAGES, NO_DECREASE, OK, OUTSI
 from ..model.model import Model
 from ..util.checks import flag, is_number, numbers_array
 from ..util.results import Result
-from .discovery import Scan, scans
+from .discovery import Scan, certify, scans
 from .eigen import by_modulus, decoupled
 from .stride import DEFAULT_ATOL, DEFAULT_RTOL, Piece, Stride, StrideMap
 
@@ -361,6 +361,18 @@ def sagittal_scans(problems, heading: float = 0.0) -> list[Scan]:
     (a ``maps.batch.Solver``, its kernel parameter vector (``kernels.batch.PARAMS``)) per
     hopper. Each stage makes one compiled call per distinct compiled record (one for hoppers
     that differ only in parameters), all scans' strides in it at once."""
+    return scans(_sagittal_residuals(problems, heading), len(problems), 0.0, math.pi / 2)
+
+
+def sagittal_certificates(problems, refs: list[Scan], heading: float = 0.0) -> list[Scan | None]:
+    """``maps.discovery.certify`` for many hoppers in lockstep (``problems`` as for
+    ``sagittal_scans``), each against its neighbour's full scan ``refs[k]``: a Scan without
+    roots where hopper k is shown to have none, else None."""
+    return certify(_sagittal_residuals(problems, heading), refs)
+
+
+def _sagittal_residuals(problems, heading: float):
+    """``evaluate(k, d)`` of ``maps.discovery``: δ2′ − δ2 of hoppers k from (1, heading, d)."""
     from .batch import run_strides
 
     index: dict[tuple, int] = {}  # one group per kernel call: a record and its tolerances
@@ -381,7 +393,7 @@ def sagittal_scans(problems, heading: float = 0.0) -> list[Scan]:
             x_next[sel], status[sel] = xn[:, 2], st
         return x_next - d, [None if s == 0 else REASONS[s] for s in status.tolist()]
 
-    return scans(evaluate, len(problems), 0.0, math.pi / 2)
+    return evaluate
 
 
 def sagittal_gaits(P: StrideMap, *, listing: bool = False,
