@@ -382,10 +382,10 @@ FIRST = 100.0  # branches first: each unlocks its fig6 curves
 class _Here:
     """The paper's parts run in this process, one after another, in the order given."""
 
-    def __init__(self):
+    def __init__(self) -> None:
         from collections import deque
 
-        self.queue = deque()
+        self.queue: deque = deque()
         self.keys: set = set()
 
     def submit(self, key, fn, *args):

@@ -482,7 +482,7 @@ def _compare(samples: dict, plan: _Plan) -> list[tuple[float, float, str, float]
     D = {}
     for x in plan.xs:
         mine, theirs = samples[x], of[x]
-        if type(mine) is str or type(theirs) is str:
+        if isinstance(mine, str) or isinstance(theirs, str):
             if x not in zoned and mine != theirs:  # works where the reference fails, or
                 return None                        # fails otherwise
             continue
