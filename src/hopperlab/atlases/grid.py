@@ -207,6 +207,7 @@ class _Row:
         self._solver = None
         self._at = (None, None)  # (j, solver) when every point has its own model
         self.references: dict[int, Scan] = {}  # the row's full scans without a root, by point
+        self.run = 1  # how many points are offered certificates at once (``_scans``)
 
     def model(self, p):
         vals = dict(self.traced_values)
@@ -256,20 +257,49 @@ class _Row:
 
     def _scans(self, js: Sequence[int], problems) -> list[Scan]:
         """Each point's scan: certified against the nearest of the row's rootless full
-        scans where that holds, else its own full scan (all in lockstep)."""
+        scans where that holds, else its own full scan. Points are offered certificates
+        nearest first, a run of them in lockstep, the run doubling while they hold. Where
+        one does not, that point's full scan runs and becomes a reference for the points
+        beyond it, which are offered certificates again (the run halved)."""
         from ..maps.gait import sagittal_certificates, sagittal_scans
 
         out: list[Scan | None] = [None] * len(js)
-        if CERTIFY and self.references:
-            near = [min(self.references, key=lambda i: (abs(self.ps[i] - self.ps[j]), i))
-                    for j in js]
-            out = sagittal_certificates(problems, [self.references[i] for i in near])
-        todo = [i for i, sc in enumerate(out) if sc is None]
-        if todo:
-            for i, sc in zip(todo, sagittal_scans([problems[i] for i in todo])):
+
+        def full(idx):
+            for i, sc in zip(idx, sagittal_scans([problems[i] for i in idx])):
                 out[i] = sc
                 if not sc.roots:
                     self.references[js[i]] = sc
+
+        if not CERTIFY:
+            full(list(range(len(js))))
+            return cast("list[Scan]", out)
+
+        def nearest(i):
+            return min(self.references, key=lambda r: (abs(self.ps[r] - self.ps[js[i]]), r))
+
+        pending = list(range(len(js)))
+        while pending:
+            if not self.references:
+                full(pending[:1])
+                pending = pending[1:]
+                continue
+            pending.sort(key=lambda i: (abs(self.ps[nearest(i)] - self.ps[js[i]]), i))
+            run, pending = pending[:self.run], pending[self.run:]
+            got = sagittal_certificates([problems[i] for i in run],
+                                        [self.references[nearest(i)] for i in run])
+            refused = [i for i, sc in zip(run, got) if sc is None]
+            for i, sc in zip(run, got):
+                out[i] = sc
+            if not refused:
+                self.run *= 2
+                continue
+            self.run = max(1, self.run // 2)
+            full(refused[:1])
+            if js[refused[0]] not in self.references:  # it has roots: no new reference, so
+                full(refused[1:])                    # the others' full scans decide
+            else:
+                pending = refused[1:] + pending
         return cast("list[Scan]", out)
 
     def _discover(self, j, scanned) -> dict[str, Point]:

@@ -38,6 +38,7 @@ MIN_XRTOL = 1.5e-8  # plus this relative to δ2 (√ε, as Brent's bounded minim
 COARSE = 7  # a certificate samples every 7th point of the scan's grid (its 301 cells: 43 × 7)
 MARGIN = 0.5  # ... and asks |F − F_ref| ≤ MARGIN · min |F_ref|, its interpolation error included
 END_EVERY = 3  # ... and every 3rd sample of its end cells (and the one nearest each end)
+PROBES = 6  # ... first at the 6 samples where the reference's |F| is smallest
 
 # evaluate(k, d) -> the residuals of scans k at δ2 = d (arrays of one length), and a failure
 # reason per element (None where the stride works)
@@ -338,11 +339,20 @@ def certify(evaluate: Evaluate, refs: Sequence[Scan]) -> list[Scan | None]:
     condition 2 fails and the full scan runs."""
     n = len(refs)
     S = _Samples(evaluate, n)
-    plans = [R.plan for R in refs]
-    ks = [k for k, plan in enumerate(plans) if plan is not None for _ in plan.xs]
-    if ks:
-        S(np.array(ks, dtype=np.int64),
-          np.array([x for plan in plans if plan is not None for x in plan.xs]))
+    plans: list[_Plan | None] = [R.plan for R in refs]
+
+    def sample(which):
+        ks = [k for k, plan in enumerate(plans) if plan is not None for _ in which(plan)]
+        if ks:
+            S(np.array(ks, dtype=np.int64),
+              np.array([x for plan in plans if plan is not None for x in which(plan)]))
+
+    # first where the margin is thinnest (a refusal costs these few strides), then the rest
+    sample(lambda plan: plan.probes)
+    for k, plan in enumerate(plans):
+        if plan is not None and not _probed(S.of[k], plan):
+            plans[k] = None
+    sample(lambda plan: plan.xs)
     found = [_compare(S.of[k], plan) if plan is not None else None
              for k, plan in enumerate(plans)]
     # the edges located anew, as the full scan locates them: between two reasons a window of
@@ -398,6 +408,7 @@ class _Plan:
     coarse: tuple[float, ...]
     zones: tuple[tuple[float, tuple[float, ...]], ...]
     reasons: tuple[tuple[float, float], ...]
+    probes: tuple[float, ...]  # the working samples of xs where |F_r| is smallest
 
 
 def _plan(R: Scan) -> _Plan | None:
@@ -456,7 +467,22 @@ def _plan(R: Scan) -> _Plan | None:
             f, fl, fr = (abs(cast(float, of[y])) for y in (x, l, r))
             if (f <= min(fl, fr)) if x not in first else (f < min(fl, fr)):
                 take.add(x)
-    return _Plan(R, tuple(sorted(take)), tuple(coarse), tuple(zones), tuple(reasons))
+    zoned = {x for _, zone in zones for x in zone}
+    working = [x for x in take if works(x) and x not in zoned]
+    probes = sorted(sorted(working, key=lambda x: abs(cast(float, of[x])))[:PROBES])
+    return _Plan(R, tuple(sorted(take)), tuple(coarse), tuple(zones), tuple(reasons),
+                 tuple(probes))
+
+
+def _probed(samples: dict, plan: _Plan) -> bool:
+    """Condition 2 of ``certify`` at the probes alone (where it is most likely to fail)."""
+    of = dict(plan.ref.samples)
+    bound = MARGIN * plan.ref.closest[0]
+    for x in plan.probes:
+        mine, theirs = samples[x], cast(float, of[x])
+        if isinstance(mine, str) or abs(mine - theirs) > bound:
+            return False
+    return True
 
 
 def _compare(samples: dict, plan: _Plan) -> list[tuple[float, float, str, float]] | None:
