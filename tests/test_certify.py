@@ -106,6 +106,52 @@ def test_a_working_window_opening_inside_a_failing_interval_is_refused():
     assert not any(h and r for h, r in zip(held, rooted))
 
 
+def test_a_dip_where_a_failing_edge_withdrew_is_refused():
+    # the edge of the failing strides moves out by 5 cells, and where they now work F dips
+    # to −0.05 between two grid points (narrower than a cell): two roots there (route: the
+    # full scan, which refines the minimum of |F| at the grid point beside the dip). Every
+    # grid point keeps |F| above the margin, so only the shape of |F| on the new samples
+    # (a local minimum) refuses the certificate
+    cell = (HI - LO) / 301
+    grid = np.linspace(LO, HI, 302)
+    edge, x0 = grid[200] + 0.5 * cell, grid[202] + 0.45 * cell
+
+    def F(d, p):
+        if d > edge + p * 5 * cell:
+            return "reversal"
+        return 0.1 - 0.15 * p * math.exp(-((d - x0) / (0.42 * cell)) ** 2)
+    held, rooted = check(F, 0.0, [0.0, 1.0])
+    assert rooted == [False, True] and held == [True, False]
+
+
+def test_infinite_or_mostly_failing_references_are_not_used():
+    # an infinite residual at the reference would make D = inf − inf = NaN, which compares
+    # false with any bound; a reference whose strides fail over 90 % of the range decides
+    # the status by its failures' detail: neither serves, and the full scan decides
+    dip = lambda d, p: 0.1 - 0.2 * p * math.exp(-((d - 0.8) / 0.03) ** 2)  # noqa: E731
+    with_inf = lambda d, p: math.inf if d < 1e-10 else dip(d, p)  # noqa: E731
+    held, rooted = check(with_inf, 0.0, [0.0, 1.0])
+    assert rooted == [False, True] and held == [False, False]
+    mostly = lambda d, p: "reversal" if d > 0.1 else 0.1 + 0.0 * p  # noqa: E731
+    held, rooted = check(mostly, 0.0, [0.0, 0.01])
+    assert rooted == [False, False] and held == [False, False]
+
+
+def test_a_certificate_states_the_full_scans_failures():
+    # a failing interval whose edge moves: the certified scan's failing intervals are the
+    # full scan's, their ends located to the bisection's 1e-9 rad (route: the full scan);
+    # here the edge lies in an end cell of the grid
+    F = lambda d, p: "reversal" if d > 1.5692307 + 1e-6 * p else 0.3 - 0.1 * d  # noqa: E731
+    make = family(F)
+    ref, = scans(make([0.0]), 1, LO, HI)
+    got, = certify(make([1.0]), [ref])
+    own, = scans(make([1.0]), 1, LO, HI)
+    assert got is not None and not own.roots
+    assert [f[2] for f in got.failures] == [f[2] for f in own.failures] == ["reversal"]
+    assert np.allclose([f[:2] for f in got.failures], [f[:2] for f in own.failures],
+                       rtol=0, atol=2e-9)
+
+
 def test_the_margin_is_what_the_docstring_says():
     # F = 0.2 + c (p − p_ref), D = c (p − p_ref) exactly, flat in d (no interpolation error):
     # the certificate holds while |D| ≤ MARGIN · 0.2 (route: arithmetic)

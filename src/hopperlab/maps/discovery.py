@@ -37,7 +37,8 @@ MIN_XTOL = 1e-13  # a local minimum of |δ2′ − δ2| is located to this, in r
 MIN_XRTOL = 1.5e-8  # plus this relative to δ2 (√ε, as Brent's bounded minimisation)
 COARSE = 7  # a certificate samples every 7th point of the scan's grid (its 301 cells: 43 × 7)
 MARGIN = 0.5  # ... and asks |F − F_ref| ≤ MARGIN · min |F_ref|, its interpolation error included
-END_EVERY = 3  # ... and every 3rd sample of its end cells (and the one nearest each end)
+END_EVERY = 3  # ... every sample of its end cells where strides work, every 3rd where they fail
+MOSTLY_FAILING = 0.9  # a reference whose strides fail over this share of the range is not used
 PROBES = 6  # ... first at the 6 samples where the reference's |F| is smallest
 
 # evaluate(k, d) -> the residuals of scans k at δ2 = d (arrays of one length), and a failure
@@ -312,31 +313,36 @@ def certify(evaluate: Evaluate, refs: Sequence[Scan]) -> list[Scan | None]:
     lockstep.
 
     Write F(δ2) = δ2′ − δ2 for hopper k and F_r for the reference, and m_r for the smallest
-    |F_r| its scan saw (its local minima refined). The certificate evaluates F at some of
-    the reference's own samples: every ``COARSE``-th point of the grid, every ``END_EVERY``-th
-    of its end cells' samples and the one nearest each end, every refined local minimum of |F_r|,
-    and the grid points within ``COARSE`` cells of each edge of a failing interval (its
-    *zone*). It holds when
+    |F_r| its scan saw (its local minima refined). The reference must have finite residuals
+    and its strides must work over at least a tenth of the range (where nearly all fail,
+    the detail of the failures is the point's status). The certificate evaluates F at some
+    of the reference's own samples: every ``COARSE``-th point of the grid, each end-cell
+    sample where the reference's strides work (every ``END_EVERY``-th where they fail), every
+    refined local minimum of |F_r|, and the ``COARSE`` samples on either side of each edge of
+    a failing interval (its *zone*). It holds when
 
     1. every sample outside the zones works or fails as it does for the reference (failing
-       for the same reason); in each zone the strides work up to one point and fail beyond
-       it, as the reference's do, the edge having moved within the zone;
+       for the same reason); in each zone the strides work up to one sample and fail beyond
+       it for the reason the reference's fail there, the edge having moved within the zone;
     2. where both work, D = F − F_r stays within MARGIN · m_r, the bound being D's largest
        value plus twice its largest departure from the line through its coarse neighbours
        (an estimate of what D does between the coarse samples); and
-    3. every edge, located anew by the full scan's own bisection, has on its working side,
-       at every sample where the reference's strides fail, the sign of the reference's run
-       and |F| ≥ (1 − MARGIN) · m_r; between two failure reasons no stride works.
+    3. every edge, located anew by the full scan's own bisection from the zone's samples
+       beside it, has on its working side, at every sample where the reference has no
+       residual, the sign of the reference's run and |F| ≥ (1 − MARGIN) · m_r, with |F|
+       free of local minima along them (a minimum there the full scan would refine);
+       between two failure reasons no stride works.
 
     Then |F| ≥ |F_r| − |D| ≥ (1 − MARGIN) · m_r > 0 wherever the full scan of hopper k
     would look, with the sign of F_r: it would see no sign change and no local minimum of
     |F| that reaches zero, so it would find no root. What this rests on beyond the full
     scan's own assumptions: that D, a difference of two nearby hoppers' residuals, is
-    resolved by the coarse samples (condition 2's interpolation term estimates the error),
-    and that no window of working strides narrower than ``COARSE`` grid cells opens inside a
-    failing interval between the two hoppers (a window as wide holds a sample of condition
-    1). Where the reference's margin m_r is small (near a fold, where roots appear),
-    condition 2 fails and the full scan runs."""
+    resolved by the samples (condition 2's interpolation term estimates the error; a dip in
+    D narrower than about 3 grid cells between two coarse samples would pass unseen), and
+    that no interval of working strides inside a failing one, or of failing strides inside
+    a working one, narrower than ``COARSE`` grid cells opens between the two hoppers (one as
+    wide holds a sample of condition 1). Where the reference's margin m_r is small (near a
+    fold, where roots appear), condition 2 fails and the full scan runs."""
     n = len(refs)
     S = _Samples(evaluate, n)
     plans: list[_Plan | None] = [R.plan for R in refs]
@@ -377,13 +383,7 @@ def certify(evaluate: Evaluate, refs: Sequence[Scan]) -> list[Scan | None]:
             continue
         of = S.of[k]
         floor = (1.0 - MARGIN) * plan.ref.closest[0]
-        held = True
-        for a, b, what, sign in f:  # condition 3 on each edge's new samples
-            lo, hi = min(a, b), max(a, b)
-            for x in (x for x in of if lo < x < hi and type(of[x]) is not str):
-                if what == "reasons" or sign * cast(float, of[x]) < floor:
-                    held = False
-        if not held:
+        if not all(_beside(of, plan, edge, floor) for edge in f):  # condition 3
             out.append(None)
             continue
         xs, values, good = _arrays(of)
@@ -414,8 +414,11 @@ class _Plan:
 def _plan(R: Scan) -> _Plan | None:
     """The certificate's samples against the reference scan R, or None where R cannot serve
     (it has roots, no working stride, or a grid the coarse one does not divide)."""
-    if R.roots or not R.samples or not math.isfinite(R.closest[0]) or R.closest[0] <= 0.0:
+    if R.roots or not R.samples or not math.isfinite(R.closest[0]) or \
+            not (1.0 - MARGIN) * R.closest[0] > 0.0:
         return None
+    if sum(b - a for a, b, _ in R.failures) > MOSTLY_FAILING * (R.hi - R.lo):
+        return None  # where nearly every stride fails, the failures' detail is the status
     points = round((R.hi - R.lo) / R.spacing) - 1  # the grid's interior points
     if (points + 1) % COARSE:
         return None
@@ -425,21 +428,23 @@ def _plan(R: Scan) -> _Plan | None:
     base = sorted(set(grid) | set(ends.tolist()))
     if any(x not in of for x in base):
         return None  # R is not a scan of this grid
+    if not all(math.isfinite(v) for v in of.values() if not isinstance(v, str)):
+        return None
 
     def works(x):
         return type(of[x]) is not str
 
     coarse = full[COARSE:-1:COARSE].tolist()
     take = set(coarse)
-    # the end cells (their samples halve the distance to the end): every few, and the one
-    # nearest the end
+    # the end cells (their samples halve the distance to the end): each sample where the
+    # strides work there, every few (and the one nearest the end) where they fail
     for cell in (sorted((e for e in ends.tolist() if e < grid[0]), reverse=True),
                  sorted(e for e in ends.tolist() if e > grid[-1])):
-        take |= set(cell[::END_EVERY]) | set(cell[-1:])
+        failing = [e for e in cell if not works(e)]
+        take |= {e for e in cell if works(e)} | set(failing[::END_EVERY]) | set(failing[-1:])
     # the edges among the samples the full scan starts from: between working and failing
     # strides (a zone of grid points around each), or between two failure reasons
     zones, reasons = [], []
-    on_grid = set(grid)
     for i, (a, b) in enumerate(zip(base[:-1], base[1:])):
         wa, wb = works(a), works(b)
         if (wa and wb) or (not wa and not wb and of[a] == of[b]):
@@ -448,8 +453,7 @@ def _plan(R: Scan) -> _Plan | None:
         if not (wa or wb):
             reasons.append((a, b))
             continue
-        zone = [x for x in base[max(0, i - COARSE + 1): i + COARSE + 1]
-                if x in on_grid or x in (a, b)]
+        zone = base[max(0, i - COARSE + 1): i + COARSE + 1]  # COARSE samples each side
         good = a if wa else b
         zone = zone if wa else zone[::-1]  # from the working side to the failing side
         w = [works(x) for x in zone]
@@ -474,13 +478,37 @@ def _plan(R: Scan) -> _Plan | None:
                  tuple(probes))
 
 
+def _beside(of: dict, plan: _Plan, edge, floor: float) -> bool:
+    """Condition 3 of ``certify`` at one edge located anew, ``of`` holding its samples:
+    between two reasons no stride works; beside a working run, the samples the reference
+    has no residual at (the zone's where its strides failed, the bisection's) have the
+    run's sign and |F| ≥ ``floor``, and |F| along them, from the last sample both share
+    outwards, has no local minimum (which the full scan would refine)."""
+    a, b, what, sign = edge
+    if what == "reasons":
+        return not any(min(a, b) < x < max(a, b) and type(v) is not str for x, v in of.items())
+    zone = next(z for _, z in plan.zones if min(z[0], z[-1]) <= a <= max(z[0], z[-1]))
+    ref = dict(plan.ref.samples)
+    lo, hi = min(zone[0], zone[-1]), max(zone[0], zone[-1])
+    near = sorted(x for x, v in of.items() if lo <= x <= hi and type(v) is not str)
+    outward = near if zone[0] < zone[-1] else near[::-1]  # from the run towards the edge
+    new = [i for i, x in enumerate(outward) if type(ref.get(x, "")) is str]
+    if not new:
+        return True
+    if any(sign * cast(float, of[outward[i]]) < floor for i in new):
+        return False
+    size = [abs(cast(float, of[x])) for x in outward[max(0, new[0] - 1):]]
+    steps = np.diff(size)
+    return bool(np.all(steps >= 0.0) or np.all(steps <= 0.0))
+
+
 def _probed(samples: dict, plan: _Plan) -> bool:
     """Condition 2 of ``certify`` at the probes alone (where it is most likely to fail)."""
     of = dict(plan.ref.samples)
     bound = MARGIN * plan.ref.closest[0]
     for x in plan.probes:
         mine, theirs = samples[x], cast(float, of[x])
-        if isinstance(mine, str) or abs(mine - theirs) > bound:
+        if isinstance(mine, str) or not abs(mine - theirs) <= bound:
             return False
     return True
 
@@ -512,7 +540,7 @@ def _compare(samples: dict, plan: _Plan) -> list[tuple[float, float, str, float]
             if x not in zoned and mine != theirs:  # works where the reference fails, or
                 return None                        # fails otherwise
             continue
-        if math.copysign(1.0, mine) != math.copysign(1.0, theirs):
+        if not math.isfinite(mine) or math.copysign(1.0, mine) != math.copysign(1.0, theirs):
             return None
         D[x] = mine - theirs
     if not D:
@@ -523,6 +551,6 @@ def _compare(samples: dict, plan: _Plan) -> list[tuple[float, float, str, float]
     for a, m, b in zip(c[:-2], c[1:-1], c[2:]):
         if a in D and m in D and b in D:
             wiggle = max(wiggle, abs(D[m] - 0.5 * (D[a] + D[b])))
-    if bound + 2.0 * wiggle > MARGIN * plan.ref.closest[0]:
+    if not bound + 2.0 * wiggle <= MARGIN * plan.ref.closest[0]:
         return None
     return edges

@@ -13,6 +13,9 @@ import numpy as np
 
 def is_number(value) -> bool:
     """A real number (int, float, numpy integer or floating scalar), not a bool."""
+    kind = type(value)
+    if kind is float or kind is int:  # the common case, without the abstract-class check
+        return True
     return isinstance(value, numbers.Real) and not isinstance(value, (bool, np.bool_))
 
 
