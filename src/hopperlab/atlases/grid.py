@@ -210,6 +210,7 @@ class _Row:
         self.references: dict[int, Scan] = {}  # the row's full scans without a root, by point
         self.run = 1  # how many points are offered certificates at once (``_scans``)
         self.offers: list[bool] = []  # whether each of the last certificates offered held
+        self.first: Scan | None = None  # the first point's full scan, when run for the block
 
     def model(self, p):
         vals = dict(self.traced_values)
@@ -271,7 +272,11 @@ class _Row:
         out: list[Scan | None] = [None] * len(js)
 
         def full(idx):
-            for i, sc in zip(idx, sagittal_scans([problems[i] for i in idx])):
+            ready = [i for i in idx if js[i] == 0 and self.first is not None]
+            rest = [i for i in idx if i not in ready]
+            scanned = [self.first] * len(ready) + (
+                sagittal_scans([problems[i] for i in rest]) if rest else [])
+            for i, sc in zip(ready + rest, scanned):
                 out[i] = sc
                 if not sc.roots:
                     self.references[js[i]] = sc
@@ -351,9 +356,26 @@ def _fold_side(point: Point) -> float:
     return point.side
 
 
-def fill_row(grid: Grid, row: int) -> tuple[dict[str, list[Point]], dict[str, list[RowCrossing]]]:
-    """Every branch's gaits along one row, and the boundaries between its points."""
-    r = _Row(grid, row)
+def _first_scans(grid: Grid, rows: Sequence[int]) -> dict[int, _Row]:
+    """The rows of a block with the full scans of their first points run in lockstep (where
+    every row's first hopper is mirror symmetric): each scan is the one the row would run
+    alone (``maps.discovery.scans``), in one compiled call per stage for the whole block."""
+    from ..maps.gait import sagittal_scans
+
+    prepared = {row: _Row(grid, row) for row in rows}
+    problems = [r.solver(0) for r in prepared.values()]
+    if len(problems) < 2 or not all(s.model.mirror_symmetric for s, _ in problems):
+        return prepared
+    for r, sc in zip(prepared.values(), sagittal_scans(problems)):
+        r.first = sc
+    return prepared
+
+
+def fill_row(grid: Grid, row: int, r: _Row | None = None
+             ) -> tuple[dict[str, list[Point]], dict[str, list[RowCrossing]]]:
+    """Every branch's gaits along one row, and the boundaries between its points (``r``:
+    the row, prepared by ``_first_scans``)."""
+    r = r or _Row(grid, row)
     N = len(r.ps)
     found: dict[int, dict[str, Point]] = {}
     run = {"last": -2, "width": 1}
@@ -653,8 +675,9 @@ def block_arrays(grid: Grid, rows: Sequence[int]) -> dict[str, np.ndarray]:
         "boundary_eigenvalue": np.full((R, B, SLOTS), complex(nan, nan)),
         "boundary_count": np.zeros((R, B), dtype=np.int16),
     }
+    prepared = _first_scans(grid, rows)
     for i, row in enumerate(rows):
-        points, bounds = fill_row(grid, row)
+        points, bounds = fill_row(grid, row, prepared.get(row))
         for ib, b in enumerate(grid.branches):
             for j, p in enumerate(points[b]):
                 a["status"][i, j, ib] = p.status

@@ -55,7 +55,7 @@ def roach(branch: str = "upper", target_delta2: float | None = None, foot_radius
     nearest ``target_delta2`` when given. Foot i stands at ``foot_radius`` · z_m ·
     (cos azimuth_i, sin azimuth_i, 0) (z_m: the target's midstance height; azimuths in rad
     from the lateral axis, the paper's 120°, 0°, −120° by default) with share_i of k."""
-    from ..maps.gait import GaitNotFound, find_gait
+    from ..maps.gait import GaitNotFound, find_gait, fixed_point
     from ..maps.stride import StrideMap
     from .roach import tripod_legs
 
@@ -63,18 +63,18 @@ def roach(branch: str = "upper", target_delta2: float | None = None, foot_radius
     slip = slip3d(**{k: v for k, v in params.items() if k != "alternate"})
     try:
         if target_delta2 is None:
-            target = find_gait(slip, branch=branch)
+            x = find_gait(slip, branch=branch).x
         else:
-            target = find_gait(slip, delta2=target_delta2)
+            x = fixed_point(slip, target_delta2)
     except GaitNotFound as e:
         raise GaitNotFound(f"roach: no 3D-SLIP gait to retrace: {e}", e.residual) from None
     radius = _shape("roach", "foot_radius", foot_radius, 1e-3, 10.0,
                     "a factor on the midstance height")
     azimuths = tuple(_shape("roach", f"azimuth{i + 1}", a, -2 * math.pi, 2 * math.pi,
                             "an angle (rad)") for i, a in enumerate((azimuth1, azimuth2, azimuth3)))
-    legs = tripod_legs(StrideMap(target.model), target.x, radius, azimuths,
+    legs = tripod_legs(StrideMap(slip), x, radius, azimuths,
                        (share1, share2, share3))
-    return Model(legs=legs, name="roach", design_delta2=target.delta2,
+    return Model(legs=legs, name="roach", design_delta2=float(x[-1]),
                  **{**PRESET_DEFAULTS, **params})
 
 

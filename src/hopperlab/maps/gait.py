@@ -688,6 +688,17 @@ def _describe(model: Model) -> str:
             + (", gravity in stance" if model.stance_gravity else ""))
 
 
+def fixed_point(model: Model, delta2: float) -> np.ndarray:
+    """The fixed point that ``find_gait(model, delta2=delta2)`` reaches, without the
+    eigen-decomposition of its pieces: what a hopper built on another's gait needs of it (the
+    roach, ``hoppers.presets.roach``). Raises ``GaitNotFound`` as ``find_gait`` does."""
+    if not is_number(delta2):
+        raise ValueError(f"delta2 = {delta2!r} must be a number (rad)")
+    P = _stride_map(model, None, DEFAULT_RTOL, DEFAULT_ATOL)
+    x, _, _ = _solve(P, _state(model, P.dim, float(delta2), _heading(model)))
+    return x
+
+
 def find_gait(model: Model, *, branch: str | None = None, delta2: float | None = None,
               guess=None, stride_map: StrideMap | None = None, rtol: float = DEFAULT_RTOL,
               atol: float = DEFAULT_ATOL) -> Gait:
