@@ -26,6 +26,7 @@ import numba
 import numpy as np
 
 import hopperlab as hl
+import hopperlab.atlases.grid as grid_module
 from hopperlab.atlases.grid import NO_GAIT, make_grid, _Row, _predict, Point
 from hopperlab.atlases.run import atlas
 
@@ -83,13 +84,22 @@ def parts(say):
         pts.append(p if p.status == 0 else Point(p.status))
     seeded = np.array(times[3:-3]) * 1e6
     none = [j for j in range(len(r.ps)) if r.ps[j] > 13.6]  # beyond the fold (≈ 13.15)
+    grid_module.CERTIFY = False  # full scans: one at a time, then in lockstep
+    try:
+        t0 = time.perf_counter()
+        for j in none:
+            assert r.discover([j])[0]["lower"].status == NO_GAIT
+        discovery = (time.perf_counter() - t0) / len(none) * 1e3
+        t0 = time.perf_counter()  # the same points' scans in lockstep, as a row runs them
+        assert all(d["lower"].status == NO_GAIT for d in r.discover(none))
+        lockstep = (time.perf_counter() - t0) / len(none) * 1e3
+    finally:
+        grid_module.CERTIFY = True
+    fresh = _Row(grid, 0)  # certificates against the first point's full scan
+    assert fresh.discover(none[:1])[0]["lower"].status == NO_GAIT
     t0 = time.perf_counter()
-    for j in none:
-        assert r.discover([j])[0]["lower"].status == NO_GAIT
-    discovery = (time.perf_counter() - t0) / len(none) * 1e3
-    t0 = time.perf_counter()  # the same points' scans in lockstep, as a row runs them
-    assert all(d["lower"].status == NO_GAIT for d in r.discover(none))
-    lockstep = (time.perf_counter() - t0) / len(none) * 1e3
+    assert all(d["lower"].status == NO_GAIT for d in fresh.discover(none[1:]))
+    certified = (time.perf_counter() - t0) / (len(none) - 1) * 1e3
     row = {"k": AXES["k"]}
     t0 = time.perf_counter()
     ds = atlas("kangaroo", row, boundaries="all")
@@ -104,6 +114,7 @@ def parts(say):
             "seeded_analyses_per_second": float(1e6 / np.median(seeded)),
             "discovery_ms_per_point_without_gait": discovery,
             "discovery_ms_per_point_without_gait_lockstep": lockstep,
+            "certified_ms_per_point_without_gait": certified,
             "points_without_gait_on_row": len(none),
             "boundary_ms_each": (with_b - without) / max(1, nb) * 1e3, "boundaries_on_row": nb}
 
@@ -197,7 +208,9 @@ def report(a):
           f"µs p10–p90; {p['seeded_analyses_per_second']:.0f}/s); a discovery where there is "
           f"no gait: {p['discovery_ms_per_point_without_gait']:.1f} ms alone, "
           f"{p['discovery_ms_per_point_without_gait_lockstep']:.1f} ms in lockstep with the "
-          f"row's {p['points_without_gait_on_row']}; a boundary point: "
+          f"row's {p['points_without_gait_on_row']}, "
+          f"{p['certified_ms_per_point_without_gait']:.1f} ms certified against the first's "
+          f"scan; a boundary point: "
           f"{p['boundary_ms_each']:.1f} ms")
     print(f"  one-worker LocalCluster: {o['seconds']:.1f} s, overhead {100 * o['overhead']:+.1f} % "
           f"(same result: {o['same_result']})")
