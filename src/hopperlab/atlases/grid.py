@@ -44,7 +44,6 @@ BLOCKS = ("in-plane", "out-of-plane", "mixed")
 SLOTS = 16  # boundary points kept per row and branch
 JUMP = 0.05  # rad: a continued gait farther than this from its prediction is re-discovered
 CERTIFY = True  # a point near a rootless full scan of its row is first offered its certificate
-FUTILE = 6  # ... but where fewer than a third of the last 6 held, the rest of a window is scanned
 MAX_POINTS = 10**9
 BRANCH_NAMES = ("lower", "upper")
 # which boundaries each row locates: every fold, crossing and piece end ("all"); only where
@@ -208,8 +207,6 @@ class _Row:
         self._solver = None
         self._at = (None, None)  # (j, solver) when every point has its own model
         self.references: dict[int, Scan] = {}  # the row's full scans without a root, by point
-        self.run = 1  # how many points are offered certificates at once (``_scans``)
-        self.offers: list[bool] = []  # whether each of the last certificates offered held
         self.first: Scan | None = None  # the first point's full scan, when run for the block
 
     def model(self, p):
@@ -260,13 +257,9 @@ class _Row:
 
     def _scans(self, js: Sequence[int], problems) -> list[Scan]:
         """Each point's scan: certified against the nearest of the row's rootless full
-        scans where that holds, else its own full scan. Points are offered certificates
-        nearest first, a run of them in lockstep, the run doubling while they hold. Where
-        one does not, that point's full scan runs and becomes a reference for the points
-        beyond it, which are offered certificates again (the run halved). Where fewer than a
-        third of the last ``FUTILE`` offers held, the residual moves too fast for them: the
-        rest of the window gets its full scans in lockstep, and the next window offers
-        certificates again."""
+        scans where that holds (all in one lockstep call), else its own full scan (all the
+        rest in another). Where the row has no such scan yet, the first point's full scan
+        runs first and serves the others."""
         from ..maps.gait import sagittal_certificates, sagittal_scans
 
         out: list[Scan | None] = [None] * len(js)
@@ -281,40 +274,20 @@ class _Row:
                 if not sc.roots:
                     self.references[js[i]] = sc
 
-        if not CERTIFY:
-            full(list(range(len(js))))
-            return cast("list[Scan]", out)
-
-        def nearest(i):
-            return min(self.references, key=lambda r: (abs(self.ps[r] - self.ps[js[i]]), r))
-
-        pending = list(range(len(js)))
-        while pending:
-            if len(self.offers) >= FUTILE and sum(self.offers[-FUTILE:]) < FUTILE / 3:
-                self.offers = []
-                full(pending)  # the residual moves too fast here: the full scans in lockstep
-                break
-            if not self.references:
-                full(pending[:1])
-                pending = pending[1:]
-                continue
-            pending.sort(key=lambda i: (abs(self.ps[nearest(i)] - self.ps[js[i]]), i))
-            run, pending = pending[:self.run], pending[self.run:]
-            got = sagittal_certificates([problems[i] for i in run],
-                                        [self.references[nearest(i)] for i in run])
-            refused = [i for i, sc in zip(run, got) if sc is None]
-            self.offers += [sc is not None for sc in got]
-            for i, sc in zip(run, got):
+        todo = list(range(len(js)))
+        if CERTIFY and not self.references:
+            full(todo[:1])
+            todo = todo[1:]
+        if CERTIFY and todo and self.references:
+            def nearest(i):
+                return min(self.references, key=lambda r: (abs(self.ps[r] - self.ps[js[i]]), r))
+            got = sagittal_certificates([problems[i] for i in todo],
+                                        [self.references[nearest(i)] for i in todo])
+            for i, sc in zip(todo, got):
                 out[i] = sc
-            if not refused:
-                self.run *= 2
-                continue
-            self.run = max(1, self.run // 2)
-            full(refused[:1])  # the nearest: a reference for those beyond it
-            if js[refused[0]] not in self.references:  # it has roots: no new reference, so
-                full(refused[1:])                    # the others' full scans decide
-            else:
-                pending = refused[1:] + pending
+            todo = [i for i, sc in zip(todo, got) if sc is None]
+        if todo:
+            full(todo)
         return cast("list[Scan]", out)
 
     def _discover(self, j, scanned) -> dict[str, Point]:
