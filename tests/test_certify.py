@@ -74,9 +74,9 @@ def test_an_island_of_roots_on_the_references_own_dip_is_refused(width):
 
 
 def test_a_root_beside_a_moving_failing_edge():
-    # strides fail above e(p) = 1.1 − 0.004 p (a reversal), F = 0.02 + 0.5 (d − 1) − ... :
-    # F = 0.3 − p (d − 0.7) has a root at 0.7 + 0.3/p, inside the working interval for
-    # p > 0.3 / 0.4 = 0.75 (route: the closed form). The edge moves within its zone
+    # strides fail above e(p) = 1.1 − 0.004 p (a reversal); F = 0.3 − p (d − 0.7) has a
+    # root at 0.7 + 0.3/p, inside the working interval once it lies below e(p), for p a
+    # little above 0.75 (route: the closed form). The edge moves within its zone
     def F(d, p):
         if d > 1.1 - 0.004 * p:
             return "reversal"

@@ -225,15 +225,22 @@ def scans(evaluate: Evaluate, n: int, lo: float, hi: float, *,
     for k in range(n):
         rs = sorted(roots[k])
         distinct = tuple(r for i, r in enumerate(rs) if i == 0 or r - rs[i - 1] > 1e-10)
-        xs, values, good = _arrays(S.of[k])
-        closest = (math.inf, math.nan)
-        if good.any():
-            size = np.abs(values[good])
-            smallest = size.min()
-            closest = (float(smallest), float(np.asarray(xs)[good][size == smallest].min()))
-        out.append(Scan(distinct, lo, hi, step, len(S.of[k]), closest,
-                        _failures(xs, S.of[k]), tuple(zip(xs, map(S.of[k].__getitem__, xs)))))
+        out.append(_scan(distinct, lo, hi, step, S.of[k]))
     return out
+
+
+def _scan(roots, lo: float, hi: float, spacing: float, samples: dict,
+          certified: bool = False) -> Scan:
+    """The Scan of these samples ({δ2: residual or failure reason}): its closest approach,
+    its failing intervals and the samples themselves."""
+    xs, values, good = _arrays(samples)
+    closest = (math.inf, math.nan)
+    if good.any():
+        size = np.abs(values[good])
+        smallest = size.min()
+        closest = (float(smallest), float(np.asarray(xs)[good][size == smallest].min()))
+    return Scan(roots, lo, hi, spacing, len(samples), closest, _failures(xs, samples),
+                tuple(zip(xs, map(samples.__getitem__, xs))), certified)
 
 
 def _first_samples(lo: float, hi: float, points: int) -> tuple[np.ndarray, np.ndarray]:
@@ -381,18 +388,10 @@ def certify(evaluate: Evaluate, refs: Sequence[Scan]) -> list[Scan | None]:
         if f is None or plan is None:
             out.append(None)
             continue
-        of = S.of[k]
         floor = (1.0 - MARGIN) * plan.ref.closest[0]
-        if not all(_beside(of, plan, edge, floor) for edge in f):  # condition 3
-            out.append(None)
-            continue
-        xs, values, good = _arrays(of)
-        size = np.abs(values[good])
-        smallest = size.min()
-        closest = (float(smallest), float(np.asarray(xs)[good][size == smallest].min()))
+        held = all(_beside(S.of[k], plan, edge, floor) for edge in f)  # condition 3
         R = plan.ref
-        out.append(Scan((), R.lo, R.hi, R.spacing, len(of), closest, _failures(xs, of),
-                        tuple(zip(xs, map(of.__getitem__, xs))), certified=True))
+        out.append(_scan((), R.lo, R.hi, R.spacing, S.of[k], True) if held else None)
     return out
 
 
@@ -404,6 +403,7 @@ class _Plan:
     to the failing side; ``reasons``: the edges (a, b) between two failure reasons."""
 
     ref: Scan
+    of: dict  # the reference's samples, {δ2: residual or failure reason}
     xs: tuple[float, ...]
     coarse: tuple[float, ...]
     zones: tuple[tuple[float, tuple[float, ...]], ...]
@@ -474,7 +474,7 @@ def _plan(R: Scan) -> _Plan | None:
     zoned = {x for _, zone in zones for x in zone}
     working = [x for x in take if works(x) and x not in zoned]
     probes = sorted(sorted(working, key=lambda x: abs(cast(float, of[x])))[:PROBES])
-    return _Plan(R, tuple(sorted(take)), tuple(coarse), tuple(zones), tuple(reasons),
+    return _Plan(R, of, tuple(sorted(take)), tuple(coarse), tuple(zones), tuple(reasons),
                  tuple(probes))
 
 
@@ -488,7 +488,7 @@ def _beside(of: dict, plan: _Plan, edge, floor: float) -> bool:
     if what == "reasons":
         return not any(min(a, b) < x < max(a, b) and type(v) is not str for x, v in of.items())
     zone = next(z for _, z in plan.zones if min(z[0], z[-1]) <= a <= max(z[0], z[-1]))
-    ref = dict(plan.ref.samples)
+    ref = plan.of
     lo, hi = min(zone[0], zone[-1]), max(zone[0], zone[-1])
     near = sorted(x for x, v in of.items() if lo <= x <= hi and type(v) is not str)
     outward = near if zone[0] < zone[-1] else near[::-1]  # from the run towards the edge
@@ -504,7 +504,7 @@ def _beside(of: dict, plan: _Plan, edge, floor: float) -> bool:
 
 def _probed(samples: dict, plan: _Plan) -> bool:
     """Condition 2 of ``certify`` at the probes alone (where it is most likely to fail)."""
-    of = dict(plan.ref.samples)
+    of = plan.of
     bound = MARGIN * plan.ref.closest[0]
     for x in plan.probes:
         mine, theirs = samples[x], cast(float, of[x])
@@ -517,7 +517,7 @@ def _compare(samples: dict, plan: _Plan) -> list[tuple[float, float, str, float]
     """Conditions 1 and 2 of ``certify`` on the plan's samples: None where they fail, else
     the edges to locate anew, (a, b, "edge" (working end, failing end) or "reasons", the
     sign of the run beside it)."""
-    of = dict(plan.ref.samples)
+    of = plan.of
     edges: list[tuple[float, float, str, float]] = []
     zoned: set[float] = set()
     for sign, zone in plan.zones:
@@ -527,9 +527,6 @@ def _compare(samples: dict, plan: _Plan) -> list[tuple[float, float, str, float]
         i = w.index(False)
         if any(samples[x] != of[zone[-1]] for x in zone[i:]):
             return None  # another reason on the failing side
-        for x in zone[:i]:
-            if type(of[x]) is str and sign * samples[x] < (1.0 - MARGIN) * plan.ref.closest[0]:
-                return None  # works where the reference's failed, without the margin
         edges.append((zone[i - 1], zone[i], "edge", sign))
         zoned |= set(zone)
     edges += [(a, b, "reasons", 0.0) for a, b in plan.reasons]
