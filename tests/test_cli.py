@@ -325,6 +325,13 @@ def test_verbose_and_quiet_set_what_the_library_logs(capsys, tmp_path, monkeypat
     from hopperlab.maps import warmup
 
     monkeypatch.setattr(warmup, "_warm", False)  # as in a new process: the kernels not yet checked
+    import logging.config
+
+    for child in logging.root.manager.loggerDict.values():  # restored when the test ends
+        if isinstance(child, logging.Logger):
+            monkeypatch.setattr(child, "disabled", child.disabled)
+    logging.config.dictConfig({"version": 1})  # as another tool in the process may: it
+    assert logging.getLogger("hopperlab.maps.warmup").disabled  # disables existing loggers
 
     argv = ["atlas", "kangaroo", "--axis", "k=8:9:2", "--axis", "beta2=1.25", "--rows-per-block", "1"]
     assert main(argv + ["--out", str(tmp_path / "a"), "-v"]) == 0

@@ -2,19 +2,24 @@
 import cycle between modules, and no module using another module's underscore names."""
 
 import ast
+import subprocess
+import sys
 from pathlib import Path
 
 import grimp
 import pytest
-from importlinter.cli import lint_imports
 
 ROOT = Path(__file__).resolve().parents[1]
 SRC = ROOT / "src" / "hopperlab"
 
 
 def test_the_layer_contracts_hold():
-    assert lint_imports(config_filename=str(ROOT / "pyproject.toml"), no_cache=True,
-                        no_logo=True) == 0
+    # in its own process: import-linter configures logging with dictConfig, which disables
+    # every logger that already exists in the process running it
+    run = subprocess.run([str(Path(sys.executable).with_name("lint-imports")),
+                          str(ROOT / "pyproject.toml"), "--no-cache"],
+                         capture_output=True, text=True, cwd=ROOT)
+    assert run.returncode == 0, run.stdout + run.stderr
 
 
 def _cycles(graph) -> list[list[str]]:

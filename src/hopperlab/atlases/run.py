@@ -281,8 +281,10 @@ def _on_dask(grid, out: Path, todo, rpb, workers, client, report, worker_wait):
             except TimeoutError:  # nothing finished within POLL
                 done = set()
             for fut in done:
-                fut.result()
-                b = futures[fut]
+                if fut.status != "finished":
+                    fut.result()  # raises the block's error (held by the scheduler)
+                fut.release()  # written to the store: the result itself stays unread, so
+                b = futures[fut]  # no gather waits on a worker that has gone
                 store.mark_done(out, b)
                 log.debug(f"atlas block {b.index} written ({len(b.rows)} rows)")
                 report(len(b.rows) * grid.shape[0])

@@ -1157,6 +1157,9 @@ def _logging(verbose: int, quiet: bool) -> None:
     ``-q``, DEBUG with ``-v``."""
     log = logging.getLogger("hopperlab")
     log.handlers[:] = [h for h in log.handlers if not isinstance(h, _Voice)] + [_Voice()]
+    for name, child in logging.root.manager.loggerDict.items():  # a dictConfig run in this
+        if name.startswith("hopperlab.") and isinstance(child, logging.Logger):  # process
+            child.disabled = False  # disables the loggers that exist: the CLI speaks anyway
     log.setLevel(logging.WARNING if quiet else logging.DEBUG if verbose else logging.INFO)
     log.propagate = False
 
