@@ -263,7 +263,7 @@ def test_stance_trajectory_matches_solve_ivp(models, name):
 
 def test_hoppers_that_differ_in_parameters_alone_share_one_record():
     # the record holds the legs and rules; k, g, β1, β2, κ_h and the gain are the parameter
-    # vector. Route: a record made for the hopper alone (the cache emptied) gives the same
+    # vector, with the next ground's height (level: 0). Route: a record made for the hopper alone (the cache emptied) gives the same
     # strides, bit for bit
     from hopperlab.kernels import stride as ks
 
@@ -272,7 +272,7 @@ def test_hoppers_that_differ_in_parameters_alone_share_one_record():
     other = hl.preset("kangaroo", D=0.5)
     ca, cb = ks.compile_model(a), ks.compile_model(b)
     assert ca.record is cb.record and ks.compile_model(other).record is not ca.record
-    assert cb.par.tolist() == [12.0, b.g, b.beta1, 1.2, b.kappa_h, b.placement_gain]
+    assert cb.par.tolist() == [12.0, b.g, b.beta1, 1.2, b.kappa_h, b.placement_gain, 0.0]  # h
     x = np.array([0.01, 0.3])
     shared = hl.StrideMap(b).jacobian(x)
     ks._RECORDS.clear(), ks._COMPILED.clear()

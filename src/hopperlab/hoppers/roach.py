@@ -14,11 +14,11 @@ from ..maps.stride import StrideMap
 from ..model.model import Leg, Prescribed
 
 
-def rest_length_laws(target_map: StrideMap, x_target, feet, stiffness) -> tuple[Prescribed, ...]:
+def rest_length_laws(target_map: StrideMap, x_target, feet, stiffness,
+                     duration: float) -> tuple[Prescribed, ...]:
     """Prescribed laws l_i(t) for legs with ``feet`` and stiffness shares along the stance of
-    ``target_map`` (a one-leg hopper, foot at the origin) from ``x_target``."""
-    stride = target_map.evaluate(x_target)
-    duration = stride.stance_time
+    ``target_map`` (a one-leg hopper, foot at the origin) from ``x_target``, which lasts
+    ``duration``."""
     k = target_map.model.k
     feet = np.asarray(feet, dtype=float)
     kleg = k * np.asarray(stiffness, dtype=float)
@@ -43,10 +43,9 @@ def rest_length_laws(target_map: StrideMap, x_target, feet, stiffness) -> tuple[
     return Prescribed.fit_many(laws_at, duration)
 
 
-def midstance_height(target_map: StrideMap, x_target) -> float:
-    """z_m: the target's height at half its stance time."""
-    t_half = 0.5 * target_map.evaluate(x_target).stance_time
-    return float(target_map.stance_trajectory(x_target, [t_half])[0, 2])
+def midstance_height(target_map: StrideMap, x_target, duration: float) -> float:
+    """z_m: the target's height at half its stance time ``duration``."""
+    return float(target_map.stance_trajectory(x_target, [0.5 * duration])[0, 2])
 
 
 S3 = np.sqrt(3.0) / 2.0
@@ -61,11 +60,12 @@ def tripod_legs(target_map: StrideMap, x_target, radius=1.0,
     """The roach's legs (paper §III-C): feet radius · z_m (cos a_i, sin a_i, 0), by default
     z_m(−1/2, √3/2, 0), z_m(1, 0, 0), z_m(−1/2, −√3/2, 0), stiffness k/3 each, laws retracing
     the target."""
-    z_m = midstance_height(target_map, x_target)
+    duration = target_map.evaluate(x_target).stance_time
+    z_m = midstance_height(target_map, x_target, duration)
     feet = radius * z_m * np.array([PAPER_DIRECTIONS.get(float(a), (np.cos(a), np.sin(a), 0.0))
                                     for a in azimuths])
     shares = np.asarray(shares, dtype=float)
     if not np.all(np.isfinite(shares) & (shares > 0)):
         raise ValueError(f"roach shares = {shares.tolist()} must be finite shares of k > 0")
-    laws = rest_length_laws(target_map, x_target, feet, shares)
+    laws = rest_length_laws(target_map, x_target, feet, shares, duration)
     return tuple(Leg(tuple(f), s, law) for f, s, law in zip(feet, shares, laws))

@@ -53,11 +53,12 @@ def touchdown_parameters(x, beta1, beta2, gain, dy0):
 
 
 @njit(cache=True)
-def flight_parameters(y_lo, g, beta2, dxp):
+def flight_parameters(y_lo, g, beta2, h, dxp):
     """∂x_next/∂p at a fixed liftoff state into ``dxp`` (3×6), p = (k, g, β1, β2, κ_h, gain):
-    g and β2 (the touchdown height sin β2) move the landing (eqs. 3, 4, 7)."""
+    g and β2 (the touchdown height h + sin β2) move the landing (eqs. 3, 4, 7)."""
     z, ux, uy, uz = y_lo[2], y_lo[3], y_lo[4], y_lo[5]
     dxp[:, :] = 0.0
+    z = z - h  # the landing depends on the liftoff height above the next ground alone
     disc = uz * uz + 2.0 * g * (z - np.sin(beta2))
     if disc <= 0.0:
         return
@@ -72,12 +73,14 @@ def flight_parameters(y_lo, g, beta2, dxp):
 
 
 @njit(cache=True)
-def flight(y_lo, g, beta2, x_next, dx):
-    """Ballistic flight from liftoff y_lo = (r, ṙ) to the next touchdown z = sin β2, ż ≤ 0
-    (eqs. 3, 4). Fills x_next = (v, δ1, δ2) by eq. (7) and ``dx`` = ∂x_next/∂y_lo (3×6).
-    Returns the flight time, or −1 if the mass never comes down to touchdown height."""
+def flight(y_lo, g, beta2, h, x_next, dx):
+    """Ballistic flight from liftoff y_lo = (r, ṙ) to the next touchdown z = h + sin β2, ż ≤ 0
+    (eqs. 3, 4), on ground a height h above that of the stance (conventions: uneven ground).
+    Fills x_next = (v, δ1, δ2) by eq. (7) and ``dx`` = ∂x_next/∂y_lo (3×6); x_next depends
+    on z and h through z − h alone, so ∂x_next/∂h = −dx[:, 2]. Returns the flight time, or
+    −1 if the mass never comes down to touchdown height."""
     z, ux, uy, uz = y_lo[2], y_lo[3], y_lo[4], y_lo[5]
-    z_td = np.sin(beta2)
+    z_td = np.sin(beta2) + h  # bit for bit sin β2 at h = 0
     disc = uz * uz + 2.0 * g * (z - z_td)
     if disc < 0.0 or (z < z_td and uz <= 0.0) or (g == 0.0 and (uz >= 0.0 or z < z_td)):
         return -1.0

@@ -26,7 +26,7 @@ class Status(IntEnum):
     NO_LOAD = 3  # a leg is extending or longer than its rest length at touchdown: never loads
     STEP_UNDERFLOW = 4  # the integrator's step size fell below rounding
     NONFINITE = 5  # the state became non-finite
-    NO_TOUCHDOWN = 6  # the flight never comes back down to touchdown height
+    NO_TOUCHDOWN = 6  # the flight never reaches touchdown height on its way down
     REVERSAL = 7  # a touchdown or liftoff velocity points backwards (conventions: forward strides)
     GRAZING = 8  # liftoff tangent to the rest-length surface: the map has no derivative there
     NEWTON = 9  # a gait solve that did not converge
@@ -49,7 +49,7 @@ _MESSAGES = {
     Status.NO_LOAD: "a leg is extending at touchdown, or longer than its rest length, and never loads",
     Status.STEP_UNDERFLOW: "the stance integrator's step size fell below rounding",
     Status.NONFINITE: "the state became non-finite",
-    Status.NO_TOUCHDOWN: "the flight never comes back down to touchdown height",
+    Status.NO_TOUCHDOWN: "the flight never reaches touchdown height on its way down",
     Status.REVERSAL: "the body moves backwards (a bounce back along the leg), not a forward stride",
     Status.GRAZING: "the leg reaches its rest length without extending (grazing liftoff): "
                     "the stride map has no derivative here",

@@ -30,6 +30,8 @@ MAX_SPEED = 1e3  # touchdown speeds above this, in units of the model's own, are
 MAX_TOL = 1e-3  # looser integration tolerances give strides that are not worth a fixed point
 SIMULTANEOUS = st.SIMULTANEOUS
 HALF_PI = math.pi / 2
+NPAR = st.NPAR  # the design parameters of ``par``, which the stance's sensitivities carry
+GROUND = NPAR  # par[GROUND]: the next touchdown's ground height h above the stance's
 
 
 def check_tolerances(owner: str, rtol, atol, time_cap) -> None:
@@ -50,7 +52,7 @@ class CompiledModel:
     """What the compiled kernels read of a model: its record and its parameter vector."""
 
     record: ModelRecord  # feet, shares, laws, liftoff rule ... (kernels.record)
-    par: np.ndarray  # (k, g, beta1, beta2, kappa_h, placement_gain): a batch's defaults
+    par: np.ndarray  # (k, g, beta1, beta2, kappa_h, placement_gain, h = 0): a batch's defaults
     legs: int
 
     def __reduce__(self):  # a record is a pointer: another process makes its own
@@ -79,7 +81,7 @@ def compile_model(model: Model) -> CompiledModel:
     if record is None:
         record = _record(model)
     c = CompiledModel(record, np.array([model.k, model.g, model.beta1, model.beta2,
-                                        model.kappa_h, model.placement_gain], dtype=float),
+                                        model.kappa_h, model.placement_gain, 0.0], dtype=float),
                       len(model.legs))
     with _COMPILED_LOCK:
         while len(_COMPILED) >= _COMPILED_MAX:
@@ -119,19 +121,21 @@ def _record(model: Model) -> ModelRecord:
 def stride_kernel(x, want_jac, m, par, rtol, atol, t_cap, t_eval, y_eval, x_next, y_lo, jac,
                   piece_leg, piece_side):
     """One stride of the model ``m`` (a ``kernels.record.ModelRecord``) at the parameters
-    ``par`` = (k, g, beta1, beta2, kappa_h, placement_gain) from x = (v, δ1, δ2). Returns
+    ``par`` = (k, g, beta1, beta2, kappa_h, placement_gain, h) from x = (v, δ1, δ2), the next
+    touchdown on ground a height h above the stance's (h = par[GROUND]). Returns
     (status, stance time, flight time, leg that ended stance, number of Jacobian pieces,
     number of t_eval outputs filled).
 
     Piece p is leg ``piece_leg[p]`` ending stance, on ``piece_side[p]`` (−1 before, +1 after)
     of a prescribed law's end time when liftoff coincides with it (0 otherwise).
 
-    ``jac`` is (pieces, 3, 3): each piece's ∂P/∂x; or (pieces, 3, 9): ∂P/∂x, then ∂P/∂p for
-    the six parameters of ``par``, from the variational equations of the parameters too."""
+    ``jac`` is (pieces, 3, 3): each piece's ∂P/∂x; or (pieces, 3, 10): ∂P/∂x, then ∂P/∂p for
+    the six design parameters of ``par``, from the variational equations of the parameters
+    too, then ∂P/∂h (the stance does not depend on h: flight's own derivative alone)."""
     feet, law_T, cheb, chebd, breaks = m.feet, m.law_T, m.cheb, m.chebd, m.breaks
-    g, beta1, beta2, gain = par[1], par[2], par[3], par[5]
+    g, beta1, beta2, gain, h = par[1], par[2], par[3], par[5], par[GROUND]
     n = feet.shape[0]
-    ncol = jac.shape[2] if want_jac else 3  # 3 (the state) or 9 (and the parameters)
+    ncol = jac.shape[2] if want_jac else 3  # 3 (the state) or 10 (and the parameters, h)
     y0 = np.zeros(6)
     dy0 = np.zeros((6, ncol))
     b1 = touchdown_state(x, beta1, beta2, gain, y0, dy0)
@@ -158,21 +162,26 @@ def stride_kernel(x, want_jac, m, par, rtol, atol, t_cap, t_eval, y_eval, x_next
     status, t_lo, leg, _, n_eval = st.integrate_stance(
         y0, dy0, dl, want_jac, rest, m, par, rtol, atol, t_cap, t_eval, y_eval, y_lo, sens, f_lo,
         roots, active)
+    if ncol > 3:  # the h column: the stance (its touchdown relative to the foot) is h's alone
+        sens[:, 3 + NPAR] = 0.0
     if status != OK:
         return status, t_lo, -1.0, leg, 0, n_eval
     if y_lo[4] <= 0.0:  # lifting off backwards: a bounce back, not a stride (conventions: forward strides)
         return REVERSAL, t_lo, -1.0, leg, 0, n_eval
     dfl = np.zeros((3, 6))
-    t_f = flight(y_lo, g, beta2, x_next, dfl)
+    t_f = flight(y_lo, g, beta2, h, x_next, dfl)
     if t_f < 0.0:
         return NO_TOUCHDOWN, t_lo, -1.0, leg, 0, n_eval
-    dxp = np.zeros((3, 6))
+    dxp = np.zeros((3, NPAR + 1))
     if ncol > 3:
-        flight_parameters(y_lo, g, beta2, dxp)
+        flight_parameters(y_lo, g, beta2, h, dxp[:, :NPAR])
+        for a in range(3):
+            dxp[a, NPAR] = -dfl[a, 2]  # ∂x_next/∂h: the landing sees z − h (kernels.flight)
     if m.alternate:  # the next stance on the feet's mirror image: δ1 → −δ1 (M ∘ P)
         x_next[1] = -x_next[1]
         for c in range(6):
             dfl[1, c] = -dfl[1, c]
+        for c in range(NPAR + 1):
             dxp[1, c] = -dxp[1, c]
     if not (np.isfinite(x_next[0]) and np.isfinite(x_next[1]) and np.isfinite(x_next[2])
             and x_next[2] < HALF_PI):

@@ -21,13 +21,14 @@ from ..kernels.stride import (
     DEFAULT_ATOL,
     DEFAULT_RTOL,
     DEFAULT_TIME_CAP,
+    GROUND,
     MAX_SPEED,
     check_tolerances,
     compile_model,
     stride_kernel,
 )
 from ..model.model import Model
-from ..util.checks import is_number, numbers_array
+from ..util.checks import is_number, numbers_array, short
 from ..util.perthread import PerThread
 from ..util.results import Result
 
@@ -35,8 +36,8 @@ BATCH_REASONS = REASONS
 """Status code → short reason, the codes of ``BatchResult.status`` and the reasons of
 ``StrideFailure.reason``: 0 ``"ok"``, 1 ``"ground"`` (the mass reached the ground in stance),
 2 ``"time_cap"`` (no leg unloaded before the stance time cap), 3 ``"no_load"`` (a leg never
-loads), 4 ``"step_underflow"``, 5 ``"nonfinite"``, 6 ``"no_touchdown"`` (the flight never comes
-back down), 7 ``"reversal"`` (a backward touchdown or liftoff), 8 ``"grazing"`` (a grazing
+loads), 4 ``"step_underflow"``, 5 ``"nonfinite"``, 6 ``"no_touchdown"`` (the flight never reaches
+touchdown height on its way down), 7 ``"reversal"`` (a backward touchdown or liftoff), 8 ``"grazing"`` (a grazing
 liftoff: no derivative), 9 ``"newton"`` (a gait solve that did not converge)."""
 # One parallel kernel at a time per process: each spreads over every core, and numba's
 # workqueue threading layer (the fallback where neither OpenMP nor TBB is found) must not be
@@ -127,7 +128,7 @@ class BatchResult(Result):
         return np.where(self.ok, lam, np.nan)
 
 
-def _prepare(model: Model, X, params: dict | None, compiled=None):
+def _prepare(model: Model, X, params: dict | None, compiled=None, h=None):
     if not isinstance(model, Model):
         raise ValueError(f"model = {model!r} must be a hopperlab Model")
 
@@ -150,6 +151,19 @@ def _prepare(model: Model, X, params: dict | None, compiled=None):
         full = X.copy()
     n = len(full)
     columns = {}
+    heights = None
+    if h is not None:
+        heights = numbers_array(h)
+        if (heights is None or heights.ndim > 1 or heights.size == 0
+                or not np.all(np.isfinite(heights))):
+            raise ValueError(f"ground heights h = {short(h)} must be a finite number or a 1-D "
+                             "array of finite numbers (in leg lengths L0; h > 0 a step up)")
+        if reduced and np.any(heights != 0.0):
+            raise ValueError("a step (h ≠ 0) changes the touchdown speed: give full states "
+                             "(v, δ1, δ2), shape (n, 3), not the reduced (δ1, δ2) of level "
+                             "ground")
+        heights = heights.ravel()
+        n = max(n, heights.size)
     if params:
         unknown = set(params) - set(PARAMS)
         if unknown:
@@ -169,10 +183,15 @@ def _prepare(model: Model, X, params: dict | None, compiled=None):
             if col.size not in (1, n):
                 raise ValueError(f"batch parameter {name} has {col.size} values where {n} are "
                                  "needed (one per state, or one for all)")
-        if len(full) == 1 and n > 1:
-            full = np.repeat(full, n, axis=0)
-    PAR = np.empty((n, len(PARAMS)))
+    if len(full) == 1 and n > 1:
+        full = np.repeat(full, n, axis=0)
+    PAR = np.empty((n, len(c.par)))  # the design parameters, then the ground height
     PAR[:] = c.par
+    if heights is not None:
+        if heights.size not in (1, n):
+            raise ValueError(f"ground heights h has {heights.size} values where {n} are "
+                             "needed (one per state, or one for all)")
+        PAR[:, GROUND] = heights
     for name, col in columns.items():
         col = np.broadcast_to(col, (n,))
         PAR[:, PARAMS.index(name)] = col
@@ -198,7 +217,7 @@ def _prepare(model: Model, X, params: dict | None, compiled=None):
     return full, reduced, PAR, c
 
 
-def strides(model: Model, X, *, params: dict | None = None, jacobian: bool = False,
+def strides(model: Model, X, *, params: dict | None = None, h=None, jacobian: bool = False,
             rtol: float = DEFAULT_RTOL, atol: float = DEFAULT_ATOL,
             time_cap: float = DEFAULT_TIME_CAP) -> BatchResult:
     """The stride map of ``model`` at every row of ``X`` ((n, 2) reduced or (n, 3) full), with
@@ -222,6 +241,11 @@ def strides(model: Model, X, *, params: dict | None = None, jacobian: bool = Fal
         Per-element values of the Model fields ``k``, ``g``, ``beta1``, ``beta2`` (rad),
         ``kappa_h`` and ``placement_gain`` (rad per v0): each a number for every element or
         a 1-D array with one value per element; the model's own values for the rest.
+    h : float or array_like, optional
+        The next touchdown's ground height above the stance's, in L0 (h > 0 a step up;
+        conventions: uneven ground): a number for every element or one per element; level
+        ground when not given. A step changes the touchdown speed, so the states must then
+        be full, (v, δ1, δ2).
     jacobian : bool
         Also compute every smooth piece's Jacobian (``BatchResult.jacobians``).
     rtol : float
@@ -258,7 +282,7 @@ def strides(model: Model, X, *, params: dict | None = None, jacobian: bool = Fal
     (['ok', 'ok'], array([1.118241, 1.497693]))
     """
     check_tolerances("stride_batch", rtol, atol, time_cap)
-    full, reduced, PAR, c = _prepare(model, X, params)
+    full, reduced, PAR, c = _prepare(model, X, params, h=h)
     X_next, T, status, JAC, NP = run_strides(c, full, PAR, rtol, atol, time_cap, jacobian)
     P = JAC.shape[1]
     sl = slice(1, 3) if reduced else slice(0, 3)
@@ -271,7 +295,7 @@ def strides(model: Model, X, *, params: dict | None = None, jacobian: bool = Fal
 def run_strides(c, full: np.ndarray, PAR: np.ndarray, rtol: float, atol: float,
                 time_cap: float, jacobian: bool = False):
     """The parallel stride kernel on checked inputs: the compiled model ``c``, full states
-    (n, 3) and parameter rows PAR (n, len(PARAMS)). Returns (X_next, stance time, status,
+    (n, 3) and parameter rows PAR (n, len(PARAMS) + 1: the ground height last). Returns (X_next, stance time, status,
     JAC, n_pieces); JAC is NaN-filled only with ``jacobian``."""
     n, P = len(full), 2 * c.legs
     X_next = np.empty((n, 3))

@@ -20,6 +20,7 @@ from ..kernels.stride import (
     DEFAULT_ATOL,
     DEFAULT_RTOL,
     DEFAULT_TIME_CAP,
+    GROUND,
     HALF_PI,
     MAX_SPEED,
     NO_STATES,
@@ -29,6 +30,7 @@ from ..kernels.stride import (
     stride_kernel,
 )
 from ..model.model import Model
+from ..util.checks import is_number
 from ..util.perthread import PerThread
 from ..util.results import Result
 
@@ -74,6 +76,9 @@ class Piece(Result):
         ∂P/∂p of this piece for p = ``PARAMETERS`` (k, g, β1, β2, κ_h, placement gain), from
         the variational equations of the parameters (``StrideMap.pieces(x, parameters=True)``);
         None unless asked for.
+    ground : ndarray of shape (d,) or None
+        ∂P/∂h, the derivative with respect to the next touchdown's ground height h (in L0;
+        conventions: uneven ground), given with ``parameters``; None unless asked for.
     """
 
     HEADLINE = ('leg', 'side', 'jacobian')
@@ -82,6 +87,7 @@ class Piece(Result):
     side: int
     jacobian: np.ndarray
     parameters: np.ndarray | None = None
+    ground: np.ndarray | None = None
 
 
 PARAMETERS = ("k", "g", "beta1", "beta2", "kappa_h", "placement_gain")  # the kernels' par
@@ -279,11 +285,24 @@ class StrideMap:
             raise ValueError(f"δ2 = {d2!r} must lie in (−π/2, π/2)")
         return full, x.shape == (2,)
 
-    def _kernel(self, full, want_jac, t_eval=NO_TIMES, y_eval=NO_STATES, jac=None):
+    def _ground(self, h, reduced: bool) -> np.ndarray:
+        """The kernel's parameter vector with the next touchdown's ground at height ``h``."""
+        if not (is_number(h) and math.isfinite(h)):
+            raise ValueError(f"ground height h = {h!r} must be a finite number (in leg "
+                             "lengths L0; h > 0 a step up)")
+        if reduced and h != 0.0:
+            raise ValueError(f"a step of h = {h!r} changes the touchdown speed: give the full "
+                             "state (v, δ1, δ2), not the reduced (δ1, δ2) of level ground")
+        par = self._model_args[1].copy()
+        par[GROUND] = h
+        return par
+
+    def _kernel(self, full, want_jac, t_eval=NO_TIMES, y_eval=NO_STATES, jac=None, par=None):
         b = self._buffers()
+        m, p, rtol, atol, t_cap = self._model_args
         status, t_lo, t_f, leg, n_pieces, n_eval = stride_kernel(
-            full, want_jac, *self._model_args, t_eval, y_eval, b.x_next, b.y_lo,
-            b.jac if jac is None else jac, b.piece_leg, b.piece_side)
+            full, want_jac, m, p if par is None else par, rtol, atol, t_cap, t_eval, y_eval,
+            b.x_next, b.y_lo, b.jac if jac is None else jac, b.piece_leg, b.piece_side)
         if status != OK:
             where = f" (leg {leg})" if status == NO_LOAD and leg >= 0 else ""
             x = full.tolist()
@@ -291,11 +310,13 @@ class StrideMap:
                                 f"{MESSAGES[status]}{where} at t = {t_lo:.6g}", x)
         return t_lo, t_f, leg, n_pieces, n_eval, b
 
-    def _run(self, x, want_jac, t_eval=None):
+    def _run(self, x, want_jac, t_eval=None, h=None):
         full, reduced = self._full_state(x)
+        par = None if h is None else self._ground(h, reduced)
         t_eval = NO_TIMES if t_eval is None else np.ascontiguousarray(t_eval, dtype=float)
         y_eval = np.empty((len(t_eval), 6))
-        t_lo, t_f, leg, n_pieces, n_eval, b = self._kernel(full, want_jac, t_eval, y_eval)
+        t_lo, t_f, leg, n_pieces, n_eval, b = self._kernel(full, want_jac, t_eval, y_eval,
+                                                           par=par)
         sl = slice(1, 3) if reduced else slice(0, 3)
         pieces = tuple(Piece(int(b.piece_leg[p]), int(b.piece_side[p]), b.jac[p][sl, sl].copy())
                        for p in range(n_pieces))
@@ -304,7 +325,7 @@ class StrideMap:
                         liftoff_state=b.y_lo.copy(), leg=int(leg), pieces=pieces)
         return stride, y_eval[:n_eval]
 
-    def evaluate(self, x, *, jacobian: bool = False) -> Stride:
+    def evaluate(self, x, *, jacobian: bool = False, h: float | None = None) -> Stride:
         """The stride from ``x`` with its stance time, liftoff state, the leg that ended
         stance and, if asked, the Jacobian of every smooth piece.
 
@@ -315,6 +336,10 @@ class StrideMap:
         jacobian : bool
             Also integrate the variational equations and return every piece's Jacobian
             (``Stride.pieces``).
+        h : float, optional
+            The next touchdown's ground height above the stance's, in L0 (h > 0 a step up;
+            conventions: uneven ground); level ground when not given. A step changes the
+            touchdown speed, so ``x`` must then be the full state (v, δ1, δ2).
 
         Returns
         -------
@@ -328,15 +353,19 @@ class StrideMap:
         ValueError
             If ``x`` has the wrong shape or lies outside the map's domain.
         """
-        return self._run(x, jacobian)[0]
+        return self._run(x, jacobian, h=h)[0]
 
-    def __call__(self, x) -> np.ndarray:
+    def __call__(self, x, h: float | None = None) -> np.ndarray:
         """P(x), the next touchdown state.
 
         Parameters
         ----------
         x : array_like of shape (2,) or (3,)
             Touchdown state, (δ1, δ2) at v = 1 or (v, δ1, δ2); v in v0, angles in rad.
+        h : float, optional
+            The next touchdown's ground height above the stance's, in L0 (h > 0 a step up;
+            conventions: uneven ground); level ground when not given. A step changes the
+            touchdown speed, so ``x`` must then be the full state (v, δ1, δ2).
 
         Returns
         -------
@@ -351,10 +380,11 @@ class StrideMap:
             If ``x`` has the wrong shape or lies outside the map's domain.
         """
         full, reduced = self._full_state(x)
-        b = self._kernel(full, False)[-1]
+        par = None if h is None else self._ground(h, reduced)
+        b = self._kernel(full, False, par=par)[-1]
         return b.x_next[1:].copy() if reduced else b.x_next.copy()
 
-    def step(self, x) -> tuple[np.ndarray, np.ndarray]:
+    def step(self, x, h: float | None = None) -> tuple[np.ndarray, np.ndarray]:
         """(P(x), ∂P/∂x of the piece the stride took) as plain arrays, in x's coordinates: the
         lean call an iteration makes (no ``Stride`` is built).
 
@@ -362,6 +392,10 @@ class StrideMap:
         ----------
         x : array_like of shape (d,)
             Touchdown state, (δ1, δ2) (d = 2) or (v, δ1, δ2) (d = 3).
+        h : float, optional
+            The next touchdown's ground height above the stance's, in L0 (h > 0 a step up;
+            conventions: uneven ground); level ground when not given. A step changes the
+            touchdown speed, so ``x`` must then be the full state (v, δ1, δ2).
 
         Returns
         -------
@@ -378,7 +412,8 @@ class StrideMap:
             If ``x`` has the wrong shape or lies outside the map's domain.
         """
         full, reduced = self._full_state(x)
-        _, _, leg, n_pieces, _, b = self._kernel(full, True)
+        par = None if h is None else self._ground(h, reduced)
+        _, _, leg, n_pieces, _, b = self._kernel(full, True, par=par)
         p = next((i for i in range(n_pieces) if b.piece_leg[i] == leg), 0)
         sl = slice(1, 3) if reduced else slice(0, 3)
         return b.x_next[sl].copy(), b.jac[p][sl, sl].copy()
@@ -405,7 +440,8 @@ class StrideMap:
         """
         return self.step(x)[1]
 
-    def pieces(self, x, *, parameters: bool = False) -> tuple[Piece, ...]:
+    def pieces(self, x, *, parameters: bool = False, h: float | None = None
+               ) -> tuple[Piece, ...]:
         """Every smooth piece of the map at ``x``: one where the map is smooth, one per leg
         that reaches its rest length at the liftoff instant otherwise (conventions: pieces).
 
@@ -416,7 +452,12 @@ class StrideMap:
         parameters : bool
             Also each piece's ∂P/∂p for p = ``PARAMETERS`` (k, g, β1, β2, κ_h, placement
             gain), in ``Piece.parameters`` (d × 6): the stance's variational equations carry
-            six more columns, and touchdown and flight add their own derivatives.
+            six more columns, and touchdown and flight add their own derivatives; and ∂P/∂h
+            in ``Piece.ground`` (flight's own derivative: the stance does not depend on h).
+        h : float, optional
+            The next touchdown's ground height above the stance's, in L0 (h > 0 a step up;
+            conventions: uneven ground); level ground when not given. A step changes the
+            touchdown speed, so ``x`` must then be the full state (v, δ1, δ2).
 
         Returns
         -------
@@ -431,13 +472,15 @@ class StrideMap:
             If ``x`` has the wrong shape or lies outside the map's domain.
         """
         if not parameters:
-            return self._run(x, True)[0].pieces
+            return self._run(x, True, h=h)[0].pieces
         full, reduced = self._full_state(x)
-        jac = np.empty((2 * len(self.model.legs), 3, 9))
-        _, _, _, n_pieces, _, b = self._kernel(full, True, jac=jac)
+        par = None if h is None else self._ground(h, reduced)
+        jac = np.empty((2 * len(self.model.legs), 3, 4 + GROUND))  # x, the parameters, h
+        _, _, _, n_pieces, _, b = self._kernel(full, True, jac=jac, par=par)
         sl = slice(1, 3) if reduced else slice(0, 3)
         return tuple(Piece(int(b.piece_leg[p]), int(b.piece_side[p]), jac[p, sl, sl].copy(),
-                           jac[p, sl, 3:].copy()) for p in range(n_pieces))
+                           jac[p, sl, 3:3 + GROUND].copy(), jac[p, sl, 3 + GROUND].copy())
+                     for p in range(n_pieces))
 
     def stance_trajectory(self, x, t) -> np.ndarray:
         """Stance states (r, ṙ) at times ``t`` since touchdown (finite, ≥ 0, ascending; times
