@@ -5,32 +5,11 @@ gravity in stance, central differences in h on one smooth piece, and level groun
 
 import numpy as np
 import pytest
-from scipy.integrate import solve_ivp
 
 import hopperlab as hl
-from hopperlab.reference import stance_scipy
+from ground_route import stride_on
 
 HEIGHTS = (-0.15, -0.03, 0.01, 0.025)  # the lower gaits' apex is 0.036 above touchdown
-
-
-def _stride_scipy_on(model, x, h):
-    """x_next by solve_ivp: the stance to liftoff, then the flight integrated (not solved in
-    closed form) to the touchdown event z = h + sin β2 on the way down (conventions: eq. 7)."""
-    _, y_lo = stance_scipy(model, x)
-    z_td = h + np.sin(model.beta2)
-
-    def touch(t, y):
-        return y[2] - z_td
-    touch.terminal, touch.direction = True, -1.0
-
-    sol = solve_ivp(lambda t, y: [y[3], y[4], y[5], 0.0, 0.0, -model.g], (0.0, 100.0), y_lo,
-                    events=touch, rtol=1e-13, atol=1e-13, method="DOP853")
-    u = sol.y_events[0][0][3:]
-    v = np.linalg.norm(u)
-    x_next = np.array([v, np.arctan2(-u[0], u[1]), np.arcsin(-u[2] / v)])
-    if model.alternate:
-        x_next[1] = -x_next[1]
-    return x_next
 
 
 def _gait_state(name, **kw):
@@ -46,7 +25,7 @@ def test_a_step_lands_where_an_integrated_flight_lands(name):
     P = hl.StrideMap(m)
     for h in HEIGHTS:
         xp = x + np.array([0.0, 0.01, 0.005])
-        assert np.max(np.abs(P(xp, h=h) - _stride_scipy_on(m, xp, h))) <= 1e-9
+        assert np.max(np.abs(P(xp, h=h) - stride_on(m, xp, h))) <= 1e-9
 
 
 def test_level_ground_is_the_map_without_h_bit_for_bit():

@@ -20,6 +20,7 @@ The public surface, all in one place::
     family(model, **fixed)                      a hopper's design parameters, by name
     simulate(model, x0, strides)                the hybrid trajectory, forces and events
     perturbation_response(gait, delta), basin(gait, d1, d2)
+    largest_step(gait)                          the largest step up and down it recovers from
     load_model(path), model_toml(model)         hoppers as TOML files
     design(model, free={name: (lo, hi)})      the most stable design in a box (or the fastest
                                                 at a margin), with exact sensitivities
@@ -57,6 +58,8 @@ _WHERE = {
     "PRESETS": "hoppers.presets", "preset": "hoppers.presets",
     "Basin": "analysis.perturb", "Response": "analysis.perturb", "basin": "analysis.perturb",
     "perturbation_response": "analysis.perturb",
+    "StepLimit": "analysis.steps", "StepLimits": "analysis.steps",
+    "largest_step": "analysis.steps",
     "Simulation": "maps.simulate", "simulate": "hoppers.accept",
     "Piece": "maps.stride", "Stride": "maps.stride", "StrideMap": "maps.stride",
     "Status": "kernels.status", "StrideFailure": "kernels.status",
@@ -82,6 +85,8 @@ if _TYPE_CHECKING:  # the lazy names as type checkers see them, each re-exported
     from .analysis.perturb import (
         Basin as Basin, basin as basin, perturbation_response as perturbation_response,
         Response as Response)
+    from .analysis.steps import (
+        largest_step as largest_step, StepLimit as StepLimit, StepLimits as StepLimits)
     from .atlases.run import (
         atlas as atlas, open_atlas as open_atlas)
     from .hoppers.accept import (

@@ -8,17 +8,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..maps.batch import strides as stride_batch
-from ..maps.gait import Gait
+from ..maps.gait import Gait, check_gait
 from ..maps.simulate import Simulation, simulate
 from ..util.results import Result
 
 ROUNDOFF = 1e-9  # distances at or below this fraction of the start distance are round-off
 
-
-
-def _check_gait(gait) -> None:
-    if not isinstance(gait, Gait):
-        raise ValueError(f"gait = {gait!r} must be a Gait (from find_gait or find_gaits)")
 
 @dataclass(frozen=True, repr=False)
 class Response(Result):
@@ -117,7 +112,7 @@ def perturbation_response(gait: Gait, delta, strides: int = 20, *, tail: int = 1
     >>> round(r.contraction, 4), round(r.spectral_radius, 4)
     (0.3667, 0.3667)
     """
-    _check_gait(gait)
+    check_gait(gait)
     if not (isinstance(tail, (int, np.integer)) and tail >= 1):
         raise ValueError(f"tail = {tail!r} must be a whole number ≥ 1")
     delta = np.asarray(delta, dtype=float)
@@ -215,7 +210,7 @@ def basin(gait: Gait, d1, d2, *, max_strides: int = 40, tolerance: float = 1e-6,
            [13, 12,  1, 12, 13],
            [13, 12,  5, 12, 13]])
     """
-    _check_gait(gait)
+    check_gait(gait)
     from ..maps.batch import BATCH_REASONS
 
     try:

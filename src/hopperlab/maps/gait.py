@@ -265,6 +265,12 @@ class Gait(Result):
                      for a in self.stability for b in self.stability)
 
 
+def check_gait(gait) -> None:
+    """Raise ValueError unless ``gait`` is a Gait (what an analysis of one gait is given)."""
+    if not isinstance(gait, Gait):
+        raise ValueError(f"gait = {gait!r} must be a Gait (from find_gait or find_gaits)")
+
+
 def _state(model: Model, dim: int, d2: float, d1: float = 0.0) -> np.ndarray:
     return np.array([d1, d2]) if dim == 2 else np.array([1.0, d1, d2])
 

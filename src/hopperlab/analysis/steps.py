@@ -1,0 +1,243 @@
+"""The largest step a gait survives: up and down, located on the outcome of whole runs.
+
+A step of height s (conventions: uneven ground) puts every touchdown after the first on
+ground s above the reference: the first stride lands with h = s, every later one with h = 0
+on the new level. The hopper *recovers* when every one of ``strides`` strides works and the
+last changes the touchdown state by at most ``tolerance``: it runs steadily again. For a
+passive hopper that is a gait of the same family at the new level's speed, not the old gait
+itself (a step changes its energy); the speed it settles at is reported.
+
+The edge is found as a skeptic would: the outcome is first sampled on a grid from 0 outward
+(every sample's run batched, stride by stride), then bisected between the last recovering
+sample and the first failing one. Success beyond a failure is reported, not hidden: the
+edge is that of the interval of recoveries that holds s = 0.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..maps.batch import BATCH_REASONS
+from ..maps.batch import strides as stride_batch
+from ..maps.gait import Gait, check_gait
+from ..maps.stride import StrideMap
+from ..kernels.status import StrideFailure
+from ..util.checks import is_number
+from ..util.results import Result
+
+NOT_STEADY = "not_steady"  # every stride worked, but the last still moved the state
+SAMPLES = 48  # grid samples per direction before the bisection
+RESOLUTION = 1e-6  # L0: the bisection's last bracket
+MAX_DOWN = 1.0  # L0: the deepest step down tried by default
+
+
+@dataclass(frozen=True, repr=False)
+class StepLimit(Result):
+    """The largest step of one direction a gait recovers from (``largest_step``).
+
+    Attributes
+    ----------
+    direction : str
+        ``"up"`` or ``"down"``.
+    height : float
+        The largest step recovered from, in L0 (positive for both directions), to within
+        ``resolution``; ``range_end`` where no step in the range failed.
+    reason : str
+        Why a step just beyond ``height`` fails: a stride's failure reason
+        (``BATCH_REASONS``, e.g. ``"no_touchdown"``), ``"not_steady"`` (no steady running
+        within ``strides``), or ``""`` where nothing in the range failed.
+    failed_stride : int
+        The stride (1 = onto the step) that fails just beyond the edge; −1 when none fails.
+    settled_speed : float
+        The touchdown speed (v0) the hopper settles at after a step of ``height``.
+    range_end : float
+        The largest step tried (the flight's apex for a step up).
+    recovers_beyond : bool
+        True if some grid sample beyond the first failure recovers again: the recoveries
+        are then not one interval.
+    """
+
+    HEADLINE = ('direction', 'height', 'reason')
+
+    direction: str
+    height: float
+    reason: str
+    failed_stride: int
+    settled_speed: float
+    range_end: float
+    recovers_beyond: bool
+
+
+@dataclass(frozen=True, repr=False)
+class StepLimits(Result):
+    """The largest steps up and down a gait recovers from (``largest_step``).
+
+    Attributes
+    ----------
+    gait : Gait
+        The gait stepped.
+    up, down : StepLimit
+        Each direction's limit.
+    strides : int
+        Strides simulated after each step.
+    tolerance : float
+        The last stride's largest change (max norm over (v, δ1, δ2)) that counts as steady.
+    """
+
+    HEADLINE = ('up', 'down', 'strides')
+
+    gait: Gait
+    up: StepLimit
+    down: StepLimit
+    strides: int
+    tolerance: float
+
+
+def _full(gait: Gait) -> np.ndarray:
+    x = np.asarray(gait.x, dtype=float)
+    return np.concatenate([[1.0], x]) if x.size == 2 else x.copy()
+
+
+def _runs(model, x0: np.ndarray, steps: np.ndarray, strides: int, tolerance: float):
+    """Every step's run from the gait state x0, batched stride by stride: (reason, failing
+    stride, last state) per step; reason "" where the hopper recovered."""
+    n = steps.size
+    x = np.repeat(x0[None, :], n, axis=0)
+    reason = np.full(n, "", dtype=object)
+    stride = np.full(n, -1)
+    alive = np.ones(n, bool)
+    change = np.zeros(n)
+    for k in range(1, strides + 1):
+        idx = np.nonzero(alive)[0]
+        if idx.size == 0:
+            break
+        h = steps[idx] if k == 1 else 0.0
+        r = stride_batch(model, x[idx], h=h)
+        bad = idx[~r.ok]
+        reason[bad] = [BATCH_REASONS[int(s)] for s in r.status[~r.ok]]
+        stride[bad], alive[bad] = k, False
+        good = idx[r.ok]
+        assert r.x_next is not None  # a stride batch's
+        change[good] = np.max(np.abs(r.x_next[r.ok] - x[good]), axis=1)
+        x[good] = r.x_next[r.ok]
+        out = good[~((x[good, 0] <= 1e3) & (np.abs(x[good, 2]) < np.pi / 2))]
+        reason[out], stride[out], alive[out] = "nonfinite", k, False
+    steady = alive & (change <= tolerance)
+    reason[alive & ~steady] = NOT_STEADY
+    stride[alive & ~steady] = strides
+    return reason, stride, x
+
+
+def _run(P: StrideMap, x0: np.ndarray, s: float, strides: int, tolerance: float):
+    """One step's run, stride by stride: (reason, failing stride, last state)."""
+    x = x0.copy()
+    change = 0.0
+    for k in range(1, strides + 1):
+        try:
+            x_next = P(x, h=s) if k == 1 else P(x)
+        except StrideFailure as e:
+            return e.reason, k, x
+        except ValueError:  # the next state left the map's domain
+            return "nonfinite", k, x
+        change = float(np.max(np.abs(x_next - x)))
+        x = x_next
+    return ("", -1, x) if change <= tolerance else (NOT_STEADY, strides, x)
+
+
+def _limit(gait, direction, x0, end, strides, tolerance, samples, resolution) -> StepLimit:
+    sign = 1.0 if direction == "up" else -1.0
+    grid = np.linspace(0.0, end, samples + 1)[1:]
+    reason, stride, last = _runs(gait.model, x0, sign * grid, strides, tolerance)
+    failed = np.nonzero(reason != "")[0]
+    if failed.size == 0:
+        return StepLimit(direction, float(end), "", -1, float(last[-1, 0]), float(end), False)
+    first = int(failed[0])
+    lo = float(grid[first - 1]) if first > 0 else 0.0
+    hi = float(grid[first])
+    why, where = str(reason[first]), int(stride[first])
+    speed = float(last[first - 1, 0]) if first > 0 else float(x0[0])
+    P = StrideMap(gait.model)
+    while hi - lo > resolution:
+        mid = 0.5 * (lo + hi)
+        r, k, x = _run(P, x0, sign * mid, strides, tolerance)
+        if r:
+            hi, why, where = mid, r, k
+        else:
+            lo, speed = mid, float(x[0])
+    beyond = bool(np.any(reason[first:] == ""))
+    return StepLimit(direction, lo, why, where, speed, float(end), beyond)
+
+
+def largest_step(gait: Gait, *, strides: int = 200, tolerance: float = 1e-6,
+                 max_down: float = MAX_DOWN, samples: int = SAMPLES,
+                 resolution: float = RESOLUTION) -> StepLimits:
+    """The largest single step up and down the gait recovers from (steady running again
+    within ``strides`` strides, no stride failing).
+
+    A step of height s puts the first touchdown and every later one on ground s above the
+    reference (conventions: uneven ground). A step up can be no higher than the flight's
+    apex above touchdown height, so that bounds its range; a step down is tried to
+    ``max_down``.
+
+    Parameters
+    ----------
+    gait : Gait
+        A gait (from ``find_gait``); a step is taken from its touchdown state.
+    strides : int
+        Strides simulated after the step, 2 to 100000.
+    tolerance : float
+        The last stride's largest change of (v, δ1, δ2) (max norm; v0 and rad) that counts
+        as steady running; finite, > 0.
+    max_down : float
+        The deepest step down tried, in L0 (finite, > 0).
+    samples : int
+        Grid samples per direction before the bisection, 2 to 10000.
+    resolution : float
+        The bisection's last bracket, in L0 (finite, > 0).
+
+    Returns
+    -------
+    StepLimits
+        ``up`` and ``down``, each with its height, the failure just beyond it and the speed
+        the hopper settles at.
+
+    Raises
+    ------
+    ValueError
+        If ``gait`` is not a Gait, is not stable (it recovers from no step), or an option is
+        out of range.
+
+    Examples
+    --------
+    >>> import hopperlab as hl
+    >>> g = hl.find_gait(hl.preset("kangaroo", k=10), branch="lower")
+    >>> s = hl.largest_step(g)
+    >>> s.up.reason, round(s.up.height, 4)
+    ('no_touchdown', 0.0375)
+    """
+    check_gait(gait)
+    for name, value, low, high in (("strides", strides, 2, 100_000),
+                                   ("samples", samples, 2, 10_000)):
+        if not (isinstance(value, (int, np.integer)) and not isinstance(value, bool)
+                and low <= value <= high):
+            raise ValueError(f"largest_step {name} = {value!r} must be a whole number from "
+                             f"{low} to {high}")
+    for label, number in (("tolerance", tolerance), ("max_down", max_down),
+                          ("resolution", resolution)):
+        if not (is_number(number) and math.isfinite(number) and number > 0):
+            raise ValueError(f"largest_step {label} = {number!r} must be a finite number > 0")
+    if not gait.stable:
+        raise ValueError(f"the gait is unstable (spectral radius {gait.spectral_radius:.6g}): "
+                         "it recovers from no step")
+    x0 = _full(gait)
+    z, uz = gait.stride.liftoff_state[2], gait.stride.liftoff_state[5]
+    g = gait.model.g
+    apex = (z + uz * uz / (2.0 * g) - math.sin(gait.model.beta2)) if g > 0 else float(max_down)
+    up = _limit(gait, "up", x0, max(float(apex), resolution), int(strides), tolerance,
+                int(samples), resolution)
+    down = _limit(gait, "down", x0, float(max_down), int(strides), tolerance, int(samples),
+                  resolution)
+    return StepLimits(gait, up, down, int(strides), float(tolerance))

@@ -1,0 +1,102 @@
+"""The largest step a gait recovers from. Routes: direct simulation by scipy's solve_ivp
+(stance by ``hopperlab.reference``, the flight integrated to its touchdown event on the
+step's ground) just inside and just outside each edge; the flight's apex for the step up;
+and, for the search itself, outcomes of known shape."""
+
+import numpy as np
+import pytest
+
+import hopperlab as hl
+from ground_route import stride_on
+from hopperlab.analysis import steps
+
+
+def _scipy_run(model, x0, s, strides, tolerance):
+    """(failing stride or 0, last change): the step's run simulated directly."""
+    x, change = x0.copy(), np.inf
+    for k in range(1, strides + 1):
+        x_next = stride_on(model, x, s if k == 1 else 0.0, tol=1e-12)
+        if x_next is None:
+            return k, change
+        change, x = np.max(np.abs(x_next - x)), x_next
+    return 0, change
+
+
+@pytest.fixture(scope="module")
+def kangaroo():
+    g = hl.find_gait(hl.preset("kangaroo", k=10), branch="lower")
+    return g, hl.largest_step(g, strides=60, tolerance=1e-5)
+
+
+def test_the_step_up_is_bounded_by_the_flight_apex(kangaroo):
+    # route: the apex of the gait's flight above touchdown height, z + ż²/(2g) − sin β2
+    gait, limits = kangaroo
+    z, uz = gait.stride.liftoff_state[2], gait.stride.liftoff_state[5]
+    apex = z + uz ** 2 / (2 * gait.model.g) - np.sin(gait.model.beta2)
+    assert limits.up.height <= apex and limits.up.range_end == pytest.approx(apex, abs=1e-12)
+    assert limits.up.reason == "no_touchdown" and limits.up.failed_stride == 1
+
+
+@pytest.mark.parametrize("direction", ["up", "down"])
+def test_each_edge_against_direct_simulation(kangaroo, direction):
+    # route: solve_ivp strides just inside (recovers: steady, no failure) and just outside
+    # (fails at the same stride) of the located edge
+    gait, limits = kangaroo
+    lim = getattr(limits, direction)
+    sign = 1.0 if direction == "up" else -1.0
+    x0 = np.array([1.0, *gait.x])
+    margin = 2e-4
+    failed, change = _scipy_run(gait.model, x0, sign * (lim.height - margin), 60, 1e-5)
+    assert failed == 0 and change <= 1e-5
+    failed, _ = _scipy_run(gait.model, x0, sign * (lim.height + margin), 60, 1e-5)
+    assert failed == lim.failed_stride and lim.reason == "no_touchdown"
+    assert lim.height > 0.03 and not lim.recovers_beyond
+
+
+def test_a_step_down_settles_at_the_speed_its_energy_gives():
+    # route: energy with gravity in stance (every stride conserves it): after a step of s
+    # down, the hopper runs at v = √(1 + 2 g s)
+    gait = hl.find_gait(hl.preset("rhex", k=16, stance_gravity=True), branch="lower")
+    assert gait.stable  # ρ = 0.48
+    limits = hl.largest_step(gait, strides=80, tolerance=1e-5, max_down=0.2)
+    s = limits.down.height
+    assert limits.down.settled_speed == pytest.approx(np.sqrt(1 + 2 * gait.model.g * s),
+                                                      abs=1e-9)
+
+
+def test_the_search_finds_a_failing_window_and_says_recoveries_go_on_beyond(monkeypatch):
+    # route: a known outcome — recovery everywhere but in a failing window [0.30, 0.33]
+    # (wider than the grid's spacing of 1/48); the edge is the window's start
+    window = (0.30, 0.33)
+
+    def outcome(s):
+        return "ground" if window[0] <= abs(s) <= window[1] else ""
+
+    def runs(model, x0, hs, strides, tolerance):
+        reason = np.array([outcome(s) for s in hs], dtype=object)
+        stride = np.where(reason == "", -1, 2)
+        return reason, stride, np.repeat(x0[None, :], hs.size, axis=0)
+
+    def run(P, x0, s, strides, tolerance):
+        r = outcome(s)
+        return r, (2 if r else -1), x0
+
+    monkeypatch.setattr(steps, "_runs", runs)
+    monkeypatch.setattr(steps, "_run", run)
+    gait = hl.find_gait(hl.preset("kangaroo", k=10), branch="lower")
+    lim = hl.largest_step(gait).down
+    assert lim.height == pytest.approx(window[0], abs=2e-6) and lim.height < window[0]
+    assert lim.reason == "ground" and lim.failed_stride == 2 and lim.recovers_beyond
+
+
+def test_an_unstable_gait_and_bad_options_are_refused():
+    slip = hl.find_gait(hl.preset("slip3d", k=10), branch="lower")
+    with pytest.raises(ValueError, match="unstable"):
+        hl.largest_step(slip)
+    gait = hl.find_gait(hl.preset("kangaroo", k=10), branch="lower")
+    for kw, match in (({"strides": 1}, "strides"), ({"tolerance": 0.0}, "tolerance"),
+                      ({"max_down": np.nan}, "max_down"), ({"samples": True}, "samples")):
+        with pytest.raises(ValueError, match=match):
+            hl.largest_step(gait, **kw)
+    with pytest.raises(ValueError, match="must be a Gait"):
+        hl.largest_step("kangaroo")
