@@ -97,6 +97,7 @@ nav:
       - A stability atlas: tutorials/atlas.md
       - Boundaries in two parameters: tutorials/boundary.md
       - Simulation and control: tutorials/simulate.md
+      - Rough ground and steps: tutorials/robustness.md
       - A morphology of your own: tutorials/morphology.md
       - Design a stable runner: tutorials/design.md
   - Gallery: gallery.md

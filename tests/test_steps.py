@@ -3,6 +3,8 @@
 step's ground) just inside and just outside each edge; the flight's apex for the step up;
 and, for the search itself, outcomes of known shape."""
 
+import json
+
 import numpy as np
 import pytest
 
@@ -100,3 +102,31 @@ def test_an_unstable_gait_and_bad_options_are_refused():
             hl.largest_step(gait, **kw)
     with pytest.raises(ValueError, match="must be a Gait"):
         hl.largest_step("kangaroo")
+
+
+def test_the_command_line_reports_both_steps_and_refuses_an_unstable_gait(capsys):
+    # route: the flight's apex bounds the step up (as above); the command's numbers are the
+    # library's, whose edges the tests above check against direct simulation
+    from hopperlab.cli.main import main
+
+    assert main(["robustness", "kangaroo", "--k", "10", "--step", "--json", "-q"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    gait = hl.find_gait(hl.preset("kangaroo", k=10), branch="lower")
+    z, uz = gait.stride.liftoff_state[2], gait.stride.liftoff_state[5]
+    apex = z + uz ** 2 / (2 * gait.model.g) - np.sin(gait.model.beta2)
+    assert out["step"]["up"]["range_end"] == pytest.approx(apex, abs=1e-12)
+    assert apex - 1e-5 < out["step"]["up"]["height"] <= apex
+    assert out["step"]["down"]["reason_beyond"] == "no_touchdown"
+    assert main(["robustness", "kangaroo", "--k", "10", "--step"]) == 0
+    text = capsys.readouterr()
+    assert text.out.splitlines()[1].startswith("  step up    0.0376") and "stride 1" in text.out
+    assert text.err.startswith("hopperlab robustness: the largest steps of 1 gait in ")
+    assert main(["robustness", "slip3d", "--k", "10", "--step"]) == 1  # no answer, and why
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "unstable (spectral radius 1.11852" in err[0]
+    for bad, what in ((["--strides", "1"], "--strides 1: must be"),
+                      (["--tolerance", "0"], "--tolerance 0: must be a number > 0"),
+                      (["--max-down", "-1"], "--max-down -1: must be")):
+        assert main(["robustness", "kangaroo", "--k", "10", "--step", *bad]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and what in err[0]

@@ -148,6 +148,12 @@ def _check(args) -> None:
                              + ("directory" if directory else "file name") + ", not nothing")
         if text:
             _writable(option, text, directory)
+    if args.command == "robustness":
+        if not 2 <= args.strides <= 100_000:
+            raise UsageError(f"--strides {args.strides}: must be a whole number from 2 to 100000")
+        for option, value in (("--tolerance", args.tolerance), ("--max-down", args.max_down)):
+            if not value > 0:
+                raise UsageError(f"{option} {value:g}: must be a number > 0")
     if args.command == "explore":
         from ..plots.explore import check
 
@@ -263,6 +269,38 @@ def _gait(args) -> int:
         print(gait_table(gaits))
     else:
         print(gait_text(gaits[0]))
+    return 0
+
+
+def _robustness(args) -> int:
+    """The gait's robustness beyond small perturbations: the largest step up and down."""
+    from ..analysis.steps import largest_step
+    from ..io.report import step_record, step_text
+
+    gaits = preset_gaits(args.model, args.branch, delta2=args.delta2, **_model_params(args))
+    stable = [g for g in gaits if g.stable]
+    if not stable:
+        g = gaits[0]
+        print(f"hopperlab robustness: the {g.branch or ''} gait of {g.model.name} is unstable "
+              f"(spectral radius {g.spectral_radius:.6g}): it recovers from no step",
+              file=sys.stderr)
+        return 1
+    progress = _Progress("robustness", args.quiet)
+    results = []
+    for i, g in enumerate(stable):
+        progress(f"largest step, {g.branch or 'gait'}", i + 1, len(stable))
+        results.append(largest_step(g, strides=args.strides, tolerance=args.tolerance,
+                                    max_down=args.max_down))
+    progress.done(f"the largest steps of {_count(len(results), 'gait')}")
+    if args.json:
+        records = [{**gait_record(r.gait), "step": step_record(r)} for r in results]
+        print(to_json(records if args.branch == "all" else records[0]))
+    else:
+        skipped = [g for g in gaits if not g.stable]
+        print("\n".join(step_text(r) for r in results)
+              + "".join(f"\n{g.model.name} {g.branch or '-'}  delta2 = {g.delta2:.6f}  "
+                        f"rho = {g.spectral_radius:.6f}: unstable, recovers from no step"
+                        for g in skipped))
     return 0
 
 
@@ -964,6 +1002,19 @@ def make_parser() -> argparse.ArgumentParser:
     g = command("gait", help="a periodic gait and its eigenvalues")
     model_options(g, k_required=False)
     g.set_defaults(run=_gait)
+    rb = command("robustness", help="how far a stable gait can be pushed: the largest step "
+                 "up and down it recovers from")
+    model_options(rb, k_required=False)
+    rb.add_argument("--step", action="store_true", required=True,
+                    help="the largest single step up and down after which it runs steadily "
+                    "again (every later touchdown on the new level)")
+    rb.add_argument("--strides", type=int, default=200,
+                    help="strides simulated after the step (2 to 100000, default 200)")
+    rb.add_argument("--tolerance", type=_finite_float, default=1e-6,
+                    help="the last stride's largest change that counts as steady (default 1e-6)")
+    rb.add_argument("--max-down", type=_finite_float, default=1.0, metavar="L0",
+                    help="the deepest step down tried, in leg lengths (default 1)")
+    rb.set_defaults(run=_robustness)
     sm = command("simulate", help="simulate strides from a perturbed gait, with pictures")
     model_options(sm, k_required=False)
     sm.add_argument("--perturb", action="append", metavar="NAME=VALUE",

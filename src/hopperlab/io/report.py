@@ -130,3 +130,38 @@ def gait_table(gaits: list[Gait]) -> str:
                     f"{G.spectral_radius:>9.6f}  {'stable' if G.stable else 'unstable'}"
                     f"{'' if G.smooth else f'  ({len(G.stability)} pieces)'}")
     return "\n".join(rows)
+
+
+def step_record(limits) -> dict:
+    """A gait's largest steps (``analysis.steps.StepLimits``) as a JSON object: heights in
+    L0 (and in metres where the hopper has a physical scale), each with the failure beyond
+    it."""
+    length = limits.gait.model.scale.length if limits.gait.model.scale is not None else None
+    out: dict = {"strides": limits.strides, "tolerance": limits.tolerance}
+    for lim in (limits.up, limits.down):
+        out[lim.direction] = {
+            "height": lim.height, "height_unit": "L0",
+            **({"height_m": lim.height * length} if length is not None else {}),
+            "reason_beyond": lim.reason or None, "failed_stride": lim.failed_stride,
+            "settled_speed": lim.settled_speed, "range_end": lim.range_end,
+            "recovers_beyond": lim.recovers_beyond}
+    return out
+
+
+def step_text(limits) -> str:
+    """The largest steps up and down as two lines under the gait's own."""
+    g = limits.gait
+    length = g.model.scale.length if g.model.scale is not None else None
+    lines = [f"{g.model.name} {g.branch or '-'}  delta2 = {g.delta2:.6f}  "
+             f"rho = {g.spectral_radius:.6f} (stable)  after {limits.strides} strides, "
+             f"steady to {limits.tolerance:g}"]
+    for lim in (limits.up, limits.down):
+        metres = f" ({lim.height * length:.4g} m)" if length is not None else ""
+        if lim.reason:
+            beyond = f"beyond: {lim.reason} at stride {lim.failed_stride}"
+        else:
+            beyond = f"no step up to the range's end ({lim.range_end:g} L0) fails"
+        note = "; recovers again further out" if lim.recovers_beyond else ""
+        lines.append(f"  step {lim.direction:<5} {lim.height:.6f} L0{metres}   {beyond}{note}   "
+                     f"settles at v = {lim.settled_speed:.6f}")
+    return "\n".join(lines)
