@@ -119,11 +119,14 @@ def test_the_command_line_reports_both_steps_and_refuses_an_unstable_gait(capsys
     assert out["step"]["down"]["reason_beyond"] == "no_touchdown"
     assert main(["robustness", "kangaroo", "--k", "10", "--step"]) == 0
     text = capsys.readouterr()
-    assert text.out.splitlines()[1].startswith("  step up    0.0376") and "stride 1" in text.out
-    assert text.err.startswith("hopperlab robustness: the largest steps of 1 gait in ")
+    up = next(line for line in text.out.splitlines() if line.startswith("  step up "))
+    assert up.startswith("  step up    0.0376") and "no_touchdown at stride 1" in up
+    assert text.err.startswith("hopperlab robustness: the robustness of 1 gait in ")
     assert main(["robustness", "slip3d", "--k", "10", "--step"]) == 1  # no answer, and why
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "unstable (spectral radius 1.11852" in err[0]
+    assert main(["robustness", "kangaroo", "--k", "10"]) == 2  # no measure asked for
+    assert "give --step" in capsys.readouterr().err
     for bad, what in ((["--strides", "1"], "--strides 1: must be"),
                       (["--tolerance", "0"], "--tolerance 0: must be a number > 0"),
                       (["--max-down", "-1"], "--max-down -1: must be")):

@@ -21,6 +21,8 @@ The public surface, all in one place::
     simulate(model, x0, strides)                the hybrid trajectory, forces and events
     perturbation_response(gait, delta), basin(gait, d1, d2)
     largest_step(gait)                          the largest step up and down it recovers from
+    mean_first_passage(gait, sigma)             strides to a fall on rough ground (a mesh),
+    rough_ground_runs(gait, sigma)              and by Monte Carlo
     load_model(path), model_toml(model)         hoppers as TOML files
     design(model, free={name: (lo, hi)})      the most stable design in a box (or the fastest
                                                 at a margin), with exact sensitivities
@@ -60,6 +62,8 @@ _WHERE = {
     "perturbation_response": "analysis.perturb",
     "StepLimit": "analysis.steps", "StepLimits": "analysis.steps",
     "largest_step": "analysis.steps",
+    "FirstPassage": "analysis.rough", "Runs": "analysis.rough",
+    "mean_first_passage": "analysis.rough", "rough_ground_runs": "analysis.rough",
     "Simulation": "maps.simulate", "simulate": "hoppers.accept",
     "Piece": "maps.stride", "Stride": "maps.stride", "StrideMap": "maps.stride",
     "Status": "kernels.status", "StrideFailure": "kernels.status",
@@ -85,6 +89,9 @@ if _TYPE_CHECKING:  # the lazy names as type checkers see them, each re-exported
     from .analysis.perturb import (
         Basin as Basin, basin as basin, perturbation_response as perturbation_response,
         Response as Response)
+    from .analysis.rough import (
+        FirstPassage as FirstPassage, mean_first_passage as mean_first_passage,
+        rough_ground_runs as rough_ground_runs, Runs as Runs)
     from .analysis.steps import (
         largest_step as largest_step, StepLimit as StepLimit, StepLimits as StepLimits)
     from .atlases.run import (

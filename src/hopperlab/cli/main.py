@@ -149,6 +149,16 @@ def _check(args) -> None:
         if text:
             _writable(option, text, directory)
     if args.command == "robustness":
+        if not (args.step or args.rough is not None):
+            raise UsageError("give --step (the largest step up and down) or --rough SIGMA "
+                             "(strides to a fall on rough ground), or both")
+        if args.rough is not None and not args.rough > 0:
+            raise UsageError(f"--rough {args.rough:g}: must be a ground roughness > 0 (L0)")
+        if not 1 <= args.max_strides <= 10_000_000:
+            raise UsageError(f"--max-strides {args.max_strides}: must be a whole number from 1 "
+                             "to 10000000")
+        if not 2 <= args.runs <= 1_000_000:
+            raise UsageError(f"--runs {args.runs}: must be a whole number from 2 to 1000000")
         if not 2 <= args.strides <= 100_000:
             raise UsageError(f"--strides {args.strides}: must be a whole number from 2 to 100000")
         for option, value in (("--tolerance", args.tolerance), ("--max-down", args.max_down)):
@@ -273,33 +283,49 @@ def _gait(args) -> int:
 
 
 def _robustness(args) -> int:
-    """The gait's robustness beyond small perturbations: the largest step up and down."""
+    """The gait's robustness beyond small perturbations: the largest step up and down,
+    strides to a fall on rough ground."""
+    from ..analysis.rough import mean_first_passage, rough_ground_runs
     from ..analysis.steps import largest_step
-    from ..io.report import step_record, step_text
+    from ..io.report import rough_record, rough_text, step_record, step_text
 
     gaits = preset_gaits(args.model, args.branch, delta2=args.delta2, **_model_params(args))
     stable = [g for g in gaits if g.stable]
     if not stable:
         g = gaits[0]
         print(f"hopperlab robustness: the {g.branch or ''} gait of {g.model.name} is unstable "
-              f"(spectral radius {g.spectral_radius:.6g}): it recovers from no step",
+              f"(spectral radius {g.spectral_radius:.6g}): it recovers from no perturbation",
               file=sys.stderr)
         return 1
     progress = _Progress("robustness", args.quiet)
-    results = []
+    records, texts = [], []
     for i, g in enumerate(stable):
-        progress(f"largest step, {g.branch or 'gait'}", i + 1, len(stable))
-        results.append(largest_step(g, strides=args.strides, tolerance=args.tolerance,
-                                    max_down=args.max_down))
-    progress.done(f"the largest steps of {_count(len(results), 'gait')}")
+        record, text = gait_record(g), [f"{g.model.name} {g.branch or '-'}  delta2 = "
+                                        f"{g.delta2:.6f}  rho = {g.spectral_radius:.6f} (stable)"]
+        if args.step:
+            progress(f"largest step, {g.branch or 'gait'}", i + 1, len(stable))
+            limits = largest_step(g, strides=args.strides, tolerance=args.tolerance,
+                                  max_down=args.max_down)
+            record["step"], text = step_record(limits), text + step_text(limits)
+        if args.rough is not None:
+            mesh = None
+            if g.model.mirror_symmetric and abs(g.delta1) <= 1e-9:
+                mesh = mean_first_passage(g, args.rough, distribution=args.distribution,
+                                          progress=lambda m: progress(f"{g.branch}: {m}"))
+            runs = rough_ground_runs(g, args.rough, runs=args.runs, seed=args.seed,
+                                     distribution=args.distribution,
+                                     max_strides=args.max_strides, progress=progress)
+            record["rough"], text = rough_record(mesh, runs), text + rough_text(mesh, runs)
+        records.append(record)
+        texts.append("\n".join(text))
+    progress.done(f"the robustness of {_count(len(records), 'gait')}")
     if args.json:
-        records = [{**gait_record(r.gait), "step": step_record(r)} for r in results]
         print(to_json(records if args.branch == "all" else records[0]))
     else:
         skipped = [g for g in gaits if not g.stable]
-        print("\n".join(step_text(r) for r in results)
+        print("\n".join(texts)
               + "".join(f"\n{g.model.name} {g.branch or '-'}  delta2 = {g.delta2:.6f}  "
-                        f"rho = {g.spectral_radius:.6f}: unstable, recovers from no step"
+                        f"rho = {g.spectral_radius:.6f}: unstable, recovers from no perturbation"
                         for g in skipped))
     return 0
 
@@ -1005,9 +1031,21 @@ def make_parser() -> argparse.ArgumentParser:
     rb = command("robustness", help="how far a stable gait can be pushed: the largest step "
                  "up and down it recovers from")
     model_options(rb, k_required=False)
-    rb.add_argument("--step", action="store_true", required=True,
+    rb.add_argument("--step", action="store_true",
                     help="the largest single step up and down after which it runs steadily "
                     "again (every later touchdown on the new level)")
+    rb.add_argument("--rough", type=_finite_float, metavar="SIGMA",
+                    help="strides to a fall on ground whose every touchdown lies a random "
+                    "height above the reference, with this standard deviation (L0): the mean "
+                    "first-passage time from the mesh, checked by Monte Carlo")
+    rb.add_argument("--distribution", choices=("normal", "uniform"), default="normal",
+                    help="of the ground heights (uniform: on +-SIGMA*sqrt(3)); default normal")
+    rb.add_argument("--runs", type=int, default=2000,
+                    help="Monte Carlo runs for --rough (2 to 1000000, default 2000)")
+    rb.add_argument("--seed", type=int, default=0, help="the Monte Carlo runs' seed (default 0)")
+    rb.add_argument("--max-strides", type=int, default=10_000,
+                    help="the most strides of a Monte Carlo run (1 to 10000000, default 10000; "
+                    "runs still going are reported as not fallen)")
     rb.add_argument("--strides", type=int, default=200,
                     help="strides simulated after the step (2 to 100000, default 200)")
     rb.add_argument("--tolerance", type=_finite_float, default=1e-6,

@@ -148,13 +148,11 @@ def step_record(limits) -> dict:
     return out
 
 
-def step_text(limits) -> str:
-    """The largest steps up and down as two lines under the gait's own."""
+def step_text(limits) -> list[str]:
+    """The largest steps up and down, as lines under the gait's own."""
     g = limits.gait
     length = g.model.scale.length if g.model.scale is not None else None
-    lines = [f"{g.model.name} {g.branch or '-'}  delta2 = {g.delta2:.6f}  "
-             f"rho = {g.spectral_radius:.6f} (stable)  after {limits.strides} strides, "
-             f"steady to {limits.tolerance:g}"]
+    lines = [f"  steps: steady again within {limits.strides} strides, to {limits.tolerance:g}"]
     for lim in (limits.up, limits.down):
         metres = f" ({lim.height * length:.4g} m)" if length is not None else ""
         if lim.reason:
@@ -164,4 +162,36 @@ def step_text(limits) -> str:
         note = "; recovers again further out" if lim.recovers_beyond else ""
         lines.append(f"  step {lim.direction:<5} {lim.height:.6f} L0{metres}   {beyond}{note}   "
                      f"settles at v = {lim.settled_speed:.6f}")
-    return "\n".join(lines)
+    return lines
+
+
+def rough_record(mesh, runs) -> dict:
+    """Strides to a fall on rough ground as a JSON object: the mesh's (``FirstPassage``,
+    None where the gait has no sagittal mesh) and the Monte Carlo runs' (``Runs``)."""
+    out: dict = {"sigma": runs.sigma, "sigma_unit": "L0", "distribution": runs.distribution,
+                 "monte_carlo": {"mean": runs.mean, "half_width_95": runs.half_width,
+                                 "runs": int(runs.strides.size), "censored": runs.censored,
+                                 "seed": runs.seed, "max_strides": runs.max_strides}}
+    if mesh is not None:
+        out["mesh"] = {"strides": mesh.strides, "error": mesh.error, "mfpt": mesh.mfpt,
+                       "eigenvalue": mesh.eigenvalue, "escaped": mesh.escaped,
+                       "levels": [list(level) for level in mesh.levels],
+                       "bounds": list(mesh.bounds)}
+    return out
+
+
+def rough_text(mesh, runs) -> list[str]:
+    """Strides to a fall on rough ground, as lines under the gait's own."""
+    lines = [f"  rough ground, sigma = {runs.sigma:g} L0 ({runs.distribution}): strides to a "
+             "fall from the gait"]
+    if mesh is not None:
+        lines.append(f"    mesh         {mesh.strides:.4g} +- {mesh.error:.2g} (discretisation; "
+                     f"{mesh.levels[-1][0]}^2 nodes, {mesh.levels[-1][1]} bins)   "
+                     f"MFPT 1/(1 - lambda) = {mesh.mfpt:.4g}")
+    else:
+        lines.append("    mesh         none: the gait is not a sagittal gait of a "
+                     "mirror-symmetric hopper")
+    censored = f", {runs.censored} did not fall" if runs.censored else ""
+    lines.append(f"    Monte Carlo  {runs.mean:.4g} +- {runs.half_width:.2g} (95 %; "
+                 f"{runs.strides.size} runs, seed {runs.seed}{censored})")
+    return lines

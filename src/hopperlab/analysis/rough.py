@@ -1,0 +1,439 @@
+"""Running on rough ground: strides to a fall, by Monte Carlo and by the mean first-passage
+time of the stochastic stride map (Byl and Tedrake, "Metastable walking machines", 2009).
+
+The ground of every touchdown lies H_i above the reference, each H_i drawn anew from a
+normal (standard deviation σ) or uniform (half-width σ·√3, the same variance) distribution
+(conventions: uneven ground); the stride from touchdown i lands with h = H_{i+1} − H_i.
+
+**Monte Carlo** (``rough_ground_runs``) runs the stride map itself, every run batched stride
+by stride, from the gait on the reference ground, and counts the strides completed before
+the first that fails.
+
+**The mean first-passage time** (``mean_first_passage``) is computed on a mesh. Between two
+stances, at the apex of the flight, the state of a sagittal gait is its height Z above the
+reference and its forward speed u. The next ground H' is drawn afresh, so apex to apex is a
+Markov chain in (Z, u) alone. Its transitions are evaluated at the nodes of a grid in (Z, u),
+with H' integrated over bins of exact probability and the next apex shared among the four
+nodes around it (bilinear weights). A flight that cannot come down to H' + sin β2 fails with
+the exact probability of such an H'. A stance that fails, or an apex outside the grid, is
+absorbed. The expected strides from the gait follow from one sparse solve; the chain's
+largest eigenvalue λ below one gives Byl and Tedrake's MFPT ≈ 1/(1 − λ). The mesh is refined
+(nodes and bins doubled) and the last change is the discretisation error reported.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..maps.batch import strides as stride_batch
+from ..maps.gait import Gait, check_gait
+from ..util.checks import is_number
+from ..util.results import Result
+
+DISTRIBUTIONS = ("normal", "uniform")
+TAIL = 6.0  # a normal H is integrated over ±TAIL σ; beyond, its mass goes to the last bins
+PROBE = -2.0  # L0: a level far below, which every flight comes down to (its apex read back)
+MAX_RUNS = 1_000_000
+
+
+@dataclass(frozen=True, repr=False)
+class Runs(Result):
+    """Strides to a fall on rough ground, by Monte Carlo (``rough_ground_runs``).
+
+    Attributes
+    ----------
+    gait : Gait
+        The gait each run starts from, on the reference ground.
+    sigma : float
+        The ground heights' standard deviation, in L0.
+    distribution : str
+        ``"normal"`` or ``"uniform"``.
+    strides : int ndarray of shape (runs,)
+        Strides each run completed before its first failing one (``max_strides`` where it
+        did not fall).
+    reasons : ndarray of shape (runs,)
+        The failing stride's reason (``BATCH_REASONS``), ``""`` for a run that did not fall.
+    seed : int
+        The random generator's seed (numpy's default generator).
+    max_strides : int
+        The most strides a run was given.
+    """
+
+    HEADLINE = ('mean', 'half_width', 'censored')
+
+    gait: Gait
+    sigma: float
+    distribution: str
+    strides: np.ndarray
+    reasons: np.ndarray
+    seed: int
+    max_strides: int
+
+    @property
+    def censored(self) -> int:
+        """Runs that did not fall within ``max_strides`` (the mean then underestimates)."""
+        return int(np.sum(self.reasons == ""))
+
+    @property
+    def mean(self) -> float:
+        """The mean strides to a fall."""
+        return float(np.mean(self.strides))
+
+    @property
+    def half_width(self) -> float:
+        """Half the width of the mean's 95 % confidence interval (1.96 standard errors)."""
+        return float(1.96 * np.std(self.strides, ddof=1) / math.sqrt(self.strides.size))
+
+
+@dataclass(frozen=True, repr=False)
+class FirstPassage(Result):
+    """The mean first-passage time on rough ground, from the mesh (``mean_first_passage``).
+
+    Attributes
+    ----------
+    gait : Gait
+        The gait the expected strides start from.
+    sigma : float
+        The ground heights' standard deviation, in L0.
+    distribution : str
+        ``"normal"`` or ``"uniform"``.
+    strides : float
+        Expected strides completed before a fall, starting from the gait on the reference
+        ground, on the finest mesh.
+    error : float
+        The discretisation error: |strides| of the finest mesh less that of the one before.
+    mfpt : float
+        Byl and Tedrake's MFPT, 1/(1 − λ), from the chain's largest eigenvalue λ below 1.
+    eigenvalue : float
+        That λ.
+    levels : tuple of (int, int, float)
+        Each mesh (nodes per axis, bins of H, expected strides), coarsest first.
+    escaped : float
+        The probability, from the gait, that the finest mesh's chain ends by an apex outside
+        the mesh rather than by a fall (such an end counts as a fall: keep it small).
+    bounds : tuple of float
+        The mesh: (Z_min, Z_max, u_min, u_max), apex height above the reference (L0) and
+        forward speed (v0).
+    """
+
+    HEADLINE = ('strides', 'error', 'mfpt')
+
+    gait: Gait
+    sigma: float
+    distribution: str
+    strides: float
+    error: float
+    mfpt: float
+    eigenvalue: float
+    levels: tuple
+    escaped: float
+    bounds: tuple
+
+
+def _check(gait, sigma, distribution) -> None:
+    check_gait(gait)
+    if not (is_number(sigma) and math.isfinite(sigma) and sigma > 0):
+        raise ValueError(f"sigma = {sigma!r} must be a finite ground roughness > 0 (L0)")
+    if distribution not in DISTRIBUTIONS:
+        raise ValueError(f"distribution = {distribution!r} must be one of {DISTRIBUTIONS}")
+
+
+def _full(gait: Gait) -> np.ndarray:
+    x = np.asarray(gait.x, dtype=float)
+    return np.concatenate([[1.0], x]) if x.size == 2 else x.copy()
+
+
+def _draw(rng, distribution: str, sigma: float, n: int) -> np.ndarray:
+    if distribution == "normal":
+        return rng.normal(0.0, sigma, n)
+    a = sigma * math.sqrt(3.0)
+    return rng.uniform(-a, a, n)
+
+
+def rough_ground_runs(gait: Gait, sigma: float, *, runs: int = 2000,
+                      max_strides: int = 10_000, seed: int = 0,
+                      distribution: str = "normal", progress=None) -> Runs:
+    """Strides to a fall on rough ground, by Monte Carlo: ``runs`` runs from the gait, each
+    touchdown's ground drawn anew, every run batched stride by stride.
+
+    Parameters
+    ----------
+    gait : Gait
+        The gait to start from (on the reference ground).
+    sigma : float
+        The ground heights' standard deviation, in L0 (finite, > 0).
+    runs : int
+        How many runs, 2 to 1000000.
+    max_strides : int
+        The most strides per run, 1 to 10000000 (a run still going then is censored).
+    seed : int
+        Seed of numpy's default generator (the same seed, the same runs).
+    distribution : str
+        ``"normal"`` (standard deviation ``sigma``) or ``"uniform"`` (on ±σ√3).
+    progress : callable, optional
+        Called with a line of text, the strides done and ``max_strides``, every 100
+        strides.
+
+    Returns
+    -------
+    Runs
+        Each run's strides and failure reason; ``mean`` and ``half_width`` (95 %).
+
+    Raises
+    ------
+    ValueError
+        If an argument is out of range.
+    """
+    _check(gait, sigma, distribution)
+    for name, value, low, high in (("runs", runs, 2, MAX_RUNS),
+                                   ("max_strides", max_strides, 1, 10_000_000)):
+        if not (isinstance(value, (int, np.integer)) and not isinstance(value, bool)
+                and low <= value <= high):
+            raise ValueError(f"rough_ground_runs {name} = {value!r} must be a whole number "
+                             f"from {low} to {high}")
+    if not (isinstance(seed, (int, np.integer)) and not isinstance(seed, bool)):
+        raise ValueError(f"seed = {seed!r} must be a whole number")
+    from ..maps.batch import BATCH_REASONS
+
+    rng = np.random.default_rng(int(seed))
+    n = int(runs)
+    x = np.repeat(_full(gait)[None, :], n, axis=0)
+    ground = np.zeros(n)  # H of each run's current touchdown
+    done = np.zeros(n, dtype=int)
+    reasons = np.full(n, "", dtype=object)
+    alive = np.arange(n)
+    for k in range(int(max_strides)):
+        if alive.size == 0:
+            break
+        if progress is not None and k % 100 == 0:
+            progress(f"Monte Carlo: {alive.size} of {n} runs still running", k,
+                     int(max_strides))
+        nxt = _draw(rng, distribution, sigma, alive.size)
+        r = stride_batch(gait.model, x[alive], h=nxt - ground[alive])
+        assert r.x_next is not None  # a stride batch's
+        ok = r.ok & (r.x_next[:, 0] <= 1e3) & (np.abs(r.x_next[:, 2]) < np.pi / 2)
+        fell = alive[~ok]
+        reasons[fell] = [BATCH_REASONS[int(s)] if s else "nonfinite" for s in r.status[~ok]]
+        alive, nxt = alive[ok], nxt[ok]
+        x[alive], ground[alive] = r.x_next[ok], nxt
+        done[alive] += 1
+    return Runs(gait, float(sigma), distribution, done, reasons, int(seed), int(max_strides))
+
+
+def _bins(distribution: str, sigma: float, k: int):
+    """Bin edges of H and each bin's probability (exact), the tails in the end bins."""
+    from scipy.special import ndtr
+
+    if distribution == "normal":
+        edges = np.linspace(-TAIL * sigma, TAIL * sigma, k + 1)
+        cdf = ndtr(edges / sigma)
+        cdf[0], cdf[-1] = 0.0, 1.0
+    else:
+        a = sigma * math.sqrt(3.0)
+        edges = np.linspace(-a, a, k + 1)
+        cdf = np.linspace(0.0, 1.0, k + 1)
+    return edges, cdf
+
+
+def _cdf(distribution: str, sigma: float, h: np.ndarray) -> np.ndarray:
+    from scipy.special import ndtr
+
+    if distribution == "normal":
+        return ndtr(h / sigma)
+    a = sigma * math.sqrt(3.0)
+    return np.clip((h + a) / (2 * a), 0.0, 1.0)
+
+
+def _apex_after(model, Z, u, H):
+    """Land from the apex (Z, u) on ground H, stance, fly to the next apex: (Z', u', ok,
+    stance_failed), vectorised; Z above the reference."""
+    s = math.sin(model.beta2)
+    d = Z - H - s  # fall height to touchdown
+    w = np.sqrt(np.maximum(2.0 * model.g * d, 0.0))
+    v = np.hypot(u, w)
+    X = np.column_stack([v, np.zeros_like(v), np.arctan2(w, u)])
+    r = stride_batch(model, X, h=PROBE)  # every flight comes down to PROBE + sin β2
+    assert r.x_next is not None  # a stride batch's
+    vn, d2 = r.x_next[:, 0], r.x_next[:, 2]
+    wz = vn * np.sin(d2)
+    Zn = H + PROBE + s + wz * wz / (2.0 * model.g)
+    un = vn * np.cos(d2)
+    return Zn, un, r.ok
+
+
+def _chain(model, Zg, ug, distribution, sigma, k):
+    """The sparse transient block Q of the apex chain on the grid nodes, and the absorption
+    probabilities per node: stance failure, escape from the grid."""
+    from scipy import sparse
+
+    nz, nu = Zg.size, ug.size
+    ZZ, UU = np.meshgrid(Zg, ug, indexing="ij")
+    Z0, U0 = ZZ.ravel(), UU.ravel()
+    n = Z0.size
+    edges, cdf = _bins(distribution, sigma, k)
+    top = Z0 - math.sin(model.beta2)  # ground above this: the flight cannot land
+    lo, hi = edges[:-1][None, :], edges[1:][None, :]
+    cut = np.minimum(hi, top[:, None])
+    upper = np.where(cut >= hi, cdf[1:][None, :], _cdf(distribution, sigma, cut))
+    mass = np.where(cut > lo, upper - cdf[:-1][None, :], 0.0)  # the tails in the end bins
+    Hmid = 0.5 * (lo + np.maximum(cut, lo))
+    rows, cols = np.nonzero(mass > 0.0)
+    p = mass[rows, cols]
+    Zn, un, ok = _apex_after(model, Z0[rows], U0[rows], Hmid[rows, cols])
+    stance = np.bincount(rows[~ok], p[~ok], minlength=n)
+    rows, p, Zn, un = rows[ok], p[ok], Zn[ok], un[ok]
+    fz = (Zn - Zg[0]) / (Zg[1] - Zg[0])
+    fu = (un - ug[0]) / (ug[1] - ug[0])
+    inside = (fz >= 0) & (fz <= nz - 1) & (fu >= 0) & (fu <= nu - 1)
+    escape = np.bincount(rows[~inside], p[~inside], minlength=n)
+    rows, p, fz, fu = rows[inside], p[inside], fz[inside], fu[inside]
+    iz = np.minimum(fz.astype(int), nz - 2)
+    iu = np.minimum(fu.astype(int), nu - 2)
+    tz, tu = fz - iz, fu - iu
+    R, C, V = [], [], []
+    for dz, du, wgt in ((0, 0, (1 - tz) * (1 - tu)), (1, 0, tz * (1 - tu)),
+                        (0, 1, (1 - tz) * tu), (1, 1, tz * tu)):
+        R.append(rows)
+        C.append((iz + dz) * nu + (iu + du))
+        V.append(p * wgt)
+    Q = sparse.csr_matrix((np.concatenate(V), (np.concatenate(R), np.concatenate(C))),
+                          shape=(n, n))
+    return Q, stance, escape
+
+
+def _expected(Q, stance, escape, start_w):
+    """(Expected strides, probability that the fall is an escape from the mesh) from the
+    start (bilinear weights over nodes): E[S] = E[C] + P(the fall is in a stance), C the
+    successful apex-to-apex steps (module docstring)."""
+    from scipy.sparse import identity
+    from scipy.sparse.linalg import splu
+
+    A = splu((identity(Q.shape[0], format="csc") - Q.tocsc()))
+    steps = A.solve(np.asarray(Q.sum(axis=1)).ravel())
+    in_stance = A.solve(stance)
+    return float(start_w @ (steps + in_stance)), float(start_w @ A.solve(escape))
+
+
+def _start(Zg, ug, Z, u):
+    fz = (Z - Zg[0]) / (Zg[1] - Zg[0])
+    fu = (u - ug[0]) / (ug[1] - ug[0])
+    iz, iu = min(int(fz), Zg.size - 2), min(int(fu), ug.size - 2)
+    tz, tu = fz - iz, fu - iu
+    w = np.zeros(Zg.size * ug.size)
+    for dz, du, wgt in ((0, 0, (1 - tz) * (1 - tu)), (1, 0, tz * (1 - tu)),
+                        (0, 1, (1 - tz) * tu), (1, 1, tz * tu)):
+        w[(iz + dz) * ug.size + iu + du] += wgt
+    return w
+
+
+def mean_first_passage(gait: Gait, sigma: float, *, distribution: str = "normal",
+                       nodes: int = 16, bins: int = 32, levels: int = 3,
+                       bounds: tuple | None = None, progress=None) -> FirstPassage:
+    """Expected strides to a fall on rough ground, from the apex-to-apex Markov chain on a
+    mesh, refined ``levels`` times (module docstring).
+
+    Parameters
+    ----------
+    gait : Gait
+        A sagittal gait of a mirror-symmetric hopper (the chain's state is the apex height
+        and forward speed).
+    sigma : float
+        The ground heights' standard deviation, in L0 (finite, > 0).
+    distribution : str
+        ``"normal"`` or ``"uniform"`` (on ±σ√3).
+    nodes : int
+        Grid nodes per axis of the coarsest mesh (4 to 512); each level doubles them.
+    bins : int
+        Bins of the ground height on the coarsest mesh (4 to 4096); each level doubles them.
+    levels : int
+        Meshes, 2 to 6: the last change is the error.
+    bounds : tuple of 4 floats, optional
+        (Z_min, Z_max, u_min, u_max) of the mesh; by default the range a Monte Carlo pilot
+        visits, widened by half on each side.
+    progress : callable, optional
+        Called with a line of text before each mesh.
+
+    Returns
+    -------
+    FirstPassage
+        Expected strides, their discretisation error, Byl and Tedrake's MFPT.
+
+    Raises
+    ------
+    ValueError
+        If the gait is not a sagittal gait of a mirror-symmetric hopper, or an argument is
+        out of range.
+    """
+    _check(gait, sigma, distribution)
+    m = gait.model
+    if not (m.mirror_symmetric and abs(gait.delta1) <= 1e-9):
+        raise ValueError(f"mean_first_passage needs a sagittal gait of a mirror-symmetric "
+                         f"hopper (its apex state is height and forward speed); {m.name}'s "
+                         "is not: use rough_ground_runs (Monte Carlo)")
+    for name, value, low, high in (("nodes", nodes, 4, 512), ("bins", bins, 4, 4096),
+                                   ("levels", levels, 2, 6)):
+        if not (isinstance(value, (int, np.integer)) and not isinstance(value, bool)
+                and low <= value <= high):
+            raise ValueError(f"mean_first_passage {name} = {value!r} must be a whole number "
+                             f"from {low} to {high}")
+    x = _full(gait)
+    s = math.sin(m.beta2)
+    Z0 = s + (x[0] * math.sin(x[2])) ** 2 / (2.0 * m.g)  # the gait's apex above its ground
+    u0 = x[0] * math.cos(x[2])
+    if bounds is None:
+        bounds = _pilot_bounds(gait, sigma, distribution, s)
+    else:
+        try:
+            bounds = tuple(float(b) for b in bounds)
+        except (TypeError, ValueError):
+            raise ValueError(f"bounds = {bounds!r} must be 4 numbers") from None
+        if not (len(bounds) == 4 and all(map(math.isfinite, bounds))
+                and bounds[0] < Z0 < bounds[1] and bounds[2] < u0 < bounds[3]):
+            raise ValueError(f"bounds = {bounds!r} must be (Z_min, Z_max, u_min, u_max) "
+                             f"around the gait's apex ({Z0:.6g}, {u0:.6g})")
+    from scipy.sparse.linalg import eigs
+
+    found = []
+    for level in range(int(levels)):
+        n, k = int(nodes) << level, int(bins) << level
+        if progress is not None:
+            progress(f"mesh {level + 1}/{levels}: {n} × {n} nodes, {k} bins")
+        Zg = np.linspace(bounds[0], bounds[1], n)
+        ug = np.linspace(bounds[2], bounds[3], n)
+        Q, stance, escape = _chain(m, Zg, ug, distribution, float(sigma), k)
+        found.append((n, k, *_expected(Q, stance, escape, _start(Zg, ug, Z0, u0)), Q))
+    *_, escaped, Q = found[-1]
+    lam = float(np.max(eigs(Q, k=1, which="LM", return_eigenvectors=False).real))
+    levels_out = tuple((n, k, e) for n, k, e, _, _ in found)
+    return FirstPassage(gait, float(sigma), distribution, levels_out[-1][2],
+                        abs(levels_out[-1][2] - levels_out[-2][2]),
+                        1.0 / (1.0 - lam) if lam < 1.0 else math.inf, lam, levels_out,
+                        escaped, tuple(bounds))
+
+
+def _pilot_bounds(gait, sigma, distribution, s):
+    """The apex states 200 short Monte Carlo runs visit, widened by half each side."""
+    m = gait.model
+    rng = np.random.default_rng(12345)
+    n = 200
+    x = np.repeat(_full(gait)[None, :], n, axis=0)
+    ground = np.zeros(n)
+    Z, U = [], []
+    for _ in range(200):
+        nxt = _draw(rng, distribution, sigma, n)
+        r = stride_batch(m, x, h=nxt - ground)
+        assert r.x_next is not None  # a stride batch's
+        ok = r.ok & (r.x_next[:, 0] <= 1e3)
+        if not ok.any():
+            break
+        x, ground = r.x_next[ok], nxt[ok]
+        n = x.shape[0]
+        Z.append(ground + s + (x[:, 0] * np.sin(x[:, 2])) ** 2 / (2 * m.g))
+        U.append(x[:, 0] * np.cos(x[:, 2]))
+    z, u = np.concatenate(Z), np.concatenate(U)
+    dz, du = max(np.ptp(z), 4 * sigma), max(np.ptp(u), 4 * sigma)
+    return (float(z.min() - dz / 2), float(z.max() + dz / 2), float(u.min() - du / 2),
+            float(u.max() + du / 2))

@@ -1,0 +1,99 @@
+"""Strides to a fall on rough ground. Routes: Monte Carlo runs of the stride map itself (a
+fixed seed) against the mesh's Markov chain, which never runs a stride from a touchdown
+state of a run; the first stride's fall probability in closed form (the normal
+distribution's tail beyond the gait's flight apex); refinement of the mesh."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+from scipy.special import ndtr
+
+import hopperlab as hl
+from hopperlab.analysis.rough import mean_first_passage, rough_ground_runs
+
+
+@pytest.fixture(scope="module")
+def gaits():
+    return {name: hl.find_gait(hl.preset(name, k=10), branch="lower")
+            for name in ("kangaroo", "rhex")}
+
+
+@pytest.mark.parametrize("name,sigma,distribution", [("kangaroo", 0.02, "normal"),
+                                                     ("rhex", 0.015, "normal"),
+                                                     ("kangaroo", 0.02, "uniform")])
+def test_the_mesh_agrees_with_monte_carlo(gaits, name, sigma, distribution):
+    # route: 2000 Monte Carlo runs of the stride map (95 % interval) against the chain
+    # (its discretisation error): the two share no stride evaluation
+    gait = gaits[name]
+    fp = mean_first_passage(gait, sigma, distribution=distribution)
+    mc = rough_ground_runs(gait, sigma, runs=2000, seed=7, distribution=distribution)
+    assert mc.censored == 0 and fp.escaped < 1e-3
+    assert abs(fp.strides - mc.mean) <= mc.half_width + fp.error
+    assert 5 < mc.mean < 100  # a case where falls are neither certain nor rare
+    # the refinements converge: each change smaller than the one before
+    e = [lv[2] for lv in fp.levels]
+    assert abs(e[2] - e[1]) < abs(e[1] - e[0])
+    assert 1 < fp.mfpt < fp.strides * 2 and 0 < fp.eigenvalue < 1
+
+
+def test_the_first_stride_falls_with_the_tail_beyond_the_apex(gaits):
+    # route: the first stride from the gait falls exactly when H_1 lies above the flight's
+    # apex less sin β2: probability 1 − Φ(apex / σ); the runs' share within its binomial 4σ
+    gait = gaits["kangaroo"]
+    z, uz = gait.stride.liftoff_state[2], gait.stride.liftoff_state[5]
+    apex = z + uz ** 2 / (2 * gait.model.g) - math.sin(gait.model.beta2)
+    sigma = 0.02
+    p = 1.0 - ndtr(apex / sigma)
+    mc = rough_ground_runs(gait, sigma, runs=20000, seed=3, max_strides=1)
+    share = float(np.mean(mc.strides == 0))
+    assert abs(share - p) <= 4 * math.sqrt(p * (1 - p) / 20000)
+    assert set(mc.reasons[mc.strides == 0]) == {"no_touchdown"}
+
+
+def test_runs_are_reproducible_and_censored_when_short(gaits):
+    gait = gaits["rhex"]
+    a = rough_ground_runs(gait, 0.015, runs=50, seed=11)
+    b = rough_ground_runs(gait, 0.015, runs=50, seed=11)
+    assert np.array_equal(a.strides, b.strides)
+    short = rough_ground_runs(gait, 0.002, runs=20, seed=1, max_strides=30)
+    assert short.censored == 20 and np.all(short.strides == 30)  # σ tiny: nobody falls
+
+
+def test_bad_input_is_refused(gaits):
+    gait = gaits["kangaroo"]
+    with pytest.raises(ValueError, match="sigma"):
+        mean_first_passage(gait, 0.0)
+    with pytest.raises(ValueError, match="distribution"):
+        rough_ground_runs(gait, 0.01, distribution="cauchy")
+    with pytest.raises(ValueError, match="runs"):
+        rough_ground_runs(gait, 0.01, runs=1)
+    with pytest.raises(ValueError, match="levels"):
+        mean_first_passage(gait, 0.01, levels=1)
+    with pytest.raises(ValueError, match="around the gait"):
+        mean_first_passage(gait, 0.01, bounds=(0, 0.1, 0, 0.1))
+    roach = hl.find_gait(hl.preset("roach", k=10))
+    with pytest.raises(ValueError, match="mirror-symmetric"):
+        mean_first_passage(roach, 0.01)
+
+
+def test_the_command_line_gives_the_mesh_and_the_runs(capsys, gaits):
+    # route: the library's runs with the same seed (the agreement itself is checked above)
+    from hopperlab.cli.main import main
+
+    argv = ["robustness", "rhex", "--k", "10", "--rough", "0.015", "--runs", "300", "-q"]
+    assert main(argv + ["--json"]) == 0
+    out = json.loads(capsys.readouterr().out)["rough"]
+    mc = rough_ground_runs(gaits["rhex"], 0.015, runs=300, seed=0)
+    assert out["monte_carlo"]["mean"] == mc.mean and out["sigma"] == 0.015
+    assert abs(out["mesh"]["strides"] - mc.mean) <= mc.half_width + out["mesh"]["error"]
+    assert main(argv) == 0
+    text = capsys.readouterr().out
+    assert "    mesh " in text and "    Monte Carlo  " in text and "300 runs, seed 0" in text
+    for bad, what in ((["--runs", "1"], "--runs 1: must be"),
+                      (["--max-strides", "0"], "--max-strides 0: must be")):
+        assert main(argv + bad) == 2
+        assert what in capsys.readouterr().err
+    assert main(["robustness", "rhex", "--k", "10", "--rough", "-0.1"]) == 2
+    assert "--rough -0.1: must be a ground roughness > 0" in capsys.readouterr().err
