@@ -97,3 +97,14 @@ def test_the_command_line_gives_the_mesh_and_the_runs(capsys, gaits):
         assert what in capsys.readouterr().err
     assert main(["robustness", "rhex", "--k", "10", "--rough", "-0.1"]) == 2
     assert "--rough -0.1: must be a ground roughness > 0" in capsys.readouterr().err
+
+
+def test_the_picture_is_written_whole(tmp_path, gaits):
+    from hopperlab.plots.rough_figure import rough_figure
+
+    gait = gaits["kangaroo"]
+    pairs = [(mean_first_passage(gait, s, levels=2, nodes=8, bins=16),
+              rough_ground_runs(gait, s, runs=50, seed=0)) for s in (0.02, 0.03)]
+    out = rough_figure({"kangaroo": pairs, "kangaroo, Monte Carlo alone": [(None, pairs[0][1])]},
+                       tmp_path / "rough.png")
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and list(tmp_path.iterdir()) == [out]

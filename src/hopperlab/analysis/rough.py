@@ -37,6 +37,8 @@ DISTRIBUTIONS = ("normal", "uniform")
 TAIL = 6.0  # a normal H is integrated over ±TAIL σ; beyond, its mass goes to the last bins
 PROBE = -2.0  # L0: a level far below, which every flight comes down to (its apex read back)
 MAX_RUNS = 1_000_000
+PILOT_RUNS = 200  # Monte Carlo runs that set the mesh's extent
+PILOT_STRIDES = 20_000  # the most strides of a pilot run
 
 
 @dataclass(frozen=True, repr=False)
@@ -330,7 +332,7 @@ def _start(Zg, ug, Z, u):
 
 
 def mean_first_passage(gait: Gait, sigma: float, *, distribution: str = "normal",
-                       nodes: int = 16, bins: int = 32, levels: int = 3,
+                       nodes: int | None = None, bins: int = 32, levels: int = 3,
                        bounds: tuple | None = None, progress=None) -> FirstPassage:
     """Expected strides to a fall on rough ground, from the apex-to-apex Markov chain on a
     mesh, refined ``levels`` times (module docstring).
@@ -344,15 +346,19 @@ def mean_first_passage(gait: Gait, sigma: float, *, distribution: str = "normal"
         The ground heights' standard deviation, in L0 (finite, > 0).
     distribution : str
         ``"normal"`` or ``"uniform"`` (on ±σ√3).
-    nodes : int
-        Grid nodes per axis of the coarsest mesh (4 to 512); each level doubles them.
+    nodes : int, optional
+        Grid nodes per axis of the coarsest mesh (4 to 512); each level doubles them. By
+        default one per σ of the apex height's range (16 to 64).
     bins : int
         Bins of the ground height on the coarsest mesh (4 to 4096); each level doubles them.
     levels : int
         Meshes, 2 to 6: the last change is the error.
     bounds : tuple of 4 floats, optional
-        (Z_min, Z_max, u_min, u_max) of the mesh; by default the range a Monte Carlo pilot
-        visits, widened by half on each side.
+        (Z_min, Z_max, u_min, u_max) of the mesh; by default the range that 200 Monte Carlo
+        runs visit until they fall (at most 20000 strides), widened by half on each side.
+        ``FirstPassage.escaped`` says how often the chain leaves it: a passive hopper with
+        gravity-free stance does not keep its energy, so its speed wanders over long runs,
+        and a mesh it leaves makes ``strides`` a lower bound.
     progress : callable, optional
         Called with a line of text before each mesh.
 
@@ -373,8 +379,8 @@ def mean_first_passage(gait: Gait, sigma: float, *, distribution: str = "normal"
         raise ValueError(f"mean_first_passage needs a sagittal gait of a mirror-symmetric "
                          f"hopper (its apex state is height and forward speed); {m.name}'s "
                          "is not: use rough_ground_runs (Monte Carlo)")
-    for name, value, low, high in (("nodes", nodes, 4, 512), ("bins", bins, 4, 4096),
-                                   ("levels", levels, 2, 6)):
+    for name, value, low, high in (("nodes", 16 if nodes is None else nodes, 4, 512),
+                                   ("bins", bins, 4, 4096), ("levels", levels, 2, 6)):
         if not (isinstance(value, (int, np.integer)) and not isinstance(value, bool)
                 and low <= value <= high):
             raise ValueError(f"mean_first_passage {name} = {value!r} must be a whole number "
@@ -396,6 +402,8 @@ def mean_first_passage(gait: Gait, sigma: float, *, distribution: str = "normal"
                              f"around the gait's apex ({Z0:.6g}, {u0:.6g})")
     from scipy.sparse.linalg import eigs
 
+    if nodes is None:  # a coarsest spacing of about σ in the apex height
+        nodes = int(np.clip(round((bounds[1] - bounds[0]) / sigma), 16, 64))
     found = []
     for level in range(int(levels)):
         n, k = int(nodes) << level, int(bins) << level
@@ -415,14 +423,15 @@ def mean_first_passage(gait: Gait, sigma: float, *, distribution: str = "normal"
 
 
 def _pilot_bounds(gait, sigma, distribution, s):
-    """The apex states 200 short Monte Carlo runs visit, widened by half each side."""
+    """The apex states that Monte Carlo runs visit until they fall, widened by half each
+    side."""
     m = gait.model
     rng = np.random.default_rng(12345)
-    n = 200
+    n = PILOT_RUNS
     x = np.repeat(_full(gait)[None, :], n, axis=0)
     ground = np.zeros(n)
     Z, U = [], []
-    for _ in range(200):
+    for _ in range(PILOT_STRIDES):
         nxt = _draw(rng, distribution, sigma, n)
         r = stride_batch(m, x, h=nxt - ground)
         assert r.x_next is not None  # a stride batch's
