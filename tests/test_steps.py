@@ -133,3 +133,52 @@ def test_the_command_line_reports_both_steps_and_refuses_an_unstable_gait(capsys
         assert main(["robustness", "kangaroo", "--k", "10", "--step", *bad]) == 2
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and what in err[0]
+
+
+def test_steps_along_a_branch_are_each_rows_own(tmp_path):
+    # route: each row's gait found afresh at the row's k (find_gait, not the branch) and its
+    # largest_step; the branch's unstable rows are NaN; the picture is written whole
+    from hopperlab.analysis.steps import largest_steps
+    from hopperlab.plots.steps_figure import steps_figure
+
+    br = hl.follow("kangaroo", "k", 12.9, 13.3)  # through the fold: 105 rows, 50 stable
+    st = largest_steps(br, every=13, strides=60, tolerance=1e-5)
+    assert st.rows[-1] == len(br) - 1 and np.array_equal(st.p, br.p[st.rows])
+    assert np.array_equal(np.isfinite(st.up), br.stable[st.rows])
+    lower = [j for j in range(st.rows.size) if br.stable[st.rows[j]]]
+    assert len(lower) >= 2
+    for j in lower[:2]:
+        gait = hl.find_gait(hl.preset("kangaroo", k=float(st.p[j])), branch=br.half[st.rows[j]])
+        own = hl.largest_step(gait, strides=60, tolerance=1e-5)
+        assert st.up[j] == pytest.approx(own.up.height, abs=2e-6)
+        assert st.down[j] == pytest.approx(own.down.height, abs=2e-6)
+    assert set(st.reason_up[~np.isfinite(st.up)]) == {"unstable"}
+    out = steps_figure(st, tmp_path / "steps.png")
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    with pytest.raises(ValueError, match="every"):
+        largest_steps(br, every=0)
+
+
+def test_the_command_line_follows_a_branch_and_draws_it(capsys, tmp_path):
+    # route: the library's largest_steps on the same branch (checked row by row above)
+    from hopperlab.analysis.steps import largest_steps
+    from hopperlab.cli.main import main
+
+    png = tmp_path / "steps.png"
+    argv = ["robustness", "kangaroo", "--step", "--along", "k=12.9:13.3", "--every", "13",
+            "--strides", "60", "-q"]
+    assert main(argv + ["--json", "--plot", str(png)]) == 0
+    out = json.loads(capsys.readouterr().out)
+    st = largest_steps(hl.follow("kangaroo", "k", 12.9, 13.3), every=13, strides=60)
+    assert [r["k"] for r in out["rows"]] == st.p.tolist()
+    assert [r["up"] for r in out["rows"]] == [None if np.isnan(u) else u for u in st.up]
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert main(argv) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[0].split()[:3] == ["k", "half", "step"] and "unstable" in lines[-1]
+    for bad, what in ((["--along", "k=13:12"], "FROM must be below TO"),
+                      (["--along", "k"], "give NAME=FROM:TO")):
+        assert main(["robustness", "kangaroo", "--step", *bad]) == 2
+        assert what in capsys.readouterr().err
+    assert main(["robustness", "kangaroo", "--k", "10", "--step", "--plot", "x.png"]) == 2
+    assert "go with --along" in capsys.readouterr().err

@@ -21,6 +21,7 @@ The public surface, all in one place::
     simulate(model, x0, strides)                the hybrid trajectory, forces and events
     perturbation_response(gait, delta), basin(gait, d1, d2)
     largest_step(gait)                          the largest step up and down it recovers from
+    largest_steps(branch)                       the same along a branch
     mean_first_passage(gait, sigma)             strides to a fall on rough ground (a mesh),
     rough_ground_runs(gait, sigma)              and by Monte Carlo
     load_model(path), model_toml(model)         hoppers as TOML files
@@ -61,7 +62,8 @@ _WHERE = {
     "Basin": "analysis.perturb", "Response": "analysis.perturb", "basin": "analysis.perturb",
     "perturbation_response": "analysis.perturb",
     "StepLimit": "analysis.steps", "StepLimits": "analysis.steps",
-    "largest_step": "analysis.steps",
+    "largest_step": "analysis.steps", "largest_steps": "analysis.steps",
+    "BranchSteps": "analysis.steps",
     "FirstPassage": "analysis.rough", "Runs": "analysis.rough",
     "mean_first_passage": "analysis.rough", "rough_ground_runs": "analysis.rough",
     "Simulation": "maps.simulate", "simulate": "hoppers.accept",
@@ -93,7 +95,8 @@ if _TYPE_CHECKING:  # the lazy names as type checkers see them, each re-exported
         FirstPassage as FirstPassage, mean_first_passage as mean_first_passage,
         rough_ground_runs as rough_ground_runs, Runs as Runs)
     from .analysis.steps import (
-        largest_step as largest_step, StepLimit as StepLimit, StepLimits as StepLimits)
+        BranchSteps as BranchSteps, largest_step as largest_step,
+        largest_steps as largest_steps, StepLimit as StepLimit, StepLimits as StepLimits)
     from .atlases.run import (
         atlas as atlas, open_atlas as open_atlas)
     from .hoppers.accept import (

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .branch import Branch
 from ..maps.batch import BATCH_REASONS
 from ..maps.batch import strides as stride_batch
 from ..maps.gait import Gait, check_gait
@@ -241,3 +242,94 @@ def largest_step(gait: Gait, *, strides: int = 200, tolerance: float = 1e-6,
     down = _limit(gait, "down", x0, float(max_down), int(strides), tolerance, int(samples),
                   resolution)
     return StepLimits(gait, up, down, int(strides), float(tolerance))
+
+
+@dataclass(frozen=True, repr=False)
+class BranchSteps(Result):
+    """The largest steps along a branch (``largest_steps``): one row per branch row taken.
+
+    Attributes
+    ----------
+    branch : Branch
+        The branch.
+    param : str
+        Its parameter.
+    p : ndarray of shape (n,)
+        The parameter at each row taken.
+    rows : int ndarray of shape (n,)
+        Those rows' indices in the branch.
+    up, down : ndarray of shape (n,)
+        The largest step up and down recovered from, in L0; NaN where the gait is unstable.
+    reason_up, reason_down : ndarray of shape (n,)
+        The failure just beyond each edge (``StepLimit.reason``); ``"unstable"`` where the
+        gait recovers from no step.
+    """
+
+    HEADLINE = ('param', 'p', 'up', 'down')
+
+    branch: Branch
+    param: str
+    p: np.ndarray
+    rows: np.ndarray
+    up: np.ndarray
+    down: np.ndarray
+    reason_up: np.ndarray
+    reason_down: np.ndarray
+
+
+def largest_steps(branch: Branch, *, every: int = 1, family=None, progress=None,
+                  **options) -> BranchSteps:
+    """``largest_step`` at every ``every``-th row of ``branch``: the gait of each row (Newton
+    from the row's fixed point, on that row's hopper) and its largest steps up and down.
+
+    Parameters
+    ----------
+    branch : Branch
+        A branch (``follow``).
+    every : int
+        Take every this many rows (1 to 10000), the last row always.
+    family : Family or str, optional
+        The hopper as a function of the branch's parameter; by default ``family`` of the
+        branch's hopper, which knows k, g, β1, β2, κ_h and the placement gain (give the
+        preset's name for its shape parameters, such as the kangaroo's D).
+    progress : callable, optional
+        Called with a line of text, the rows done and the rows to do.
+    **options
+        Passed to ``largest_step`` (``strides``, ``tolerance``, ``max_down``, ...).
+
+    Returns
+    -------
+    BranchSteps
+        Per row taken: the parameter, both limits (NaN where unstable) and their reasons.
+
+    Raises
+    ------
+    ValueError
+        If ``branch`` is not a Branch, ``every`` is out of range, or an option is.
+    """
+    from ..hoppers.family import family as family_of
+    from ..maps.gait import find_gait
+
+    if not isinstance(branch, Branch):
+        raise ValueError(f"branch = {branch!r} must be a Branch (from follow)")
+    if not (isinstance(every, (int, np.integer)) and not isinstance(every, bool)
+            and 1 <= every <= 10_000):
+        raise ValueError(f"every = {every!r} must be a whole number from 1 to 10000")
+    fam = family_of(branch.model if family is None else family)
+    rows = np.unique(np.append(np.arange(0, len(branch), int(every)), len(branch) - 1))
+    up, down = np.full(rows.size, np.nan), np.full(rows.size, np.nan)
+    why_up = np.full(rows.size, "unstable", dtype=object)
+    why_down = why_up.copy()
+    for j, i in enumerate(rows):
+        if progress is not None:
+            progress(f"largest steps along {branch.param}", j + 1, rows.size)
+        x = branch.x[i]
+        model = fam.model_on(x, **{branch.param: float(branch.p[i])})
+        gait = find_gait(model, guess=x)
+        if not gait.stable:
+            continue
+        limits = largest_step(gait, **options)
+        up[j], down[j] = limits.up.height, limits.down.height
+        why_up[j], why_down[j] = limits.up.reason, limits.down.reason
+    return BranchSteps(branch, branch.param, branch.p[rows].copy(), rows, up, down, why_up,
+                       why_down)

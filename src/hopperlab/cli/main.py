@@ -141,7 +141,7 @@ def _check(args) -> None:
         needs = ("plot",)
     check_installed(*needs)
     for option, attr, directory in (("--out", "out", args.command in ("atlas", "paper", "design")),
-                                    ("--plot", "plot", True), ("--animate", "animate", False)):
+                                    ("--plot", "plot", args.command != "robustness"), ("--animate", "animate", False)):
         text = getattr(args, attr, None)
         if text is not None and not text.strip():
             raise UsageError(f"{option} {text!r}: give a "
@@ -157,6 +157,12 @@ def _check(args) -> None:
         if not 1 <= args.max_strides <= 10_000_000:
             raise UsageError(f"--max-strides {args.max_strides}: must be a whole number from 1 "
                              "to 10000000")
+        if args.along is not None and (not args.step or args.rough is not None):
+            raise UsageError("--along takes --step alone: the largest steps along a branch")
+        if (args.every != 1 or args.plot) and args.along is None:
+            raise UsageError("--every and --plot go with --along NAME=FROM:TO")
+        if not 1 <= args.every <= 10_000:
+            raise UsageError(f"--every {args.every}: must be a whole number from 1 to 10000")
         if not 2 <= args.runs <= 1_000_000:
             raise UsageError(f"--runs {args.runs}: must be a whole number from 2 to 1000000")
         if not 2 <= args.strides <= 100_000:
@@ -289,6 +295,8 @@ def _robustness(args) -> int:
     from ..analysis.steps import largest_step
     from ..io.report import rough_record, rough_text, step_record, step_text
 
+    if args.along is not None:
+        return _steps_along(args)
     gaits = preset_gaits(args.model, args.branch, delta2=args.delta2, **_model_params(args))
     stable = [g for g in gaits if g.stable]
     if not stable:
@@ -327,6 +335,61 @@ def _robustness(args) -> int:
               + "".join(f"\n{g.model.name} {g.branch or '-'}  delta2 = {g.delta2:.6f}  "
                         f"rho = {g.spectral_radius:.6f}: unstable, recovers from no perturbation"
                         for g in skipped))
+    return 0
+
+
+def _along(text: str):
+    """NAME=FROM:TO, the branch --along follows."""
+    name, sep, rest = text.partition("=")
+    ends = rest.split(":")
+    if not (sep and name.strip() and len(ends) == 2):
+        raise UsageError(f"--along {text!r}: give NAME=FROM:TO, e.g. k=6:14")
+    try:
+        lo, hi = (_value(name.strip(), e) for e in ends)
+    except argparse.ArgumentTypeError as e:
+        raise UsageError(f"--along {text}: {e}") from None
+    if not lo < hi:
+        raise UsageError(f"--along {text}: FROM must be below TO")
+    return name.strip(), lo, hi
+
+
+def _steps_along(args) -> int:
+    """The largest steps at the rows of a branch, as a table (or JSON), and its picture."""
+    from ..analysis.follow import follow
+    from ..analysis.steps import largest_steps
+
+    name, lo, hi = _along(args.along)
+    if args.branch == "all":
+        raise UsageError("--along follows one branch: give --branch lower or upper")
+    fam = _family(args, exclude=(name,))
+    progress = _Progress("robustness", args.quiet or args.json)
+    br = follow(fam, name, lo, hi, branch=args.branch or "lower", progress=progress)
+    st = largest_steps(br, every=args.every, family=fam, progress=progress,
+                       strides=args.strides, tolerance=args.tolerance, max_down=args.max_down)
+    if args.plot:
+        from ..plots.steps_figure import steps_figure
+
+        steps_figure(st, Path(args.plot))
+    progress.done(f"the largest steps at {_count(len(st.p), 'row')} of the branch in {name}")
+    halves = br.half[st.rows] if br.half is not None else np.full(st.rows.size, "")
+    rows = [{name: float(p), "half": str(h), "up": None if not np.isfinite(u) else float(u),
+             "reason_up": ru, "down": None if not np.isfinite(d) else float(d),
+             "reason_down": rd}
+            for p, h, u, d, ru, rd in zip(st.p, halves, st.up, st.down, st.reason_up,
+                                          st.reason_down)]
+    if args.json:
+        print(to_json({"model": fam.name, "param": name, "strides": args.strides,
+                       "tolerance": args.tolerance, "max_down": args.max_down, "rows": rows}))
+        return 0
+    print(f"{name:>10} {'half':<6} {'step up':>10} {'beyond':<14} {'step down':>10} beyond")
+    for r in rows:
+        if r["up"] is None:
+            print(f"{r[name]:>10.6f} {r['half']:<6} {'unstable':>10}")
+            continue
+        why_up = r["reason_up"] or "(the apex)"  # nothing below the flight's apex failed
+        why_down = r["reason_down"] or f"(none to {args.max_down:g})"
+        print(f"{r[name]:>10.6f} {r['half']:<6} {r['up']:>10.6f} {why_up:<14} "
+              f"{r['down']:>10.6f} {why_down}")
     return 0
 
 
@@ -1052,6 +1115,13 @@ def make_parser() -> argparse.ArgumentParser:
                     help="the last stride's largest change that counts as steady (default 1e-6)")
     rb.add_argument("--max-down", type=_finite_float, default=1.0, metavar="L0",
                     help="the deepest step down tried, in leg lengths (default 1)")
+    rb.add_argument("--along", metavar="NAME=FROM:TO",
+                    help="with --step: follow the branch in this parameter (k=6:14) and give "
+                    "the largest steps at its rows")
+    rb.add_argument("--every", type=int, default=1,
+                    help="with --along: every this many rows of the branch (default 1)")
+    rb.add_argument("--plot", metavar="FILE.png",
+                    help="with --along: the picture of the largest steps along the branch")
     rb.set_defaults(run=_robustness)
     sm = command("simulate", help="simulate strides from a perturbed gait, with pictures")
     model_options(sm, k_required=False)
