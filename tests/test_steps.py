@@ -181,4 +181,4 @@ def test_the_command_line_follows_a_branch_and_draws_it(capsys, tmp_path):
         assert main(["robustness", "kangaroo", "--step", *bad]) == 2
         assert what in capsys.readouterr().err
     assert main(["robustness", "kangaroo", "--k", "10", "--step", "--plot", "x.png"]) == 2
-    assert "go with --along" in capsys.readouterr().err
+    assert "--plot goes with --along" in capsys.readouterr().err

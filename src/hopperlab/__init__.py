@@ -24,6 +24,7 @@ The public surface, all in one place::
     largest_steps(branch)                       the same along a branch
     mean_first_passage(gait, sigma)             strides to a fall on rough ground (a mesh),
     rough_ground_runs(gait, sigma)              and by Monte Carlo
+    apex_viability(model, energy, s, alpha)     the viability kernel of a planar hopper
     load_model(path), model_toml(model)         hoppers as TOML files
     design(model, free={name: (lo, hi)})      the most stable design in a box (or the fastest
                                                 at a margin), with exact sensitivities
@@ -66,6 +67,7 @@ _WHERE = {
     "BranchSteps": "analysis.steps",
     "FirstPassage": "analysis.rough", "Runs": "analysis.rough",
     "mean_first_passage": "analysis.rough", "rough_ground_runs": "analysis.rough",
+    "Viability": "analysis.viability", "apex_viability": "analysis.viability",
     "Simulation": "maps.simulate", "simulate": "hoppers.accept",
     "Piece": "maps.stride", "Stride": "maps.stride", "StrideMap": "maps.stride",
     "Status": "kernels.status", "StrideFailure": "kernels.status",
@@ -94,6 +96,8 @@ if _TYPE_CHECKING:  # the lazy names as type checkers see them, each re-exported
     from .analysis.rough import (
         FirstPassage as FirstPassage, mean_first_passage as mean_first_passage,
         rough_ground_runs as rough_ground_runs, Runs as Runs)
+    from .analysis.viability import (
+        apex_viability as apex_viability, Viability as Viability)
     from .analysis.steps import (
         BranchSteps as BranchSteps, largest_step as largest_step,
         largest_steps as largest_steps, StepLimit as StepLimit, StepLimits as StepLimits)

@@ -149,9 +149,11 @@ def _check(args) -> None:
         if text:
             _writable(option, text, directory)
     if args.command == "robustness":
-        if not (args.step or args.rough is not None):
-            raise UsageError("give --step (the largest step up and down) or --rough SIGMA "
-                             "(strides to a fall on rough ground), or both")
+        if not (args.step or args.rough is not None or args.viability):
+            raise UsageError("give --step (the largest step up and down), --rough SIGMA "
+                             "(strides to a fall on rough ground) or --viability")
+        if args.viability and (args.step or args.rough is not None):
+            raise UsageError("--viability goes alone: give --step or --rough in another run")
         if args.rough is not None and not args.rough > 0:
             raise UsageError(f"--rough {args.rough:g}: must be a ground roughness > 0 (L0)")
         if not 1 <= args.max_strides <= 10_000_000:
@@ -159,8 +161,10 @@ def _check(args) -> None:
                              "to 10000000")
         if args.along is not None and (not args.step or args.rough is not None):
             raise UsageError("--along takes --step alone: the largest steps along a branch")
-        if (args.every != 1 or args.plot) and args.along is None:
-            raise UsageError("--every and --plot go with --along NAME=FROM:TO")
+        if args.every != 1 and args.along is None:
+            raise UsageError("--every goes with --along NAME=FROM:TO")
+        if args.plot and args.along is None and not args.viability:
+            raise UsageError("--plot goes with --along NAME=FROM:TO or --viability")
         if not 1 <= args.every <= 10_000:
             raise UsageError(f"--every {args.every}: must be a whole number from 1 to 10000")
         if not 2 <= args.runs <= 1_000_000:
@@ -297,6 +301,8 @@ def _robustness(args) -> int:
 
     if args.along is not None:
         return _steps_along(args)
+    if args.viability:
+        return _viability(args)
     gaits = preset_gaits(args.model, args.branch, delta2=args.delta2, **_model_params(args))
     stable = [g for g in gaits if g.stable]
     if not stable:
@@ -390,6 +396,54 @@ def _steps_along(args) -> int:
         why_down = r["reason_down"] or f"(none to {args.max_down:g})"
         print(f"{r[name]:>10.6f} {r['half']:<6} {r['up']:>10.6f} {why_up:<14} "
               f"{r['down']:>10.6f} {why_down}")
+    return 0
+
+
+def _viability(args) -> int:
+    """The planar viability kernel around the command's gait: its energy, the angle of
+    attack chosen anew each stride."""
+    import math
+
+    from ..analysis.viability import apex_viability
+
+    gait = preset_gaits(args.model, args.branch if args.branch != "all" else None,
+                        delta2=args.delta2, **_model_params(args))[0]
+    m = gait.model
+    if not (len(m.legs) == 1 and m.stance_gravity):
+        raise UsageError("--viability takes a one-legged hopper with --stance-gravity (its "
+                         "apex height alone is then its state)")
+    x = np.concatenate([[1.0], gait.x]) if gait.x.size == 2 else gait.x
+    energy = 0.5 * x[0] ** 2 + m.g * math.sin(m.beta2)  # at the gait's touchdown
+    states = np.linspace(0.1, 1.0, 181)[:-1]
+    actions = np.radians(np.linspace(0.5, 70.0, 140))
+    progress = _Progress("robustness", args.quiet or args.json)
+    progress("viability: every (state, angle of attack) pair's stride")
+    v = apex_viability(m, energy, states, actions)
+    s_gait = m.g * (math.sin(m.beta2) + (x[0] * math.sin(x[2])) ** 2 / (2 * m.g)) / energy
+    alpha = math.pi / 2 - m.beta2
+    if args.plot:
+        from ..plots.viability_figure import viability_figure
+
+        viability_figure(v, Path(args.plot), gait=(s_gait, alpha))
+    progress.done(f"the viability kernel of {v.states.size} x {v.actions.size} pairs")
+    inside = bool(v.viable[min(np.searchsorted(states, s_gait), states.size - 1)])
+    record = {"model": m.name, "energy": energy, "measure": v.measure,
+              "viable_states": int(v.viable.sum()), "states": v.states.size,
+              "actions": v.actions.size, "iterations": v.iterations,
+              "viable_range": ([float(v.states[v.viable].min()), float(v.states[v.viable].max())]
+                               if v.viable.any() else None),
+              "gait": {"s": s_gait, "angle_of_attack": alpha, "in_kernel": inside}}
+    if args.json:
+        print(to_json(record))
+        return 0
+    rng = record["viable_range"]
+    print(f"{m.name} {gait.branch or '-'}  energy e = {energy:.6f}  (apex state s = g y / e, "
+          f"angle of attack 0.5-70 deg chosen anew each stride)\n"
+          f"  viable: {record['viable_states']} of {v.states.size} states ({v.measure:.1%})"
+          + (f", s in [{rng[0]:.3f}, {rng[1]:.3f}]" if rng else "")
+          + f"; {v.iterations} pass{'' if v.iterations == 1 else 'es'}\n"
+          f"  the gait: s = {s_gait:.4f} at alpha = "
+          f"{math.degrees(alpha):.1f} deg, {'inside' if inside else 'outside'} the kernel")
     return 0
 
 
@@ -1115,13 +1169,17 @@ def make_parser() -> argparse.ArgumentParser:
                     help="the last stride's largest change that counts as steady (default 1e-6)")
     rb.add_argument("--max-down", type=_finite_float, default=1.0, metavar="L0",
                     help="the deepest step down tried, in leg lengths (default 1)")
+    rb.add_argument("--viability", action="store_true",
+                    help="the viability kernel over the apex state and the angle of attack "
+                    "chosen anew each stride (a one-legged hopper with --stance-gravity)")
     rb.add_argument("--along", metavar="NAME=FROM:TO",
                     help="with --step: follow the branch in this parameter (k=6:14) and give "
                     "the largest steps at its rows")
     rb.add_argument("--every", type=int, default=1,
                     help="with --along: every this many rows of the branch (default 1)")
     rb.add_argument("--plot", metavar="FILE.png",
-                    help="with --along: the picture of the largest steps along the branch")
+                    help="with --along: the picture of the largest steps along the branch; "
+                    "with --viability: the kernel's")
     rb.set_defaults(run=_robustness)
     sm = command("simulate", help="simulate strides from a perturbed gait, with pictures")
     model_options(sm, k_required=False)
