@@ -6,8 +6,8 @@ The pinned kernel, tests/data/vibly_slip.npz, is vibly's (sheim/vibly at commit
 
     cd vibly && PYTHONPATH=. python demos/computeQ_slip.py
 
-which writes data/dynamics/slip_map.pickle; its arrays Q_map, Q_F, Q_V and S_V are kept here
-(Q_map as int16). The demo's hopper: m = 80 kg, k = 8200 N/m, L0 = 1 m, g = 9.81 m/s², the
+which writes data/dynamics/slip_map.pickle; its arrays Q_map (as int16), Q_F and Q_V are kept
+here, with S_V = Q_V.any(axis=1), the kernel (compute_QV's second output). The demo's hopper: m = 80 kg, k = 8200 N/m, L0 = 1 m, g = 9.81 m/s², the
 energy of the apex y = 0.85 m at 5.5 m/s (1877.08 J); its grid rule: states s =
 linspace(0.1, 1, 181)[:-1] (the share of the energy that is apex height), actions α =
 linspace(−10°, 70°, 161) (the angle of attack from the vertical); a next state binned by
