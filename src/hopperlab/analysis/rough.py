@@ -19,6 +19,12 @@ the exact probability of such an H'. A stance that fails, or an apex outside the
 absorbed. The expected strides from the gait follow from one sparse solve; the chain's
 largest eigenvalue λ below one gives Byl and Tedrake's MFPT ≈ 1/(1 − λ). The mesh is refined
 (nodes and bins doubled) and the last change is the discretisation error reported.
+
+The apex state assumes that each flight rises after lift-off, as every stride near a running
+gait does. A lift-off moving downwards has no apex: the chain then takes the vertex of its
+flight's parabola, which lies before the lift-off, so such a state may land on ground a
+little higher than it could reach. Monte Carlo, which runs the stride map, has no such
+approximation.
 """
 
 from __future__ import annotations
