@@ -108,3 +108,30 @@ def test_the_picture_is_written_whole(tmp_path, gaits):
     out = rough_figure({"kangaroo": pairs, "kangaroo, Monte Carlo alone": [(None, pairs[0][1])]},
                        tmp_path / "rough.png")
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and list(tmp_path.iterdir()) == [out]
+
+
+def test_rough_ground_refusals_and_lower_bounds(capsys, gaits):
+    from hopperlab.cli.main import main
+
+    with pytest.raises(ValueError, match="roughness in"):
+        rough_ground_runs(gaits["kangaroo"], 1e300)
+    with pytest.raises(ValueError, match="seed"):
+        rough_ground_runs(gaits["kangaroo"], 0.01, seed=-5)
+    with pytest.raises(ValueError, match="u_min > 0"):
+        mean_first_passage(gaits["kangaroo"], 0.02, bounds=(0.5, 1.5, 0.0, 2.0))
+    # a rough σ whose pilot runs reach forward speeds near 0: the mesh stays on forward ones
+    fp = mean_first_passage(gaits["kangaroo"], 0.5, levels=2)
+    assert fp.bounds[2] > 0 and 0 < fp.strides < 2
+    # the roach (no mesh: not mirror-symmetric) on mild ground: no run falls in 20 strides
+    argv = ["robustness", "roach", "--k", "10", "--rough", "0.01", "--runs", "5",
+            "--max-strides", "20", "-q"]
+    assert main(argv + ["--json"]) == 0
+    rough = json.loads(capsys.readouterr().out)["rough"]
+    mc = rough["monte_carlo"]
+    assert mc["mean_is_lower_bound"] and mc["half_width_95"] is None and mc["censored"] == 5
+    assert "mesh" not in rough
+    assert main(argv) == 0
+    text = capsys.readouterr().out
+    assert "at least 20: 5 of 5 runs did not fall" in text and "mirror-symmetric" in text
+    assert main(argv[:6] + ["--seed", "-5"]) == 2
+    assert "--seed -5: must be" in capsys.readouterr().err

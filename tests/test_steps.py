@@ -182,3 +182,33 @@ def test_the_command_line_follows_a_branch_and_draws_it(capsys, tmp_path):
         assert what in capsys.readouterr().err
     assert main(["robustness", "kangaroo", "--k", "10", "--step", "--plot", "x.png"]) == 2
     assert "--plot goes with --along" in capsys.readouterr().err
+
+
+def test_a_gait_of_the_reduced_map_alone_is_refused_not_reported_as_a_fall(capsys):
+    # route: the full map at the reduced gait's state, (1, δ1, δ2): with β1 ≠ 0 and no
+    # gravity in stance, lift-off is lower than touchdown and the speed drifts (6e-4 per
+    # stride), so no steady running exists to return to
+    from hopperlab.cli.main import main
+
+    gait = hl.find_gait(hl.preset("kangaroo", k=10, beta1=0.04), branch="lower")
+    x = np.array([1.0, *gait.x])
+    assert gait.stable and np.max(np.abs(hl.StrideMap(gait.model)(x) - x)) > 1e-4
+    with pytest.raises(hl.GaitNotFound, match="not of the full map"):
+        hl.largest_step(gait)
+    with pytest.raises(hl.GaitNotFound, match="not of the full map"):
+        hl.rough_ground_runs(gait, 0.01, runs=10)
+    assert main(["robustness", "kangaroo", "--k", "10", "--beta1", "0.04", "--step"]) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("hopperlab: no gait:")
+
+
+def test_a_resolution_finer_than_rounding_ends_and_options_are_checked_first():
+    gait = hl.find_gait(hl.preset("kangaroo", k=10), branch="lower")
+    with pytest.raises(ValueError, match="resolution"):
+        hl.largest_step(gait, resolution=1e-18)
+    # at the finest allowed, the bisection stops where the bracket is one rounding step
+    lim = hl.largest_step(gait, resolution=1e-12, strides=5, samples=2, max_down=0.001)
+    assert lim.down.height == pytest.approx(0.001)
+    br = hl.follow("slip3d", "k", 9.0, 9.5)  # unstable everywhere: options still checked
+    with pytest.raises(ValueError, match="tolerance"):
+        hl.largest_steps(br, tolerance=-1.0)

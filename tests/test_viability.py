@@ -129,3 +129,11 @@ def test_the_command_line_gives_the_kernel_around_the_gait(capsys, tmp_path):
     assert "one-legged hopper with --stance-gravity" in capsys.readouterr().err
     assert main(["robustness", "slip3d", "--k", "10", "--viability", "--step"]) == 2
     assert "--viability goes alone" in capsys.readouterr().err
+
+
+def test_grids_and_energies_out_of_range_are_refused():
+    m = hl.preset("slip3d", k=10, stance_gravity=True)
+    with pytest.raises(ValueError, match="no bools"):
+        apex_viability(m, 1.0, [0.2, 0.5], [True])
+    with pytest.raises(ValueError, match="energy per mass in"):
+        apex_viability(m, 1e9, [0.2, 0.5], [0.3])

@@ -38,11 +38,13 @@ from ..maps.batch import strides as stride_batch
 from ..maps.gait import Gait, check_gait
 from ..util.checks import is_number
 from ..util.results import Result
+from .steps import full_state
 
 DISTRIBUTIONS = ("normal", "uniform")
 TAIL = 6.0  # a normal H is integrated over ±TAIL σ; beyond, its mass goes to the last bins
 PROBE = -2.0  # L0: a level far below, which every flight comes down to (its apex read back)
 MAX_RUNS = 1_000_000
+MAX_SIGMA = 1.0  # L0: rougher ground than a leg length is not ground a runner meets
 PILOT_RUNS = 200  # Monte Carlo runs that set the mesh's extent
 PILOT_STRIDES = 20_000  # the most strides of a pilot run
 
@@ -143,15 +145,13 @@ class FirstPassage(Result):
 
 def _check(gait, sigma, distribution) -> None:
     check_gait(gait)
-    if not (is_number(sigma) and math.isfinite(sigma) and sigma > 0):
-        raise ValueError(f"sigma = {sigma!r} must be a finite ground roughness > 0 (L0)")
+    if not (is_number(sigma) and math.isfinite(sigma) and 0 < sigma <= MAX_SIGMA):
+        raise ValueError(f"sigma = {sigma!r} must be a ground roughness in (0, {MAX_SIGMA:g}] "
+                         "(L0)")
     if distribution not in DISTRIBUTIONS:
         raise ValueError(f"distribution = {distribution!r} must be one of {DISTRIBUTIONS}")
 
 
-def _full(gait: Gait) -> np.ndarray:
-    x = np.asarray(gait.x, dtype=float)
-    return np.concatenate([[1.0], x]) if x.size == 2 else x.copy()
 
 
 def _draw(rng, distribution: str, sigma: float, n: int) -> np.ndarray:
@@ -202,13 +202,13 @@ def rough_ground_runs(gait: Gait, sigma: float, *, runs: int = 2000,
                 and low <= value <= high):
             raise ValueError(f"rough_ground_runs {name} = {value!r} must be a whole number "
                              f"from {low} to {high}")
-    if not (isinstance(seed, (int, np.integer)) and not isinstance(seed, bool)):
-        raise ValueError(f"seed = {seed!r} must be a whole number")
+    if not (isinstance(seed, (int, np.integer)) and not isinstance(seed, bool) and seed >= 0):
+        raise ValueError(f"seed = {seed!r} must be a whole number ≥ 0")
     from ..maps.batch import BATCH_REASONS
 
     rng = np.random.default_rng(int(seed))
     n = int(runs)
-    x = np.repeat(_full(gait)[None, :], n, axis=0)
+    x = np.repeat(full_state(gait)[None, :], n, axis=0)
     ground = np.zeros(n)  # H of each run's current touchdown
     done = np.zeros(n, dtype=int)
     reasons = np.full(n, "", dtype=object)
@@ -391,7 +391,7 @@ def mean_first_passage(gait: Gait, sigma: float, *, distribution: str = "normal"
                 and low <= value <= high):
             raise ValueError(f"mean_first_passage {name} = {value!r} must be a whole number "
                              f"from {low} to {high}")
-    x = _full(gait)
+    x = full_state(gait)
     s = math.sin(m.beta2)
     Z0 = s + (x[0] * math.sin(x[2])) ** 2 / (2.0 * m.g)  # the gait's apex above its ground
     u0 = x[0] * math.cos(x[2])
@@ -403,9 +403,10 @@ def mean_first_passage(gait: Gait, sigma: float, *, distribution: str = "normal"
         except (TypeError, ValueError):
             raise ValueError(f"bounds = {bounds!r} must be 4 numbers") from None
         if not (len(bounds) == 4 and all(map(math.isfinite, bounds))
-                and bounds[0] < Z0 < bounds[1] and bounds[2] < u0 < bounds[3]):
+                and bounds[0] < Z0 < bounds[1] and 0 < bounds[2] < u0 < bounds[3]):
             raise ValueError(f"bounds = {bounds!r} must be (Z_min, Z_max, u_min, u_max) "
-                             f"around the gait's apex ({Z0:.6g}, {u0:.6g})")
+                             f"around the gait's apex ({Z0:.6g}, {u0:.6g}), with u_min > 0 "
+                             "(forward speeds)")
     from scipy.sparse.linalg import eigs
 
     if nodes is None:  # a coarsest spacing of about σ in the apex height
@@ -434,7 +435,7 @@ def _pilot_bounds(gait, sigma, distribution, s):
     m = gait.model
     rng = np.random.default_rng(12345)
     n = PILOT_RUNS
-    x = np.repeat(_full(gait)[None, :], n, axis=0)
+    x = np.repeat(full_state(gait)[None, :], n, axis=0)
     ground = np.zeros(n)
     Z, U = [], []
     for _ in range(PILOT_STRIDES):
@@ -448,7 +449,11 @@ def _pilot_bounds(gait, sigma, distribution, s):
         n = x.shape[0]
         Z.append(ground + s + (x[:, 0] * np.sin(x[:, 2])) ** 2 / (2 * m.g))
         U.append(x[:, 0] * np.cos(x[:, 2]))
+    x0 = full_state(gait)
+    Z.append(np.array([s + (x0[0] * math.sin(x0[2])) ** 2 / (2 * m.g)]))  # the gait's apex
+    U.append(np.array([x0[0] * math.cos(x0[2])]))
     z, u = np.concatenate(Z), np.concatenate(U)
     dz, du = max(np.ptp(z), 4 * sigma), max(np.ptp(u), 4 * sigma)
-    return (float(z.min() - dz / 2), float(z.max() + dz / 2), float(u.min() - du / 2),
-            float(u.max() + du / 2))
+    # forward speeds only: a mesh reaching u ≤ 0 would hold states that are not strides
+    return (float(z.min() - dz / 2), float(z.max() + dz / 2),
+            float(max(u.min() - du / 2, 0.05 * u.min())), float(u.max() + du / 2))

@@ -97,9 +97,55 @@ class StepLimits(Result):
     tolerance: float
 
 
-def _full(gait: Gait) -> np.ndarray:
+FULL_MAP_TOL = 1e-9  # |P(x) − x| of the full map at a gait: periodic with its speed too
+
+
+def full_state(gait: Gait) -> np.ndarray:
+    """The gait's touchdown state (v, δ1, δ2), checked to be a fixed point of the full map.
+
+    A reduced gait (every touchdown at v = 1, eq. 9) of a hopper whose stance has no
+    gravity keeps its speed only where its stance is mirror-symmetric. Off the sagittal
+    plane (an askew gait, β1 ≠ 0, unequal legs) lift-off is higher or lower than touchdown,
+    its speed drifts stride by stride on level ground, and no step or roughness can be
+    recovered from: that is refused (``GaitNotFound``) rather than reported as a fall."""
+    from ..maps.gait import GaitNotFound
+
     x = np.asarray(gait.x, dtype=float)
-    return np.concatenate([[1.0], x]) if x.size == 2 else x.copy()
+    x = np.concatenate([[1.0], x]) if x.size == 2 else x.copy()
+    try:
+        drift = float(np.max(np.abs(StrideMap(gait.model)(x) - x)))
+    except StrideFailure as e:
+        drift, why = math.inf, e.reason
+    else:
+        why = ""
+    if not drift <= FULL_MAP_TOL:
+        raise GaitNotFound(
+            f"the {gait.branch or ''} gait of {gait.model.name} (δ2 = {gait.delta2:.6g}) is a "
+            "gait of the reduced map, every touchdown at speed 1, but not of the full map: "
+            + (f"its full stride fails ({why})" if why else
+               f"its state moves by {drift:.2g} per stride on level ground")
+            + " (its stance has no gravity and is not mirror-symmetric), so steps and rough "
+            "ground have no steady running to return to; give it gravity in stance, or a "
+            "sagittal gait of a mirror-symmetric hopper", drift)
+    return x
+
+
+def check_options(strides, tolerance, max_down, samples, resolution) -> None:
+    """``largest_step``'s options, each in its range (ValueError naming the first that is
+    not)."""
+    for name, value, low, high in (("strides", strides, 2, 100_000),
+                                   ("samples", samples, 2, 10_000)):
+        if not (isinstance(value, (int, np.integer)) and not isinstance(value, bool)
+                and low <= value <= high):
+            raise ValueError(f"largest_step {name} = {value!r} must be a whole number from "
+                             f"{low} to {high}")
+    for label, number, low, high, closed in (("tolerance", tolerance, 0.0, 1.0, False),
+                                             ("max_down", max_down, 0.0, 100.0, False),
+                                             ("resolution", resolution, 1e-12, 1.0, True)):
+        if not (is_number(number) and math.isfinite(number) and number <= high
+                and (low <= number if closed else low < number)):
+            raise ValueError(f"largest_step {label} = {number!r} must be a number in "
+                             f"{'[' if closed else '('}{low:g}, {high:g}]")
 
 
 def _runs(model, x0: np.ndarray, steps: np.ndarray, strides: int, tolerance: float):
@@ -163,6 +209,8 @@ def _limit(gait, direction, x0, end, strides, tolerance, samples, resolution) ->
     P = StrideMap(gait.model)
     while hi - lo > resolution:
         mid = 0.5 * (lo + hi)
+        if not lo < mid < hi:  # the bracket is one rounding step wide
+            break
         r, k, x = _run(P, x0, sign * mid, strides, tolerance)
         if r:
             hi, why, where = mid, r, k
@@ -210,6 +258,8 @@ def largest_step(gait: Gait, *, strides: int = 200, tolerance: float = 1e-6,
     ValueError
         If ``gait`` is not a Gait, is not stable (it recovers from no step), or an option is
         out of range.
+    GaitNotFound
+        If the gait is one of the reduced map only (``full_state``).
 
     Examples
     --------
@@ -217,23 +267,14 @@ def largest_step(gait: Gait, *, strides: int = 200, tolerance: float = 1e-6,
     >>> g = hl.find_gait(hl.preset("kangaroo", k=10), branch="lower")
     >>> s = hl.largest_step(g)
     >>> s.up.reason, round(s.up.height, 4)
-    ('no_touchdown', 0.0375)
+    ('no_touchdown', 0.0376)
     """
     check_gait(gait)
-    for name, value, low, high in (("strides", strides, 2, 100_000),
-                                   ("samples", samples, 2, 10_000)):
-        if not (isinstance(value, (int, np.integer)) and not isinstance(value, bool)
-                and low <= value <= high):
-            raise ValueError(f"largest_step {name} = {value!r} must be a whole number from "
-                             f"{low} to {high}")
-    for label, number in (("tolerance", tolerance), ("max_down", max_down),
-                          ("resolution", resolution)):
-        if not (is_number(number) and math.isfinite(number) and number > 0):
-            raise ValueError(f"largest_step {label} = {number!r} must be a finite number > 0")
+    check_options(strides, tolerance, max_down, samples, resolution)
     if not gait.stable:
         raise ValueError(f"the gait is unstable (spectral radius {gait.spectral_radius:.6g}): "
                          "it recovers from no step")
-    x0 = _full(gait)
+    x0 = full_state(gait)
     z, uz = gait.stride.liftoff_state[2], gait.stride.liftoff_state[5]
     g = gait.model.g
     apex = (z + uz * uz / (2.0 * g) - math.sin(gait.model.beta2)) if g > 0 else float(max_down)
@@ -315,6 +356,8 @@ def largest_steps(branch: Branch, *, every: int = 1, family=None, progress=None,
     if not (isinstance(every, (int, np.integer)) and not isinstance(every, bool)
             and 1 <= every <= 10_000):
         raise ValueError(f"every = {every!r} must be a whole number from 1 to 10000")
+    check_options(**{"strides": 200, "tolerance": 1e-6, "max_down": MAX_DOWN,
+                     "samples": SAMPLES, "resolution": RESOLUTION, **options})
     fam = family_of(branch.model if family is None else family)
     rows = np.unique(np.append(np.arange(0, len(branch), int(every)), len(branch) - 1))
     up, down = np.full(rows.size, np.nan), np.full(rows.size, np.nan)

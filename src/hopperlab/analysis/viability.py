@@ -24,9 +24,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..kernels.status import StrideFailure
+from ..kernels.stride import MAX_SPEED
 from ..maps.stride import StrideMap
 from ..model.model import Model
-from ..util.checks import is_number
+from ..util.checks import is_number, numbers_array
 from ..util.results import Result
 
 PROBE = -2.0  # L0: the flight is followed down to this level, past its apex (read back)
@@ -135,10 +136,13 @@ def apex_viability(model: Model, energy: float, states, actions) -> Viability:
             and model.stance_gravity and model.g > 0):
         raise ValueError("apex_viability needs a one-legged passive hopper with gravity in "
                          "stance and g > 0 (its apex height alone is its state)")
-    if not (is_number(energy) and math.isfinite(energy) and energy > 0):
-        raise ValueError(f"energy = {energy!r} must be a finite energy per mass > 0")
-    s = np.asarray(states, dtype=float)
-    a = np.asarray(actions, dtype=float)
+    top = 0.5 * MAX_SPEED ** 2  # the fastest touchdown the stride map takes
+    if not (is_number(energy) and math.isfinite(energy) and 0 < energy <= top):
+        raise ValueError(f"energy = {energy!r} must be an energy per mass in (0, {top:g}] "
+                         "(v0²: touchdowns at most 1000 times the model's speed)")
+    s, a = numbers_array(states), numbers_array(actions)
+    if s is None or a is None:
+        raise ValueError("states and actions must be 1-D grids of numbers (no bools or strings)")
     if not (s.ndim == 1 and s.size >= 2 and np.all(np.diff(s) > 0) and s[0] > 0 and s[-1] < 1):
         raise ValueError("states must be a 1-D ascending grid inside (0, 1)")
     if not (a.ndim == 1 and a.size >= 1 and np.all(np.abs(a) < math.pi / 2)):

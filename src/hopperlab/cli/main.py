@@ -165,6 +165,10 @@ def _check(args) -> None:
             raise UsageError("--every goes with --along NAME=FROM:TO")
         if args.plot and args.along is None and not args.viability:
             raise UsageError("--plot goes with --along NAME=FROM:TO or --viability")
+        if args.seed < 0:
+            raise UsageError(f"--seed {args.seed}: must be a whole number >= 0")
+        if args.plot and (not args.plot.lower().endswith(".png") or Path(args.plot).is_dir()):
+            raise UsageError(f"--plot {args.plot}: give a file name ending in .png")
         if not 1 <= args.every <= 10_000:
             raise UsageError(f"--every {args.every}: must be a whole number from 1 to 10000")
         if not 2 <= args.runs <= 1_000_000:
@@ -372,6 +376,11 @@ def _steps_along(args) -> int:
     br = follow(fam, name, lo, hi, branch=args.branch or "lower", progress=progress)
     st = largest_steps(br, every=args.every, family=fam, progress=progress,
                        strides=args.strides, tolerance=args.tolerance, max_down=args.max_down)
+    if not np.isfinite(st.up).any():
+        progress.done(f"the largest steps at {_count(len(st.p), 'row')} of the branch in {name}")
+        print(f"hopperlab robustness: no gait of the branch in {name} from {lo:g} to {hi:g} is "
+              "stable: none recovers from a step", file=sys.stderr)
+        return 1
     if args.plot:
         from ..plots.steps_figure import steps_figure
 
@@ -379,8 +388,8 @@ def _steps_along(args) -> int:
     progress.done(f"the largest steps at {_count(len(st.p), 'row')} of the branch in {name}")
     halves = br.half[st.rows] if br.half is not None else np.full(st.rows.size, "")
     rows = [{name: float(p), "half": str(h), "up": None if not np.isfinite(u) else float(u),
-             "reason_up": ru, "down": None if not np.isfinite(d) else float(d),
-             "reason_down": rd}
+             "reason_up": ru or None, "down": None if not np.isfinite(d) else float(d),
+             "reason_down": rd or None}
             for p, h, u, d, ru, rd in zip(st.p, halves, st.up, st.down, st.reason_up,
                                           st.reason_down)]
     if args.json:
@@ -393,7 +402,7 @@ def _steps_along(args) -> int:
             print(f"{r[name]:>10.6f} {r['half']:<6} {'unstable':>10}")
             continue
         why_up = r["reason_up"] or "(the apex)"  # nothing below the flight's apex failed
-        why_down = r["reason_down"] or f"(none to {args.max_down:g})"
+        why_down = r["reason_down"] or f"(none to {args.max_down:g})"  # nor to the deepest
         print(f"{r[name]:>10.6f} {r['half']:<6} {r['up']:>10.6f} {why_up:<14} "
               f"{r['down']:>10.6f} {why_down}")
     return 0

@@ -158,7 +158,7 @@ def step_text(limits) -> list[str]:
         if lim.reason:
             beyond = f"beyond: {lim.reason} at stride {lim.failed_stride}"
         else:
-            beyond = f"no step up to the range's end ({lim.range_end:g} L0) fails"
+            beyond = f"no step {lim.direction} to the range's end ({lim.range_end:g} L0) fails"
         note = "; recovers again further out" if lim.recovers_beyond else ""
         lines.append(f"  step {lim.direction:<5} {lim.height:.6f} L0{metres}   {beyond}{note}   "
                      f"settles at v = {lim.settled_speed:.6f}")
@@ -168,8 +168,10 @@ def step_text(limits) -> list[str]:
 def rough_record(mesh, runs) -> dict:
     """Strides to a fall on rough ground as a JSON object: the mesh's (``FirstPassage``,
     None where the gait has no sagittal mesh) and the Monte Carlo runs' (``Runs``)."""
+    censored = runs.censored > 0  # then the mean is a lower bound, without an interval
     out: dict = {"sigma": runs.sigma, "sigma_unit": "L0", "distribution": runs.distribution,
-                 "monte_carlo": {"mean": runs.mean, "half_width_95": runs.half_width,
+                 "monte_carlo": {"mean": runs.mean, "mean_is_lower_bound": censored,
+                                 "half_width_95": None if censored else runs.half_width,
                                  "runs": int(runs.strides.size), "censored": runs.censored,
                                  "seed": runs.seed, "max_strides": runs.max_strides}}
     if mesh is not None:
@@ -191,7 +193,11 @@ def rough_text(mesh, runs) -> list[str]:
     else:
         lines.append("    mesh         none: the gait is not a sagittal gait of a "
                      "mirror-symmetric hopper")
-    censored = f", {runs.censored} did not fall" if runs.censored else ""
-    lines.append(f"    Monte Carlo  {runs.mean:.4g} +- {runs.half_width:.2g} (95 %; "
-                 f"{runs.strides.size} runs, seed {runs.seed}{censored})")
+    if runs.censored:
+        lines.append(f"    Monte Carlo  at least {runs.mean:.4g}: {runs.censored} of "
+                     f"{runs.strides.size} runs did not fall within {runs.max_strides} strides "
+                     f"(seed {runs.seed}; give a larger --max-strides)")
+    else:
+        lines.append(f"    Monte Carlo  {runs.mean:.4g} +- {runs.half_width:.2g} (95 %; "
+                     f"{runs.strides.size} runs, seed {runs.seed})")
     return lines
