@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -139,13 +140,14 @@ def check_options(strides, tolerance, max_down, samples, resolution) -> None:
                 and low <= value <= high):
             raise ValueError(f"largest_step {name} = {value!r} must be a whole number from "
                              f"{low} to {high}")
-    for label, number, low, high, closed in (("tolerance", tolerance, 0.0, 1.0, False),
-                                             ("max_down", max_down, 0.0, 100.0, False),
-                                             ("resolution", resolution, 1e-12, 1.0, True)):
-        if not (is_number(number) and math.isfinite(number) and number <= high
-                and (low <= number if closed else low < number)):
+    ranges: tuple[tuple[str, Any, float, float, bool], ...] = (
+        ("tolerance", tolerance, 0.0, 1.0, False), ("max_down", max_down, 0.0, 100.0, False),
+        ("resolution", resolution, 1e-12, 1.0, True))
+    for label, number, bottom, top, closed in ranges:
+        if not (is_number(number) and math.isfinite(number) and number <= top
+                and (bottom <= number if closed else bottom < number)):
             raise ValueError(f"largest_step {label} = {number!r} must be a number in "
-                             f"{'[' if closed else '('}{low:g}, {high:g}]")
+                             f"{'[' if closed else '('}{bottom:g}, {top:g}]")
 
 
 def _runs(model, x0: np.ndarray, steps: np.ndarray, strides: int, tolerance: float):
