@@ -78,13 +78,13 @@ def test_bad_input_is_refused(gaits):
         mean_first_passage(roach, 0.01)
 
 
-def test_the_command_line_gives_the_mesh_and_the_runs(capsys, gaits):
+def test_the_command_line_gives_the_mesh_and_the_runs(capsys, gaits, tmp_path):
     # route: the library's runs with the same seed (the agreement itself is checked above)
     from hopperlab.cli.main import main
 
     argv = ["robustness", "rhex", "--k", "10", "--rough", "0.015", "--runs", "300", "-q"]
     assert main(argv + ["--json"]) == 0
-    out = json.loads(capsys.readouterr().out)["rough"]
+    out = json.loads(capsys.readouterr().out)["rough"][0]
     mc = rough_ground_runs(gaits["rhex"], 0.015, runs=300, seed=0)
     assert out["monte_carlo"]["mean"] == mc.mean and out["sigma"] == 0.015
     assert abs(out["mesh"]["strides"] - mc.mean) <= mc.half_width + out["mesh"]["error"]
@@ -96,7 +96,15 @@ def test_the_command_line_gives_the_mesh_and_the_runs(capsys, gaits):
         assert main(argv + bad) == 2
         assert what in capsys.readouterr().err
     assert main(["robustness", "rhex", "--k", "10", "--rough", "-0.1"]) == 2
-    assert "--rough -0.1: must be a ground roughness > 0" in capsys.readouterr().err
+    assert "--rough -0.1: must be a ground roughness in (0, 1]" in capsys.readouterr().err
+    # several σ: one result each, and their picture
+    png = tmp_path / "rough.png"
+    assert main(["robustness", "rhex", "--k", "10", "--rough", "0.03", "--rough", "0.02",
+                 "--runs", "100", "--json", "-q", "--plot", str(png)]) == 0
+    both = json.loads(capsys.readouterr().out)["rough"]
+    assert [r["sigma"] for r in both] == [0.03, 0.02]
+    assert both[0]["mesh"]["strides"] < both[1]["mesh"]["strides"]  # rougher: sooner down
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
 def test_the_picture_is_written_whole(tmp_path, gaits):
@@ -126,7 +134,7 @@ def test_rough_ground_refusals_and_lower_bounds(capsys, gaits):
     argv = ["robustness", "roach", "--k", "10", "--rough", "0.01", "--runs", "5",
             "--max-strides", "20", "-q"]
     assert main(argv + ["--json"]) == 0
-    rough = json.loads(capsys.readouterr().out)["rough"]
+    rough = json.loads(capsys.readouterr().out)["rough"][0]
     mc = rough["monte_carlo"]
     assert mc["mean_is_lower_bound"] and mc["half_width_95"] is None and mc["censored"] == 5
     assert "mesh" not in rough

@@ -154,8 +154,9 @@ def _check(args) -> None:
                              "(strides to a fall on rough ground) or --viability")
         if args.viability and (args.step or args.rough is not None):
             raise UsageError("--viability goes alone: give --step or --rough in another run")
-        if args.rough is not None and not args.rough > 0:
-            raise UsageError(f"--rough {args.rough:g}: must be a ground roughness > 0 (L0)")
+        for sigma in args.rough or ():
+            if not 0 < sigma <= 1:
+                raise UsageError(f"--rough {sigma:g}: must be a ground roughness in (0, 1] (L0)")
         if not 1 <= args.max_strides <= 10_000_000:
             raise UsageError(f"--max-strides {args.max_strides}: must be a whole number from 1 "
                              "to 10000000")
@@ -163,8 +164,8 @@ def _check(args) -> None:
             raise UsageError("--along takes --step alone: the largest steps along a branch")
         if args.every != 1 and args.along is None:
             raise UsageError("--every goes with --along NAME=FROM:TO")
-        if args.plot and args.along is None and not args.viability:
-            raise UsageError("--plot goes with --along NAME=FROM:TO or --viability")
+        if args.plot and args.along is None and not args.viability and args.rough is None:
+            raise UsageError("--plot goes with --along NAME=FROM:TO, --viability or --rough")
         if args.seed < 0:
             raise UsageError(f"--seed {args.seed}: must be a whole number >= 0")
         if args.plot and (not args.plot.lower().endswith(".png") or Path(args.plot).is_dir()):
@@ -317,6 +318,7 @@ def _robustness(args) -> int:
         return 1
     progress = _Progress("robustness", args.quiet)
     records, texts = [], []
+    figure: dict = {}  # --rough's strides to a fall against σ, per gait
     for i, g in enumerate(stable):
         record, text = gait_record(g), [f"{g.model.name} {g.branch or '-'}  delta2 = "
                                         f"{g.delta2:.6f}  rho = {g.spectral_radius:.6f} (stable)"]
@@ -326,16 +328,25 @@ def _robustness(args) -> int:
                                   max_down=args.max_down)
             record["step"], text = step_record(limits), text + step_text(limits)
         if args.rough is not None:
-            mesh = None
-            if g.model.mirror_symmetric and abs(g.delta1) <= 1e-9:
-                mesh = mean_first_passage(g, args.rough, distribution=args.distribution,
-                                          progress=lambda m: progress(f"{g.branch}: {m}"))
-            runs = rough_ground_runs(g, args.rough, runs=args.runs, seed=args.seed,
-                                     distribution=args.distribution,
-                                     max_strides=args.max_strides, progress=progress)
-            record["rough"], text = rough_record(mesh, runs), text + rough_text(mesh, runs)
+            record["rough"], pairs = [], []
+            for sigma in args.rough:
+                mesh = None
+                if g.model.mirror_symmetric and abs(g.delta1) <= 1e-9:
+                    mesh = mean_first_passage(g, sigma, distribution=args.distribution,
+                                              progress=lambda m: progress(f"{g.branch}: {m}"))
+                runs = rough_ground_runs(g, sigma, runs=args.runs, seed=args.seed,
+                                         distribution=args.distribution,
+                                         max_strides=args.max_strides, progress=progress)
+                record["rough"].append(rough_record(mesh, runs))
+                text += rough_text(mesh, runs)
+                pairs.append((mesh, runs))
+            figure[f"{g.model.name} ({g.branch or 'gait'})"] = pairs
         records.append(record)
         texts.append("\n".join(text))
+    if args.plot:
+        from ..plots.rough_figure import rough_figure
+
+        rough_figure(figure, Path(args.plot))
     progress.done(f"the robustness of {_count(len(records), 'gait')}")
     if args.json:
         print(to_json(records if args.branch == "all" else records[0]))
@@ -1160,10 +1171,11 @@ def make_parser() -> argparse.ArgumentParser:
     rb.add_argument("--step", action="store_true",
                     help="the largest single step up and down after which it runs steadily "
                     "again (every later touchdown on the new level)")
-    rb.add_argument("--rough", type=_finite_float, metavar="SIGMA",
+    rb.add_argument("--rough", type=_finite_float, metavar="SIGMA", action="append",
                     help="strides to a fall on ground whose every touchdown lies a random "
                     "height above the reference, with this standard deviation (L0): the mean "
-                    "first-passage time from the mesh, checked by Monte Carlo")
+                    "first-passage time from the mesh, checked by Monte Carlo (repeatable: "
+                    "one result per SIGMA, and with --plot their picture)")
     rb.add_argument("--distribution", choices=("normal", "uniform"), default="normal",
                     help="of the ground heights (uniform: on +-SIGMA*sqrt(3)); default normal")
     rb.add_argument("--runs", type=int, default=2000,
@@ -1188,7 +1200,8 @@ def make_parser() -> argparse.ArgumentParser:
                     help="with --along: every this many rows of the branch (default 1)")
     rb.add_argument("--plot", metavar="FILE.png",
                     help="with --along: the picture of the largest steps along the branch; "
-                    "with --viability: the kernel's")
+                    "with --viability: the kernel's; with --rough: strides to a fall against "
+                    "SIGMA")
     rb.set_defaults(run=_robustness)
     sm = command("simulate", help="simulate strides from a perturbed gait, with pictures")
     model_options(sm, k_required=False)
