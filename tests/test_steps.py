@@ -79,12 +79,7 @@ def test_the_search_finds_a_failing_window_and_says_recoveries_go_on_beyond(monk
         stride = np.where(reason == "", -1, 2)
         return reason, stride, np.repeat(x0[None, :], hs.size, axis=0)
 
-    def run(P, x0, s, strides, tolerance):
-        r = outcome(s)
-        return r, (2 if r else -1), x0
-
-    monkeypatch.setattr(steps, "_runs", runs)
-    monkeypatch.setattr(steps, "_run", run)
+    monkeypatch.setattr(steps, "_runs", runs)  # the grid's runs and the bisection's
     gait = hl.find_gait(hl.preset("kangaroo", k=10), branch="lower")
     lim = hl.largest_step(gait).down
     assert lim.height == pytest.approx(window[0], abs=2e-6) and lim.height < window[0]

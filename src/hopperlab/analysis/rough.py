@@ -206,29 +206,63 @@ def rough_ground_runs(gait: Gait, sigma: float, *, runs: int = 2000,
         raise ValueError(f"seed = {seed!r} must be a whole number ≥ 0")
     from ..maps.batch import BATCH_REASONS
 
-    rng = np.random.default_rng(int(seed))
     n = int(runs)
-    x = np.repeat(full_state(gait)[None, :], n, axis=0)
-    ground = np.zeros(n)  # H of each run's current touchdown
     done = np.zeros(n, dtype=int)
     reasons = np.full(n, "", dtype=object)
-    alive = np.arange(n)
-    for k in range(int(max_strides)):
-        if alive.size == 0:
-            break
-        if progress is not None and k % 100 == 0:
-            progress(f"Monte Carlo: {alive.size} of {n} runs still running", k,
+    walk = _walk(gait, sigma, distribution, np.random.default_rng(int(seed)), n,
+                 int(max_strides))
+    for k, alive, fell, status, _, _ in walk:
+        reasons[fell] = [BATCH_REASONS[int(c)] if c else "nonfinite" for c in status]
+        done[alive] += 1
+        if progress is not None and (k + 1) % 100 == 0:
+            progress(f"Monte Carlo: {alive.size} of {n} runs still running", k + 1,
                      int(max_strides))
+    return Runs(gait, float(sigma), distribution, done, reasons, int(seed), int(max_strides))
+
+
+def _walk(gait: Gait, sigma: float, distribution: str, rng, n: int, strides: int):
+    """``n`` runs from the gait on rough ground, batched stride by stride: after each
+    stride k, yields (k, the runs still running, those that fell at it, their statuses (0
+    where the next state left the map's domain), every run's touchdown state, every run's
+    ground H); a run that fell keeps its last state."""
+    x = np.repeat(full_state(gait)[None, :], n, axis=0)
+    ground = np.zeros(n)  # H of each run's current touchdown
+    alive = np.arange(n)
+    for k in range(strides):
+        if alive.size == 0:
+            return
         nxt = _draw(rng, distribution, sigma, alive.size)
         r = stride_batch(gait.model, x[alive], h=nxt - ground[alive])
         assert r.x_next is not None  # a stride batch's
         ok = r.ok & (r.x_next[:, 0] <= 1e3) & (np.abs(r.x_next[:, 2]) < np.pi / 2)
-        fell = alive[~ok]
-        reasons[fell] = [BATCH_REASONS[int(s)] if s else "nonfinite" for s in r.status[~ok]]
-        alive, nxt = alive[ok], nxt[ok]
-        x[alive], ground[alive] = r.x_next[ok], nxt
-        done[alive] += 1
-    return Runs(gait, float(sigma), distribution, done, reasons, int(seed), int(max_strides))
+        fell, status = alive[~ok], r.status[~ok]
+        alive = alive[ok]
+        x[alive], ground[alive] = r.x_next[ok], nxt[ok]
+        yield k, alive, fell, status, x, ground
+
+
+def _apex(model, X: np.ndarray, base) -> tuple[np.ndarray, np.ndarray]:
+    """(Z, u) of the flights that end at the full touchdown states X (n, 3): the apex
+    height, ``base`` (that touchdown's height above the reference) plus the height the
+    flight fell, and the forward speed."""
+    wz = X[:, 0] * np.sin(X[:, 2])
+    return base + wz * wz / (2.0 * model.g), X[:, 0] * np.cos(X[:, 2])
+
+
+def _corners(Zg: np.ndarray, ug: np.ndarray, Z: np.ndarray, u: np.ndarray):
+    """Bilinear sharing of the points (Z, u) among the grid's nodes: whether each lies on
+    the grid, and for those that do the four nodes' flat indices and weights, (4, m)."""
+    fz = (Z - Zg[0]) / (Zg[1] - Zg[0])
+    fu = (u - ug[0]) / (ug[1] - ug[0])
+    inside = (fz >= 0) & (fz <= Zg.size - 1) & (fu >= 0) & (fu <= ug.size - 1)
+    fz, fu = fz[inside], fu[inside]
+    iz = np.minimum(fz.astype(int), Zg.size - 2)
+    iu = np.minimum(fu.astype(int), ug.size - 2)
+    tz, tu = fz - iz, fu - iu
+    nodes = np.array([(iz + dz) * ug.size + (iu + du) for dz, du in ((0, 0), (1, 0), (0, 1),
+                                                                     (1, 1))])
+    weights = np.array([(1 - tz) * (1 - tu), tz * (1 - tu), (1 - tz) * tu, tz * tu])
+    return inside, nodes, weights
 
 
 def _bins(distribution: str, sigma: float, k: int):
@@ -265,11 +299,7 @@ def _apex_after(model, Z, u, H):
     X = np.column_stack([v, np.zeros_like(v), np.arctan2(w, u)])
     r = stride_batch(model, X, h=PROBE)  # every flight comes down to PROBE + sin β2
     assert r.x_next is not None  # a stride batch's
-    vn, d2 = r.x_next[:, 0], r.x_next[:, 2]
-    wz = vn * np.sin(d2)
-    Zn = H + PROBE + s + wz * wz / (2.0 * model.g)
-    un = vn * np.cos(d2)
-    return Zn, un, r.ok
+    return (*_apex(model, r.x_next, H + PROBE + s), r.ok)
 
 
 def _chain(model, Zg, ug, distribution, sigma, k):
@@ -277,7 +307,6 @@ def _chain(model, Zg, ug, distribution, sigma, k):
     probabilities per node: stance failure, escape from the grid."""
     from scipy import sparse
 
-    nz, nu = Zg.size, ug.size
     ZZ, UU = np.meshgrid(Zg, ug, indexing="ij")
     Z0, U0 = ZZ.ravel(), UU.ravel()
     n = Z0.size
@@ -292,22 +321,11 @@ def _chain(model, Zg, ug, distribution, sigma, k):
     p = mass[rows, cols]
     Zn, un, ok = _apex_after(model, Z0[rows], U0[rows], Hmid[rows, cols])
     stance = np.bincount(rows[~ok], p[~ok], minlength=n)
-    rows, p, Zn, un = rows[ok], p[ok], Zn[ok], un[ok]
-    fz = (Zn - Zg[0]) / (Zg[1] - Zg[0])
-    fu = (un - ug[0]) / (ug[1] - ug[0])
-    inside = (fz >= 0) & (fz <= nz - 1) & (fu >= 0) & (fu <= nu - 1)
+    rows, p = rows[ok], p[ok]
+    inside, nodes, weights = _corners(Zg, ug, Zn[ok], un[ok])
     escape = np.bincount(rows[~inside], p[~inside], minlength=n)
-    rows, p, fz, fu = rows[inside], p[inside], fz[inside], fu[inside]
-    iz = np.minimum(fz.astype(int), nz - 2)
-    iu = np.minimum(fu.astype(int), nu - 2)
-    tz, tu = fz - iz, fu - iu
-    R, C, V = [], [], []
-    for dz, du, wgt in ((0, 0, (1 - tz) * (1 - tu)), (1, 0, tz * (1 - tu)),
-                        (0, 1, (1 - tz) * tu), (1, 1, tz * tu)):
-        R.append(rows)
-        C.append((iz + dz) * nu + (iu + du))
-        V.append(p * wgt)
-    Q = sparse.csr_matrix((np.concatenate(V), (np.concatenate(R), np.concatenate(C))),
+    rows, p = rows[inside], p[inside]
+    Q = sparse.csr_matrix(((p * weights).ravel(), (np.tile(rows, 4), nodes.ravel())),
                           shape=(n, n))
     return Q, stance, escape
 
@@ -326,14 +344,10 @@ def _expected(Q, stance, escape, start_w):
 
 
 def _start(Zg, ug, Z, u):
-    fz = (Z - Zg[0]) / (Zg[1] - Zg[0])
-    fu = (u - ug[0]) / (ug[1] - ug[0])
-    iz, iu = min(int(fz), Zg.size - 2), min(int(fu), ug.size - 2)
-    tz, tu = fz - iz, fu - iu
+    """The gait's apex (Z, u) as bilinear weights over the grid's nodes."""
+    _, nodes, weights = _corners(Zg, ug, np.array([Z]), np.array([u]))
     w = np.zeros(Zg.size * ug.size)
-    for dz, du, wgt in ((0, 0, (1 - tz) * (1 - tu)), (1, 0, tz * (1 - tu)),
-                        (0, 1, (1 - tz) * tu), (1, 1, tz * tu)):
-        w[(iz + dz) * ug.size + iu + du] += wgt
+    np.add.at(w, nodes[:, 0], weights[:, 0])
     return w
 
 
@@ -391,10 +405,8 @@ def mean_first_passage(gait: Gait, sigma: float, *, distribution: str = "normal"
                 and low <= value <= high):
             raise ValueError(f"mean_first_passage {name} = {value!r} must be a whole number "
                              f"from {low} to {high}")
-    x = full_state(gait)
     s = math.sin(m.beta2)
-    Z0 = s + (x[0] * math.sin(x[2])) ** 2 / (2.0 * m.g)  # the gait's apex above its ground
-    u0 = x[0] * math.cos(x[2])
+    Z0, u0 = (float(c[0]) for c in _apex(m, full_state(gait)[None, :], s))  # the gait's apex
     if bounds is None:
         bounds = _pilot_bounds(gait, sigma, distribution, s)
     else:
@@ -433,25 +445,14 @@ def _pilot_bounds(gait, sigma, distribution, s):
     """The apex states that Monte Carlo runs visit until they fall, widened by half each
     side."""
     m = gait.model
-    rng = np.random.default_rng(12345)
-    n = PILOT_RUNS
-    x = np.repeat(full_state(gait)[None, :], n, axis=0)
-    ground = np.zeros(n)
-    Z, U = [], []
-    for _ in range(PILOT_STRIDES):
-        nxt = _draw(rng, distribution, sigma, n)
-        r = stride_batch(m, x, h=nxt - ground)
-        assert r.x_next is not None  # a stride batch's
-        ok = r.ok & (r.x_next[:, 0] <= 1e3)
-        if not ok.any():
-            break
-        x, ground = r.x_next[ok], nxt[ok]
-        n = x.shape[0]
-        Z.append(ground + s + (x[:, 0] * np.sin(x[:, 2])) ** 2 / (2 * m.g))
-        U.append(x[:, 0] * np.cos(x[:, 2]))
-    x0 = full_state(gait)
-    Z.append(np.array([s + (x0[0] * math.sin(x0[2])) ** 2 / (2 * m.g)]))  # the gait's apex
-    U.append(np.array([x0[0] * math.cos(x0[2])]))
+    z0, u0 = _apex(m, full_state(gait)[None, :], s)  # the gait's own apex
+    Z, U = [z0], [u0]
+    walk = _walk(gait, sigma, distribution, np.random.default_rng(12345), PILOT_RUNS,
+                 PILOT_STRIDES)
+    for _, alive, _, _, x, ground in walk:
+        z, u = _apex(m, x[alive], ground[alive] + s)
+        Z.append(z)
+        U.append(u)
     z, u = np.concatenate(Z), np.concatenate(U)
     dz, du = max(np.ptp(z), 4 * sigma), max(np.ptp(u), 4 * sigma)
     # forward speeds only: a mesh reaching u ≤ 0 would hold states that are not strides

@@ -34,6 +34,8 @@ NOT_STEADY = "not_steady"  # every stride worked, but the last still moved the s
 SAMPLES = 48  # grid samples per direction before the bisection
 RESOLUTION = 1e-6  # L0: the bisection's last bracket
 MAX_DOWN = 1.0  # L0: the deepest step down tried by default
+STRIDES = 200  # strides after a step, by default
+TOLERANCE = 1e-6  # the last stride's change that counts as steady, by default
 
 
 @dataclass(frozen=True, repr=False)
@@ -180,22 +182,6 @@ def _runs(model, x0: np.ndarray, steps: np.ndarray, strides: int, tolerance: flo
     return reason, stride, x
 
 
-def _run(P: StrideMap, x0: np.ndarray, s: float, strides: int, tolerance: float):
-    """One step's run, stride by stride: (reason, failing stride, last state)."""
-    x = x0.copy()
-    change = 0.0
-    for k in range(1, strides + 1):
-        try:
-            x_next = P(x, h=s) if k == 1 else P(x)
-        except StrideFailure as e:
-            return e.reason, k, x
-        except ValueError:  # the next state left the map's domain
-            return "nonfinite", k, x
-        change = float(np.max(np.abs(x_next - x)))
-        x = x_next
-    return ("", -1, x) if change <= tolerance else (NOT_STEADY, strides, x)
-
-
 def _limit(gait, direction, x0, end, strides, tolerance, samples, resolution) -> StepLimit:
     sign = 1.0 if direction == "up" else -1.0
     grid = np.linspace(0.0, end, samples + 1)[1:]
@@ -208,21 +194,20 @@ def _limit(gait, direction, x0, end, strides, tolerance, samples, resolution) ->
     hi = float(grid[first])
     why, where = str(reason[first]), int(stride[first])
     speed = float(last[first - 1, 0]) if first > 0 else float(x0[0])
-    P = StrideMap(gait.model)
     while hi - lo > resolution:
         mid = 0.5 * (lo + hi)
         if not lo < mid < hi:  # the bracket is one rounding step wide
             break
-        r, k, x = _run(P, x0, sign * mid, strides, tolerance)
-        if r:
-            hi, why, where = mid, r, k
+        r, k, x = _runs(gait.model, x0, np.array([sign * mid]), strides, tolerance)
+        if r[0]:
+            hi, why, where = mid, str(r[0]), int(k[0])
         else:
-            lo, speed = mid, float(x[0])
+            lo, speed = mid, float(x[0, 0])
     beyond = bool(np.any(reason[first:] == ""))
     return StepLimit(direction, lo, why, where, speed, float(end), beyond)
 
 
-def largest_step(gait: Gait, *, strides: int = 200, tolerance: float = 1e-6,
+def largest_step(gait: Gait, *, strides: int = STRIDES, tolerance: float = TOLERANCE,
                  max_down: float = MAX_DOWN, samples: int = SAMPLES,
                  resolution: float = RESOLUTION) -> StepLimits:
     """The largest single step up and down the gait recovers from (steady running again
@@ -358,7 +343,7 @@ def largest_steps(branch: Branch, *, every: int = 1, family=None, progress=None,
     if not (isinstance(every, (int, np.integer)) and not isinstance(every, bool)
             and 1 <= every <= 10_000):
         raise ValueError(f"every = {every!r} must be a whole number from 1 to 10000")
-    check_options(**{"strides": 200, "tolerance": 1e-6, "max_down": MAX_DOWN,
+    check_options(**{"strides": STRIDES, "tolerance": TOLERANCE, "max_down": MAX_DOWN,
                      "samples": SAMPLES, "resolution": RESOLUTION, **options})
     fam = family_of(branch.model if family is None else family)
     rows = np.unique(np.append(np.arange(0, len(branch), int(every)), len(branch) - 1))
