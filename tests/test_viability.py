@@ -100,7 +100,7 @@ def test_bad_input_is_refused():
     m = hl.preset("slip3d", k=10, stance_gravity=True)
     with pytest.raises(ValueError, match="gravity in stance"):
         apex_viability(hl.preset("slip3d", k=10), 1.0, [0.2, 0.5], [0.3])
-    with pytest.raises(ValueError, match="one-legged"):
+    with pytest.raises(ValueError, match="one leg in the plane"):
         apex_viability(hl.preset("kangaroo", stance_gravity=True), 1.0, [0.2, 0.5], [0.3])
     with pytest.raises(ValueError, match="energy"):
         apex_viability(m, -1.0, [0.2, 0.5], [0.3])
@@ -126,7 +126,7 @@ def test_the_command_line_gives_the_kernel_around_the_gait(capsys, tmp_path):
     assert out["viable_states"] == int(v.viable.sum()) and out["gait"]["in_kernel"]
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert main(["robustness", "kangaroo", "--k", "10", "--viability"]) == 2
-    assert "one-legged hopper with --stance-gravity" in capsys.readouterr().err
+    assert "keeps its energy over a stride" in capsys.readouterr().err
     assert main(["robustness", "slip3d", "--k", "10", "--viability", "--step"]) == 2
     assert "--viability goes alone" in capsys.readouterr().err
 
@@ -137,3 +137,176 @@ def test_grids_and_energies_out_of_range_are_refused():
         apex_viability(m, 1.0, [0.2, 0.5], [True])
     with pytest.raises(ValueError, match="energy per mass in"):
         apex_viability(m, 1e9, [0.2, 0.5], [0.3])
+
+
+# --- in three dimensions: the apex state (s, ψ), the actions (α, β1) -----------------------
+
+def _kangaroo():
+    # gravity in stance and each leg lifting off at its own rest length: a stride keeps the
+    # energy, so (s, ψ) is the whole apex state
+    return hl.preset("kangaroo", stance_gravity=True, liftoff="each")
+
+
+@pytest.fixture(scope="module")
+def spatial():
+    # a small grid around the kangaroo's gait (k = 10, gravity in stance), symmetric in the
+    # heading and the lean, at the energy of a touchdown at speed 1
+    m = _kangaroo()
+    e = 0.5 + m.g * math.sin(m.beta2)
+    return apex_viability(m, e, np.linspace(0.3, 0.95, 14), np.radians([8.0, 14.0, 18.0, 24.0]),
+                          headings=np.radians(np.linspace(-6.0, 6.0, 7)),
+                          leans=np.radians([-3.0, 0.0, 3.0]))
+
+
+def test_a_spatial_stride_is_scipy_s(spatial):
+    # route: scipy's solve_ivp stance (hopperlab.reference) from the touchdown computed here
+    # by hand from the apex, the next apex by the ballistic flight's vertex
+    from hopperlab.reference import stance_scipy
+
+    v, m, e = spatial, spatial.model, spatial.energy
+    checked = 0
+    for i, q, col in [(4, 3, 5), (7, 1, 7), (9, 5, 10), (11, 6, 2), (6, 0, 11)]:
+        alpha, lean = v.pairs[col]
+        y = v.states[i] * e / m.g
+        u, w = math.sqrt(2 * (e - m.g * y)), math.sqrt(2 * m.g * (y - math.cos(alpha)))
+        x = np.array([math.hypot(u, w), v.headings[q], math.atan2(w, u)])
+        _, y_lo = stance_scipy(m.with_(beta2=math.pi / 2 - alpha, beta1=lean), x)
+        assert not v.falls[i, q, col] and y_lo[5] > 0
+        apex = y_lo[2] + y_lo[5] ** 2 / (2 * m.g)
+        assert v.next_state[i, q, col] == pytest.approx(m.g * apex / e, abs=1e-10)
+        assert v.next_heading[i, q, col] == pytest.approx(math.atan2(-y_lo[3], y_lo[4]),
+                                                          abs=1e-10)
+        # energy, gravity in stance: the apex's speed and height share e
+        assert 0.5 * (y_lo[3] ** 2 + y_lo[4] ** 2) + m.g * apex == pytest.approx(e, rel=1e-10)
+        checked += 1
+    assert checked == 5
+
+
+def test_the_kangaroo_s_kernel_is_mirror_symmetric(spatial):
+    # route: the kangaroo is symmetric under x → −x: a state (s, ψ) with lean β1 goes where
+    # (s, −ψ) with −β1 goes, mirrored; the grids are symmetric, so the pair arrays are too
+    v = spatial
+    q, r, m = v.headings.size, v.leans.size, v.actions.size
+    mirror = np.array([j * r + (r - 1 - l) for j in range(m) for l in range(r)])
+    flipped = lambda a: a[:, ::-1][:, :, mirror]  # noqa: E731
+    assert np.array_equal(v.falls, flipped(v.falls))
+    ok = ~v.falls
+    assert np.allclose(v.next_state[ok], flipped(v.next_state)[ok], atol=1e-12, rtol=0)
+    assert np.allclose(v.next_heading[ok], -flipped(v.next_heading)[ok], atol=1e-12, rtol=0)
+    assert ok.sum() > 0.3 * ok.size and 0 < v.measure < 1
+    assert np.array_equal(v.viable, v.viable[:, ::-1])
+    assert q == 7
+
+
+def test_a_one_legged_hopper_turns_with_its_lean():
+    # route: a single leg at the virtual foot has no direction of its own: turning the
+    # heading and the lean by the same Δ turns the next heading by Δ and keeps s′
+    m = hl.preset("slip3d", stance_gravity=True)
+    e = 0.5 + m.g * math.sin(m.beta2)
+    step = math.radians(2.0)
+    v = apex_viability(m, e, np.linspace(0.45, 0.9, 6), np.radians([12.0, 18.0]),
+                       headings=step * np.arange(-2, 3), leans=step * np.arange(-2, 3))
+    r = v.leans.size
+    for j in range(v.actions.size):
+        for q in range(v.headings.size - 1):
+            for l in range(r - 1):
+                a, b = j * r + l, j * r + l + 1  # lean l and l + 1, headings q and q + 1
+                assert np.array_equal(v.falls[:, q, a], v.falls[:, q + 1, b])
+                ok = ~v.falls[:, q, a]
+                assert np.allclose(v.next_state[ok, q, a], v.next_state[ok, q + 1, b],
+                                   atol=1e-12, rtol=0)
+                assert np.allclose(v.next_heading[ok, q, a] + step,
+                                   v.next_heading[ok, q + 1, b], atol=1e-12, rtol=0)
+    assert (~v.falls).sum() > 50
+
+
+def test_a_two_dimensional_kernel_by_hand():
+    # route: the rule applied by hand on a 3 × 2 grid with one action, and by brute force
+    # (every cell corner tested in plain loops) on a random map
+    s, psi = np.array([0.0, 1.0, 2.0]), np.array([0.0, 1.0])
+    # (0, ψ0) → (1.5, 0.5): its cell's four corners (1..2, 0..1); (2, ψ1) → beyond the last
+    # s (judged by s = 2) at ψ 0.5: corners (2, 0) and (2, 1); (1, 0) → ψ beyond the last:
+    # outside; (2, 0) falls
+    nxt = np.array([[1.5, 0.0], [1.0, 1.0], [0.0, 2.5]])[:, :, None]
+    turn = np.array([[0.5, 0.0], [1.5, 0.0], [0.0, 0.5]])[:, :, None]
+    falls = np.zeros(nxt.shape, bool)
+    falls[2, 0] = True
+    pairs, viable, _ = kernel((nxt, turn), falls, (s, psi))
+    # (1, 0) leaves; (2, 1) needs (2, 0), which falls; (0, 0) needs (1..2, 0..1): out;
+    # (0, 1) → (0, 0) cell [0..1] × [0..1] needs (1, 0): out; (1, 1) → (1, 0): cell needs
+    # (2, ·): out. Nothing is viable
+    assert not viable.any()
+    rng = np.random.default_rng(3)
+    S, Q, A = 6, 5, 4
+    s, psi = np.arange(S, dtype=float), np.arange(Q, dtype=float)
+    nxt = rng.uniform(-0.5, S + 0.5, (S, Q, A))
+    turn = rng.uniform(-0.5, Q - 0.2, (S, Q, A))
+    falls = rng.uniform(size=(S, Q, A)) < 0.2
+    pairs, viable, _ = kernel((nxt, turn), falls, (s, psi))
+    K = np.ones((S, Q), bool)
+    while True:
+        ok = np.zeros((S, Q, A), bool)
+        for i in range(S):
+            for q in range(Q):
+                for a in range(A):
+                    x, p = nxt[i, q, a], turn[i, q, a]
+                    if falls[i, q, a] or x < 0 or p < 0 or p > Q - 1:
+                        continue
+                    xs = [min(int(x), S - 1), min(int(x) + 1, S - 1)]  # beyond: the last
+                    ps = [int(p), min(int(p) + 1, Q - 1)]
+                    ok[i, q, a] = all(K[a_, b_] for a_ in xs for b_ in ps)
+        now = K & ok.any(axis=2)
+        if np.array_equal(now, K):
+            break
+        K = now
+    assert np.array_equal(viable, K) and np.array_equal(pairs, ok & K[:, :, None])
+    assert 0 < K.sum() < K.size
+
+
+def test_the_command_line_gives_the_spatial_kernel_of_a_hopper_with_several_legs(capsys,
+                                                                                tmp_path):
+    # route: apex_viability on the grids the command line documents (default_grids)
+    from hopperlab.analysis.viability import default_grids
+    from hopperlab.cli.main import main
+
+    png = tmp_path / "kernel.png"
+    assert main(["robustness", "kangaroo", "--k", "10", "--stance-gravity", "--branch",
+                 "upper", "--set", "liftoff=each", "--viability", "-q", "--json",
+                 "--plot", str(png)]) == 0
+    out = json.loads(capsys.readouterr().out)
+    m = _kangaroo()
+    grids = default_grids(True)
+    assert grids["states"].size * grids["headings"].size == out["states"] == 1860
+    gait = hl.find_gait(m, branch="upper")
+    assert out["gait"]["delta2"] == pytest.approx(gait.x[1], abs=1e-12)
+    assert out["gait"]["in_kernel"] and 0.5 < out["measure"] < 1.0
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    e = 0.5 + m.g * math.sin(m.beta2)
+    few = apex_viability(m, e, grids["states"][::6], grids["actions"][::5],
+                         headings=grids["headings"][::10], leans=grids["leans"][::2])
+    assert few.falls.shape == (10, 4, 8 * 3)
+
+
+def test_spatial_bad_input_is_refused(capsys):
+    from hopperlab.cli.main import main
+
+    m = _kangaroo()
+    # eq. (5) cuts the other leg's spring off while loaded; a hip spring's potential is cut
+    # off at liftoff: neither keeps the energy, so the apex alone is not the state
+    with pytest.raises(ValueError, match="'each' liftoff rule"):
+        apex_viability(m.with_(liftoff="first"), 1.0, [0.2, 0.5], [0.3], headings=[-0.1, 0.1])
+    with pytest.raises(ValueError, match="no hip spring"):
+        apex_viability(hl.preset("rhex", stance_gravity=True, liftoff="each"), 1.0,
+                       [0.2, 0.5], [0.3], headings=[-0.1, 0.1])
+    assert main(["robustness", "kangaroo", "--k", "10", "--stance-gravity", "--viability"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "--set liftoff=each" in err
+    with pytest.raises(ValueError, match="leans go with headings"):
+        apex_viability(hl.preset("slip3d", stance_gravity=True), 1.0, [0.2, 0.5], [0.3],
+                       leans=[0.0])
+    with pytest.raises(ValueError, match="do not alternate"):
+        apex_viability(m.with_(alternate=True), 1.0, [0.2, 0.5], [0.3], headings=[-0.1, 0.1])
+    with pytest.raises(ValueError, match="headings must be"):
+        apex_viability(m, 1.0, [0.2, 0.5], [0.3], headings=[0.1, -0.1])
+    with pytest.raises(ValueError, match="leans must be"):
+        apex_viability(m, 1.0, [0.2, 0.5], [0.3], headings=[-0.1, 0.1], leans=[2.0])

@@ -75,6 +75,19 @@ def _value(name: str, text: str) -> float:
     return _angle(text) if name in ANGLES else _finite_float(text)
 
 
+def _setting(name: str, text: str) -> float | str:
+    """The value of ``--set NAME=VALUE``: a design parameter's (``_value``), or the liftoff
+    rule's name."""
+    if name != "liftoff":
+        return _value(name, text)
+    from ..model.model import LIFTOFF_RULES
+
+    if text.strip() not in LIFTOFF_RULES:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a liftoff rule: give one of "
+                                         f"{', '.join(LIFTOFF_RULES)}")
+    return text.strip()
+
+
 def _model_params(args) -> dict:
     if not args.model.lower().endswith(".toml") and args.model not in PRESETS:
         raise UsageError(f"unknown model {args.model!r}: give {MODEL_HELP}")
@@ -92,7 +105,7 @@ def _model_params(args) -> dict:
                                                                          "alternate"):
             raise UsageError(f"--set {item}: {name} has its own option, or is set twice")
         try:
-            params[name] = _value(name, text)
+            params[name] = _setting(name, text)
         except argparse.ArgumentTypeError as e:
             raise UsageError(f"--set {item}: {e}") from None
     return params
@@ -420,47 +433,61 @@ def _steps_along(args) -> int:
 
 
 def _viability(args) -> int:
-    """The planar viability kernel around the command's gait: its energy, the angle of
-    attack chosen anew each stride."""
+    """The viability kernel around the command's gait, at its energy, with the touchdown
+    angles chosen anew each stride: over the apex state s for a one-legged hopper (in the
+    plane), over (s, ψ) with leans as well for a hopper with several legs."""
     import math
 
-    from ..analysis.viability import apex_viability
+    from ..analysis.viability import apex_viability, check_keeps_energy, default_grids
 
     gait = preset_gaits(args.model, args.branch if args.branch != "all" else None,
                         delta2=args.delta2, **_model_params(args))[0]
     m = gait.model
-    if not (len(m.legs) == 1 and m.stance_gravity):
-        raise UsageError("--viability takes a one-legged hopper with --stance-gravity (its "
-                         "apex height alone is then its state)")
+    spatial = len(m.legs) > 1
+    try:
+        check_keeps_energy(m, spatial)
+    except ValueError as e:
+        raise UsageError(f"--viability: {e} (--stance-gravity, --set liftoff=each, "
+                         "--kappa-h 0)") from None
     x = np.concatenate([[1.0], gait.x]) if gait.x.size == 2 else gait.x
     energy = 0.5 * x[0] ** 2 + m.g * math.sin(m.beta2)  # at the gait's touchdown
-    states = np.linspace(0.1, 1.0, 181)[:-1]
-    actions = np.radians(np.linspace(0.5, 70.0, 140))
+    grids = default_grids(spatial)
     progress = _Progress("robustness", args.quiet or args.json)
-    progress("viability: every (state, angle of attack) pair's stride")
-    v = apex_viability(m, energy, states, actions)
+    v = apex_viability(m, energy, **grids, progress=progress)
     s_gait = m.g * (math.sin(m.beta2) + (x[0] * math.sin(x[2])) ** 2 / (2 * m.g)) / energy
     alpha = math.pi / 2 - m.beta2
     if args.plot:
         from ..plots.viability_figure import viability_figure
 
-        viability_figure(v, Path(args.plot), gait=(s_gait, alpha))
-    progress.done(f"the viability kernel of {v.states.size} x {v.actions.size} pairs")
-    inside = bool(v.viable[min(np.searchsorted(states, s_gait), states.size - 1)])
+        viability_figure(v, Path(args.plot), gait=(x[1], x[2]) if spatial else (s_gait, alpha))
+    progress.done(f"the viability kernel of {v.falls.size} (state, action) pairs")
+    i = min(np.searchsorted(v.states, s_gait), v.states.size - 1)
+    column = v.viable
+    if spatial:  # the kernel along s at the heading nearest the gait's
+        column = v.viable[:, int(np.argmin(np.abs(grids["headings"] - x[1])))]
+    inside = bool(column[i])
     record = {"model": m.name, "energy": energy, "measure": v.measure,
-              "viable_states": int(v.viable.sum()), "states": v.states.size,
-              "actions": v.actions.size, "iterations": v.iterations,
-              "viable_range": ([float(v.states[v.viable].min()), float(v.states[v.viable].max())]
-                               if v.viable.any() else None),
+              "viable_states": int(v.viable.sum()), "states": int(v.viable.size),
+              "actions": int(v.falls.shape[-1]), "iterations": v.iterations,
+              "viable_range": ([float(v.states[column].min()), float(v.states[column].max())]
+                               if column.any() else None),
               "gait": {"s": s_gait, "angle_of_attack": alpha, "in_kernel": inside}}
+    if spatial:
+        record["gait"].update(delta1=float(x[1]), delta2=float(x[2]))
+        for name in ("headings", "leans"):  # first, last, how many
+            record[name] = [float(grids[name][0]), float(grids[name][-1]), grids[name].size]
     if args.json:
         print(to_json(record))
         return 0
     rng = record["viable_range"]
+    offered = ("angle of attack 0.5-70 deg" if not spatial else
+               "angle of attack 0.5-70 deg and lean -6-6 deg")
+    where = "states" if not spatial else "(s, heading) states, headings -15-15 deg"
     print(f"{m.name} {gait.branch or '-'}  energy e = {energy:.6f}  (apex state s = g y / e, "
-          f"angle of attack 0.5-70 deg chosen anew each stride)\n"
-          f"  viable: {record['viable_states']} of {v.states.size} states ({v.measure:.1%})"
+          f"{offered} chosen anew each stride)\n"
+          f"  viable: {record['viable_states']} of {v.viable.size} {where} ({v.measure:.1%})"
           + (f", s in [{rng[0]:.3f}, {rng[1]:.3f}]" if rng else "")
+          + (" at the gait's heading" if spatial and rng else "")
           + f"; {v.iterations} pass{'' if v.iterations == 1 else 'es'}\n"
           f"  the gait: s = {s_gait:.4f} at alpha = "
           f"{math.degrees(alpha):.1f} deg, {'inside' if inside else 'outside'} the kernel")
@@ -534,7 +561,7 @@ def _fixed(args, exclude=(), ignore=()) -> dict:
         if name.strip() in fixed:
             raise UsageError(f"--set {item}: {name.strip()} is set twice")
         try:
-            fixed[name.strip()] = _value(name.strip(), text)
+            fixed[name.strip()] = _setting(name.strip(), text)
         except argparse.ArgumentTypeError as e:
             raise UsageError(f"--set {item}: {e}") from None
     clash = sorted(set(fixed) & set(exclude))
@@ -1192,7 +1219,8 @@ def make_parser() -> argparse.ArgumentParser:
                     help="the deepest step down tried, in leg lengths (default 1)")
     rb.add_argument("--viability", action="store_true",
                     help="the viability kernel over the apex state and the angle of attack "
-                    "chosen anew each stride (a one-legged hopper with --stance-gravity)")
+                    "chosen anew each stride (a passive hopper with --stance-gravity; with "
+                    "several legs over the apex height and heading, the lean chosen too)")
     rb.add_argument("--along", metavar="NAME=FROM:TO",
                     help="with --step: follow the branch in this parameter (k=6:14) and give "
                     "the largest steps at its rows")

@@ -1,6 +1,8 @@
-"""The picture of a viability kernel: over the apex state and the angle of attack, the pairs
-that fall, those that do not but leave the kernel, and the viable ones; the kernel itself
-beside the state axis, and the gait marked."""
+"""The picture of a viability kernel, the gait marked. In the plane: over the apex state and
+the angle of attack, the pairs that fall, those that do not but leave the kernel, and the
+viable ones, with the kernel itself beside the state axis. In three dimensions: the kernel
+over the touchdown state (δ1, δ2) at the hopper's own touchdown angle, and over the apex
+state (ψ, s), shaded by the share of the actions that keep each state viable."""
 
 from __future__ import annotations
 
@@ -13,11 +15,14 @@ from .pictures import save  # the one atomic writer of figures
 
 
 def viability_figure(v, path, gait=None) -> Path:
-    """Write the kernel ``v`` (``analysis.viability.Viability``) to ``path`` (PNG); ``gait``
-    = (s, α) of the hopper's own gait, marked."""
+    """Write the kernel ``v`` (``analysis.viability.Viability``) to ``path`` (PNG), the
+    hopper's own gait marked: ``gait`` = (s, α) in the plane, (δ1, δ2) in three dimensions
+    (its touchdown state at speed 1, the kernel's energy)."""
     from .style import house
 
     with house():
+        if v.headings is not None:
+            return _spatial_figure(v, path, gait)
         return _viability_figure(v, path, gait)
 
 
@@ -46,4 +51,45 @@ def _viability_figure(v, path, gait) -> Path:
     ax.set_ylabel(r"apex state $s = \tilde g\, y / e$")
     ax.set_title(f"viable: {v.measure:.0%} of the states (right edge); dark: viable pairs",
                  fontsize="small")
+    return save(fig, Path(path))
+
+
+def _spatial_figure(v, path, gait) -> Path:
+    import matplotlib.pyplot as plt
+
+    from .style import TWO_COLUMNS
+
+    fig, (left, right) = plt.subplots(1, 2, figsize=(TWO_COLUMNS, 0.42 * TWO_COLUMNS),
+                                      layout="constrained")
+    share = np.where(v.viable, v.action_measure, np.nan)  # (s, ψ)
+    psi = np.degrees(v.headings)
+    d2 = v.touchdown_angle()
+    reach = np.isfinite(d2)  # apexes above the model's own touchdown height
+    from matplotlib.colors import ListedColormap
+
+    # the least share still a visible blue, apart from the grey of the states not viable
+    cmap = ListedColormap(plt.get_cmap("Blues")(np.linspace(0.15, 1.0, 256))).with_extremes(
+        bad="0.85")
+    top = max(float(np.nanmax(share)) if np.isfinite(share).any() else 1.0, 1e-3)
+    if reach.sum() >= 2:
+        left.pcolormesh(psi, np.degrees(d2[reach]), share[reach], shading="nearest",
+                               cmap=cmap, vmin=0.0, vmax=top)
+    mesh = right.pcolormesh(psi, v.states, share, shading="nearest", cmap=cmap, vmin=0.0, vmax=top)
+    if reach.any():
+        right.axhline(v.states[reach][0], color="0.3", lw=0.6, ls=":")
+    if gait is not None:
+        d1, delta2 = gait
+        y = math.sin(v.model.beta2) + math.sin(delta2) ** 2 / (2.0 * v.model.g)
+        s = v.model.g * y / v.energy
+        for ax, at in ((left, math.degrees(delta2)), (right, s)):
+            ax.plot(math.degrees(d1), at, "*", color="#d55e00", markersize=9, label="the gait")
+        left.legend(frameon=False, fontsize="small", loc="upper left")
+    left.set_xlabel(r"$\delta_1$ (°)")
+    left.set_ylabel(rf"$\delta_2$ (°) at touchdown, $\beta_2$ = {math.degrees(v.model.beta2):.0f}°")
+    right.set_xlabel(r"heading at the apex $\psi$ (°)")
+    right.set_ylabel(r"apex state $s = \tilde g\, y / e$")
+    right.set_title(f"dotted: the touchdown height; viable: {v.measure:.0%} of the states",
+                    fontsize="small")
+    left.set_title("the kernel at the touchdown state (grey: not viable)", fontsize="small")
+    fig.colorbar(mesh, ax=right, label="share of the actions that stay viable")
     return save(fig, Path(path))
