@@ -33,6 +33,8 @@ from ..maps import eigen
 from ..maps.batch import Solver
 from ..maps.stride import DEFAULT_ATOL, DEFAULT_RTOL, StrideMap
 from ..util.checks import numbers_array, short
+from .robust import Robustness
+from . import robust as robustness
 
 if TYPE_CHECKING:
     from ..maps.discovery import Scan
@@ -63,6 +65,7 @@ class Grid:
     rtol: float = DEFAULT_RTOL
     atol: float = DEFAULT_ATOL
     boundaries: str = "all"
+    robust: Robustness | None = None  # steps and rough ground at each stable gait
 
     @property
     def names(self) -> tuple[str, ...]:
@@ -102,7 +105,7 @@ class Grid:
 
 def make_grid(model, axes: dict, branches: Sequence[str] = BRANCH_NAMES, *,
               rtol: float = DEFAULT_RTOL, atol: float = DEFAULT_ATOL, fixed: dict | None = None,
-              boundaries: str = "all") -> Grid:
+              boundaries: str = "all", robust: Robustness | None = None) -> Grid:
     """The grid, every value checked: names the family has, at least one value per axis,
     distinct values in order along each axis, every value a valid hopper."""
     from ..maps.stride import check_tolerances
@@ -153,7 +156,10 @@ def make_grid(model, axes: dict, branches: Sequence[str] = BRANCH_NAMES, *,
         raise ValueError(f"atlas branches = {branches!r}: give lower, upper or both, once each")
     if boundaries not in BOUNDARIES:
         raise ValueError(f"atlas boundaries = {boundaries!r} must be one of {', '.join(BOUNDARIES)}")
-    grid = Grid(fam, tuple(out), branches, float(rtol), float(atol), boundaries)
+    if robust is not None and not isinstance(robust, Robustness):
+        raise ValueError(f"robust = {robust!r} must be a Robustness (atlases.robust)")
+    grid = Grid(fam, tuple(out), branches, float(rtol), float(atol), boundaries,
+                robust if robust is not None and robust.wanted else None)
     if grid.size > MAX_POINTS:
         raise ValueError(f"the grid has {grid.size} points: at most {MAX_POINTS} in one atlas")
     return grid
@@ -673,7 +679,9 @@ def block_arrays(grid: Grid, rows: Sequence[int]) -> dict[str, np.ndarray]:
                 a["boundary_leg"][i, ib, s] = z.leg
                 a["boundary_side"][i, ib, s] = z.side
                 a["boundary_eigenvalue"][i, ib, s] = z.eigenvalue
-    return derived(grid, a)
+    a = derived(grid, a)
+    a.update(robustness.arrays(grid, rows, a))
+    return a
 
 
 def derived(grid: Grid, a: dict) -> dict[str, np.ndarray]:

@@ -27,6 +27,7 @@ from ..maps.stride import DEFAULT_ATOL, DEFAULT_RTOL
 from ..util.checks import is_number
 from . import store
 from .grid import BRANCH_NAMES, make_grid
+from .robust import Robustness
 from ..util.extras import needs
 
 if TYPE_CHECKING:
@@ -41,7 +42,7 @@ def atlas(model, axes: dict, branches: Sequence[str] = BRANCH_NAMES, *, fixed: d
           rows_per_block: int | None = None, rtol: float = DEFAULT_RTOL,
           atol: float = DEFAULT_ATOL, boundaries: str = "all",
           progress: bool | Callable | None = None, verify: bool = False,
-          worker_wait: float = 60.0) -> xr.Dataset:
+          worker_wait: float = 60.0, robust: Robustness | None = None) -> xr.Dataset:
     """The stability atlas of ``model`` (a preset name, a model file, a Model or a Family)
     over the product of ``axes`` ({name: values}, any design parameter; rows run along the
     first) on ``branches``, as an ``xarray.Dataset``.
@@ -54,7 +55,8 @@ def atlas(model, axes: dict, branches: Sequence[str] = BRANCH_NAMES, *, fixed: d
     ``in_plane``, ``out_of_plane``, ``piece_leg``, ``piece_side`` and the ``boundary_*``
     table (``boundary_p``: the first axis's value at each fold, crossing, piece end or edge).
     ``boundaries``: "all" (every one), "stability" (only where the gait appears, vanishes or
-    changes stability) or "none".
+    changes stability) or "none". With ``robust`` (``Robustness``), each stable gait also has
+    its largest steps and its strides to a fall on rough ground (``atlases.robust``).
 
     With ``out`` (a directory) the atlas is the Zarr store ``out/atlas.zarr``, resumed if it
     exists for the same grid: a block marked done is skipped only if its chunk files are
@@ -104,6 +106,13 @@ def atlas(model, axes: dict, branches: Sequence[str] = BRANCH_NAMES, *, fixed: d
         Seconds a Dask cluster may go without any worker before the atlas stops with
         ``ClusterLost`` (the store keeps the blocks done; the same call resumes); ``inf``
         waits for ever. Default 60.
+    robust : Robustness, optional
+        Robustness at each stable gait: ``Robustness(steps=True)`` for ``step_up`` and
+        ``step_down`` (L0), ``Robustness(sigmas=(0.01, 0.02), runs=200, seed=0)`` for
+        ``strides_to_fall``, ``strides_to_fall_half_width`` and ``strides_censored`` over a
+        ``sigma`` dimension (Monte Carlo, each cell seeded on its own:
+        ``atlases.robust.cell_seed``), with ``robust_status`` saying why a cell has none.
+        Blocks are then about 100 points.
 
     Returns
     -------
@@ -140,7 +149,7 @@ def atlas(model, axes: dict, branches: Sequence[str] = BRANCH_NAMES, *, fixed: d
     from ..maps.warmup import warm_up
 
     grid = make_grid(model, axes, branches, rtol=rtol, atol=atol, fixed=fixed,
-                     boundaries=boundaries)
+                     boundaries=boundaries, robust=robust)
     for name, v, lo in (("rows_per_block", rows_per_block, 1), ("workers", workers, 0)):
         if v is not None and (isinstance(v, bool) or not isinstance(v, (int, np.integer))
                               or not lo <= v <= 10**9):

@@ -35,6 +35,7 @@ import numpy as np
 from ..analysis.boundary import word
 from ..kernels.status import NOT_COMPUTED  # a point whose block has not been written yet
 from ..util.atomic import OutputError, lock, write_atomic
+from . import robust
 from .grid import BLOCKS, KINDS, NO_GAIT, SLOTS, STATUS, Grid, block_arrays, make_grid
 
 # zarr before 3.1.1 warns each time it opens the branch names' string array (workers print it)
@@ -54,7 +55,8 @@ def spec(grid: Grid) -> dict:
     return {"format": 1, "hopperlab": version("hopperlab"), "model_kind": fam.kind,
             "model": fam.source, "fixed": dict(fam.fixed),
             "axes": [[n, list(v)] for n, v in grid.axes], "branches": list(grid.branches),
-            "rtol": grid.rtol, "atol": grid.atol, "boundaries": grid.boundaries}
+            "rtol": grid.rtol, "atol": grid.atol, "boundaries": grid.boundaries,
+            **({"robust": grid.robust.to_spec()} if grid.robust is not None else {})}
 
 
 def grid_of(s: dict) -> Grid:
@@ -62,7 +64,8 @@ def grid_of(s: dict) -> Grid:
 
     base = family_from_text(s["model"]) if s["model_kind"] == "toml" else family(s["model"])
     return make_grid(base, dict((n, v) for n, v in s["axes"]), s["branches"], rtol=s["rtol"],
-                     atol=s["atol"], fixed=s["fixed"] or None, boundaries=s["boundaries"])
+                     atol=s["atol"], fixed=s["fixed"] or None, boundaries=s["boundaries"],
+                     robust=robust.from_spec(s.get("robust")))
 
 
 @dataclass(frozen=True)
@@ -77,7 +80,8 @@ def block_rows(grid: Grid, workers: int = 1) -> int:
     where that leaves under BLOCKS_PER_WORKER blocks for each of several ``workers``."""
     if len(grid.shape) < 2:
         return 1
-    rows = int(max(1, min(grid.shape[1], math.ceil(TARGET_POINTS_PER_BLOCK / grid.shape[0]))))
+    target = TARGET_POINTS_PER_BLOCK if grid.robust is None else robust.POINTS_PER_BLOCK
+    rows = int(max(1, min(grid.shape[1], math.ceil(target / grid.shape[0]))))
     later = math.prod(grid.shape[2:])  # a block's rows share their later coordinates
     while workers > 1 and rows > 1 and \
             later * math.ceil(grid.shape[1] / rows) < BLOCKS_PER_WORKER * workers:
@@ -146,6 +150,7 @@ def _layout(grid: Grid) -> dict:
         "boundary_eigenvalue": (bnd, "c16", complex(np.nan, np.nan), {"long_name": "the eigenvalue on the unit circle"}),
         "boundary_count": (("branch",), "i2", 0, {"long_name": f"boundary points found on the row (at most {SLOTS} kept)"}),
     })
+    out.update(robust.layout(grid))
     return out
 
 
@@ -158,7 +163,7 @@ def _point_vars(a: dict, grid: Grid) -> dict:
     for name in ("spectral_radius", "stable", "status", "residual", "n_pieces", "piece_leg",
                  "piece_side", "eigenvalues", "in_plane", "out_of_plane", "boundary_kind",
                  "boundary_block", "boundary_p", "boundary_delta2", "boundary_leg",
-                 "boundary_side", "boundary_eigenvalue", "boundary_count"):
+                 "boundary_side", "boundary_eigenvalue", "boundary_count", *robust.layout(grid)):
         out[name] = a[name]
     return out
 
@@ -195,6 +200,10 @@ def _coords(grid: Grid) -> dict:
         "long_name": "eigenvalue of a piece's in-plane block, by decreasing modulus"})
     coords["slot"] = xr.Variable("slot", np.arange(SLOTS), {
         "long_name": "boundary point of a row, in order of the first axis"})
+    if grid.robust is not None and grid.robust.sigmas:
+        coords["sigma"] = xr.Variable("sigma", np.array(grid.robust.sigmas), {
+            "long_name": "standard deviation of the ground heights (rough ground)",
+            "units": "L0"})
     return coords
 
 
@@ -208,7 +217,10 @@ def _attrs(grid: Grid) -> dict:
             "branch_rule": "lower/upper as the gait discovery labels them at the start of each "
                            "row, then followed by continuation; labelled again by the "
                            "discovery where the followed gait ends",
-            "hopperlab_grid": json.dumps(s)}
+            "hopperlab_grid": json.dumps(s),
+            **({f"rough_{k}": v for k, v in grid.robust.to_spec().items()
+                if k in ("runs", "seed", "distribution", "max_strides")}
+               if grid.robust is not None and grid.robust.sigmas else {})}
 
 
 def _model_toml(grid: Grid) -> str:
@@ -240,7 +252,8 @@ def dataset(grid: Grid, arrays: dict | None = None, *, lazy_chunks: int | None =
 
             shape = tuple(grid.shape if point else grid.shape[1:]) + tuple(
                 {"branch": len(grid.branches), "piece": 2 * grid.n_legs, "mode": grid.dim,
-                 "in_plane_mode": grid.dim - 1, "slot": SLOTS}[t] for t in tail)
+                 "in_plane_mode": grid.dim - 1, "slot": SLOTS, **robust.sizes(grid)}[t]
+                for t in tail)
             lead_chunks = (lazy_chunks,) + (1,) * (len(lead) - 1) if lead else ()
             chunks = ((grid.shape[0],) if point else ()) + lead_chunks + shape[len(dims) - len(tail):]
             # one dask chunk per variable (the store's chunks are its encoding): a graph of a

@@ -845,7 +845,14 @@ def _atlas_grid(args):
         axes[name] = values
     fam = _family(args, exclude=tuple(axes))
     branches = tuple(b.strip() for b in args.branch.split(","))
-    return make_grid(fam, axes, branches, boundaries=args.boundaries)
+    robust = None
+    if args.step or args.rough:
+        from ..atlases.robust import Robustness
+
+        robust = Robustness(steps=args.step, sigmas=tuple(args.rough or ()), runs=args.runs,
+                            seed=args.seed, distribution=args.distribution,
+                            max_strides=args.max_strides)
+    return make_grid(fam, axes, branches, boundaries=args.boundaries, robust=robust)
 
 
 def _atlas(args) -> int:
@@ -859,7 +866,7 @@ def _atlas(args) -> int:
     ds = atlas(grid.family, dict(grid.axes), grid.branches, out=out, workers=args.workers or 0,
                scheduler=args.scheduler, rows_per_block=args.rows_per_block,
                boundaries=grid.boundaries, progress=not (args.json or args.quiet),
-               verify=args.verify, worker_wait=args.worker_wait)
+               verify=args.verify, worker_wait=args.worker_wait, robust=grid.robust)
     seconds = time.perf_counter() - t0
     status, stable = ds.status.values, ds.stable.values
     per = {}
@@ -879,6 +886,8 @@ def _atlas(args) -> int:
                "blocks_computed": ds.attrs["blocks_computed"],
                "blocks_damaged": ds.attrs["blocks_damaged"],
                "store": str(out / "atlas.zarr")}
+    if grid.robust is not None:
+        summary["robustness"] = _robust_summary(ds, grid)
     design = {k: v for k, v in grid.family.defaults.items()}
     drawn = installed("plot")  # the picture needs matplotlib; the atlas does not
     if drawn:
@@ -894,6 +903,8 @@ def _atlas(args) -> int:
         for b, c in per.items():
             print(f"{b:>6}: {c['stable']} stable, {c['unstable']} unstable, {c['no_gait']} no "
                   f"gait, {c['failed']} failed (stable fraction {c['stable_fraction']:.3f})")
+        for line in _robust_lines(summary.get("robustness", {})):
+            print(line)
         nb = len(grid.branches)
         print(f"{grid.size} points x {nb} branch{'' if nb == 1 else 'es'} "
               f"({summary['points_computed']}"
@@ -906,6 +917,47 @@ def _atlas(args) -> int:
               + "summary.json)"
               + ("" if drawn else "; the picture needs matplotlib: pip install 'hopperlab[plot]'"))
     return 0
+
+
+def _robust_summary(ds, grid) -> dict:
+    """Per branch: the cells with robustness values, the range of each step, and per σ the
+    range of the strides to a fall and the Monte Carlo strides run."""
+    out: dict = {}
+    for i, b in enumerate(grid.branches):
+        done = ds.robust_status.values[..., i] == 0
+        rec: dict = {"cells": int(done.sum())}
+        for name in ("step_up", "step_down"):
+            if name in ds:
+                v = ds[name].values[..., i][done]
+                rec[name] = [float(v.min()), float(v.max())] if v.size else None
+        if "strides_to_fall" in ds:
+            per = {}
+            for k, sigma in enumerate(grid.robust.sigmas):
+                m = ds.strides_to_fall.values[..., i, k][done]
+                cens = ds.strides_censored.values[..., i, k][done]
+                # every run completes its strides, then one more fails unless censored
+                run = float(np.sum(m) * grid.robust.runs + np.sum(grid.robust.runs - cens))
+                per[f"{sigma:g}"] = {"strides_to_fall": ([float(m.min()), float(m.max())]
+                                                         if m.size else None),
+                                     "censored_runs": int(cens.sum()), "strides_run": run}
+            rec["rough"] = per
+        out[b] = rec
+    return out
+
+
+def _robust_lines(summary: dict) -> list[str]:
+    lines = []
+    for b, rec in summary.items():
+        parts = [f"{rec['cells']} cells"]
+        for name in ("step_up", "step_down"):
+            if rec.get(name):
+                parts.append(f"{name} {rec[name][0]:.4g} to {rec[name][1]:.4g} L0")
+        for sigma, r in rec.get("rough", {}).items():
+            if r["strides_to_fall"]:
+                parts.append(f"sigma {sigma}: {r['strides_to_fall'][0]:.4g} to "
+                             f"{r['strides_to_fall'][1]:.4g} strides to a fall")
+        lines.append(f"{b:>6}: robustness at the stable gaits: " + ", ".join(parts))
+    return lines
 
 
 def _explore_at(items) -> dict:
@@ -1195,22 +1247,27 @@ def make_parser() -> argparse.ArgumentParser:
     rb = command("robustness", help="how far a stable gait can be pushed: the largest step "
                  "up and down it recovers from")
     model_options(rb, k_required=False)
-    rb.add_argument("--step", action="store_true",
-                    help="the largest single step up and down after which it runs steadily "
-                    "again (every later touchdown on the new level)")
-    rb.add_argument("--rough", type=_finite_float, metavar="SIGMA", action="append",
-                    help="strides to a fall on ground whose every touchdown lies a random "
-                    "height above the reference, with this standard deviation (L0): the mean "
-                    "first-passage time from the mesh, checked by Monte Carlo (repeatable: "
-                    "one result per SIGMA, and with --plot their picture)")
-    rb.add_argument("--distribution", choices=("normal", "uniform"), default="normal",
-                    help="of the ground heights (uniform: on +-SIGMA*sqrt(3)); default normal")
-    rb.add_argument("--runs", type=int, default=2000,
-                    help="Monte Carlo runs for --rough (2 to 1000000, default 2000)")
-    rb.add_argument("--seed", type=int, default=0, help="the Monte Carlo runs' seed (default 0)")
-    rb.add_argument("--max-strides", type=int, default=10_000,
-                    help="the most strides of a Monte Carlo run (1 to 10000000, default 10000; "
-                    "runs still going are reported as not fallen)")
+    def rough_options(q, step: str, rough: str, runs: int):
+        """--step and the rough-ground options, as robustness and atlas take them."""
+        q.add_argument("--step", action="store_true", help=step)
+        q.add_argument("--rough", type=_finite_float, metavar="SIGMA", action="append",
+                       help=rough)
+        q.add_argument("--distribution", choices=("normal", "uniform"), default="normal",
+                       help="of the ground heights (uniform: on +-SIGMA*sqrt(3)); default normal")
+        q.add_argument("--runs", type=int, default=runs,
+                       help=f"Monte Carlo runs for --rough (2 to 1000000, default {runs})")
+        q.add_argument("--seed", type=int, default=0,
+                       help="the Monte Carlo runs' seed (default 0)")
+        q.add_argument("--max-strides", type=int, default=10_000,
+                       help="the most strides of a Monte Carlo run (1 to 10000000, default "
+                       "10000; runs still going are reported as not fallen)")
+
+    rough_options(rb, "the largest single step up and down after which it runs steadily "
+                  "again (every later touchdown on the new level)",
+                  "strides to a fall on ground whose every touchdown lies a random height "
+                  "above the reference, with this standard deviation (L0): the mean "
+                  "first-passage time from the mesh, checked by Monte Carlo (repeatable: one "
+                  "result per SIGMA, and with --plot their picture)", 2000)
     rb.add_argument("--strides", type=int, default=200,
                     help="strides simulated after the step (2 to 100000, default 200)")
     rb.add_argument("--tolerance", type=_finite_float, default=1e-6,
@@ -1318,6 +1375,10 @@ def make_parser() -> argparse.ArgumentParser:
     a.add_argument("--boundaries", choices=("all", "stability", "none"), default="all",
                    help="exact boundary points per row: every fold, crossing and piece end "
                    "(all, default), only where stability or existence changes, or none")
+    rough_options(a, "at each stable gait, the largest step up and down it recovers from "
+                  "(variables step_up, step_down)",
+                  "at each stable gait, Monte Carlo strides to a fall on ground of this "
+                  "roughness (L0; repeatable: variables strides_to_fall ... over sigma)", 200)
     a.add_argument("--json", action="store_true", help="one JSON summary on stdout, no progress")
     a.set_defaults(run=_atlas)
     ex = command("explore", help="an atlas in the browser, served (--serve) or as one "
