@@ -391,13 +391,17 @@ def main(argv=None):
     import atlas_bench
 
     atlas_results = atlas_bench.main(say, quick=args.quick)
+    import rough_bench
+
+    rough_results = rough_bench.main(say, quick=args.quick)
 
     results = {"machine": {"python": platform.python_version(), "numba": numba.__version__,
                            "cpu_count": os.cpu_count(), "processor": platform.processor()},
                "target_error": TARGET_ERROR, "tolerances": tolerances, "cases": rows,
                "c_reference": c_section,
                "two_cores": scaling, "legs": legs, "s_per_step_per_leg": float(slope),
-               "startup": startup, "work_precision": wp, "atlas": atlas_results}
+               "startup": startup, "work_precision": wp, "atlas": atlas_results,
+               "rough": rough_results}
     (out / "results.json").write_text(json.dumps(results, indent=2) + "\n")
     figure(wp, legs, out / "work_precision.png")
     if args.docs:
@@ -515,6 +519,10 @@ def report(r):
         import atlas_bench
 
         atlas_bench.report(r["atlas"])
+    if "rough" in r:
+        import rough_bench
+
+        rough_bench.report(r["rough"])
 
 
 if __name__ == "__main__":
