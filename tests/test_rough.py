@@ -32,10 +32,33 @@ def test_the_mesh_agrees_with_monte_carlo(gaits, name, sigma, distribution):
     assert mc.censored == 0 and fp.escaped < 1e-3
     assert abs(fp.strides - mc.mean) <= mc.half_width + fp.error
     assert 5 < mc.mean < 100  # a case where falls are neither certain nor rare
-    # the refinements converge: each change smaller than the one before
-    e = [lv[2] for lv in fp.levels]
-    assert abs(e[2] - e[1]) < abs(e[1] - e[0])
+    # the refinements converge: each change smaller than the one before, the same way
+    e = [lv[3] for lv in fp.levels]
+    assert abs(e[2] - e[1]) < abs(e[1] - e[0]) and fp.settled
     assert 1 < fp.mfpt < fp.strides * 2 and 0 < fp.eigenvalue < 1
+
+
+def test_the_mesh_agrees_with_monte_carlo_where_falls_are_rare(gaits):
+    # route: as above, at σ = 0.008 (hundreds of strides to a fall). Meshes spaced alike in
+    # height and speed stayed 6-8 % above these runs, beyond their stated error; the speed's
+    # own spacing (a third of the height's for the kangaroo) brings them within it
+    gait = gaits["kangaroo"]
+    fp = mean_first_passage(gait, 0.008)
+    mc = rough_ground_runs(gait, 0.008, runs=2000, seed=7)
+    assert mc.censored == 0 and fp.escaped < 1e-4 and fp.settled
+    assert abs(fp.strides - mc.mean) <= mc.half_width + fp.error
+    assert 200 < mc.mean < 500
+    nz, nu = fp.levels[0][:2]
+    assert nu >= 3 * nz  # the speed finer than the height
+
+
+def test_an_unsettled_refinement_states_both_changes():
+    # route: the rule itself on made-up answers of three meshes
+    from hopperlab.analysis.rough import _settled
+
+    assert _settled([100.0, 150.0, 160.0]) and not _settled([100.0, 150.0, 140.0])
+    assert not _settled([100.0, 110.0, 108.0]) and not _settled([100.0, 104.0, 107.0])
+    assert not _settled([100.0, 150.0])
 
 
 def test_the_first_stride_falls_with_the_tail_beyond_the_apex(gaits):
@@ -82,12 +105,18 @@ def test_the_command_line_gives_the_mesh_and_the_runs(capsys, gaits, tmp_path):
     # route: the library's runs with the same seed (the agreement itself is checked above)
     from hopperlab.cli.main import main
 
-    argv = ["robustness", "rhex", "--k", "10", "--rough", "0.015", "--runs", "300", "-q"]
-    assert main(argv + ["--json"]) == 0
-    out = json.loads(capsys.readouterr().out)["rough"][0]
+    # several σ: one result each, and their picture
+    png = tmp_path / "rough.png"
+    argv = ["robustness", "rhex", "--k", "10", "--rough", "0.03", "--runs", "300", "-q"]
+    assert main(argv + ["--rough", "0.015", "--json", "--plot", str(png)]) == 0
+    both = json.loads(capsys.readouterr().out)["rough"]
+    assert [r["sigma"] for r in both] == [0.03, 0.015]
+    out = both[1]
     mc = rough_ground_runs(gaits["rhex"], 0.015, runs=300, seed=0)
-    assert out["monte_carlo"]["mean"] == mc.mean and out["sigma"] == 0.015
+    assert out["monte_carlo"]["mean"] == mc.mean
     assert abs(out["mesh"]["strides"] - mc.mean) <= mc.half_width + out["mesh"]["error"]
+    assert out["mesh"]["settled"] is True
+    assert both[0]["mesh"]["strides"] < both[1]["mesh"]["strides"]  # rougher: sooner down
     assert main(argv) == 0
     text = capsys.readouterr().out
     assert "    mesh " in text and "    Monte Carlo  " in text and "300 runs, seed 0" in text
@@ -97,13 +126,6 @@ def test_the_command_line_gives_the_mesh_and_the_runs(capsys, gaits, tmp_path):
         assert what in capsys.readouterr().err
     assert main(["robustness", "rhex", "--k", "10", "--rough", "-0.1"]) == 2
     assert "--rough -0.1: must be a ground roughness in (0, 1]" in capsys.readouterr().err
-    # several σ: one result each, and their picture
-    png = tmp_path / "rough.png"
-    assert main(["robustness", "rhex", "--k", "10", "--rough", "0.03", "--rough", "0.02",
-                 "--runs", "100", "--json", "-q", "--plot", str(png)]) == 0
-    both = json.loads(capsys.readouterr().out)["rough"]
-    assert [r["sigma"] for r in both] == [0.03, 0.02]
-    assert both[0]["mesh"]["strides"] < both[1]["mesh"]["strides"]  # rougher: sooner down
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 

@@ -20,6 +20,14 @@ absorbed. The expected strides from the gait follow from one sparse solve; the c
 largest eigenvalue λ below one gives Byl and Tedrake's MFPT ≈ 1/(1 − λ). The mesh is refined
 (nodes and bins doubled) and the last change is the discretisation error reported.
 
+The two axes are spaced by their own scales: the apex height by about σ on the coarsest mesh,
+the speed by as much less as a stride changes it less. The 200 Monte Carlo runs that set the
+mesh's extent also measure how far a stride moves each (the spread of the per-stride
+changes), and the speed's spacing is the height's times their ratio: the kangaroo's speed
+moves about a third as far as its height. With both axes spaced alike, the speed was
+under-resolved, and the answer at σ = 0.008 stayed 8 % above Monte Carlo's however far the
+height was refined.
+
 The apex state assumes that each flight rises after lift-off, as every stride near a running
 gait does. A lift-off moving downwards has no apex: the chain then takes the vertex of its
 flight's parabola, which lies before the lift-off, so such a state may land on ground a
@@ -114,13 +122,16 @@ class FirstPassage(Result):
         Expected strides completed before a fall, starting from the gait on the reference
         ground, on the finest mesh.
     error : float
-        The discretisation error: |strides| of the finest mesh less that of the one before.
+        The discretisation error: |strides| of the finest mesh less that of the one before,
+        where the refinements have settled (``settled``); else that change and the one
+        before it, added.
     mfpt : float
         Byl and Tedrake's MFPT, 1/(1 − λ), from the chain's largest eigenvalue λ below 1.
     eigenvalue : float
         That λ.
-    levels : tuple of (int, int, float)
-        Each mesh (nodes per axis, bins of H, expected strides), coarsest first.
+    levels : tuple of (int, int, int, float)
+        Each mesh (nodes along Z, nodes along u, bins of H, expected strides), coarsest
+        first.
     escaped : float
         The probability, from the gait, that the finest mesh's chain ends by an apex outside
         the mesh rather than by a fall (such an end counts as a fall: keep it small).
@@ -129,7 +140,7 @@ class FirstPassage(Result):
         forward speed (v0).
     """
 
-    HEADLINE = ('strides', 'error', 'mfpt')
+    HEADLINE = ('strides', 'error', 'mfpt', 'settled')
 
     gait: Gait
     sigma: float
@@ -141,6 +152,21 @@ class FirstPassage(Result):
     levels: tuple
     escaped: float
     bounds: tuple
+
+    @property
+    def settled(self) -> bool:
+        """The last two refinements changed the answer the same way, the last by at most
+        half as much: the changes then shrink as a series whose tail the last change
+        bounds. (Never with two meshes alone: one change shows no trend.)"""
+        return _settled([level[-1] for level in self.levels])
+
+
+def _settled(e) -> bool:
+    """``FirstPassage.settled`` of the answers ``e`` of successive meshes."""
+    if len(e) < 3:
+        return False
+    a, b = e[-2] - e[-3], e[-1] - e[-2]
+    return a * b >= 0 and abs(b) <= 0.5 * abs(a)
 
 
 def _check(gait, sigma, distribution) -> None:
@@ -367,8 +393,10 @@ def mean_first_passage(gait: Gait, sigma: float, *, distribution: str = "normal"
     distribution : str
         ``"normal"`` or ``"uniform"`` (on ±σ√3).
     nodes : int, optional
-        Grid nodes per axis of the coarsest mesh (4 to 512); each level doubles them. By
-        default one per σ of the apex height's range (16 to 64).
+        Grid nodes along the apex height Z on the coarsest mesh (4 to 512); each level
+        doubles them. By default one per σ of the height's range (16 to 64). The nodes along
+        the speed follow from the two axes' per-stride spreads (module docstring; at most
+        four times as many, and 512).
     bins : int
         Bins of the ground height on the coarsest mesh (4 to 4096); each level doubles them.
     levels : int
@@ -407,8 +435,9 @@ def mean_first_passage(gait: Gait, sigma: float, *, distribution: str = "normal"
                              f"from {low} to {high}")
     s = math.sin(m.beta2)
     Z0, u0 = (float(c[0]) for c in _apex(m, full_state(gait)[None, :], s))  # the gait's apex
+    ratio = None  # the speed's spacing over the height's
     if bounds is None:
-        bounds = _pilot_bounds(gait, sigma, distribution, s)
+        bounds, ratio = _pilot(gait, sigma, distribution, s)
     else:
         try:
             bounds = tuple(float(b) for b in bounds)
@@ -423,38 +452,54 @@ def mean_first_passage(gait: Gait, sigma: float, *, distribution: str = "normal"
 
     if nodes is None:  # a coarsest spacing of about σ in the apex height
         nodes = int(np.clip(round((bounds[1] - bounds[0]) / sigma), 16, 64))
+    if ratio is None:  # bounds given: the pilot's spreads of a stride's changes
+        ratio = _pilot(gait, sigma, distribution, s)[1]
+    spacing = (bounds[1] - bounds[0]) / (int(nodes) - 1) * ratio
+    nodes_u = int(np.clip(round((bounds[3] - bounds[2]) / spacing) + 1, 4, min(4 * int(nodes), 512)))
     found = []
     for level in range(int(levels)):
-        n, k = int(nodes) << level, int(bins) << level
+        n, nu, k = int(nodes) << level, nodes_u << level, int(bins) << level
         if progress is not None:
-            progress(f"mesh {level + 1}/{levels}: {n} × {n} nodes, {k} bins")
+            progress(f"mesh {level + 1}/{levels}: {n} × {nu} nodes, {k} bins")
         Zg = np.linspace(bounds[0], bounds[1], n)
-        ug = np.linspace(bounds[2], bounds[3], n)
+        ug = np.linspace(bounds[2], bounds[3], nu)
         Q, stance, escape = _chain(m, Zg, ug, distribution, float(sigma), k)
-        found.append((n, k, *_expected(Q, stance, escape, _start(Zg, ug, Z0, u0)), Q))
+        found.append((n, nu, k, *_expected(Q, stance, escape, _start(Zg, ug, Z0, u0)), Q))
     *_, escaped, Q = found[-1]
     lam = float(np.max(eigs(Q, k=1, which="LM", return_eigenvectors=False).real))
-    levels_out = tuple((n, k, e) for n, k, e, _, _ in found)
-    return FirstPassage(gait, float(sigma), distribution, levels_out[-1][2],
-                        abs(levels_out[-1][2] - levels_out[-2][2]),
+    levels_out = tuple((n, nu, k, e) for n, nu, k, e, _, _ in found)
+    e = [level[3] for level in levels_out]
+    error = abs(e[-1] - e[-2])
+    if not _settled(e) and len(e) >= 3:  # no trend to trust: the two last changes
+        error += abs(e[-2] - e[-3])
+    return FirstPassage(gait, float(sigma), distribution, e[-1], error,
                         1.0 / (1.0 - lam) if lam < 1.0 else math.inf, lam, levels_out,
                         escaped, tuple(bounds))
 
 
-def _pilot_bounds(gait, sigma, distribution, s):
-    """The apex states that Monte Carlo runs visit until they fall, widened by half each
-    side."""
+def _pilot(gait, sigma, distribution, s):
+    """The mesh's extent and its axes' spacing ratio, from Monte Carlo runs followed until
+    they fall: the apex states they visit, widened by half each side, and the spread of a
+    stride's change of the speed over that of the height (module docstring)."""
     m = gait.model
     z0, u0 = _apex(m, full_state(gait)[None, :], s)  # the gait's own apex
     Z, U = [z0], [u0]
+    prev_z, prev_u = np.full(PILOT_RUNS, z0[0]), np.full(PILOT_RUNS, u0[0])
+    dZ, dU = [], []
     walk = _walk(gait, sigma, distribution, np.random.default_rng(12345), PILOT_RUNS,
                  PILOT_STRIDES)
     for _, alive, _, _, x, ground in walk:
         z, u = _apex(m, x[alive], ground[alive] + s)
         Z.append(z)
         U.append(u)
+        dZ.append(z - prev_z[alive])
+        dU.append(u - prev_u[alive])
+        prev_z[alive], prev_u[alive] = z, u
     z, u = np.concatenate(Z), np.concatenate(U)
     dz, du = max(np.ptp(z), 4 * sigma), max(np.ptp(u), 4 * sigma)
+    spread_z = float(np.std(np.concatenate(dZ))) if dZ else sigma
+    spread_u = float(np.std(np.concatenate(dU))) if dU else sigma
+    ratio = float(np.clip(spread_u / spread_z, 0.25, 1.0)) if spread_z > 0 else 1.0
     # forward speeds only: a mesh reaching u ≤ 0 would hold states that are not strides
     return (float(z.min() - dz / 2), float(z.max() + dz / 2),
-            float(max(u.min() - du / 2, 0.05 * u.min())), float(u.max() + du / 2))
+            float(max(u.min() - du / 2, 0.05 * u.min())), float(u.max() + du / 2)), ratio

@@ -175,7 +175,8 @@ def rough_record(mesh, runs) -> dict:
                                  "runs": int(runs.strides.size), "censored": runs.censored,
                                  "seed": runs.seed, "max_strides": runs.max_strides}}
     if mesh is not None:
-        out["mesh"] = {"strides": mesh.strides, "error": mesh.error, "mfpt": mesh.mfpt,
+        out["mesh"] = {"strides": mesh.strides, "error": mesh.error, "settled": mesh.settled,
+                       "mfpt": mesh.mfpt,
                        "eigenvalue": mesh.eigenvalue, "escaped": mesh.escaped,
                        "levels": [list(level) for level in mesh.levels],
                        "bounds": list(mesh.bounds)}
@@ -187,8 +188,9 @@ def rough_text(mesh, runs) -> list[str]:
     lines = [f"  rough ground, sigma = {runs.sigma:g} L0 ({runs.distribution}): strides to a "
              "fall from the gait"]
     if mesh is not None:
-        lines.append(f"    mesh         {mesh.strides:.4g} +- {mesh.error:.2g} (discretisation; "
-                     f"{mesh.levels[-1][0]}^2 nodes, {mesh.levels[-1][1]} bins)   "
+        lines.append(f"    mesh         {mesh.strides:.4g} +- {mesh.error:.2g} (discretisation"
+                     f"{'' if mesh.settled else ', not settled: the last two changes'}; "
+                     f"{mesh.levels[-1][0]} x {mesh.levels[-1][1]} nodes, {mesh.levels[-1][2]} bins)   "
                      f"MFPT 1/(1 - lambda) = {mesh.mfpt:.4g}")
     else:
         lines.append("    mesh         none: the gait is not a sagittal gait of a "
