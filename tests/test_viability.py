@@ -310,3 +310,23 @@ def test_spatial_bad_input_is_refused(capsys):
         apex_viability(m, 1.0, [0.2, 0.5], [0.3], headings=[0.1, -0.1])
     with pytest.raises(ValueError, match="leans must be"):
         apex_viability(m, 1.0, [0.2, 0.5], [0.3], headings=[-0.1, 0.1], leans=[2.0])
+
+
+def test_a_kangaroo_with_its_feet_together_is_one_leg():
+    # route: two legs on one foot, each 0.575 k, are one leg of 1.15 k: the kangaroo at
+    # D = 0 and 3D-SLIP at k = 11.5 have the same strides, so the same spatial kernel (the
+    # docs' table: D = 0 keeps a third of the grid, as one leg does)
+    grids = dict(states=np.linspace(0.3, 0.95, 10), actions=np.radians([10.0, 16.0, 22.0]),
+                 headings=np.radians(np.linspace(-8.0, 8.0, 5)),
+                 leans=np.radians([-3.0, 0.0, 3.0]))
+    # (no lean equal to a heading but 0: a leg along the motion keeps the heading, to the
+    # last bits of each hopper's own rounding, so its next state would sit on a grid node)
+    two = hl.preset("kangaroo", D=0.0, stance_gravity=True, liftoff="each")
+    one = hl.preset("slip3d", k=11.5, stance_gravity=True)
+    e = 0.5 + two.g * math.sin(two.beta2)
+    a, b = apex_viability(two, e, **grids), apex_viability(one, e, **grids)
+    assert np.array_equal(a.falls, b.falls) and np.array_equal(a.viable, b.viable)
+    ok = ~a.falls
+    assert np.allclose(a.next_state[ok], b.next_state[ok], atol=1e-11, rtol=0)
+    assert np.allclose(a.next_heading[ok], b.next_heading[ok], atol=1e-11, rtol=0)
+    assert ok.sum() > 100

@@ -9,7 +9,9 @@ it. A next state inside the grid lies in the cell between its grid neighbours, a
 as inside K only if every corner of that cell is (a conservative rule: a cell half in K is
 out). A next state below an axis's first value is outside; one above the apex state's last
 value is judged by that last value alone (vibly's rule), one beyond the heading's last value
-is outside.
+is outside. A next state exactly on a grid value belongs to the cell above it
+(``numpy.digitize``, as in vibly), so one that lands on a grid value only to the last bit (a
+one-legged hopper leaning along its heading keeps it) is judged by its rounding.
 
 A passive hopper with gravity in stance keeps its energy e, so at the apex of a flight its
 state is the share of that energy which is height, s = g y / e, and, in three dimensions, the
