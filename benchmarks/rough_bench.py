@@ -67,7 +67,7 @@ def main(say, quick=False) -> dict:
     out: dict = {"grid": "kangaroo, k 8–12 × beta2 1.15–1.35, 8 × 16, sigma 0.015, 100 runs"}
     say("rough ground: Monte Carlo of one gait, one thread and every thread")
     out["mc_one_thread"] = _mc(1)
-    out["mc_threads"] = _mc(numba.get_num_threads())
+    out["mc_threads"] = _mc(numba.config.NUMBA_NUM_THREADS)  # every thread numba may use
     say("rough ground: a robust atlas in this process, one core")
     before = numba.get_num_threads()
     numba.set_num_threads(1)
