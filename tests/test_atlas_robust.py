@@ -113,7 +113,18 @@ def test_another_robustness_is_another_grid(tmp_path, capsys):
                  "--rough", "0.03", "--runs", "21", "--out", str(out), "--workers", "0",
                  "-q"]) == 2
     err = capsys.readouterr().err
-    assert len(err.splitlines()) == 1 and "another" in err
+    assert len(err.splitlines()) == 1 and "runs 20 there, 21 asked" in err
+
+
+def test_a_censored_cell_reads_as_a_lower_bound(tmp_path, capsys):
+    # runs of one stride at most: every run that survives it is censored
+    assert main(["atlas", "kangaroo", "--axis", "k=10", "--axis", "beta2=1.25",
+                 "--branch", "lower", "--rough", "0.01", "--runs", "20", "--max-strides", "1",
+                 "--out", str(tmp_path / "c"), "--workers", "0", "-q"]) == 0
+    out = capsys.readouterr().out
+    assert "1 cell," in out and "(at least: " in out and "runs did not fall" in out
+    ds = xr.open_zarr(tmp_path / "c" / "atlas.zarr")
+    assert int(ds.strides_censored.values[0, 0, 0, 0]) > 10
 
 
 @pytest.mark.parametrize("args, fragment", [

@@ -27,7 +27,8 @@ def test_the_mesh_agrees_with_monte_carlo(gaits, name, sigma, distribution):
     # route: 2000 Monte Carlo runs of the stride map (95 % interval) against the chain
     # (its discretisation error): the two share no stride evaluation
     gait = gaits[name]
-    fp = mean_first_passage(gait, sigma, distribution=distribution)
+    fp = mean_first_passage(gait, sigma, distribution=distribution,
+                            bins=16 if distribution == "uniform" else 32)
     mc = rough_ground_runs(gait, sigma, runs=2000, seed=7, distribution=distribution)
     assert mc.censored == 0 and fp.escaped < 1e-3
     assert abs(fp.strides - mc.mean) <= mc.half_width + fp.error
@@ -43,7 +44,7 @@ def test_the_mesh_agrees_with_monte_carlo_where_falls_are_rare(gaits):
     # height and speed stayed 6-8 % above these runs, beyond their stated error; the speed's
     # own spacing (a third of the height's for the kangaroo) brings them within it
     gait = gaits["kangaroo"]
-    fp = mean_first_passage(gait, 0.008)
+    fp = mean_first_passage(gait, 0.008, bins=16)  # the bins matter least (about 1 in 330)
     mc = rough_ground_runs(gait, 0.008, runs=2000, seed=7)
     assert mc.censored == 0 and fp.escaped < 1e-4 and fp.settled
     assert abs(fp.strides - mc.mean) <= mc.half_width + fp.error
@@ -59,6 +60,20 @@ def test_an_unsettled_refinement_states_both_changes():
     assert _settled([100.0, 150.0, 160.0]) and not _settled([100.0, 150.0, 140.0])
     assert not _settled([100.0, 110.0, 108.0]) and not _settled([100.0, 104.0, 107.0])
     assert not _settled([100.0, 150.0])
+    # a last change far smaller than a quarter of the one before: the coarse meshes were not
+    # yet converging as the finer ones do (seen: 821, 1386, 1404 where 1365 is right)
+    assert not _settled([820.8, 1386.2, 1404.1]) and _settled([300.3, 322.0, 327.0])
+
+
+def test_a_mesh_the_chain_leaves_has_no_answer(gaits):
+    # route: the tight bounds hold 40 % of the default extent; runs leave them at once, and
+    # the answer would count each exit as a fall (3.5 strides where Monte Carlo finds 10)
+    gait = gaits["kangaroo"]
+    with pytest.raises(ValueError, match="leaves its mesh .* widen the bounds given"):
+        mean_first_passage(gait, 0.02, levels=2, nodes=8, bins=8,
+                           bounds=(0.93, 1.03, 0.97, 0.99))
+    with pytest.raises(ValueError, match="finest mesh would take"):
+        mean_first_passage(gait, 0.02, nodes=512, levels=6)
 
 
 def test_the_first_stride_falls_with_the_tail_beyond_the_apex(gaits):
@@ -159,7 +174,7 @@ def test_rough_ground_refusals_and_lower_bounds(capsys, gaits):
     rough = json.loads(capsys.readouterr().out)["rough"][0]
     mc = rough["monte_carlo"]
     assert mc["mean_is_lower_bound"] and mc["half_width_95"] is None and mc["censored"] == 5
-    assert "mesh" not in rough
+    assert rough["mesh"] is None and "mirror-symmetric" in rough["mesh_reason"]
     assert main(argv) == 0
     text = capsys.readouterr().out
     assert "at least 20: 5 of 5 runs did not fall" in text and "mirror-symmetric" in text

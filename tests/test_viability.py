@@ -301,6 +301,11 @@ def test_spatial_bad_input_is_refused(capsys):
     assert main(["robustness", "kangaroo", "--k", "10", "--stance-gravity", "--viability"]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "--set liftoff=each" in err
+    assert main(["robustness", "kangaroo", "--k", "10", "--stance-gravity", "--set",
+                 "liftoff=each", "--branch", "all", "--viability"]) == 2
+    assert "marks one gait" in capsys.readouterr().err
+    with pytest.raises(ValueError, match="state grid's shape"):
+        kernel(np.zeros((3, 2)), np.zeros((3, 2), bool), np.arange(4.0))
     with pytest.raises(ValueError, match="leans go with headings"):
         apex_viability(hl.preset("slip3d", stance_gravity=True), 1.0, [0.2, 0.5], [0.3],
                        leans=[0.0])

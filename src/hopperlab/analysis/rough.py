@@ -55,6 +55,13 @@ MAX_RUNS = 1_000_000
 MAX_SIGMA = 1.0  # L0: rougher ground than a leg length is not ground a runner meets
 PILOT_RUNS = 200  # Monte Carlo runs that set the mesh's extent
 PILOT_STRIDES = 20_000  # the most strides of a pilot run
+MAX_SPEED_NODES = 8  # at most this many times the height's nodes along the speed
+# the ratio of the last two changes of a settled refinement: about 1/4 where the bilinear
+# mesh's error shrinks with the square of its spacing; far less, and the coarser meshes were
+# not yet in that regime (their first change says little); more, and it shrinks too slowly
+SETTLED = (0.1, 0.5)
+ESCAPE_LIMIT = 0.01  # a chain leaving its mesh more often than this has no answer there
+MAX_TRANSITIONS = 2 * 10**8  # strides of the finest mesh (nodes along Z · along u · bins)
 
 
 @dataclass(frozen=True, repr=False)
@@ -126,7 +133,10 @@ class FirstPassage(Result):
         where the refinements have settled (``settled``); else that change and the one
         before it, added.
     mfpt : float
-        Byl and Tedrake's MFPT, 1/(1 − λ), from the chain's largest eigenvalue λ below 1.
+        Byl and Tedrake's MFPT, 1/(1 − λ), from the chain's largest eigenvalue λ below 1:
+        the mean from the chain's quasi-stationary state over the whole mesh, so it depends
+        on the mesh's extent (``bounds``), and it may be shorter or longer than ``strides``
+        from the gait (longer from an unstable gait, which falls before it settles there).
     eigenvalue : float
         That λ.
     levels : tuple of (int, int, int, float)
@@ -134,7 +144,8 @@ class FirstPassage(Result):
         first.
     escaped : float
         The probability, from the gait, that the finest mesh's chain ends by an apex outside
-        the mesh rather than by a fall (such an end counts as a fall: keep it small).
+        the mesh rather than by a fall (such an end counts as a fall, so ``strides`` is then
+        low; above 0.01, ``mean_first_passage`` refuses to answer).
     bounds : tuple of float
         The mesh: (Z_min, Z_max, u_min, u_max), apex height above the reference (L0) and
         forward speed (v0).
@@ -155,9 +166,10 @@ class FirstPassage(Result):
 
     @property
     def settled(self) -> bool:
-        """The last two refinements changed the answer the same way, the last by at most
-        half as much: the changes then shrink as a series whose tail the last change
-        bounds. (Never with two meshes alone: one change shows no trend.)"""
+        """The last two refinements changed the answer the same way, the last by a tenth to
+        a half as much (about a quarter where the bilinear mesh's error shrinks with the
+        square of its spacing): the changes then shrink as a series whose tail the last
+        change bounds. (Never with two meshes alone: one change shows no trend.)"""
         return _settled([level[-1] for level in self.levels])
 
 
@@ -166,7 +178,9 @@ def _settled(e) -> bool:
     if len(e) < 3:
         return False
     a, b = e[-2] - e[-3], e[-1] - e[-2]
-    return a * b >= 0 and abs(b) <= 0.5 * abs(a)
+    if a == 0.0:
+        return b == 0.0
+    return a * b >= 0 and SETTLED[0] * abs(a) <= abs(b) <= SETTLED[1] * abs(a)
 
 
 def _check(gait, sigma, distribution) -> None:
@@ -396,11 +410,12 @@ def mean_first_passage(gait: Gait, sigma: float, *, distribution: str = "normal"
         Grid nodes along the apex height Z on the coarsest mesh (4 to 512); each level
         doubles them. By default one per σ of the height's range (16 to 64). The nodes along
         the speed follow from the two axes' per-stride spreads (module docstring; at most
-        four times as many, and 512).
+        eight times as many, and 1024).
     bins : int
         Bins of the ground height on the coarsest mesh (4 to 4096); each level doubles them.
     levels : int
-        Meshes, 2 to 6: the last change is the error.
+        Meshes, 2 to 6: the last change is the error. The finest may take at most 2e8
+        strides (nodes along Z · nodes along u · bins).
     bounds : tuple of 4 floats, optional
         (Z_min, Z_max, u_min, u_max) of the mesh; by default the range that 200 Monte Carlo
         runs visit until they fall (at most 20000 strides), widened by half on each side.
@@ -418,8 +433,9 @@ def mean_first_passage(gait: Gait, sigma: float, *, distribution: str = "normal"
     Raises
     ------
     ValueError
-        If the gait is not a sagittal gait of a mirror-symmetric hopper, or an argument is
-        out of range.
+        If the gait is not a sagittal gait of a mirror-symmetric hopper, an argument is out
+        of range, the finest mesh would be too large, or the chain leaves the mesh before it
+        falls with a probability above 0.01 (then the mesh has no answer).
     """
     _check(gait, sigma, distribution)
     m = gait.model
@@ -436,6 +452,7 @@ def mean_first_passage(gait: Gait, sigma: float, *, distribution: str = "normal"
     s = math.sin(m.beta2)
     Z0, u0 = (float(c[0]) for c in _apex(m, full_state(gait)[None, :], s))  # the gait's apex
     ratio = None  # the speed's spacing over the height's
+    given = bounds is not None
     if bounds is None:
         bounds, ratio = _pilot(gait, sigma, distribution, s)
     else:
@@ -455,7 +472,14 @@ def mean_first_passage(gait: Gait, sigma: float, *, distribution: str = "normal"
     if ratio is None:  # bounds given: the pilot's spreads of a stride's changes
         ratio = _pilot(gait, sigma, distribution, s)[1]
     spacing = (bounds[1] - bounds[0]) / (int(nodes) - 1) * ratio
-    nodes_u = int(np.clip(round((bounds[3] - bounds[2]) / spacing) + 1, 4, min(4 * int(nodes), 512)))
+    nodes_u = int(np.clip(round((bounds[3] - bounds[2]) / spacing) + 1, 4, min(MAX_SPEED_NODES * int(nodes), 1024)))
+    last = int(levels) - 1
+    finest = (int(nodes) << last) * (nodes_u << last) * (int(bins) << last)
+    if finest > MAX_TRANSITIONS:
+        raise ValueError(f"mean_first_passage: the finest mesh would take {finest:.3g} "
+                         f"strides ({int(nodes) << last} × {nodes_u << last} nodes, "
+                         f"{int(bins) << last} bins), more than {MAX_TRANSITIONS:.0e}: give "
+                         "fewer levels, nodes or bins")
     found = []
     for level in range(int(levels)):
         n, nu, k = int(nodes) << level, nodes_u << level, int(bins) << level
@@ -466,6 +490,12 @@ def mean_first_passage(gait: Gait, sigma: float, *, distribution: str = "normal"
         Q, stance, escape = _chain(m, Zg, ug, distribution, float(sigma), k)
         found.append((n, nu, k, *_expected(Q, stance, escape, _start(Zg, ug, Z0, u0)), Q))
     *_, escaped, Q = found[-1]
+    if escaped > ESCAPE_LIMIT:
+        raise ValueError(f"mean_first_passage: the chain leaves its mesh {bounds} before it "
+                         f"falls with probability {escaped:.3g} (at most {ESCAPE_LIMIT:g}), so "
+                         "the mesh has no answer: "
+                         + ("widen the bounds given" if given else
+                            "Monte Carlo (rough_ground_runs) has one"))
     lam = float(np.max(eigs(Q, k=1, which="LM", return_eigenvectors=False).real))
     levels_out = tuple((n, nu, k, e) for n, nu, k, e, _, _ in found)
     e = [level[3] for level in levels_out]

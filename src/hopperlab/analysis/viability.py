@@ -158,10 +158,17 @@ def kernel(next_state, falls: np.ndarray, grid, *, bounded_above=None):
     others default to True)."""
     grids = tuple(np.asarray(g, dtype=float) for g in (grid if isinstance(grid, tuple)
                                                         else (grid,)))
-    nexts = next_state if isinstance(next_state, tuple) else (next_state,)
+    nexts = tuple(np.asarray(x, dtype=float) for x in (
+        next_state if isinstance(next_state, tuple) else (next_state,)))
+    falls = np.asarray(falls, dtype=bool)
     if bounded_above is None:
         bounded_above = (False,) + (True,) * (len(grids) - 1)
     shape = tuple(g.size for g in grids)
+    if len(nexts) != len(grids) or any(x.shape != falls.shape for x in nexts) \
+            or falls.shape[:-1] != shape:
+        raise ValueError(f"kernel: the next states {[x.shape for x in nexts]} and falls "
+                         f"{falls.shape} must each be the state grid's shape {shape} and one "
+                         "axis of actions")
     pairs = ~falls
     ends = []  # per axis: the cell's lower and upper grid index
     for g, x, bounded in zip(grids, nexts, bounded_above):

@@ -127,7 +127,7 @@ def layout(grid) -> dict[str, Any]:
             "long_name": "half-width of the mean's 95 % confidence interval", "units": "1"})
         out["strides_censored"] = (("branch", "sigma"), "i4", -1, {
             "long_name": "runs still running after max_strides (then the mean is a lower "
-                         "bound)"})
+                         "bound); -1 where the cell has no runs"})
     return out
 
 

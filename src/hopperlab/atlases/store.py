@@ -274,7 +274,9 @@ class StoreMismatch(ValueError):
 WORDS = {"axes": "grid", "fixed": "set of fixed parameters", "model": "model",
          "model_kind": "model", "branches": "set of branches", "rtol": "tolerance",
          "atol": "tolerance", "boundaries": "--boundaries", "rows_per_block": "block size",
-         "hopperlab": "hopperlab version", "format": "store format"}
+         "hopperlab": "hopperlab version", "format": "store format",
+         "robust": "robustness (--step, --rough, --runs, --seed, --distribution, "
+                   "--max-strides)"}
 
 
 def stored_rows_per_block(out: Path) -> int | None:
@@ -333,8 +335,15 @@ def _prepare(out: Path, grid: Grid, rows_per_block: int) -> set[int]:
     if meta.exists():
         have = _read_meta(meta)
         if have != want:
-            diff = sorted({WORDS.get(k, k) for k in set(have) | set(want)
-                           if have.get(k) != want.get(k)})
+            keys = sorted(k for k in set(have) | set(want) if have.get(k) != want.get(k))
+            diff = sorted({WORDS.get(k, k) for k in keys})
+            if "robust" in keys:  # say which setting: the store's against the one asked
+                old, new = have.get("robust") or {}, want.get("robust") or {}
+                what = ", ".join(f"{n} {old.get(n)!r} there, {new.get(n)!r} asked"
+                                 for n in sorted(set(old) | set(new))
+                                 if old.get(n) != new.get(n))
+                diff = [d if not d.startswith("robustness") else f"robustness ({what})"
+                        for d in diff]
             raise StoreMismatch(
                 f"{store} holds an atlas made with another {' and another '.join(diff)}: give "
                 "another --out, or remove it to start again (it is left as it is)")

@@ -343,15 +343,19 @@ def _robustness(args) -> int:
         if args.rough is not None:
             record["rough"], pairs = [], []
             for sigma in args.rough:
-                mesh = None
+                mesh, why = None, None
                 if g.model.mirror_symmetric and abs(g.delta1) <= 1e-9:
-                    mesh = mean_first_passage(g, sigma, distribution=args.distribution,
-                                              progress=lambda m: progress(f"{g.branch}: {m}"))
+                    try:
+                        mesh = mean_first_passage(
+                            g, sigma, distribution=args.distribution,
+                            progress=lambda m: progress(f"{g.branch}: {m}"))
+                    except ValueError as e:  # no answer on the mesh: the runs still have one
+                        why = str(e).removeprefix("mean_first_passage: ")
                 runs = rough_ground_runs(g, sigma, runs=args.runs, seed=args.seed,
                                          distribution=args.distribution,
                                          max_strides=args.max_strides, progress=progress)
-                record["rough"].append(rough_record(mesh, runs))
-                text += rough_text(mesh, runs)
+                record["rough"].append(rough_record(mesh, runs, why))
+                text += rough_text(mesh, runs, why)
                 pairs.append((mesh, runs))
             figure[f"{g.model.name} ({g.branch or 'gait'})"] = pairs
         records.append(record)
@@ -440,8 +444,10 @@ def _viability(args) -> int:
 
     from ..analysis.viability import apex_viability, check_keeps_energy, default_grids
 
-    gait = preset_gaits(args.model, args.branch if args.branch != "all" else None,
-                        delta2=args.delta2, **_model_params(args))[0]
+    if args.branch == "all":
+        raise UsageError("--viability marks one gait: give --branch lower or upper (the "
+                         "kernel is the same for every gait of the same energy)")
+    gait = preset_gaits(args.model, args.branch, delta2=args.delta2, **_model_params(args))[0]
     m = gait.model
     spatial = len(m.legs) > 1
     try:
@@ -461,7 +467,7 @@ def _viability(args) -> int:
 
         viability_figure(v, Path(args.plot), gait=(x[1], x[2]) if spatial else (s_gait, alpha))
     progress.done(f"the viability kernel of {v.falls.size} (state, action) pairs")
-    i = min(np.searchsorted(v.states, s_gait), v.states.size - 1)
+    i = int(np.argmin(np.abs(v.states - s_gait)))  # the grid state nearest the gait's
     column = v.viable
     if spatial:  # the kernel along s at the heading nearest the gait's
         column = v.viable[:, int(np.argmin(np.abs(grids["headings"] - x[1])))]
@@ -946,16 +952,22 @@ def _robust_summary(ds, grid) -> dict:
 
 
 def _robust_lines(summary: dict) -> list[str]:
+    def span(lo: float, hi: float, unit: str = "") -> str:
+        return f"{lo:.4g}{unit}" if lo == hi else f"{lo:.4g} to {hi:.4g}{unit}"
+
     lines = []
     for b, rec in summary.items():
-        parts = [f"{rec['cells']} cells"]
+        parts = [_count(rec["cells"], "cell")]
         for name in ("step_up", "step_down"):
             if rec.get(name):
-                parts.append(f"{name} {rec[name][0]:.4g} to {rec[name][1]:.4g} L0")
+                parts.append(f"{name} {span(rec[name][0], rec[name][1], ' L0')}")
         for sigma, r in rec.get("rough", {}).items():
             if r["strides_to_fall"]:
-                parts.append(f"sigma {sigma}: {r['strides_to_fall'][0]:.4g} to "
-                             f"{r['strides_to_fall'][1]:.4g} strides to a fall")
+                low = (f" (at least: {r['censored_runs']} runs did not fall within "
+                       "--max-strides)" if r["censored_runs"] else "")
+                lo, hi = r["strides_to_fall"]
+                parts.append(f"sigma {sigma}: {span(lo, hi)} strides to a "
+                             f"fall{low}")
         lines.append(f"{b:>6}: robustness at the stable gaits: " + ", ".join(parts))
     return lines
 

@@ -165,16 +165,22 @@ def step_text(limits) -> list[str]:
     return lines
 
 
-def rough_record(mesh, runs) -> dict:
+NO_MESH = "the gait is not a sagittal gait of a mirror-symmetric hopper"
+
+
+def rough_record(mesh, runs, why: str | None = None) -> dict:
     """Strides to a fall on rough ground as a JSON object: the mesh's (``FirstPassage``,
-    None where the gait has no sagittal mesh) and the Monte Carlo runs' (``Runs``)."""
+    None where it has no answer, ``why``: by default the gait has no sagittal mesh) and the
+    Monte Carlo runs' (``Runs``)."""
     censored = runs.censored > 0  # then the mean is a lower bound, without an interval
     out: dict = {"sigma": runs.sigma, "sigma_unit": "L0", "distribution": runs.distribution,
                  "monte_carlo": {"mean": runs.mean, "mean_is_lower_bound": censored,
                                  "half_width_95": None if censored else runs.half_width,
                                  "runs": int(runs.strides.size), "censored": runs.censored,
                                  "seed": runs.seed, "max_strides": runs.max_strides}}
-    if mesh is not None:
+    if mesh is None:
+        out["mesh"], out["mesh_reason"] = None, why or NO_MESH
+    else:
         out["mesh"] = {"strides": mesh.strides, "error": mesh.error, "settled": mesh.settled,
                        "mfpt": mesh.mfpt,
                        "eigenvalue": mesh.eigenvalue, "escaped": mesh.escaped,
@@ -183,7 +189,7 @@ def rough_record(mesh, runs) -> dict:
     return out
 
 
-def rough_text(mesh, runs) -> list[str]:
+def rough_text(mesh, runs, why: str | None = None) -> list[str]:
     """Strides to a fall on rough ground, as lines under the gait's own."""
     lines = [f"  rough ground, sigma = {runs.sigma:g} L0 ({runs.distribution}): strides to a "
              "fall from the gait"]
@@ -193,8 +199,7 @@ def rough_text(mesh, runs) -> list[str]:
                      f"{mesh.levels[-1][0]} x {mesh.levels[-1][1]} nodes, {mesh.levels[-1][2]} bins)   "
                      f"MFPT 1/(1 - lambda) = {mesh.mfpt:.4g}")
     else:
-        lines.append("    mesh         none: the gait is not a sagittal gait of a "
-                     "mirror-symmetric hopper")
+        lines.append(f"    mesh         none: {why or NO_MESH}")
     if runs.censored:
         lines.append(f"    Monte Carlo  at least {runs.mean:.4g}: {runs.censored} of "
                      f"{runs.strides.size} runs did not fall within {runs.max_strides} strides "

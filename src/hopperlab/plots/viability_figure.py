@@ -75,8 +75,9 @@ def _spatial_figure(v, path, gait) -> Path:
         left.pcolormesh(psi, np.degrees(d2[reach]), share[reach], shading="nearest",
                                cmap=cmap, vmin=0.0, vmax=top)
     mesh = right.pcolormesh(psi, v.states, share, shading="nearest", cmap=cmap, vmin=0.0, vmax=top)
-    if reach.any():
-        right.axhline(v.states[reach][0], color="0.3", lw=0.6, ls=":")
+    if reach.any():  # the apex state of a flight whose apex is at touchdown height
+        right.axhline(v.model.g * math.sin(v.model.beta2) / v.energy, color="0.3", lw=0.6,
+                      ls=":")
     if gait is not None:
         d1, delta2 = gait
         y = math.sin(v.model.beta2) + math.sin(delta2) ** 2 / (2.0 * v.model.g)
