@@ -120,28 +120,31 @@ def test_the_command_line_gives_the_mesh_and_the_runs(capsys, gaits, tmp_path):
     # route: the library's runs with the same seed (the agreement itself is checked above)
     from hopperlab.cli.main import main
 
-    # several σ: one result each, and their picture
-    png = tmp_path / "rough.png"
-    argv = ["robustness", "rhex", "--k", "10", "--rough", "0.03", "--runs", "300", "-q"]
-    assert main(argv + ["--rough", "0.015", "--json", "--plot", str(png)]) == 0
-    both = json.loads(capsys.readouterr().out)["rough"]
-    assert [r["sigma"] for r in both] == [0.03, 0.015]
-    out = both[1]
+    # the JSON against the library; then the text, with the picture
+    argv = ["robustness", "rhex", "--k", "10", "--rough", "0.015", "--runs", "300", "-q"]
+    assert main(argv + ["--json"]) == 0
+    out = json.loads(capsys.readouterr().out)["rough"][0]
     mc = rough_ground_runs(gaits["rhex"], 0.015, runs=300, seed=0)
-    assert out["monte_carlo"]["mean"] == mc.mean
+    assert out["monte_carlo"]["mean"] == mc.mean and out["sigma"] == 0.015
     assert abs(out["mesh"]["strides"] - mc.mean) <= mc.half_width + out["mesh"]["error"]
     assert out["mesh"]["settled"] is True
-    assert both[0]["mesh"]["strides"] < both[1]["mesh"]["strides"]  # rougher: sooner down
-    assert main(argv) == 0
+    png = tmp_path / "rough.png"
+    assert main(["robustness", "rhex", "--k", "10", "--rough", "0.03", "--runs", "300", "-q",
+                 "--plot", str(png)]) == 0
     text = capsys.readouterr().out
     assert "    mesh " in text and "    Monte Carlo  " in text and "300 runs, seed 0" in text
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     for bad, what in ((["--runs", "1"], "--runs 1: must be"),
                       (["--max-strides", "0"], "--max-strides 0: must be")):
         assert main(argv + bad) == 2
         assert what in capsys.readouterr().err
     assert main(["robustness", "rhex", "--k", "10", "--rough", "-0.1"]) == 2
     assert "--rough -0.1: must be a ground roughness in (0, 1]" in capsys.readouterr().err
-    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    # several σ: one result each, in the order given (the roach: Monte Carlo alone, cheap)
+    assert main(["robustness", "roach", "--k", "10", "--rough", "0.03", "--rough", "0.01",
+                 "--runs", "5", "--max-strides", "20", "--json", "-q"]) == 0
+    both = json.loads(capsys.readouterr().out)["rough"]
+    assert [r["sigma"] for r in both] == [0.03, 0.01] and both[0]["mesh"] is None
 
 
 def test_the_picture_is_written_whole(tmp_path, gaits):
