@@ -24,7 +24,7 @@ The two axes are spaced by their own scales: the apex height by about σ on the 
 the speed by as much less as a stride changes it less. The 200 Monte Carlo runs that set the
 mesh's extent also measure how far a stride moves each (the spread of the per-stride
 changes), and the speed's spacing is the height's times their ratio: the kangaroo's speed
-moves about a third as far as its height. With both axes spaced alike, the speed was
+moves about a quarter as far as its height. With both axes spaced alike, the speed was
 under-resolved, and the answer at σ = 0.008 stayed 8 % above Monte Carlo's however far the
 height was refined.
 
