@@ -281,10 +281,11 @@ def test_the_command_line_gives_the_spatial_kernel_of_a_hopper_with_several_legs
     assert out["gait"]["delta2"] == pytest.approx(gait.x[1], abs=1e-12)
     assert out["gait"]["in_kernel"] and 0.5 < out["measure"] < 1.0
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    e = 0.5 + m.g * math.sin(m.beta2)
-    few = apex_viability(m, e, grids["states"][::6], grids["actions"][::5],
-                         headings=grids["headings"][::10], leans=grids["leans"][::2])
-    assert few.falls.shape == (10, 4, 8 * 3)
+    # the record's parts agree with each other and with the documented grids
+    assert out["measure"] == pytest.approx(out["viable_states"] / 1860, rel=1e-12)
+    assert out["actions"] == grids["actions"].size * grids["leans"].size == 180
+    assert out["headings"] == [pytest.approx(-math.radians(15)),
+                               pytest.approx(math.radians(15)), 31]
 
 
 def test_spatial_bad_input_is_refused(capsys):

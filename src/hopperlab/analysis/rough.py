@@ -192,8 +192,6 @@ def _check(gait, sigma, distribution) -> None:
         raise ValueError(f"distribution = {distribution!r} must be one of {DISTRIBUTIONS}")
 
 
-
-
 def _draw(rng, distribution: str, sigma: float, n: int) -> np.ndarray:
     if distribution == "normal":
         return rng.normal(0.0, sigma, n)
@@ -472,7 +470,8 @@ def mean_first_passage(gait: Gait, sigma: float, *, distribution: str = "normal"
     if ratio is None:  # bounds given: the pilot's spreads of a stride's changes
         ratio = _pilot(gait, sigma, distribution, s)[1]
     spacing = (bounds[1] - bounds[0]) / (int(nodes) - 1) * ratio
-    nodes_u = int(np.clip(round((bounds[3] - bounds[2]) / spacing) + 1, 4, min(MAX_SPEED_NODES * int(nodes), 1024)))
+    nodes_u = int(np.clip(round((bounds[3] - bounds[2]) / spacing) + 1, 4,
+                          min(MAX_SPEED_NODES * int(nodes), 1024)))
     last = int(levels) - 1
     finest = (int(nodes) << last) * (nodes_u << last) * (int(bins) << last)
     if finest > MAX_TRANSITIONS:

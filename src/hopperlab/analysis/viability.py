@@ -41,8 +41,7 @@ from ..maps.stride import StrideMap
 from ..model.model import Model
 from ..util.checks import is_number, numbers_array
 from ..util.results import Result
-
-PROBE = -2.0  # L0: the flight is followed down to this level, past its apex (read back)
+from .rough import PROBE  # a level far below, which every flight comes down to
 
 
 def default_grids(spatial: bool) -> dict[str, np.ndarray]:
@@ -125,6 +124,13 @@ class Viability(Result):
         """Per state, the share of the actions that keep it viable (vibly's S_M with its
         mean projection): 0 outside the kernel."""
         return np.mean(self.viable_pairs, axis=-1)
+
+    def apex_state(self, x) -> float:
+        """s = g y / e of the flight that ends at the full touchdown state x = (v, δ1, δ2)
+        at the model's own touchdown height sin β2 (a gait's touchdown)."""
+        g = self.model.g
+        return g * (math.sin(self.model.beta2) + (x[0] * math.sin(x[2])) ** 2 / (2 * g)) \
+            / self.energy
 
     def touchdown_angle(self, states=None) -> np.ndarray:
         """δ2 at the model's own touchdown height sin β2 of the flights from apex states

@@ -33,8 +33,7 @@ from ..maps import eigen
 from ..maps.batch import Solver
 from ..maps.stride import DEFAULT_ATOL, DEFAULT_RTOL, StrideMap
 from ..util.checks import numbers_array, short
-from .robust import Robustness
-from . import robust as robustness
+from . import robust as robustness  # (``robust`` is make_grid's argument)
 
 if TYPE_CHECKING:
     from ..maps.discovery import Scan
@@ -65,7 +64,7 @@ class Grid:
     rtol: float = DEFAULT_RTOL
     atol: float = DEFAULT_ATOL
     boundaries: str = "all"
-    robust: Robustness | None = None  # steps and rough ground at each stable gait
+    robust: robustness.Robustness | None = None  # steps and rough ground at each stable gait
 
     @property
     def names(self) -> tuple[str, ...]:
@@ -105,7 +104,7 @@ class Grid:
 
 def make_grid(model, axes: dict, branches: Sequence[str] = BRANCH_NAMES, *,
               rtol: float = DEFAULT_RTOL, atol: float = DEFAULT_ATOL, fixed: dict | None = None,
-              boundaries: str = "all", robust: Robustness | None = None) -> Grid:
+              boundaries: str = "all", robust: robustness.Robustness | None = None) -> Grid:
     """The grid, every value checked: names the family has, at least one value per axis,
     distinct values in order along each axis, every value a valid hopper."""
     from ..maps.stride import check_tolerances
@@ -156,7 +155,7 @@ def make_grid(model, axes: dict, branches: Sequence[str] = BRANCH_NAMES, *,
         raise ValueError(f"atlas branches = {branches!r}: give lower, upper or both, once each")
     if boundaries not in BOUNDARIES:
         raise ValueError(f"atlas boundaries = {boundaries!r} must be one of {', '.join(BOUNDARIES)}")
-    if robust is not None and not isinstance(robust, Robustness):
+    if robust is not None and not isinstance(robust, robustness.Robustness):
         raise ValueError(f"robust = {robust!r} must be a Robustness (atlases.robust)")
     grid = Grid(fam, tuple(out), branches, float(rtol), float(atol), boundaries,
                 robust if robust is not None and robust.wanted else None)

@@ -102,8 +102,8 @@ def cell_seed(seed: int, point: int, branch: int, k: int) -> int:
 def layout(grid) -> dict[str, Any]:
     """The robustness variables of ``grid`` (an ``atlases.grid.Grid``, which imports this
     module): name -> (dims after the grid's, dtype, fill, attrs)."""
-    rb = grid.robust
-    if rb is None or not rb.wanted:
+    rb = grid.robust  # None unless something is wanted (make_grid)
+    if rb is None:
         return {}
     out: dict[str, Any] = {"robust_status": (("branch",), "i1", -1, {
         "long_name": "why the robustness variables have a value here (or not)",
@@ -144,7 +144,7 @@ def arrays(grid, rows: Sequence[int], a: dict) -> dict[str, np.ndarray]:
     from ..maps.gait import GaitNotFound, find_gait
 
     rb = grid.robust
-    if rb is None or not rb.wanted:
+    if rb is None:
         return {}
     R, N, B = a["status"].shape
     S = len(rb.sigmas)
@@ -166,7 +166,7 @@ def arrays(grid, rows: Sequence[int], a: dict) -> dict[str, np.ndarray]:
                 x = a["x"][i, j, ib]
                 model = grid.family.model_on(x, **values, **{name0: ps[j]})
                 gait = find_gait(model, guess=x, rtol=grid.rtol, atol=grid.atol)
-                if not gait.stable:  # the atlas's own stability decides; never seen to differ
+                if not gait.stable:  # a radius this close to 1 has no steps or runs either
                     continue
                 try:
                     if rb.steps:

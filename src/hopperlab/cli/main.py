@@ -154,7 +154,8 @@ def _check(args) -> None:
         needs = ("plot",)
     check_installed(*needs)
     for option, attr, directory in (("--out", "out", args.command in ("atlas", "paper", "design")),
-                                    ("--plot", "plot", args.command != "robustness"), ("--animate", "animate", False)):
+                                    ("--plot", "plot", args.command != "robustness"),
+                                    ("--animate", "animate", False)):
         text = getattr(args, attr, None)
         if text is not None and not text.strip():
             raise UsageError(f"{option} {text!r}: give a "
@@ -442,6 +443,7 @@ def _viability(args) -> int:
     plane), over (s, ψ) with leans as well for a hopper with several legs."""
     import math
 
+    from ..analysis.steps import full_state
     from ..analysis.viability import apex_viability, check_keeps_energy, default_grids
 
     if args.branch == "all":
@@ -455,12 +457,12 @@ def _viability(args) -> int:
     except ValueError as e:
         raise UsageError(f"--viability: {e} (--stance-gravity, --set liftoff=each, "
                          "--kappa-h 0)") from None
-    x = np.concatenate([[1.0], gait.x]) if gait.x.size == 2 else gait.x
+    x = full_state(gait)  # (v, δ1, δ2): a stride that keeps the energy keeps the speed
     energy = 0.5 * x[0] ** 2 + m.g * math.sin(m.beta2)  # at the gait's touchdown
     grids = default_grids(spatial)
     progress = _Progress("robustness", args.quiet or args.json)
     v = apex_viability(m, energy, **grids, progress=progress)
-    s_gait = m.g * (math.sin(m.beta2) + (x[0] * math.sin(x[2])) ** 2 / (2 * m.g)) / energy
+    s_gait = v.apex_state(x)
     alpha = math.pi / 2 - m.beta2
     if args.plot:
         from ..plots.viability_figure import viability_figure
@@ -486,9 +488,12 @@ def _viability(args) -> int:
         print(to_json(record))
         return 0
     rng = record["viable_range"]
-    offered = ("angle of attack 0.5-70 deg" if not spatial else
-               "angle of attack 0.5-70 deg and lean -6-6 deg")
-    where = "states" if not spatial else "(s, heading) states, headings -15-15 deg"
+    def span(name: str) -> str:
+        return f"{math.degrees(grids[name][0]):g}-{math.degrees(grids[name][-1]):g} deg"
+
+    offered = f"angle of attack {span('actions')}" + (f" and lean {span('leans')}"
+                                                     if spatial else "")
+    where = "states" if not spatial else f"(s, heading) states, headings {span('headings')}"
     print(f"{m.name} {gait.branch or '-'}  energy e = {energy:.6f}  (apex state s = g y / e, "
           f"{offered} chosen anew each stride)\n"
           f"  viable: {record['viable_states']} of {v.viable.size} {where} ({v.measure:.1%})"

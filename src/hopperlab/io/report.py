@@ -196,7 +196,8 @@ def rough_text(mesh, runs, why: str | None = None) -> list[str]:
     if mesh is not None:
         lines.append(f"    mesh         {mesh.strides:.4g} +- {mesh.error:.2g} (discretisation"
                      f"{'' if mesh.settled else ', not settled: the last two changes'}; "
-                     f"{mesh.levels[-1][0]} x {mesh.levels[-1][1]} nodes, {mesh.levels[-1][2]} bins)   "
+                     f"{mesh.levels[-1][0]} x {mesh.levels[-1][1]} nodes, "
+                     f"{mesh.levels[-1][2]} bins)   "
                      f"MFPT 1/(1 - lambda) = {mesh.mfpt:.4g}")
     else:
         lines.append(f"    mesh         none: {why or NO_MESH}")

@@ -80,13 +80,13 @@ def _spatial_figure(v, path, gait) -> Path:
                       ls=":")
     if gait is not None:
         d1, delta2 = gait
-        y = math.sin(v.model.beta2) + math.sin(delta2) ** 2 / (2.0 * v.model.g)
-        s = v.model.g * y / v.energy
+        s = v.apex_state((1.0, d1, delta2))  # the gait's touchdown at speed 1
         for ax, at in ((left, math.degrees(delta2)), (right, s)):
             ax.plot(math.degrees(d1), at, "*", color="#d55e00", markersize=9, label="the gait")
         left.legend(frameon=False, fontsize="small", loc="upper left")
     left.set_xlabel(r"$\delta_1$ (°)")
-    left.set_ylabel(rf"$\delta_2$ (°) at touchdown, $\beta_2$ = {math.degrees(v.model.beta2):.0f}°")
+    left.set_ylabel(rf"$\delta_2$ (°) at touchdown, "
+                    rf"$\beta_2$ = {math.degrees(v.model.beta2):.0f}°")
     right.set_xlabel(r"heading at the apex $\psi$ (°)")
     right.set_ylabel(r"apex state $s = \tilde g\, y / e$")
     right.set_title(f"dotted: the touchdown height; viable: {v.measure:.0%} of the states",
